@@ -1,0 +1,68 @@
+"""The ``cursorial`` console script.
+
+Each subcommand lives in its own module under :mod:`cursorial.commands` and exposes
+``register(subparsers)``; the module list below is the whole registry. Errors the stack raises on
+purpose (:class:`robots.errors.CursorialError`) become one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from robots.errors import CursorialError
+
+#: subcommand modules, in the order ``cursorial --help`` lists them
+COMMAND_MODULES = (
+    "robots",
+    "template",
+    "gait",
+    "library",
+    "sim",
+    "compare",
+    "demo",
+    "bench",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one clear line, no usage dump wall
+        self.exit(2, f"cursorial: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="cursorial",
+        description="Quadruped running: spring-mass templates, periodic full-body gaits, 1 kHz WBC in MuJoCo.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"cursorial.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"cursorial.commands.{name}":
+                continue  # subcommand not built yet
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except CursorialError as exc:
+        print(f"cursorial: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("cursorial: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

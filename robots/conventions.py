@@ -1,0 +1,170 @@
+"""The one place where Pinocchio's and MuJoCo's state conventions meet.
+
+Pinocchio (what the OCP and the WBC compute in):
+  planar root: q = [x, z, pitch, joints], v = [xd, zd, pitchd, joint rates] (composite PX, PZ, RY);
+  free root:   q = [p_world (3), quaternion (x, y, z, w), joints],
+               v = [linear velocity in the trunk frame, angular velocity in the trunk frame, rates].
+MuJoCo (what the simulator integrates):
+  planar root: slide x, slide z, hinge y on the trunk body -> same numbers as Pinocchio;
+  free root:   qpos = [p_world, quaternion (w, x, y, z), joints],
+               qvel = [linear velocity in the world frame, angular velocity in the trunk frame, rates].
+Joint order may differ between the two; joints are matched by name.
+
+With ``qvel = T(q) v``:
+  accelerations     qacc  = T a + Tdot v   (Tdot v = [R (omega x v_lin), 0] for a free root),
+  generalised force tau_pin = T^T tau_mj,
+  mass matrix       M_pin = T^T M_mj T,
+  bias forces       h_pin = T^T (qfrc_bias + M_mj Tdot v)   -- not T^T qfrc_bias.
+Pitch is the right-handed rotation about +y (world y points left): positive pitch is nose down.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robots.errors import RobotError, choices_message
+
+ROOTS = ("planar", "free")
+
+#: MuJoCo joint names of the planar root (slide x, slide z, hinge about y), in this order
+PLANAR_ROOT_JOINTS = ("root_x", "root_z", "root_pitch")
+FREE_ROOT_JOINT = "root"
+
+
+def check_root(root: str) -> str:
+    if root not in ROOTS:
+        raise RobotError(choices_message("root", root, ROOTS))
+    return root
+
+
+def quat_to_matrix_xyzw(qx: float, qy: float, qz: float, qw: float) -> np.ndarray:
+    """Rotation matrix of a unit quaternion given as (x, y, z, w)."""
+    return np.array(
+        [
+            [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)],
+            [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
+            [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)],
+        ]
+    )
+
+
+class StateMap:
+    """Maps configurations, velocities, accelerations and generalised forces between the
+    Pinocchio model and the MuJoCo model of one robot (see the module docstring)."""
+
+    def __init__(self, model, mj_model, root: str) -> None:
+        import mujoco
+
+        self.root = check_root(root)
+        self.nq, self.nv = model.nq, model.nv
+        if (mj_model.nq, mj_model.nv) != (model.nq, model.nv):
+            raise RobotError(
+                f"Pinocchio model (nq={model.nq}, nv={model.nv}) and MuJoCo model "
+                f"(nq={mj_model.nq}, nv={mj_model.nv}) differ in size"
+            )
+        nroot_q, nroot_v = (3, 3) if root == "planar" else (7, 6)
+        self.n_root_q, self.n_root_v = nroot_q, nroot_v
+        # root joints in MuJoCo
+        if root == "planar":
+            adr_q, adr_v = [], []
+            for name in PLANAR_ROOT_JOINTS:
+                jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
+                if jid < 0:
+                    raise RobotError(f"MuJoCo model has no planar root joint {name!r}")
+                adr_q.append(mj_model.jnt_qposadr[jid])
+                adr_v.append(mj_model.jnt_dofadr[jid])
+            root_q, root_v = adr_q, adr_v
+        else:
+            jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, FREE_ROOT_JOINT)
+            if jid < 0:
+                raise RobotError(f"MuJoCo model has no free root joint {FREE_ROOT_JOINT!r}")
+            q0, v0 = mj_model.jnt_qposadr[jid], mj_model.jnt_dofadr[jid]
+            root_q, root_v = list(range(q0, q0 + 7)), list(range(v0, v0 + 6))
+        # the other joints, matched by name (1-dof joints)
+        q_idx, v_idx = list(root_q), list(root_v)
+        for jid in range(2, model.njoints):
+            name = model.names[jid]
+            j = model.joints[jid]
+            if j.nq != 1 or j.nv != 1:
+                raise RobotError(f"joint {name!r}: only 1-dof joints below the root are supported")
+            mj_id = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if mj_id < 0:
+                raise RobotError(f"joint {name!r} of the Pinocchio model is missing in the MuJoCo model")
+            q_idx.append(mj_model.jnt_qposadr[mj_id])
+            v_idx.append(mj_model.jnt_dofadr[mj_id])
+        #: pin index i -> mujoco qpos index q_idx[i] (and likewise for velocities)
+        self.q_idx = np.array(q_idx)
+        self.v_idx = np.array(v_idx)
+
+    # -- configurations and velocities --
+    def base_rotation(self, q: np.ndarray) -> np.ndarray:
+        """Rotation of the trunk in the world (3x3) from a Pinocchio configuration."""
+        if self.root == "planar":
+            c, s = np.cos(q[2]), np.sin(q[2])
+            return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        return quat_to_matrix_xyzw(*q[3:7])
+
+    def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        qpos = np.empty(self.nq)
+        qvel = np.empty(self.nv)
+        if self.root == "planar":
+            qpos[self.q_idx] = q
+            qvel[self.v_idx] = v
+            return qpos, qvel
+        qm = np.array(q, dtype=float)
+        qm[3:7] = [q[6], q[3], q[4], q[5]]  # xyzw -> wxyz
+        vm = np.array(v, dtype=float)
+        vm[0:3] = self.base_rotation(q) @ v[0:3]  # local -> world linear velocity
+        qpos[self.q_idx] = qm
+        qvel[self.v_idx] = vm
+        return qpos, qvel
+
+    def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q = np.asarray(qpos, dtype=float)[self.q_idx].copy()
+        v = np.asarray(qvel, dtype=float)[self.v_idx].copy()
+        if self.root == "planar":
+            return q, v
+        w, x, y, z = q[3:7]
+        q[3:7] = [x, y, z, w]
+        q[3:7] /= np.linalg.norm(q[3:7])
+        v[0:3] = self.base_rotation(q).T @ v[0:3]
+        return q, v
+
+    def velocity_matrix(self, q: np.ndarray) -> np.ndarray:
+        """T(q) with qvel = T v (mujoco dof order from pinocchio tangent order)."""
+        T = np.zeros((self.nv, self.nv))
+        T[self.v_idx, np.arange(self.nv)] = 1.0
+        if self.root == "free":
+            r = self.v_idx[0:3]
+            T[np.ix_(r, [0, 1, 2])] = self.base_rotation(q)
+        return T
+
+    def tdot_v(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Tdot(q, v) v in the mujoco dof order (zero for a planar root)."""
+        out = np.zeros(self.nv)
+        if self.root == "free":
+            out[self.v_idx[0:3]] = self.base_rotation(q) @ np.cross(v[3:6], v[0:3])
+        return out
+
+    # -- accelerations and generalised forces --
+    def acc_to_mujoco(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return self.velocity_matrix(q) @ a + self.tdot_v(q, v)
+
+    def acc_from_mujoco(self, q: np.ndarray, v: np.ndarray, qacc: np.ndarray) -> np.ndarray:
+        return self.velocity_matrix(q).T @ (qacc - self.tdot_v(q, v))
+
+    def force_from_mujoco(self, q: np.ndarray, qfrc: np.ndarray) -> np.ndarray:
+        """tau_pin = T^T tau_mj."""
+        return self.velocity_matrix(q).T @ qfrc
+
+    def force_to_mujoco(self, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """tau_mj = T^{-T} tau_pin = T tau_pin (T is orthogonal: a rotation and a permutation)."""
+        return self.velocity_matrix(q) @ tau
+
+    def mass_matrix_from_mujoco(self, q: np.ndarray, M_mj: np.ndarray) -> np.ndarray:
+        T = self.velocity_matrix(q)
+        return T.T @ M_mj @ T
+
+    def bias_from_mujoco(self, q: np.ndarray, v: np.ndarray, qfrc_bias: np.ndarray, M_mj: np.ndarray) -> np.ndarray:
+        """h_pin = T^T (qfrc_bias + M_mj Tdot v)."""
+        return self.velocity_matrix(q).T @ (qfrc_bias + M_mj @ self.tdot_v(q, v))

@@ -1,0 +1,185 @@
+"""Hydraulic cylinders of the pantograph legs: the one module everyone uses for them.
+
+Conventions (see ``../shared`` model sheet, mirrored in ``robots/pantograph/README.md``):
+
+* Each leg has a horizontal and a vertical cylinder moving the pantograph's input point A, with
+  F - O = n (A - O). Their *kinematic strokes* are ``s = (p_F - p_O)/n`` in the trunk frame:
+  ``s_h = +x`` component, ``s_v = -z`` component (the vertical unit pushes the foot down).
+  This is exactly MuJoCo's ``actuator_length`` for a site transmission (foot site, ``refsite`` at the
+  hip pivot, gear 1/n along +x or -z).
+* The *physical stroke* is ``s - offset`` (the offset puts zero at mid stroke).
+* A positive force extends the cylinder (push, cap side, the strong side):
+  ``F in [-F_pull, +F_push]``. Generalised forces follow from virtual work,
+  ``tau = (ds/dq)^T F``, and the rod speed is ``s_dot = (ds/dq) v``.
+* Force-velocity envelope: ``F_max(s_dot) = F0 (1 - (s_dot/s_dot_max)^2)`` when ``s_dot`` and ``F``
+  have the same sign, ``F0`` otherwise (the valve's pressure drop grows with flow).
+* Force dynamics: first-order lag with time constant ``force_time_constant_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robots.errors import RobotError
+
+
+@dataclass(frozen=True)
+class CylinderSpec:
+    """One hydraulic drive unit (both units of every leg use the same cylinder)."""
+
+    bore_m: float = 0.025
+    rod_m: float = 0.014
+    supply_pressure_pa: float = 21.0e6
+    rod_speed_max_m_s: float = 2.0
+    force_time_constant_s: float = 0.005
+    #: kinematic stroke range of the horizontal unit, s_h = x_foot/n (m)
+    horizontal_range_m: tuple[float, float] = (-0.10, 0.10)
+    #: kinematic stroke range of the vertical unit, s_v = -z_foot/n (m): foot 0.38-0.68 m below the hip
+    vertical_range_m: tuple[float, float] = (0.38 / 3.0, 0.68 / 3.0)
+
+    @property
+    def push_force_n(self) -> float:
+        return self.supply_pressure_pa * math.pi * self.bore_m**2 / 4.0
+
+    @property
+    def pull_force_n(self) -> float:
+        return self.supply_pressure_pa * math.pi * (self.bore_m**2 - self.rod_m**2) / 4.0
+
+    def stroke_range(self, unit: str) -> tuple[float, float]:
+        if unit == "h":
+            return self.horizontal_range_m
+        if unit == "v":
+            return self.vertical_range_m
+        raise RobotError(f"unknown cylinder unit {unit!r}; valid choices: h, v")
+
+    def stroke_offset(self, unit: str) -> float:
+        """Constant between kinematic stroke s and physical stroke (zero at mid stroke), m."""
+        lo, hi = self.stroke_range(unit)
+        return 0.5 * (lo + hi)
+
+
+def force_envelope(
+    rod_speed_m_s: np.ndarray, push_n: np.ndarray, pull_n: np.ndarray, speed_max_m_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Force bounds ``(lower, upper)`` at the given rod speeds (vectorised).
+
+    Pushing (F > 0) while extending (s_dot > 0) loses force quadratically with speed, as does
+    pulling while retracting; against the motion the full force is available.
+    """
+    s = np.asarray(rod_speed_m_s, dtype=float)
+    loss = np.clip(1.0 - (s / speed_max_m_s) ** 2, 0.0, 1.0)
+    upper = np.where(s > 0.0, push_n * loss, push_n)
+    lower = -np.where(s < 0.0, pull_n * loss, pull_n)
+    return lower, upper
+
+
+def lag_step(force_n: np.ndarray, command_n: np.ndarray, dt_s: float, tau_s: float) -> np.ndarray:
+    """Exact step of the first-order force lag ``tau dF/dt = F_cmd - F`` over ``dt_s``."""
+    alpha = 1.0 - math.exp(-dt_s / tau_s)
+    return force_n + alpha * (command_n - force_n)
+
+
+@dataclass(frozen=True)
+class CylinderUnit:
+    """One actuator: which leg, which unit (``h`` or ``v``), its stroke limits."""
+
+    name: str
+    leg: str
+    unit: str
+    hip_frame: str
+    foot_frame: str
+
+
+class CylinderTransmission:
+    """Strokes, rod speeds, ds/dq and the force<->torque maps of all cylinders of a robot.
+
+    Works on a Pinocchio model whose legs are chains hanging from the trunk joint: the hip frame is
+    fixed on the trunk, so ``p_F - p_O`` in the trunk frame depends on the leg's joints only.
+    """
+
+    def __init__(
+        self,
+        model,
+        units: tuple[CylinderUnit, ...],
+        spec: CylinderSpec,
+        magnification: float,
+        trunk_frame: str,
+    ) -> None:
+        import pinocchio as pin
+
+        self.units = units
+        self.spec = spec
+        self.n = float(magnification)
+        self._pin = pin
+        self._trunk = _frame_id(model, trunk_frame)
+        self._hip = [_frame_id(model, u.hip_frame) for u in units]
+        self._foot = [_frame_id(model, u.foot_frame) for u in units]
+        # axis in the trunk frame and sign: h -> +x, v -> -z
+        self._axis = np.array([[1.0, 0.0, 0.0] if u.unit == "h" else [0.0, 0.0, -1.0] for u in units])
+        self.nu = len(units)
+        self.nv = model.nv
+        ranges = np.array([spec.stroke_range(u.unit) for u in units])
+        self.stroke_min_m = ranges[:, 0]
+        self.stroke_max_m = ranges[:, 1]
+        self.stroke_offset_m = ranges.mean(axis=1)
+        self.force_min_n = np.full(self.nu, -spec.pull_force_n)
+        self.force_max_n = np.full(self.nu, spec.push_force_n)
+        self.rod_speed_max_m_s = np.full(self.nu, spec.rod_speed_max_m_s)
+
+    # -- kinematics (data must hold forward kinematics, frame placements and joint Jacobians) --
+    def strokes(self, data) -> np.ndarray:
+        """Kinematic strokes s (m), from ``data`` after ``framesForwardKinematics``."""
+        R = data.oMf[self._trunk].rotation
+        out = np.empty(self.nu)
+        for i in range(self.nu):
+            d = data.oMf[self._foot[i]].translation - data.oMf[self._hip[i]].translation
+            out[i] = self._axis[i] @ (R.T @ d) / self.n
+        return out
+
+    def stroke_jacobian(self, model, data) -> np.ndarray:
+        """ds/dq (nu x nv) from ``data`` after ``computeJointJacobians`` + ``updateFramePlacements``."""
+        pin = self._pin
+        R = data.oMf[self._trunk].rotation
+        out = np.empty((self.nu, self.nv))
+        for i in range(self.nu):
+            Jf = pin.getFrameJacobian(model, data, self._foot[i], pin.LOCAL_WORLD_ALIGNED)[:3]
+            Jo = pin.getFrameJacobian(model, data, self._hip[i], pin.LOCAL_WORLD_ALIGNED)[:3]
+            d = data.oMf[self._foot[i]].translation - data.oMf[self._hip[i]].translation
+            # d/dt (R^T d) = R^T (d_dot - omega x d); omega = trunk angular velocity (world)
+            Jw = pin.getFrameJacobian(model, data, self._trunk, pin.LOCAL_WORLD_ALIGNED)[3:]
+            rel = R.T @ (Jf - Jo + _skew(d) @ Jw)
+            out[i] = self._axis[i] @ rel / self.n
+        return out
+
+    def rod_speeds(self, model, data, v: np.ndarray) -> np.ndarray:
+        return self.stroke_jacobian(model, data) @ v
+
+    # -- statics --
+    @staticmethod
+    def torques(ds_dq: np.ndarray, forces_n: np.ndarray) -> np.ndarray:
+        """Generalised forces tau = (ds/dq)^T F (virtual work)."""
+        return ds_dq.T @ forces_n
+
+    @staticmethod
+    def forces(ds_dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Cylinder forces that produce the actuated part of ``tau`` (least squares on the
+        actuated joints; exact when tau lies in the range of (ds/dq)^T)."""
+        F, *_ = np.linalg.lstsq(ds_dq.T, tau, rcond=None)
+        return F
+
+    def force_bounds(self, rod_speed_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force-velocity envelope at the measured rod speeds."""
+        return force_envelope(rod_speed_m_s, self.force_max_n, -self.force_min_n, self.rod_speed_max_m_s)
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _frame_id(model, name: str) -> int:
+    if not model.existFrame(name):
+        raise RobotError(f"frame {name!r} not in the model")
+    return model.getFrameId(name)

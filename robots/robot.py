@@ -1,0 +1,140 @@
+"""The loaded robot: Pinocchio model, MuJoCo model, feet, actuation, conventions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robots.actuation import ActuatorLimits
+from robots.conventions import StateMap
+from robots.description import RobotDescription
+
+
+@dataclass
+class Robot:
+    """One robot with one root mode (``planar``: trunk on rails x, z, pitch; ``free``: floating base).
+
+    ``model``/``data`` are Pinocchio's, ``mj_model`` MuJoCo's (scene with floor). Everything that
+    crosses between the two goes through ``state_map`` (:mod:`robots.conventions`).
+    """
+
+    description: RobotDescription
+    root: str
+    model: object
+    mj_model: object
+    state_map: StateMap
+    actuation: object
+    q_standing: np.ndarray
+    data: object = field(repr=False, default=None)
+
+    # -- identity --
+    @property
+    def name(self) -> str:
+        return self.description.name
+
+    @property
+    def feet(self) -> tuple[str, ...]:
+        return self.description.feet
+
+    @property
+    def hip_frames(self) -> tuple[str, ...]:
+        return self.description.hips
+
+    @property
+    def trunk_frame(self) -> str:
+        return self.description.trunk
+
+    @property
+    def leg_rest_length_m(self) -> float:
+        return self.description.leg_rest_length_m
+
+    @property
+    def foot_radius_m(self) -> float:
+        return self.description.foot_radius_m
+
+    @property
+    def friction(self) -> float:
+        return self.description.friction
+
+    @property
+    def mass_kg(self) -> float:
+        import pinocchio as pin
+
+        return float(pin.computeTotalMass(self.model))
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    # -- actuation --
+    @property
+    def actuator_names(self) -> tuple[str, ...]:
+        return self.actuation.names
+
+    @property
+    def nu(self) -> int:
+        return len(self.actuation.names)
+
+    @property
+    def limits(self) -> ActuatorLimits:
+        return self.actuation.limits
+
+    def update_kinematics(self, q: np.ndarray, data=None):
+        """Joint Jacobians and frame placements at q (what the actuation and feet need)."""
+        import pinocchio as pin
+
+        data = self.data if data is None else data
+        pin.computeJointJacobians(self.model, data, q)
+        pin.updateFramePlacements(self.model, data)
+        return data
+
+    def actuation_matrix(self, q: np.ndarray, data=None) -> np.ndarray:
+        """B(q) with tau = B u (nv x nu). Pass ``data`` already updated at q to skip kinematics."""
+        if data is None:
+            data = self.update_kinematics(q)
+        return self.actuation.matrix(self.model, data, q)
+
+    def actuator_rates(self, q: np.ndarray, v: np.ndarray, data=None) -> np.ndarray:
+        """Rod speeds (m/s) or joint speeds (rad/s) of the actuators."""
+        if data is None:
+            data = self.update_kinematics(q)
+        return self.actuation.rates(self.model, data, v)
+
+    def force_bounds(self, q: np.ndarray, v: np.ndarray, data=None) -> tuple[np.ndarray, np.ndarray]:
+        """Actuator force bounds at the state (force-velocity envelope for cylinders)."""
+        if data is None:
+            data = self.update_kinematics(q)
+        return self.actuation.force_bounds(self.model, data, v)
+
+    # -- feet --
+    def foot_positions(self, q: np.ndarray, data=None) -> np.ndarray:
+        """World positions of the foot-sphere centres (4 x 3), order FL, FR, HL, HR."""
+        import pinocchio as pin
+
+        data = self.data if data is None else data
+        pin.framesForwardKinematics(self.model, data, q)
+        return np.array([data.oMf[self.model.getFrameId(f)].translation for f in self.feet])
+
+    # -- conventions --
+    def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.state_map.to_mujoco(q, v)
+
+    def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.state_map.from_mujoco(qpos, qvel)
+
+    def summary(self) -> dict:
+        return {
+            "name": self.name,
+            "root": self.root,
+            "mass_kg": round(self.mass_kg, 3),
+            "nq": self.nq,
+            "nv": self.nv,
+            "actuators": len(self.actuator_names),
+            "actuation": self.actuation.kind,
+            "description": self.description.summary,
+        }

@@ -1,0 +1,39 @@
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+ROBOT_ROOTS = [(r, root) for r in ("pantograph", "solo12") for root in ("planar", "free")]
+
+
+@pytest.fixture(scope="session")
+def load_robot():
+    import robots
+
+    cache = {}
+
+    def _load(name, root):
+        if (name, root) not in cache:
+            cache[(name, root)] = robots.load(name, root)
+        return cache[(name, root)]
+
+    return _load
+
+
+def random_state(robot, rng, height=1.5):
+    """A random configuration within joint limits (root anywhere, random orientation) and velocity."""
+    model = robot.model
+    q = np.zeros(model.nq)
+    nr = robot.state_map.n_root_q
+    for i in range(nr, model.nq):
+        q[i] = rng.uniform(max(model.lowerPositionLimit[i], -np.pi), min(model.upperPositionLimit[i], np.pi))
+    if robot.root == "planar":
+        q[:3] = [rng.uniform(-1, 1), height + rng.uniform(-0.2, 0.2), rng.uniform(-0.6, 0.6)]
+    else:
+        quat = rng.normal(size=4)
+        q[:3] = [rng.uniform(-1, 1), rng.uniform(-1, 1), height]
+        q[3:7] = quat / np.linalg.norm(quat)
+    v = rng.normal(size=model.nv)
+    return q, v
