@@ -44,7 +44,9 @@ class ActuatorLimits:
 class JointTorqueActuation:
     kind = "joint_torque"
 
-    def __init__(self, model, joint_names: tuple[str, ...], torque_limit_n_m: float, velocity_limit_rad_s: float):
+    def __init__(
+        self, model, joint_names: tuple[str, ...], torque_limit_n_m: float, velocity_limit_rad_s: float
+    ):
         self.names = tuple(joint_names)
         self.nu = len(self.names)
         self.B = np.zeros((model.nv, self.nu))
@@ -57,7 +59,10 @@ class JointTorqueActuation:
             self.B[self.v_index[i], i] = 1.0
         lim = np.full(self.nu, float(torque_limit_n_m))
         self.limits = ActuatorLimits(
-            force_min=-lim, force_max=lim.copy(), unit="N m", velocity_max=np.full(self.nu, velocity_limit_rad_s)
+            force_min=-lim,
+            force_max=lim.copy(),
+            unit="N m",
+            velocity_max=np.full(self.nu, velocity_limit_rad_s),
         )
 
     def matrix(self, model, data, q: np.ndarray) -> np.ndarray:
@@ -73,8 +78,14 @@ class JointTorqueActuation:
 class CylinderActuation:
     kind = "hydraulic_cylinder"
 
-    def __init__(self, model, units: tuple[CylinderUnit, ...], spec: CylinderSpec, magnification: float,
-                 trunk_frame: str):
+    def __init__(
+        self,
+        model,
+        units: tuple[CylinderUnit, ...],
+        spec: CylinderSpec,
+        magnification: float,
+        trunk_frame: str,
+    ):
         self.transmission = CylinderTransmission(model, units, spec, magnification, trunk_frame)
         self.names = tuple(u.name for u in units)
         self.nu = len(units)

@@ -19,7 +19,6 @@ def load(name: str, root: str = "planar") -> Robot:
     """Load robot ``name`` (see :func:`robots.available`) with ``root`` "planar" or "free"."""
     check_root(root)
     desc = get(name)
-    import pinocchio as pin
 
     model = pin_model(desc.urdf(), root)
     mj_model = mj_model_for(desc, root)
@@ -28,7 +27,9 @@ def load(name: str, root: str = "planar") -> Robot:
     _check_actuators(desc, actuation, mj_model)
     for frame in (*desc.feet, *desc.hips, desc.trunk):
         if not model.existFrame(frame):
-            raise RobotError(f"{desc.urdf()}: frame {frame!r} named by the description of {name!r} is missing")
+            raise RobotError(
+                f"{desc.urdf()}: frame {frame!r} named by the description of {name!r} is missing"
+            )
     robot = Robot(
         description=desc,
         root=root,
@@ -65,7 +66,9 @@ def pin_model(urdf: Path, root: str):
         ET.parse(urdf)
         return pin.buildModelFromUrdf(str(urdf), joint)
     except (ET.ParseError, ValueError, RuntimeError) as exc:
-        raise RobotError(f"{urdf}: malformed URDF ({str(exc).splitlines()[0] if str(exc) else exc})") from None
+        raise RobotError(
+            f"{urdf}: malformed URDF ({str(exc).splitlines()[0] if str(exc) else exc})"
+        ) from None
 
 
 def mj_model_for(desc: RobotDescription, root: str):
@@ -74,8 +77,8 @@ def mj_model_for(desc: RobotDescription, root: str):
 
     if desc.mjcf_scene is not None:
         path = _check_file(desc.mjcf_scene())
+        _check_mjcf_tree(path)
         try:
-            ET.parse(path)
             spec = mujoco.MjSpec.from_file(str(path))
         except (ET.ParseError, ValueError, mujoco.FatalError) as exc:
             raise RobotError(f"{path}: malformed MJCF ({exc})") from None
@@ -88,6 +91,19 @@ def mj_model_for(desc: RobotDescription, root: str):
         return spec.compile()
     except (ValueError, mujoco.FatalError) as exc:
         raise RobotError(f"{source}: MuJoCo cannot compile the model ({exc})") from None
+
+
+def _check_mjcf_tree(path: Path) -> None:
+    """Parse an MJCF file and every file it includes, so that an error names the file at fault."""
+    try:
+        tree = ET.parse(path)
+    except ET.ParseError as exc:
+        raise RobotError(f"{path}: malformed MJCF ({exc})") from None
+    for inc in tree.getroot().iter("include"):
+        child = path.parent / inc.get("file", "")
+        if not child.is_file():
+            raise RobotError(f"{path}: included file not found: {child}")
+        _check_mjcf_tree(child)
 
 
 def _set_root(spec, trunk: str, root: str) -> None:
@@ -145,7 +161,9 @@ def _spec_from_urdf(desc: RobotDescription, urdf: Path):
     trunk = spec.body(desc.trunk)
     if trunk is None:
         raise RobotError(f"{urdf}: no link {desc.trunk!r}")
-    trunk.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.5 * s for s in desc.trunk_box_m], rgba=[0.7, 0.45, 0.2, 1])
+    trunk.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.5 * s for s in desc.trunk_box_m], rgba=[0.7, 0.45, 0.2, 1]
+    )
     for name in desc.feet:
         body = spec.body(name)
         if body is None:
@@ -179,7 +197,11 @@ def _spec_from_urdf(desc: RobotDescription, urdf: Path):
             )
     world = spec.worldbody
     world.add_geom(
-        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], friction=[desc.friction, 0.005, 0.0001]
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        friction=[desc.friction, 0.005, 0.0001],
+        solref=list(desc.contact_solref),
     )
     world.add_light(pos=[0, 0, 3], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
     spec.visual.global_.offwidth = 1280

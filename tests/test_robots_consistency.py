@@ -56,7 +56,8 @@ def test_pinocchio_and_mujoco_agree(load_robot, name, root):
             "com": rel_err(pin.centerOfMass(model, data, q), d.subtree_com[0]),
             "mass_matrix": rel_err(robot.state_map.mass_matrix_from_mujoco(q, M_mj), M),
             "bias": rel_err(
-                robot.state_map.bias_from_mujoco(q, v, d.qfrc_bias, M_mj), pin.nonLinearEffects(model, data, q, v)
+                robot.state_map.bias_from_mujoco(q, v, d.qfrc_bias, M_mj),
+                pin.nonLinearEffects(model, data, q, v),
             ),
         }
         feet = robot.foot_positions(q, data)

@@ -9,6 +9,6 @@
   </asset>
   <worldbody>
     <light pos="0 0 4" dir="0 0 -1" directional="true"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" friction="0.8 0.005 0.0001"/>
+    <geom name="floor" type="plane" size="0 0 0.05" material="grid" friction="0.8 0.005 0.0001" solref="0.004 1.0" solimp="0.95 0.99 0.001"/>
   </worldbody>
 </mujoco>
