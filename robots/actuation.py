@@ -44,9 +44,7 @@ class ActuatorLimits:
 class JointTorqueActuation:
     kind = "joint_torque"
 
-    def __init__(
-        self, model, joint_names: tuple[str, ...], torque_limit_n_m: float, velocity_limit_rad_s: float
-    ):
+    def __init__(self, model, joint_names: tuple[str, ...], torque_limit_n_m: float, velocity_limit_rad_s: float):
         self.names = tuple(joint_names)
         self.nu = len(self.names)
         self.B = np.zeros((model.nv, self.nu))
@@ -72,6 +70,10 @@ class JointTorqueActuation:
         return v[self.v_index]
 
     def force_bounds(self, model, data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.limits.force_min, self.limits.force_max
+
+    def bounds_at_rates(self, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force bounds at the given actuator rates (constant for joint motors)."""
         return self.limits.force_min, self.limits.force_max
 
 
@@ -108,6 +110,10 @@ class CylinderActuation:
 
     def force_bounds(self, model, data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.transmission.force_bounds(self.rates(model, data, v))
+
+    def bounds_at_rates(self, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force-velocity envelope at the given rod speeds (actuator rates are B^T v)."""
+        return self.transmission.force_bounds(rates)
 
     def strokes(self, data) -> np.ndarray:
         return self.transmission.strokes(data)

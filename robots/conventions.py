@@ -165,8 +165,6 @@ class StateMap:
         T = self.velocity_matrix(q)
         return T.T @ M_mj @ T
 
-    def bias_from_mujoco(
-        self, q: np.ndarray, v: np.ndarray, qfrc_bias: np.ndarray, M_mj: np.ndarray
-    ) -> np.ndarray:
+    def bias_from_mujoco(self, q: np.ndarray, v: np.ndarray, qfrc_bias: np.ndarray, M_mj: np.ndarray) -> np.ndarray:
         """h_pin = T^T (qfrc_bias + M_mj Tdot v)."""
         return self.velocity_matrix(q).T @ (qfrc_bias + M_mj @ self.tdot_v(q, v))

@@ -16,9 +16,7 @@ def erd_root() -> Path:
     try:
         import cmeel
 
-        candidates.append(
-            Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix/share/example-robot-data/robots"
-        )
+        candidates.append(Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix/share/example-robot-data/robots")
     except ImportError:
         pass
     for c in candidates:

@@ -70,9 +70,11 @@ def force_envelope(
     pulling while retracting; against the motion the full force is available.
     """
     s = np.asarray(rod_speed_m_s, dtype=float)
-    loss = np.clip(1.0 - (s / speed_max_m_s) ** 2, 0.0, 1.0)
-    upper = np.where(s > 0.0, push_n * loss, push_n)
-    lower = -np.where(s < 0.0, pull_n * loss, pull_n)
+    r = s / speed_max_m_s
+    loss = 1.0 - r * r
+    loss[loss < 0.0] = 0.0
+    upper = push_n * np.where(s > 0.0, loss, 1.0)
+    lower = -pull_n * np.where(s < 0.0, loss, 1.0)
     return lower, upper
 
 
@@ -130,29 +132,104 @@ class CylinderTransmission:
         self.rod_speed_max_m_s = np.full(self.nu, spec.rod_speed_max_m_s)
 
     # -- kinematics (data must hold forward kinematics, frame placements and joint Jacobians) --
+    # Per leg: r = R^T (p_F - p_O) / n in the trunk frame; a unit picks the row of its axis
+    # (h: +x, v: -z). Everything is computed once per leg, never per unit.
+    def _legs(self):
+        if not hasattr(self, "_leg_rows"):
+            legs: dict[tuple[int, int], list[int]] = {}
+            for i in range(self.nu):
+                legs.setdefault((self._hip[i], self._foot[i]), []).append(i)
+            self._leg_rows = list(legs.items())
+        return self._leg_rows
+
     def strokes(self, data) -> np.ndarray:
         """Kinematic strokes s (m), from ``data`` after ``framesForwardKinematics``."""
         R = data.oMf[self._trunk].rotation
         out = np.empty(self.nu)
-        for i in range(self.nu):
-            d = data.oMf[self._foot[i]].translation - data.oMf[self._hip[i]].translation
-            out[i] = self._axis[i] @ (R.T @ d) / self.n
+        for (hip, foot), units in self._legs():
+            r = R.T @ (data.oMf[foot].translation - data.oMf[hip].translation)
+            for i in units:
+                out[i] = self._axis[i] @ r / self.n
         return out
 
     def stroke_jacobian(self, model, data) -> np.ndarray:
         """ds/dq (nu x nv) from ``data`` after ``computeJointJacobians`` + ``updateFramePlacements``."""
         pin = self._pin
+        lwa = pin.LOCAL_WORLD_ALIGNED
         R = data.oMf[self._trunk].rotation
+        Jw = pin.getFrameJacobian(model, data, self._trunk, lwa)[3:]
         out = np.empty((self.nu, self.nv))
-        for i in range(self.nu):
-            Jf = pin.getFrameJacobian(model, data, self._foot[i], pin.LOCAL_WORLD_ALIGNED)[:3]
-            Jo = pin.getFrameJacobian(model, data, self._hip[i], pin.LOCAL_WORLD_ALIGNED)[:3]
-            d = data.oMf[self._foot[i]].translation - data.oMf[self._hip[i]].translation
-            # d/dt (R^T d) = R^T (d_dot - omega x d); omega = trunk angular velocity (world)
-            Jw = pin.getFrameJacobian(model, data, self._trunk, pin.LOCAL_WORLD_ALIGNED)[3:]
+        for (hip, foot), units in self._legs():
+            Jf = pin.getFrameJacobian(model, data, foot, lwa)[:3]
+            Jo = pin.getFrameJacobian(model, data, hip, lwa)[:3]
+            d = data.oMf[foot].translation - data.oMf[hip].translation
+            # d/dt (R^T d) = R^T (d_dot - omega x d) = R^T (d_dot + [d]x omega)
             rel = R.T @ (Jf - Jo + _skew(d) @ Jw)
-            out[i] = self._axis[i] @ rel / self.n
+            for i in units:
+                out[i] = self._axis[i] @ rel / self.n
         return out
+
+    def stroke_drift(self, model, data, v: np.ndarray) -> np.ndarray:
+        """The velocity-product part of the stroke acceleration, s_ddot = (ds/dq) a + drift.
+
+        Needs ``data`` after ``forwardKinematics(q, v, 0)`` and ``updateFramePlacements``. With
+        r = R^T d, d = p_F - p_O: r_ddot = R^T (d_ddot - alpha x d - 2 w x d_dot + w x (w x d)).
+        """
+        pin = self._pin
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        R = data.oMf[self._trunk].rotation
+        w = pin.getFrameVelocity(model, data, self._trunk, lwa).angular
+        alpha = pin.getFrameClassicalAcceleration(model, data, self._trunk, lwa).angular
+        out = np.empty(self.nu)
+        for (hip, foot), units in self._legs():
+            d = data.oMf[foot].translation - data.oMf[hip].translation
+            dd = (
+                pin.getFrameVelocity(model, data, foot, lwa).linear - pin.getFrameVelocity(model, data, hip, lwa).linear
+            )
+            ddd = (
+                pin.getFrameClassicalAcceleration(model, data, foot, lwa).linear
+                - pin.getFrameClassicalAcceleration(model, data, hip, lwa).linear
+            )
+            r_dd = R.T @ (ddd - _cross(alpha, d) - 2.0 * _cross(w, dd) + _cross(w, _cross(w, d)))
+            for i in units:
+                out[i] = self._axis[i] @ r_dd / self.n
+        return out
+
+    def bind_feet(self, model, feet: tuple[str, ...]) -> None:
+        """Prepare :meth:`from_frames` for a robot whose feet (in this order) are ``feet``."""
+        import pinocchio as pin
+
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, pin.neutral(model))
+        oMt = data.oMf[self._trunk]
+        self._unit_foot = np.array([feet.index(model.frames[f].name) for f in self._foot])
+        self._hip_in_trunk = np.array([(oMt.inverse() * data.oMf[h]).translation for h in self._hip])
+        self._axis_over_n = self._axis / self.n
+
+    def from_frames(
+        self, R, p_trunk, w_trunk, alpha0_trunk, J_trunk, p_feet, v_trunk_lin, acc0_trunk_lin, J_feet, v_feet, acc0_feet
+    ):
+        """Strokes, ds/dq and stroke drift of all units at once from trunk and foot kinematics that a
+        controller has already computed (world-aligned; ``acc0`` = classical accelerations at a = 0).
+
+        The hip pivot is fixed on the trunk, so with e = p_F - p_T: r = R^T e - c_O,
+        dr/dt = R^T (e_dot - w x e), and the drift of r_ddot is R^T (e_ddot0 - alpha0 x e - 2 w x e_dot
+        + w x (w x e)). Call :meth:`bind_feet` once first.
+        """
+        k = self._unit_foot
+        e = p_feet[k] - p_trunk  # (nu, 3)
+        e_dot = v_feet[k] - v_trunk_lin
+        e_dd0 = acc0_feet[k] - acc0_trunk_lin
+        ax = self._axis_over_n @ R.T  # (nu, 3): axis in world / n
+        s = np.einsum("ij,ij->i", ax, e) - np.einsum("ij,ij->i", self._axis_over_n, self._hip_in_trunk)
+        # J_rel = J_F - J_T,lin + [e]x J_w  (rows projected on the unit axes)
+        Jw = J_trunk[3:]
+        cross_rows = _cross_rows(e, ax)  # ax . (e x w) = -(e x ax) . w
+        J = np.einsum("ij,ijk->ik", ax, J_feet[k]) - ax @ J_trunk[:3] - cross_rows @ Jw
+        Wt = _skew(w_trunk).T  # rows: x @ [w]x^T = w x x
+        drift_vec = e_dd0 - e @ _skew(alpha0_trunk).T - 2.0 * (e_dot @ Wt) + (e @ Wt) @ Wt
+        drift = np.einsum("ij,ij->i", ax, drift_vec)
+        return s, J, drift
 
     def rod_speeds(self, model, data, v: np.ndarray) -> np.ndarray:
         return self.stroke_jacobian(model, data) @ v
@@ -173,6 +250,20 @@ class CylinderTransmission:
     def force_bounds(self, rod_speed_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force-velocity envelope at the measured rod speeds."""
         return force_envelope(rod_speed_m_s, self.force_max_n, -self.force_min_n, self.rod_speed_max_m_s)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~10x more for single vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of two (k, 3) arrays."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def _skew(w: np.ndarray) -> np.ndarray:

@@ -27,9 +27,7 @@ def load(name: str, root: str = "planar") -> Robot:
     _check_actuators(desc, actuation, mj_model)
     for frame in (*desc.feet, *desc.hips, desc.trunk):
         if not model.existFrame(frame):
-            raise RobotError(
-                f"{desc.urdf()}: frame {frame!r} named by the description of {name!r} is missing"
-            )
+            raise RobotError(f"{desc.urdf()}: frame {frame!r} named by the description of {name!r} is missing")
     robot = Robot(
         description=desc,
         root=root,
@@ -66,9 +64,7 @@ def pin_model(urdf: Path, root: str):
         ET.parse(urdf)
         return pin.buildModelFromUrdf(str(urdf), joint)
     except (ET.ParseError, ValueError, RuntimeError) as exc:
-        raise RobotError(
-            f"{urdf}: malformed URDF ({str(exc).splitlines()[0] if str(exc) else exc})"
-        ) from None
+        raise RobotError(f"{urdf}: malformed URDF ({str(exc).splitlines()[0] if str(exc) else exc})") from None
 
 
 def mj_model_for(desc: RobotDescription, root: str):
@@ -161,9 +157,7 @@ def _spec_from_urdf(desc: RobotDescription, urdf: Path):
     trunk = spec.body(desc.trunk)
     if trunk is None:
         raise RobotError(f"{urdf}: no link {desc.trunk!r}")
-    trunk.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.5 * s for s in desc.trunk_box_m], rgba=[0.7, 0.45, 0.2, 1]
-    )
+    trunk.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.5 * s for s in desc.trunk_box_m], rgba=[0.7, 0.45, 0.2, 1])
     for name in desc.feet:
         body = spec.body(name)
         if body is None:

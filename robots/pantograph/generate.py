@@ -111,8 +111,7 @@ def mjcf_robot(p: PantographParams = PARAMS) -> str:
         '  <compiler angle="radian" autolimits="true" inertiafromgeom="false" fusestatic="false" '
         'balanceinertia="false"/>',
         "  <default>",
-        '    <default class="link"><geom type="capsule" contype="0" conaffinity="0" rgba="0.25 0.3 0.35 1"/>'
-        "</default>",
+        '    <default class="link"><geom type="capsule" contype="0" conaffinity="0" rgba="0.25 0.3 0.35 1"/></default>',
         f'    <default class="foot"><geom type="sphere" size="{_f(leg.foot_radius_m)}" '
         f'friction="{_f(leg.friction)} 0.005 0.0001" condim="3" '
         f'solref="{_v(p.contact_solref)}" solimp="{_v(p.contact_solimp)}" rgba="0.1 0.1 0.1 1"/></default>',
@@ -135,8 +134,7 @@ def mjcf_robot(p: PantographParams = PARAMS) -> str:
             f'        <joint name="{name}_hip" axis="0 1 0" range="{_v(leg.hip_range_rad)}"/>',
             f'        <inertial pos="0 0 {_f(-leg.thigh_com_from_hip_m)}" mass="{_f(leg.thigh_mass_kg)}" '
             f'diaginertia="{_v(ith)}"/>',
-            f'        <geom class="link" fromto="0 0 0 0 0 {_f(-leg.thigh_length_m)}" '
-            f'size="{_f(leg.link_radius_m)}"/>',
+            f'        <geom class="link" fromto="0 0 0 0 0 {_f(-leg.thigh_length_m)}" size="{_f(leg.link_radius_m)}"/>',
             f'        <body name="{name}_shank" pos="0 0 {_f(-leg.thigh_length_m)}">',
             f'          <joint name="{name}_knee" axis="0 1 0" range="{_v(leg.knee_range_rad)}"/>',
             f'          <inertial pos="0 0 {_f(-leg.shank_com_from_knee_m)}" mass="{_f(leg.shank_mass_kg)}" '

@@ -1,0 +1,54 @@
+"""The controller's per-tick kinematics agree with the tested reference implementations."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import ROBOT_ROOTS, random_state
+
+from wbc.context import TickTerms
+
+
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_tick_terms_match_reference_computations(load_robot, name, root):
+    robot = load_robot(name, root)
+    terms = TickTerms(robot)
+    rng = np.random.default_rng(7)
+    data = robot.model.createData()
+    for _ in range(20):
+        q, v = random_state(robot, rng)
+        terms.update(q, v)
+        M = pin.crba(robot.model, data, q)
+        assert np.allclose(terms.M, np.triu(M) + np.triu(M, 1).T, atol=1e-10)
+        assert np.allclose(terms.h, pin.nonLinearEffects(robot.model, data, q, v), atol=1e-9)
+        assert np.allclose(terms.B, robot.actuation_matrix(q, robot.update_kinematics(q, data)), atol=1e-10)
+        assert np.allclose(terms.p_feet, robot.foot_positions(q, data), atol=1e-12)
+        if terms.has_strokes:
+            t = robot.actuation.transmission
+            robot.update_kinematics(q, data)
+            assert np.allclose(terms.strokes, t.strokes(data), atol=1e-12)
+
+
+@pytest.mark.parametrize("root", ["planar", "free"])
+def test_stroke_drift_is_the_second_derivative_at_zero_acceleration(load_robot, root):
+    """s(q (+) v t) follows a = 0; its second time derivative at t = 0 is the drift term."""
+    robot = load_robot("pantograph", root)
+    terms = TickTerms(robot)
+    t = robot.actuation.transmission
+    data = robot.model.createData()
+    rng = np.random.default_rng(8)
+    h = 1e-4
+    for _ in range(20):
+        q, v = random_state(robot, rng)
+        terms.update(q, v)
+
+        def s_at(dt, q=q, v=v):
+            qq = pin.integrate(robot.model, q, v * dt)
+            pin.framesForwardKinematics(robot.model, data, qq)
+            return t.strokes(data)
+
+        fd = (s_at(h) - 2 * s_at(0.0) + s_at(-h)) / h**2
+        assert np.allclose(terms.stroke_drift, fd, rtol=1e-5, atol=1e-5 * (1 + np.abs(fd).max()))
+        # the slower per-leg implementation agrees
+        pin.forwardKinematics(robot.model, data, q, v, np.zeros(robot.nv))
+        pin.updateFramePlacements(robot.model, data)
+        assert np.allclose(t.stroke_drift(robot.model, data, v), terms.stroke_drift, atol=1e-9)
