@@ -27,6 +27,9 @@ class Equality:
 
 
 class Inequality:
+    #: C does not change across ticks (only the bounds do)
+    constant_matrix = False
+
     def __init__(self, layout: Layout, rows: int) -> None:
         self.layout = layout
         self.C = np.zeros((rows, layout.n))
@@ -55,44 +58,57 @@ class Dynamics(Equality):
 class ContactState(Equality):
     """Three rows per foot. Stance: the foot does not accelerate, J a + Jdot v = -kd v_foot (drift
     correction). Swing: its force is zero. A direction in which the foot cannot move at all (a
-    zero Jacobian row, e.g. sideways on rails) takes the force row instead, so no row is empty."""
+    structurally zero Jacobian row, e.g. sideways on rails) takes the force row instead, so no row is
+    empty."""
 
-    def __init__(self, layout: Layout, kd: float = 50.0) -> None:
+    def __init__(
+        self, layout: Layout, kd: float = 50.0, fixed_directions: np.ndarray | None = None, rank_deficient: bool = False
+    ) -> None:
         super().__init__(layout, 3 * layout.nf)
         self.kd = kd
+        #: (nf, 3) bool: world directions in which a foot cannot move (zero Jacobian row)
+        self.fixed = np.zeros((layout.nf, 3), dtype=bool) if fixed_directions is None else fixed_directions
+        #: stance Jacobians that can lose rank (legs without abduction): project the right-hand side
+        self.rank_deficient = rank_deficient
+        self._contact = None
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
         L = self.layout
         A, b = self.A, self.b
-        A[:] = 0.0
-        for i in range(L.nf):
-            r0 = 3 * i
-            f0 = L.nv + 3 * i
-            if ref.contact[i]:
-                J = terms.J_feet[i]
-                b[r0 : r0 + 3] = -terms.dJv_feet[i] - self.kd * terms.v_feet[i]
+        contact = ref.contact
+        if self._contact is None or np.any(contact != self._contact):  # structure changes at events only
+            A[:] = 0.0
+            for i in range(L.nf):
+                r0, f0 = 3 * i, L.nv + 3 * i
                 for k in range(3):
-                    if np.abs(J[k]).max() > 1e-12:
-                        A[r0 + k, L.a] = J[k]
-                    else:
+                    if not contact[i] or self.fixed[i, k]:
                         A[r0 + k, f0 + k] = 1.0
-                        b[r0 + k] = 0.0
-            else:
-                A[r0 : r0 + 3, f0 : f0 + 3] = np.eye(3)
-                b[r0 : r0 + 3] = 0.0
-        # Stance Jacobians can be rank deficient (legs without abduction: the feet's lateral motion
-        # is the trunk's, 4 rows on 3 trunk DoF). A measured velocity with a little slip then makes the
-        # rows inconsistent; keep only the part of the right-hand side that J can produce.
-        rows = np.flatnonzero(np.any(A[:, L.a] != 0.0, axis=1))
-        if rows.size:
-            Jc = A[rows, L.a]
-            sol, *_ = np.linalg.lstsq(Jc, b[rows], rcond=1e-10)
-            b[rows] = Jc @ sol
+            self._contact = contact.copy()
+            self._rows = np.array(
+                [3 * i + k for i in range(L.nf) for k in range(3) if contact[i] and not self.fixed[i, k]], dtype=int
+            )
+            self._feet = np.array([i for i in range(L.nf) if contact[i]], dtype=int)
+        b[:] = 0.0
+        rows = self._rows
+        if rows.size == 0:
+            return
+        J = terms.J_feet.reshape(-1, L.nv)[rows]
+        rhs = (-terms.dJv_feet - self.kd * terms.v_feet).reshape(-1)[rows]
+        if self.rank_deficient:
+            # A measured velocity with a little slip makes rank-deficient rows inconsistent; keep the
+            # part of the right-hand side that J can produce (damped least-squares projection).
+            G = J @ J.T
+            G[np.diag_indices_from(G)] += 1e-9 * (1.0 + np.trace(G))
+            rhs = J @ (J.T @ np.linalg.solve(G, rhs))
+        A[rows, L.a] = J
+        b[rows] = rhs
 
 
 class FrictionPyramid(Inequality):
     """|f_x|, |f_y| <= mu f_z (4 rows per foot) and f_min <= f_z <= f_max in stance (swing forces are
     held at zero by :class:`ContactState`)."""
+
+    constant_matrix = True
 
     def __init__(self, layout: Layout, mu: float, f_min_n: float, f_max_n: float) -> None:
         super().__init__(layout, 5 * layout.nf)
@@ -116,6 +132,8 @@ class FrictionPyramid(Inequality):
 
 class ActuatorForces(Inequality):
     """Actuator force limits, for cylinders the force-velocity envelope at the measured rod speed."""
+
+    constant_matrix = True
 
     def __init__(self, layout: Layout) -> None:
         super().__init__(layout, layout.nu)

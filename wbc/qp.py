@@ -60,6 +60,29 @@ class WbcSolution:
     assemble_us: float
 
 
+def contact_structure(robot: Robot, samples: int = 3) -> tuple[np.ndarray, bool]:
+    """Which world directions each foot can never move in (zero Jacobian rows at random states), and
+    whether the four stance feet's Jacobian is rank deficient (e.g. legs without abduction)."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(0)
+    moving = np.zeros((len(robot.feet), 3), dtype=bool)
+    deficient = False
+    for _ in range(samples):
+        q = robot.q_standing.copy()
+        nr = robot.state_map.n_root_q
+        q[nr:] += rng.normal(scale=0.1, size=model.nq - nr)
+        robot.update_kinematics(q, data)
+        J = np.array(
+            [pin.getFrameJacobian(model, data, model.getFrameId(f), pin.LOCAL_WORLD_ALIGNED)[:3] for f in robot.feet]
+        )
+        moving |= np.abs(J).max(axis=2) > 1e-12
+        rows = J.reshape(-1, model.nv)[moving.reshape(-1)]
+        deficient |= np.linalg.matrix_rank(rows) < rows.shape[0]
+    return ~moving, bool(deficient)
+
+
 class WholeBodyQP:
     def __init__(self, robot: Robot, config: WbcConfig | None = None) -> None:
         import proxsuite
@@ -86,7 +109,8 @@ class WholeBodyQP:
             PostureTask(L, robot.state_map.n_root_v, weight=cfg.posture_weight),
             RegularisationTask(L, cfg.regularisation / self.D),
         ]
-        self.equalities = [Dynamics(L), ContactState(L, cfg.stance_drift_kd)]
+        fixed, deficient = contact_structure(robot)
+        self.equalities = [Dynamics(L), ContactState(L, cfg.stance_drift_kd, fixed, deficient)]
         self.inequalities = [
             FrictionPyramid(L, mu, cfg.normal_force_min_n, cfg.normal_force_max_fraction_of_weight * weight),
             ActuatorForces(L),
@@ -103,8 +127,17 @@ class WholeBodyQP:
         self.C = np.zeros((self.n_in, self.n))
         self.l = np.zeros(self.n_in)
         self.u = np.zeros(self.n_in)
+        r = 0
+        for c in self.inequalities:  # constant rows are scaled once
+            k = c.C.shape[0]
+            self.C[r : r + k] = c.C * self.D
+            r += k
+        self._diag = np.zeros(self.n)
+        self._di = np.diag_indices(self.n)
+        self._DD = np.outer(self.D, self.D)
         self.terms = TickTerms(robot)
         self._qp = None
+        self.retries = 0  # cold re-solves after a failed warm-started one
         self.last_solution: WbcSolution | None = None
 
     # -- build --
@@ -118,63 +151,87 @@ class WholeBodyQP:
         H, g = self.H, self.g
         H[:] = 0.0
         g[:] = 0.0
+        diag = self._diag
+        diag[:] = 0.0
         for task in self.tasks:
             task.update(terms, ref)
-            WA = task.A * task.w[:, None]
-            H += WA.T @ WA
-            g -= WA.T @ (task.w * task.b)
-        H *= D[:, None]
-        H *= D[None, :]
+            c = task.cols
+            w2 = task.w * task.w
+            if task.diagonal:
+                diag[c] += w2
+                g[c] -= w2 * task.b
+            else:
+                WA = task.A * w2[:, None]
+                H[c, c] += task.A.T @ WA
+                g[c] -= WA.T @ task.b
+        H[self._di] += diag
+        H *= self._DD
         g *= D
         r = 0
         for c in self.equalities:
             c.update(terms, ref)
             k = c.A.shape[0]
-            self.A[r : r + k] = c.A * D
+            np.multiply(c.A, D, out=self.A[r : r + k])
             self.b[r : r + k] = c.b
             r += k
         r = 0
         for c in self.inequalities:
             c.update(terms, ref)
             k = c.C.shape[0]
-            self.C[r : r + k] = c.C * D
+            if not c.constant_matrix:
+                np.multiply(c.C, D, out=self.C[r : r + k])
             self.l[r : r + k] = c.l
             self.u[r : r + k] = c.u
             r += k
 
     # -- solve --
-    def solve(self, warm_start: bool = True) -> WbcSolution:
+    def _new_solver(self, warm_start: bool):
         px = self._proxsuite.proxqp
+        qp = px.dense.QP(self.n, self.n_eq, self.n_in)
+        st = qp.settings
+        st.eps_abs = self.config.eps_abs
+        st.eps_rel = 0.0
+        st.max_iter = self.config.max_iter
+        st.verbose = False
+        # the default infeasibility thresholds (1e-4) give false "primal infeasible" verdicts on
+        # these well-scaled but degenerate (swing feet: many active bounds) problems
+        st.eps_primal_inf = 1e-9
+        st.eps_dual_inf = 1e-9
+        st.initial_guess = (
+            px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT if warm_start else px.InitialGuess.NO_INITIAL_GUESS
+        )
+        qp.init(self.H, self.g, self.A, self.b, self.C, self.l, self.u)
+        return qp
+
+    def solve(self, warm_start: bool = True) -> WbcSolution:
+        """Warm-started update of the persistent solver (the preconditioner is kept: recomputing it
+        costs ~20x a solve). If that fails, one cold solve with a fresh preconditioner follows."""
         t0 = time.perf_counter()
         if self._qp is None or not warm_start:
-            qp = px.dense.QP(self.n, self.n_eq, self.n_in)
-            qp.settings.eps_abs = self.config.eps_abs
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.config.max_iter
-            # the default infeasibility thresholds (1e-4) give false "primal infeasible" verdicts on
-            # these well-scaled but degenerate (swing feet: many active bounds) problems
-            qp.settings.eps_primal_inf = 1e-9
-            qp.settings.eps_dual_inf = 1e-9
-            qp.settings.verbose = False
-            qp.settings.initial_guess = (
-                px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT if warm_start else px.InitialGuess.NO_INITIAL_GUESS
-            )
-            qp.init(self.H, self.g, self.A, self.b, self.C, self.l, self.u)
-            self._qp = qp
+            self._qp = self._new_solver(warm_start)
         else:
-            self._qp.update(self.H, self.g, self.A, self.b, self.C, self.l, self.u, update_preconditioner=True)
+            self._qp.update(self.H, self.g, self.A, self.b, self.C, self.l, self.u)
         self._qp.solve()
+        ok, status = self._status()
+        if not ok and warm_start:
+            self.retries += 1
+            self._qp = self._new_solver(warm_start=True)
+            self._qp.solve()
+            ok, status = self._status()
         solve_us = (time.perf_counter() - t0) * 1e6
         res = self._qp.results
         x = res.x * self.D
         a, f, u = self.layout.split(x)
-        status = str(res.info.status).split(".")[-1]
-        ok = status == "PROXQP_SOLVED" and bool(np.all(np.isfinite(x)))
         sol = WbcSolution(a.copy(), f.copy(), u.copy(), ok, status, int(res.info.iter), solve_us, 0.0)
         if not ok:
             self._qp = None  # the next tick starts cold
         self.last_solution = sol
         return sol
+
+    def _status(self) -> tuple[bool, str]:
+        res = self._qp.results
+        status = str(res.info.status).split(".")[-1]
+        return status == "PROXQP_SOLVED" and bool(np.all(np.isfinite(res.x))), status
 
     def step(self, q: np.ndarray, v: np.ndarray, ref: WbcReference) -> WbcSolution:
         t0 = time.perf_counter()

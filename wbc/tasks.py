@@ -8,6 +8,7 @@ error asks for zero correction.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,21 +20,26 @@ from wbc.reference import WbcReference
 
 def rotation_error(R: np.ndarray, R_ref: np.ndarray) -> np.ndarray:
     """World-frame rotation vector of R R_ref^T (log map), zero when R == R_ref."""
-    E = R @ R_ref.T
-    cos = np.clip(0.5 * (np.trace(E) - 1.0), -1.0, 1.0)
-    angle = np.arccos(cos)
-    w = 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-    if angle < 1e-9:
-        return w
-    return w * angle / np.sin(angle)
+    E = (R @ R_ref.T).tolist()
+    cos = min(1.0, max(-1.0, 0.5 * (E[0][0] + E[1][1] + E[2][2] - 1.0)))
+    angle = math.acos(cos)
+    scale = 0.5 if angle < 1e-9 else 0.5 * angle / math.sin(angle)
+    return np.array([E[2][1] - E[1][2], E[0][2] - E[2][0], E[1][0] - E[0][1]]) * scale
 
 
 class Task:
-    """Base: ``self.A``, ``self.b``, ``self.w`` are buffers that ``update`` fills each tick."""
+    """Base: ``self.A``, ``self.b``, ``self.w`` are buffers that ``update`` fills each tick.
 
-    def __init__(self, layout: Layout, rows: int) -> None:
+    ``A`` spans only the columns ``self.cols`` (a slice of x); a task whose A is the identity on its
+    columns sets ``diagonal = True`` and leaves ``A`` empty (its cost is added to the diagonal)."""
+
+    diagonal = False
+
+    def __init__(self, layout: Layout, rows: int, cols: slice | None = None) -> None:
         self.layout = layout
-        self.A = np.zeros((rows, layout.n))
+        self.cols = cols if cols is not None else slice(0, layout.n)
+        width = self.cols.stop - self.cols.start
+        self.A = np.zeros((0 if self.diagonal else rows, width))
         self.b = np.zeros(rows)
         self.w = np.ones(rows)
 
@@ -54,7 +60,7 @@ class TrunkTask(Task):
     """Trunk accelerations (world-aligned linear and angular) = reference + PD feedback."""
 
     def __init__(self, layout: Layout, gains: TrunkGains, planar: bool) -> None:
-        super().__init__(layout, 6)
+        super().__init__(layout, 6, layout.a)
         self.kp = np.array(gains.kp)
         self.kd = np.array(gains.kd)
         w = np.array(gains.weight, dtype=float)
@@ -67,7 +73,7 @@ class TrunkTask(Task):
         e[:3] = ref.trunk_position_m - terms.trunk_position
         e[3:] = -rotation_error(terms.trunk_rotation, ref.trunk_rotation)
         de = ref.trunk_velocity - terms.trunk_velocity
-        self.A[:, self.layout.a] = terms.J_trunk
+        self.A[:] = terms.J_trunk
         self.b[:] = ref.trunk_acceleration + self.kp * e + self.kd * de - terms.dJv_trunk
 
 
@@ -75,30 +81,27 @@ class SwingFootTask(Task):
     """Swing feet follow their targets: J a + Jdot v = a_ref + kp (p_ref - p) + kd (v_ref - v)."""
 
     def __init__(self, layout: Layout, kp: float = 400.0, kd: float = 40.0, weight: float = 3.0) -> None:
-        super().__init__(layout, 3 * layout.nf)
+        super().__init__(layout, 3 * layout.nf, layout.a)
         self.kp, self.kd, self.weight = kp, kd, weight
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
-        a = self.layout.a
-        for i in range(self.layout.nf):
-            r = slice(3 * i, 3 * i + 3)
-            swing = not ref.contact[i]
-            self.w[r] = self.weight if swing else 0.0
-            self.A[r, a] = terms.J_feet[i]
-            self.b[r] = (
-                ref.feet_acceleration[i]
-                + self.kp * (ref.feet_position_m[i] - terms.p_feet[i])
-                + self.kd * (ref.feet_velocity[i] - terms.v_feet[i])
-                - terms.dJv_feet[i]
-            )
+        self.w[:] = np.repeat(np.where(ref.contact, 0.0, self.weight), 3)
+        self.A[:] = terms.J_feet.reshape(-1, self.layout.nv)
+        self.b[:] = (
+            ref.feet_acceleration
+            + self.kp * (ref.feet_position_m - terms.p_feet)
+            + self.kd * (ref.feet_velocity - terms.v_feet)
+            - terms.dJv_feet
+        ).reshape(-1)
 
 
 class ContactForceTask(Task):
     """Stance forces follow the reference forces (template or OCP)."""
 
+    diagonal = True
+
     def __init__(self, layout: Layout, weight: float = 1.0) -> None:
-        super().__init__(layout, 3 * layout.nf)
-        self.A[:, layout.f] = np.eye(3 * layout.nf)
+        super().__init__(layout, 3 * layout.nf, layout.f)
         self.w[:] = weight
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
@@ -106,13 +109,14 @@ class ContactForceTask(Task):
 
 
 class PostureTask(Task):
+    diagonal = True
+
     """Joint accelerations toward a posture (weak; holds joints the other tasks leave free)."""
 
     def __init__(self, layout: Layout, n_root_v: int, kp: float = 100.0, kd: float = 20.0, weight: float = 0.1):
         nj = layout.nv - n_root_v
-        super().__init__(layout, nj)
+        super().__init__(layout, nj, slice(n_root_v, layout.nv))
         self.n_root_v = n_root_v
-        self.A[:, n_root_v : layout.nv] = np.eye(nj)
         self.kp, self.kd, self.weight = kp, kd, weight
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
@@ -129,9 +133,10 @@ class PostureTask(Task):
 class RegularisationTask(Task):
     """Small weights on every variable (scaled to their magnitudes) so the QP is strictly convex."""
 
+    diagonal = True
+
     def __init__(self, layout: Layout, weights: np.ndarray) -> None:
         super().__init__(layout, layout.n)
-        self.A[:] = np.eye(layout.n)
         self.w[:] = weights
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:

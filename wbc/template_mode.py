@@ -1,0 +1,174 @@
+"""Template mode: the paper's controllers and state machines run on the measured full-body state.
+
+Every tick the full robot is measured as its template: CoM (x, z), trunk pitch and their rates, and
+per template leg (a virtual leg = the mean of its robot legs: the bound's front leg is FL+FR) the
+hip-to-foot length and angle relative to the body, with their rates. Contact events come from the
+feet: a template leg touches down when its first robot foot does; it lifts off when its commanded
+axial force is gone while the leg lengthens, or at its maximum length (the template's own lift-off
+conditions). The controller's leg commands become the QP's reference: stance legs give ground forces
+``F u + (tau / l) n`` shared by their feet, swing legs give foot targets from the desired leg angle
+and length.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from ocp.templates.controller import LIFTOFF, TOUCHDOWN, LegMeasurement, MeasuredState, PhaseEvent, TemplateController
+from robots.robot import Robot
+from wbc.controller import ReferenceSource
+from wbc.reference import WbcReference
+
+
+class TemplateMode(ReferenceSource):
+    def __init__(
+        self,
+        robot: Robot,
+        template_model,
+        speed_setpoint: Callable[[float], float],
+        min_swing_s: float = 0.04,
+        min_stance_s: float = 0.02,
+    ) -> None:
+        self.robot = robot
+        self.model = template_model
+        self.controller = TemplateController(template_model)
+        self.speed_setpoint = speed_setpoint
+        self.min_swing_s, self.min_stance_s = min_swing_s, min_stance_s
+        feet = list(robot.feet)
+        legs_of = template_model.robot_legs or {}
+        order = ("FL", "FR", "HL", "HR")
+        #: per template leg: indices of its robot feet
+        self.groups = [[order.index(r) for r in legs_of.get(leg.name, ())] for leg in template_model.legs]
+        if any(not g for g in self.groups):
+            raise ValueError(f"template {template_model.name!r} has no robot legs for every leg: {legs_of}")
+        self.hip_ids = [robot.model.getFrameId(h) for h in robot.hip_frames]
+        self.n_legs = len(template_model.legs)
+        self.meas = MeasuredState(
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, legs=[LegMeasurement() for _ in range(self.n_legs)]
+        )
+        self.in_stance = [False] * self.n_legs
+        self.t_switch = [0.0] * self.n_legs
+        self.ref = WbcReference(contact=np.zeros(len(feet), dtype=bool))
+        self.ref.joint_positions = robot.q_standing[robot.state_map.n_root_q :].copy()
+        self.events_log: list[PhaseEvent] = []
+        self.commands = None
+        self._hip_p = np.zeros((4, 3))
+        self._hip_v = np.zeros((4, 3))
+
+    # -- measurement --
+    def _measure(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
+        data = terms.data
+        com, vcom = data.com[0], data.vcom[0]
+        R = terms.trunk_rotation
+        pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
+        w = terms.trunk_velocity[3:]
+        m = self.meas
+        m.t, m.x, m.z, m.pitch = t, float(com[0]), float(com[2]), pitch
+        m.vx, m.vz, m.pitch_rate = float(vcom[0]), float(vcom[2]), float(w[1])
+        pt, vt = terms.trunk_position, terms.trunk_velocity[:3]
+        for k, hid in enumerate(self.hip_ids):
+            p = data.oMf[hid].translation
+            self._hip_p[k] = p
+            r = p - pt
+            self._hip_v[k] = vt + np.array(
+                [w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]]
+            )
+        for j, group in enumerate(self.groups):
+            hp = self._hip_p[group].mean(axis=0)
+            hv = self._hip_v[group].mean(axis=0)
+            fp = terms.p_feet[group].mean(axis=0)
+            fv = terms.v_feet[group].mean(axis=0)
+            dx, dz = fp[0] - hp[0], fp[2] - hp[2]
+            ddx, ddz = fv[0] - hv[0], fv[2] - hv[2]
+            l2 = dx * dx + dz * dz
+            l = math.sqrt(l2)
+            phi = math.atan2(dx, -dz)
+            lm = m.legs[j]
+            lm.contact = bool(contact[group].any())
+            lm.length_m = l
+            lm.length_rate_m_s = (dx * ddx + dz * ddz) / l
+            lm.angle_body_rad = phi + pitch
+            lm.angle_rate_rad_s = (-dz * ddx + dx * ddz) / l2 + m.pitch_rate
+        return m
+
+    # -- events --
+    def _events(self, t: float, meas: MeasuredState) -> list[PhaseEvent]:
+        events = []
+        cmds = self.commands
+        for j, lm in enumerate(meas.legs):
+            since = t - self.t_switch[j]
+            if not self.in_stance[j]:
+                if lm.contact and since >= self.min_swing_s:
+                    events.append(PhaseEvent(t, j, TOUCHDOWN))
+            else:
+                leg = self.model.legs[j]
+                gone = cmds is not None and cmds[j].axial_force_n <= 0.0 and lm.length_rate_m_s > 0.0
+                if since >= self.min_stance_s and (gone or lm.length_m >= leg.max_length_m):
+                    events.append(PhaseEvent(t, j, LIFTOFF))
+        for e in events:
+            self.in_stance[e.leg] = e.kind == TOUCHDOWN
+            self.t_switch[e.leg] = t
+        self.events_log.extend(events)
+        return events
+
+    def reset(self, t, q, v) -> None:
+        pass  # the first reference() call resets the controller on the measured state
+
+    def reference(self, t: float, q, v, terms, contact: np.ndarray) -> WbcReference:
+        meas = self._measure(t, terms, contact)
+        if self.commands is None:
+            self.controller.reset(meas)
+            for j, lm in enumerate(meas.legs):
+                self.in_stance[j] = lm.contact
+                self.t_switch[j] = t
+            events = []
+        else:
+            events = self._events(t, meas)
+        self.commands = self.controller.update(meas, events, self.speed_setpoint(t))
+        return self._to_reference(meas, terms, contact)
+
+    def tick_info(self) -> dict:
+        m = self.meas
+        return {
+            "template_state": self.controller.state,
+            "leg_length_m": [lm.length_m for lm in m.legs],
+            "leg_angle_rad": [lm.angle_body_rad for lm in m.legs],
+            "speed_setpoint_m_s": self.speed_setpoint(m.t),
+            "com": [m.x, m.z, m.vx, m.vz],
+            "ref_forces_n": self.ref.forces_n.copy(),
+        }
+
+    # -- commands -> QP reference --
+    def _to_reference(self, meas: MeasuredState, terms, contact: np.ndarray) -> WbcReference:
+        ref = self.ref
+        ref.forces_n[:] = 0.0
+        ref.feet_velocity[:] = 0.0
+        r_foot = self.robot.foot_radius_m
+        for j, cmd in enumerate(self.commands):
+            group = self.groups[j]
+            lm = meas.legs[j]
+            if self.in_stance[j]:
+                phi = lm.angle_body_rad - meas.pitch
+                ux, uz = -math.sin(phi), math.cos(phi)  # foot -> hip
+                nx, nz = uz, -ux
+                tau_l = cmd.hip_torque_nm / max(lm.length_m, 1e-3)
+                fx = cmd.axial_force_n * ux + tau_l * nx
+                fz = cmd.axial_force_n * uz + tau_l * nz
+                down = [i for i in group if contact[i]] or group
+                for i in group:
+                    ref.contact[i] = i in down and bool(contact[i])
+                    if ref.contact[i]:
+                        ref.forces_n[i] = (fx / len(down), 0.0, fz / len(down))
+                    else:  # the pair's other foot still landing: aim it at the ground below its hip
+                        ref.feet_position_m[i] = (terms.p_feet[i][0], self._hip_p[i][1], r_foot)
+            else:
+                phi = cmd.angle_body_rad - meas.pitch
+                for i in group:
+                    ref.contact[i] = False
+                    hp = self._hip_p[i]
+                    z = hp[2] - cmd.length_m * math.cos(phi)
+                    ref.feet_position_m[i] = (hp[0] + cmd.length_m * math.sin(phi), hp[1], max(z, r_foot))
+        return ref
