@@ -57,6 +57,8 @@ class TemplateMode(ReferenceSource):
         self.commands = None
         self._hip_p = np.zeros((4, 3))
         self._hip_v = np.zeros((4, 3))
+        self._prev_targets = np.zeros((4, 3))
+        self._t_prev = -1.0
 
     # -- measurement --
     def _measure(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
@@ -145,7 +147,7 @@ class TemplateMode(ReferenceSource):
     def _to_reference(self, meas: MeasuredState, terms, contact: np.ndarray) -> WbcReference:
         ref = self.ref
         ref.forces_n[:] = 0.0
-        ref.feet_velocity[:] = 0.0
+        self._prev_targets[:] = ref.feet_position_m
         r_foot = self.robot.foot_radius_m
         for j, cmd in enumerate(self.commands):
             group = self.groups[j]
@@ -169,6 +171,43 @@ class TemplateMode(ReferenceSource):
                 for i in group:
                     ref.contact[i] = False
                     hp = self._hip_p[i]
+                    # not clamped at the floor: a foot that arrives early presses on and touches down
                     z = hp[2] - cmd.length_m * math.cos(phi)
-                    ref.feet_position_m[i] = (hp[0] + cmd.length_m * math.sin(phi), hp[1], max(z, r_foot))
+                    ref.feet_position_m[i] = (hp[0] + cmd.length_m * math.sin(phi), hp[1], z)
+        # target velocities: the targets move with the hips and the commanded leg angle and length
+        dt = meas.t - self._t_prev
+        if 0.0 < dt < 0.01:
+            ref.feet_velocity[:] = (ref.feet_position_m - self._prev_targets) / dt
+        else:
+            ref.feet_velocity[:] = self._hip_v
+        self._t_prev = meas.t
         return ref
+
+
+def flying_start(robot: Robot, template_model, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The templates' start on the full robot: apex at the height set-point (the template's ground is
+    the foot-sphere centre plane, one foot radius above the floor), the template's initial pitch and
+    pitch rate, forward speed ``speed_m_s``, legs in the standing pose."""
+    import pinocchio as pin
+
+    from ocp.templates.scenario import initial_state
+
+    x0, z0, pitch0, vx0, vz0, w0 = initial_state(template_model, speed_m_s)
+    model, data = robot.model, robot.model.createData()
+    q = robot.q_standing.copy()
+    v = np.zeros(robot.nv)
+    if robot.root == "planar":
+        q[2] = pitch0
+        com = pin.centerOfMass(model, data, q)
+        q[0] += x0 - com[0]
+        q[1] += z0 + robot.foot_radius_m - com[2]
+        v[0], v[1], v[2] = vx0, vz0, w0
+    else:
+        q[3:7] = [0.0, math.sin(pitch0 / 2), 0.0, math.cos(pitch0 / 2)]
+        com = pin.centerOfMass(model, data, q)
+        q[0] += x0 - com[0]
+        q[2] += z0 + robot.foot_radius_m - com[2]
+        R = robot.state_map.base_rotation(q)
+        v[0:3] = R.T @ np.array([vx0, 0.0, vz0])  # local frame
+        v[4] = w0
+    return q, v
