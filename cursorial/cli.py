@@ -7,11 +7,19 @@ purpose (:class:`robots.errors.CursorialError`) become one line on stderr and ex
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import sys
+import os
 
-from robots.errors import CursorialError
+# Before numpy or mujoco are imported: headless rendering works without a display (EGL), and the
+# 1 kHz loop's small matrices must not wake BLAS thread pools (p99 latency grows 10x with them).
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import sys  # noqa: E402
+
+from robots.errors import CursorialError  # noqa: E402
 
 #: subcommand modules, in the order ``cursorial --help`` lists them
 COMMAND_MODULES = (

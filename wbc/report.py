@@ -1,0 +1,168 @@
+"""Summary metrics, paper-style plots (Figures 12 and 14) and offscreen video of a simulation run."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from robots.robot import Robot
+from wbc.sim import SimLog, trunk_tilt
+
+
+def hold_window(profile_name: str, duration_s: float) -> tuple[float, float]:
+    """``paper``: from 5 s after the ramp ends (55 s) to the end; otherwise the second half."""
+    if profile_name == "paper":
+        return (55.0, duration_s) if duration_s >= 60.0 else (0.8 * duration_s, duration_s)
+    return (0.5 * duration_s, duration_s)
+
+
+def summarize(
+    robot: Robot, slog: SimLog, controller, profile_name: str, duration_s: float, speed_fn, touchdown_times: list[float]
+) -> dict:
+    A = slog.arrays()
+    t = A["t"]
+    out: dict = {
+        "robot": robot.name,
+        "root": robot.root,
+        "status": slog.status,
+        "fell": bool(slog.fell or slog.status.startswith("diverged")),
+        "sim_time_s": float(t[-1]) if t.size else 0.0,
+        "wall_s": round(slog.wall_s, 3),
+    }
+    t0, t1 = hold_window(profile_name, duration_s)
+    out["hold_window_s"] = [t0, t1]
+    x = A["q"][:, 0] if t.size else np.zeros(0)
+    # stride-averaged speed between successive touch-downs of the first leg
+    errs = []
+    td = [s for s in touchdown_times if t0 <= s <= t1]
+    if len(td) >= 2:
+        xs = np.interp(td, t, x)
+        for a, b, xa, xb in zip(td[:-1], td[1:], xs[:-1], xs[1:]):
+            errs.append((xb - xa) / (b - a) - 0.5 * (speed_fn(a) + speed_fn(b)))
+    out["strides_in_hold_window"] = len(errs)
+    reached = out["sim_time_s"] >= t1 - 0.01
+    out["speed_rms_error_m_s"] = float(math.sqrt(np.mean(np.square(errs)))) if errs and reached else None
+    if t.size:
+        pitch = np.array([trunk_tilt(robot, q)[0] for q in A["q"]])
+        out["max_abs_pitch_rad"] = float(np.abs(pitch).max())
+        w = (t >= t0) & (t <= t1)
+        out["max_abs_pitch_hold_rad"] = float(np.abs(pitch[w]).max()) if w.any() else None
+        u = A["u"]
+        lim = robot.limits
+        ratio = np.where(u >= 0, u / lim.force_max, u / lim.force_min)
+        out["max_actuator_force_ratio"] = float(ratio.max())
+        vx_world = np.array(
+            [robot.state_map.to_mujoco(q, v)[1][robot.state_map.v_idx[0]] for q, v in zip(A["q"], A["v"])]
+        )
+        out["mean_speed_hold_m_s"] = float(vx_world[w].mean()) if w.any() else None
+    out["qp_failures"] = int(getattr(controller, "failures", 0))
+    times = controller.times.summary() if hasattr(controller, "times") else {}
+    total = times.get("total_us", {"median": None, "p99": None})
+    out["controller_step_us"] = {k: (round(v, 1) if v is not None else None) for k, v in total.items()}
+    out["controller_breakdown_us"] = {k: {kk: round(vv, 1) for kk, vv in v.items()} for k, v in times.items()}
+    out["real_time_factor"] = round(out["sim_time_s"] / slog.wall_s, 3) if slog.wall_s > 0 else None
+    return out
+
+
+def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_names=None) -> None:
+    """Speed (with set-point), trunk height, pitch, leg lengths, ground forces and phases against time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    A = slog.arrays()
+    t = A["t"]
+    if not t.size:
+        return
+    zi = 1 if robot.root == "planar" else 2
+    pitch = np.array([trunk_tilt(robot, q)[0] for q in A["q"]])
+    vx = np.array([robot.state_map.to_mujoco(q, v)[1][robot.state_map.v_idx[0]] for q, v in zip(A["q"], A["v"])])
+    fig, ax = plt.subplots(6, 1, figsize=(10, 13), sharex=True)
+    ax[0].plot(t, vx, lw=0.6, label="trunk forward speed")
+    if speed_fn is not None:
+        ax[0].plot(t, [speed_fn(s) for s in t], "k--", lw=1.0, label="set-point")
+    ax[0].set_ylabel("speed [m/s]")
+    ax[0].legend(loc="upper left", fontsize=8)
+    ax[1].plot(t, A["q"][:, zi], lw=0.6)
+    ax[1].set_ylabel("trunk height [m]")
+    ax[2].plot(t, pitch, lw=0.6)
+    ax[2].set_ylabel("pitch about +y [rad]\n(nose-down +)")
+    if "leg_length_m" in A:
+        L = A["leg_length_m"]
+        for j in range(L.shape[1]):
+            ax[3].plot(t, L[:, j], lw=0.6, label=(leg_names[j] if leg_names else f"leg {j}"))
+        ax[3].legend(loc="upper left", fontsize=8, ncol=4)
+    ax[3].set_ylabel("leg length [m]")
+    F = A["foot_forces"]
+    for i, foot in enumerate(("FL", "FR", "HL", "HR")):
+        ax[4].plot(t, F[:, i, 2], lw=0.6, label=f"{foot} vertical")
+    ax[4].set_ylabel("ground force [N]")
+    ax[4].legend(loc="upper left", fontsize=8, ncol=4)
+    C = A["contact"]
+    for i in range(C.shape[1]):
+        on = C[:, i].astype(bool)
+        ax[5].fill_between(t, i + 0.1, i + 0.9, where=on, step="post", lw=0)
+    ax[5].set_yticks([0.5, 1.5, 2.5, 3.5], ["FL", "FR", "HL", "HR"])
+    ax[5].set_ylabel("stance")
+    ax[5].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+class VideoRecorder:
+    """Observer for :class:`wbc.sim.Simulation` that renders offscreen (``MUJOCO_GL=egl``) at ``fps``."""
+
+    def __init__(self, robot: Robot, fps: int = 30, width: int = 640, height: int = 360) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.fps = fps
+        self.renderer = mujoco.Renderer(robot.mj_model, height, width)
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        self.camera.trackbodyid = robot.mj_model.body(robot.trunk_frame).id
+        self.camera.distance = 3.5 * robot.leg_rest_length_m / 0.6
+        self.camera.azimuth = 90.0
+        self.camera.elevation = -12.0
+        self.frames: list[np.ndarray] = []
+        self._next = 0.0
+
+    def __call__(self, sim, t: float) -> None:
+        if t + 1e-9 >= self._next:
+            self.renderer.update_scene(sim.d, self.camera)
+            self.frames.append(self.renderer.render().copy())
+            self._next += 1.0 / self.fps
+
+    def save(self, path: Path) -> Path:
+        path = Path(path)
+        tmp = path.with_name(path.stem + ".part" + path.suffix)
+        if path.suffix.lower() == ".gif":
+            from PIL import Image
+
+            imgs = [Image.fromarray(f) for f in self.frames]
+            imgs[0].save(tmp, save_all=True, append_images=imgs[1:], duration=int(1000 / self.fps), loop=0)
+        else:
+            try:
+                import imageio_ffmpeg
+            except ImportError:
+                from wbc import WbcError
+
+                raise WbcError(
+                    f"cannot write {path.name}: MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); "
+                    "or give a .gif file"
+                ) from None
+            h, w = self.frames[0].shape[:2]
+            writer = imageio_ffmpeg.write_frames(str(tmp), (w, h), fps=self.fps, macro_block_size=1)
+            writer.send(None)
+            for f in self.frames:
+                writer.send(np.ascontiguousarray(f))
+            writer.close()
+        tmp.replace(path)
+        return path

@@ -1,0 +1,140 @@
+"""One closed-loop run: robot + reference (template or gait file) + controller (QP or baseline) in
+the MuJoCo harness; writes ``log.npz``, ``summary.json``, ``plots.png`` and optionally a video."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from robots.errors import choices_message
+from wbc import WbcError
+
+log = logging.getLogger("cursorial.sim")
+
+GAITS = ("bound", "gallop")
+CONTROLLERS = ("qp", "baseline")
+
+
+@dataclass(frozen=True)
+class SimRequest:
+    gait: str = "bound"
+    robot: str = "pantograph"
+    root: str = "planar"
+    profile: str = "paper"
+    reference: str = "template"  # or a gait file path
+    controller: str = "qp"
+    duration_s: float | None = None
+    video: str | None = None
+    preset: str = "tuned"
+
+    def validate(self) -> None:
+        if self.gait not in GAITS:
+            raise WbcError(choices_message("gait", self.gait, GAITS))
+        if self.controller not in CONTROLLERS:
+            raise WbcError(choices_message("controller", self.controller, CONTROLLERS))
+        if self.duration_s is not None and not (self.duration_s > 0 and np.isfinite(self.duration_s)):
+            raise WbcError(f"duration must be a positive number of seconds, got {self.duration_s!r}")
+        if self.video is not None and Path(self.video).suffix.lower() not in (".mp4", ".gif"):
+            raise WbcError(f"video file {self.video!r} must end in .mp4 or .gif")
+
+
+def template_mode_config():
+    """QP weights for template mode: the template's forces drive the trunk; the trunk task only
+    holds what the planar template does not control (lateral position, roll, yaw)."""
+    from wbc.qp import WbcConfig
+    from wbc.tasks import TrunkGains
+
+    return WbcConfig(trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01)
+
+
+def build(request: SimRequest):
+    """(robot, controller, simulation, speed function, profile name, duration, touchdown log source)."""
+    import robots
+    from ocp.templates.robot import template_for_robot
+    from ocp.templates.scenario import parse_profile
+    from wbc.sim import SimConfig, Simulation
+    from wbc.template_mode import TemplateMode, flying_start
+
+    request.validate()
+    robot = robots.load(request.robot, request.root)
+    profile = parse_profile(request.profile)
+    duration = request.duration_s or (70.0 if profile.name == "paper" else 20.0)
+    template = template_for_robot(request.gait, robot, request.preset)
+    if request.reference != "template":
+        raise WbcError("gait-file references are run by the gait-mode source (not available in this build)")
+    source = TemplateMode(robot, template, profile.speed)
+    if request.controller == "qp":
+        from wbc.controller import WholeBodyController
+
+        controller = WholeBodyController(robot, source, template_mode_config())
+    else:
+        from wbc.baseline import BaselineController
+
+        controller = BaselineController(robot, source)
+    sim = Simulation(robot, controller, SimConfig(duration_s=duration))
+    q0, v0 = flying_start(robot, template, profile.initial_speed_m_s)
+    sim.set_state(q0, v0, np.zeros(robot.nu))
+    return robot, controller, sim, profile, duration, source
+
+
+def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
+    from wbc.report import VideoRecorder, plot, summarize
+
+    out_dir = Path(out_dir)
+    robot, controller, sim, profile, duration, source = build(request)
+    recorder = None
+    if request.video:
+        recorder = VideoRecorder(robot)
+        sim.observers.append(recorder)
+    slog = sim.run(progress=progress)
+    first_leg = 0
+    touchdowns = [e.t for e in source.events_log if e.leg == first_leg and e.kind == "touchdown"]
+    summary = summarize(robot, slog, controller, profile.name, duration, profile.speed, touchdowns)
+    summary.update(
+        {
+            "gait": request.gait,
+            "profile": profile.name,
+            "reference": request.reference,
+            "controller": request.controller,
+            "template_preset": request.preset,
+            "actuator_saturated_ticks": sim.plant.saturated_ticks,
+        }
+    )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    arrays = slog.arrays()
+    _atomic_npz(out_dir / "log.npz", arrays)
+    plot(
+        robot,
+        slog,
+        out_dir / "plots.png",
+        f"{request.robot} {request.root} {request.gait}, {request.controller}",
+        profile.speed,
+        [leg.name for leg in source.model.legs],
+    )
+    if recorder is not None and recorder.frames:
+        summary["video"] = str(recorder.save(Path(request.video)))
+    _atomic_json(out_dir / "summary.json", summary)
+    return summary
+
+
+def _atomic_npz(path: Path, arrays: dict) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
+    os.close(fd)
+    try:
+        np.savez_compressed(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _atomic_json(path: Path, data: dict) -> None:
+    tmp = path.with_suffix(".json.part")
+    tmp.write_text(json.dumps(data, indent=2))
+    tmp.replace(path)
