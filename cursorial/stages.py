@@ -26,9 +26,7 @@ def robots_stage(out: Path, context: dict) -> dict:
     import robots
 
     rows = [robots.load(name, "planar").summary() for name in robots.available()]
-    line = "; ".join(
-        f"{r['name']} {r['mass_kg']} kg, {r['nv']} dof, {r['actuators']} actuators" for r in rows
-    )
+    line = "; ".join(f"{r['name']} {r['mass_kg']} kg, {r['nv']} dof, {r['actuators']} actuators" for r in rows)
     return {"robots": rows, "line": line}
 
 

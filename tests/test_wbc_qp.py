@@ -5,6 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import quadprog
+import scipy.linalg
 from conftest import ROBOT_ROOTS
 
 from robots.statics import static_actuator_forces
@@ -83,7 +84,12 @@ def solve_with_quadprog(qp):
     forces along rails) are dropped: they are redundant there."""
     H = qp.H
     g = qp.g
-    C_rows, b_rows = [qp.A], [qp.b]
+    # linearly dependent (consistent) equality rows, e.g. four feet on legs without abduction: keep
+    # an independent subset (rank-revealing QR), as an active-set method requires
+    _, R, piv = scipy.linalg.qr(qp.A.T, pivoting=True)
+    rank = int(np.sum(np.abs(np.diag(R)) > 1e-9 * np.abs(R[0, 0])))
+    eq = np.sort(piv[:rank])
+    C_rows, b_rows = [qp.A[eq]], [qp.b[eq]]
     single = (np.count_nonzero(qp.A, axis=1) == 1) & (qp.b == 0)
     fixed = np.zeros(qp.n, dtype=bool)
     fixed[np.nonzero(qp.A[single])[1]] = True
@@ -94,7 +100,7 @@ def solve_with_quadprog(qp):
     b_rows += [qp.l[fin_l], -qp.u[fin_u]]
     Cq = np.vstack(C_rows)
     bq = np.concatenate(b_rows)
-    x = quadprog.solve_qp(H, -g, Cq.T, bq, meq=qp.A.shape[0])[0]
+    x = quadprog.solve_qp(H, -g, Cq.T, bq, meq=rank)[0]
     return x
 
 

@@ -67,7 +67,7 @@ class BaselineController:
         self.last_reference = ref
         u = np.zeros(self.robot.nu)
         data = terms.data
-        for i, (cols, acts) in enumerate(zip(self.leg_joints, self.leg_actuators)):
+        for i, (cols, acts) in enumerate(zip(self.leg_joints, self.leg_actuators, strict=True)):
             J = terms.J_feet[i][:, cols]
             if ref.contact[i]:
                 tau = -J.T @ ref.forces_n[i]

@@ -11,6 +11,12 @@ from robots.robot import Robot
 from wbc.sim import SimLog, trunk_tilt
 
 
+def world_forward_speed(robot: Robot, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """Trunk forward speed in the world frame (m/s) along a logged trajectory."""
+    i = robot.state_map.v_idx[0]
+    return np.array([robot.state_map.to_mujoco(q, v)[1][i] for q, v in zip(Q, V, strict=True)])
+
+
 def hold_window(profile_name: str, duration_s: float) -> tuple[float, float]:
     """``paper``: from 5 s after the ramp ends (55 s) to the end; otherwise the second half."""
     if profile_name == "paper":
@@ -39,7 +45,7 @@ def summarize(
     td = [s for s in touchdown_times if t0 <= s <= t1]
     if len(td) >= 2:
         xs = np.interp(td, t, x)
-        for a, b, xa, xb in zip(td[:-1], td[1:], xs[:-1], xs[1:]):
+        for a, b, xa, xb in zip(td[:-1], td[1:], xs[:-1], xs[1:], strict=True):
             errs.append((xb - xa) / (b - a) - 0.5 * (speed_fn(a) + speed_fn(b)))
     out["strides_in_hold_window"] = len(errs)
     reached = out["sim_time_s"] >= t1 - 0.01
@@ -54,7 +60,7 @@ def summarize(
         ratio = np.where(u >= 0, u / lim.force_max, u / lim.force_min)
         out["max_actuator_force_ratio"] = float(ratio.max())
         vx_world = np.array(
-            [robot.state_map.to_mujoco(q, v)[1][robot.state_map.v_idx[0]] for q, v in zip(A["q"], A["v"])]
+            [robot.state_map.to_mujoco(q, v)[1][robot.state_map.v_idx[0]] for q, v in zip(A["q"], A["v"], strict=True)]
         )
         out["mean_speed_hold_m_s"] = float(vx_world[w].mean()) if w.any() else None
     out["qp_failures"] = int(getattr(controller, "failures", 0))
@@ -79,7 +85,7 @@ def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_
         return
     zi = 1 if robot.root == "planar" else 2
     pitch = np.array([trunk_tilt(robot, q)[0] for q in A["q"]])
-    vx = np.array([robot.state_map.to_mujoco(q, v)[1][robot.state_map.v_idx[0]] for q, v in zip(A["q"], A["v"])])
+    vx = world_forward_speed(robot, A["q"], A["v"])
     fig, ax = plt.subplots(6, 1, figsize=(10, 13), sharex=True)
     ax[0].plot(t, vx, lw=0.6, label="trunk forward speed")
     if speed_fn is not None:
