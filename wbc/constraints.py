@@ -148,14 +148,22 @@ class StrokeLimits(Inequality):
     """Cylinder strokes stay in range over a short horizon T: s + s_dot T + s_ddot T^2 / 2 in
     [s_min, s_max], with s_ddot = (ds/dq) a + drift -- a bound on the accelerations."""
 
-    def __init__(self, layout: Layout, stroke_min: np.ndarray, stroke_max: np.ndarray, horizon_s: float = 0.02):
+    def __init__(self, layout: Layout, stroke_min: np.ndarray, stroke_max: np.ndarray, horizon_s: float = 0.02,
+                 max_recovery_m_s2: float = 30.0):
         super().__init__(layout, layout.nu)
         self.s_min, self.s_max, self.T = stroke_min, stroke_max, horizon_s
+        #: a stroke already past (or about to pass) its limit is asked to come back at most this hard,
+        #: so that the bound never demands more than the cylinder can give (which would be infeasible)
+        self.a_cap = max_recovery_m_s2
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
         T = self.T
         self.C[:, self.layout.a] = terms.B.T  # ds/dq
         pred = terms.strokes + terms.actuator_rates * T
         k = 2.0 / T**2
-        self.l[:] = k * (self.s_min - pred) - terms.stroke_drift
-        self.u[:] = k * (self.s_max - pred) - terms.stroke_drift
+        lo = k * (self.s_min - pred)
+        hi = k * (self.s_max - pred)
+        np.minimum(lo, self.a_cap, out=lo)
+        np.maximum(hi, -self.a_cap, out=hi)
+        self.l[:] = lo - terms.stroke_drift
+        self.u[:] = hi - terms.stroke_drift
