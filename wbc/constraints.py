@@ -148,8 +148,14 @@ class StrokeLimits(Inequality):
     """Cylinder strokes stay in range over a short horizon T: s + s_dot T + s_ddot T^2 / 2 in
     [s_min, s_max], with s_ddot = (ds/dq) a + drift -- a bound on the accelerations."""
 
-    def __init__(self, layout: Layout, stroke_min: np.ndarray, stroke_max: np.ndarray, horizon_s: float = 0.02,
-                 max_recovery_m_s2: float = 30.0):
+    def __init__(
+        self,
+        layout: Layout,
+        stroke_min: np.ndarray,
+        stroke_max: np.ndarray,
+        horizon_s: float = 0.02,
+        max_recovery_m_s2: float = 30.0,
+    ):
         super().__init__(layout, layout.nu)
         self.s_min, self.s_max, self.T = stroke_min, stroke_max, horizon_s
         #: a stroke already past (or about to pass) its limit is asked to come back at most this hard,

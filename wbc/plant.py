@@ -37,6 +37,10 @@ class Plant:
     def apply(self, command: np.ndarray, actuator_rates: np.ndarray) -> np.ndarray:
         """The command MuJoCo receives: clipped to what the actuators can deliver right now."""
         lo, hi = self.robot.actuation.bounds_at_rates(actuator_rates)
+        return self.clip(command, lo, hi)
+
+    def clip(self, command: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Clip to bounds already evaluated at the current actuator rates (force-velocity envelope)."""
         out = np.minimum(np.maximum(command, lo), hi)
         if np.any(out != command):
             self.saturated_ticks += 1

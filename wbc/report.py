@@ -17,16 +17,15 @@ def world_forward_speed(robot: Robot, Q: np.ndarray, V: np.ndarray) -> np.ndarra
     return np.array([robot.state_map.to_mujoco(q, v)[1][i] for q, v in zip(Q, V, strict=True)])
 
 
-def hold_window(profile_name: str, duration_s: float) -> tuple[float, float]:
-    """``paper``: from 5 s after the ramp ends (55 s) to the end; otherwise the second half."""
-    if profile_name == "paper":
+def hold_window(profile, duration_s: float) -> tuple[float, float]:
+    """``paper`` on the full body: from 5 s after the ramp ends (55 s) to the end of the run (70 s);
+    other profiles: their own hold window (after the ramp)."""
+    if profile.name == "paper":
         return (55.0, duration_s) if duration_s >= 60.0 else (0.8 * duration_s, duration_s)
-    return (0.5 * duration_s, duration_s)
+    return profile.hold_window(duration_s)
 
 
-def summarize(
-    robot: Robot, slog: SimLog, controller, profile_name: str, duration_s: float, speed_fn, touchdown_times: list[float]
-) -> dict:
+def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float, touchdown_times: list[float]) -> dict:
     A = slog.arrays()
     t = A["t"]
     out: dict = {
@@ -37,7 +36,8 @@ def summarize(
         "sim_time_s": float(t[-1]) if t.size else 0.0,
         "wall_s": round(slog.wall_s, 3),
     }
-    t0, t1 = hold_window(profile_name, duration_s)
+    t0, t1 = hold_window(profile, duration_s)
+    speed_fn = profile.speed
     out["hold_window_s"] = [t0, t1]
     x = A["q"][:, 0] if t.size else np.zeros(0)
     # stride-averaged speed between successive touch-downs of the first leg

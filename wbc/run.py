@@ -44,6 +44,24 @@ class SimRequest:
             raise WbcError(f"video file {self.video!r} must end in .mp4 or .gif")
 
 
+def parse_sim_profile(text: str):
+    """The templates' profiles (``paper``, ``const:V``: in place, then the paper's ramp to V) plus
+    ``flying:V``: start at V m/s and hold it (short runs, gait-mode tracking)."""
+    from ocp.templates.scenario import Profile, parse_profile
+
+    if isinstance(text, str) and text.startswith("flying:"):
+        try:
+            v = float(text[7:])
+        except ValueError:
+            v = float("nan")
+        if not (np.isfinite(v) and 0.0 <= v <= 20.0):
+            raise WbcError(
+                f"cannot parse speed profile {text!r}; accepted forms: paper, const:V, flying:V with 0 <= V <= 20"
+            )
+        return Profile(text, lambda t, v=v: v, v, 20.0, 0.0)
+    return parse_profile(text)
+
+
 def template_mode_config():
     """QP weights for template mode: the template's forces drive the trunk; the trunk task only
     holds what the planar template does not control (lateral position, roll, yaw)."""
@@ -57,13 +75,12 @@ def build(request: SimRequest):
     """(robot, controller, simulation, speed function, profile name, duration, touchdown log source)."""
     import robots
     from ocp.templates.robot import template_for_robot
-    from ocp.templates.scenario import parse_profile
     from wbc.sim import SimConfig, Simulation
     from wbc.template_mode import TemplateMode, flying_start
 
     request.validate()
     robot = robots.load(request.robot, request.root)
-    profile = parse_profile(request.profile)
+    profile = parse_sim_profile(request.profile)
     duration = request.duration_s or (70.0 if profile.name == "paper" else 20.0)
     template = template_for_robot(request.gait, robot, request.preset)
     if request.reference != "template":
@@ -95,7 +112,7 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
     slog = sim.run(progress=progress)
     first_leg = 0
     touchdowns = [e.t for e in source.events_log if e.leg == first_leg and e.kind == "touchdown"]
-    summary = summarize(robot, slog, controller, profile.name, duration, profile.speed, touchdowns)
+    summary = summarize(robot, slog, controller, profile, duration, touchdowns)
     summary.update(
         {
             "gait": request.gait,

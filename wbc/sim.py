@@ -7,6 +7,7 @@ A run never dies on a bad controller tick (the controller falls back); a divergi
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -57,9 +58,11 @@ class SimLog:
 
 def trunk_tilt(robot: Robot, q: np.ndarray) -> tuple[float, float]:
     """(pitch, roll) of the trunk (rad)."""
-    R = robot.state_map.base_rotation(q)
-    pitch = float(np.arcsin(np.clip(-R[2, 0], -1.0, 1.0)))
-    roll = float(np.arctan2(R[2, 1], R[2, 2]))
+    if robot.root == "planar":
+        return float(q[2]), 0.0
+    x, y, z, w = (float(c) for c in q[3:7])
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     return pitch, roll
 
 
@@ -109,8 +112,8 @@ class Simulation:
             contact, forces = self.contacts.measure(m, d)
             qm, vm = self.plant.measure(q, v)
             u_cmd = self.controller.step(t, qm, vm, contact)
-            rates = self.controller.qp.terms.actuator_rates if hasattr(self.controller, "qp") else np.zeros(robot.nu)
-            u = self.plant.apply(u_cmd, rates)
+            terms = self.controller.qp.terms  # the actuator envelope at this state, computed by the controller
+            u = self.plant.clip(u_cmd, terms.force_lo, terms.force_hi)
             d.ctrl[:] = u
             self._apply_pushes(t)
             if k % cfg.log_every_ticks == 0:

@@ -58,6 +58,14 @@ class TemplateMode(ReferenceSource):
         self._hip_p = np.zeros((4, 3))
         self._hip_v = np.zeros((4, 3))
         self._prev_targets = np.zeros((4, 3))
+        # hip pivots in the trunk frame (constant) and the averaging matrix of the virtual legs
+        data = robot.model.createData()
+        robot.update_kinematics(robot.q_standing, data)
+        oMt = data.oMf[robot.model.getFrameId(robot.trunk_frame)]
+        self._hips_in_trunk = np.array([(oMt.inverse() * data.oMf[h]).translation for h in self.hip_ids])
+        self._group_mean = np.zeros((self.n_legs, 4))
+        for j, group in enumerate(self.groups):
+            self._group_mean[j, group] = 1.0 / len(group)
         self._t_prev = -1.0
 
     # -- measurement --
@@ -70,29 +78,24 @@ class TemplateMode(ReferenceSource):
         m = self.meas
         m.t, m.x, m.z, m.pitch = t, float(com[0]), float(com[2]), pitch
         m.vx, m.vz, m.pitch_rate = float(vcom[0]), float(vcom[2]), float(w[1])
-        pt, vt = terms.trunk_position, terms.trunk_velocity[:3]
-        for k, hid in enumerate(self.hip_ids):
-            p = data.oMf[hid].translation
-            self._hip_p[k] = p
-            r = p - pt
-            self._hip_v[k] = vt + np.array(
-                [w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]]
-            )
-        for j, group in enumerate(self.groups):
-            hp = self._hip_p[group].mean(axis=0)
-            hv = self._hip_v[group].mean(axis=0)
-            fp = terms.p_feet[group].mean(axis=0)
-            fv = terms.v_feet[group].mean(axis=0)
-            dx, dz = fp[0] - hp[0], fp[2] - hp[2]
-            ddx, ddz = fv[0] - hv[0], fv[2] - hv[2]
+        # hips are fixed on the trunk: world positions and velocities of all four at once
+        r = self._hips_in_trunk @ R.T
+        self._hip_p[:] = terms.trunk_position + r
+        self._hip_v[:] = terms.trunk_velocity[:3] + r @ _skew(w).T
+        G = self._group_mean
+        hp, hv = G @ self._hip_p, G @ self._hip_v
+        fp, fv = G @ terms.p_feet, G @ terms.v_feet
+        d = (fp - hp).tolist()
+        dd = (fv - hv).tolist()
+        for j, lm in enumerate(m.legs):
+            dx, dz = d[j][0], d[j][2]
+            ddx, ddz = dd[j][0], dd[j][2]
             l2 = dx * dx + dz * dz
             l = math.sqrt(l2)
-            phi = math.atan2(dx, -dz)
-            lm = m.legs[j]
-            lm.contact = bool(contact[group].any())
+            lm.contact = bool(contact[self.groups[j]].any())
             lm.length_m = l
             lm.length_rate_m_s = (dx * ddx + dz * ddz) / l
-            lm.angle_body_rad = phi + pitch
+            lm.angle_body_rad = math.atan2(dx, -dz) + pitch
             lm.angle_rate_rad_s = (-dz * ddx + dx * ddz) / l2 + m.pitch_rate
         return m
 
@@ -182,6 +185,10 @@ class TemplateMode(ReferenceSource):
             ref.feet_velocity[:] = self._hip_v
         self._t_prev = meas.t
         return ref
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
 def flying_start(robot: Robot, template_model, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
