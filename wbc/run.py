@@ -71,6 +71,33 @@ def template_mode_config():
     return WbcConfig(trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01)
 
 
+def gait_mode_config():
+    """QP weights for gait mode: the gait's trunk motion and forces are both references."""
+    from wbc.qp import WbcConfig
+
+    return WbcConfig(force_weight=3.0, posture_weight=0.05)
+
+
+def gait_source(robot, reference: str, profile):
+    """Gait-mode source from a gait file or a gait-library folder; the run starts on the gait's first
+    node (its state at phase 0), which a flying start at the gait's speed matches."""
+    from ocp import gaitfile
+    from ocp.library import load_library
+    from wbc.gait_mode import GaitMode, GaitTable
+
+    path = Path(reference)
+    if path.is_dir():
+        lib = load_library(path)
+        gaits = [lib.gait(s, robot) for s in lib.speeds]
+    else:
+        gaits = [gaitfile.load(path, robot)]
+    tables = [GaitTable(robot, g) for g in gaits]
+    speed = profile.speed if len(tables) > 1 else None
+    source = GaitMode(robot, tables, speed)
+    first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
+    return source, first.q[0].copy(), first.v[0].copy()
+
+
 def build(request: SimRequest):
     """(robot, controller, simulation, speed function, profile name, duration, touchdown log source)."""
     import robots
@@ -83,19 +110,22 @@ def build(request: SimRequest):
     profile = parse_sim_profile(request.profile)
     duration = request.duration_s or (70.0 if profile.name == "paper" else 20.0)
     template = template_for_robot(request.gait, robot, request.preset)
-    if request.reference != "template":
-        raise WbcError("gait-file references are run by the gait-mode source (not available in this build)")
-    source = TemplateMode(robot, template, profile.speed)
+    if request.reference == "template":
+        source = TemplateMode(robot, template, profile.speed)
+        config = template_mode_config()
+        q0, v0 = flying_start(robot, template, profile.initial_speed_m_s)
+    else:
+        source, q0, v0 = gait_source(robot, request.reference, profile)
+        config = gait_mode_config()
     if request.controller == "qp":
         from wbc.controller import WholeBodyController
 
-        controller = WholeBodyController(robot, source, template_mode_config())
+        controller = WholeBodyController(robot, source, config)
     else:
         from wbc.baseline import BaselineController
 
         controller = BaselineController(robot, source)
     sim = Simulation(robot, controller, SimConfig(duration_s=duration))
-    q0, v0 = flying_start(robot, template, profile.initial_speed_m_s)
     sim.set_state(q0, v0, np.zeros(robot.nu))
     return robot, controller, sim, profile, duration, source
 
@@ -110,8 +140,7 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
         recorder = VideoRecorder(robot)
         sim.observers.append(recorder)
     slog = sim.run(progress=progress)
-    first_leg = 0
-    touchdowns = [e.t for e in source.events_log if e.leg == first_leg and e.kind == "touchdown"]
+    touchdowns = source.touchdown_times(0)
     summary = summarize(robot, slog, controller, profile, duration, touchdowns)
     summary.update(
         {
@@ -132,7 +161,7 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
         out_dir / "plots.png",
         f"{request.robot} {request.root} {request.gait}, {request.controller}",
         profile.speed,
-        [leg.name for leg in source.model.legs],
+        source.leg_names,
     )
     if recorder is not None and recorder.frames:
         summary["video"] = str(recorder.save(Path(request.video)))

@@ -135,6 +135,13 @@ class TemplateMode(ReferenceSource):
         self.commands = self.controller.update(meas, events, self.speed_setpoint(t))
         return self._to_reference(meas, terms, contact)
 
+    @property
+    def leg_names(self) -> list[str]:
+        return [leg.name for leg in self.model.legs]
+
+    def touchdown_times(self, leg: int) -> list[float]:
+        return [e.t for e in self.events_log if e.leg == leg and e.kind == TOUCHDOWN]
+
     def tick_info(self) -> dict:
         m = self.meas
         return {

@@ -1,0 +1,206 @@
+"""Gait mode: follow OCP gait files (one, or a library interpolated over speed), phase-indexed by an
+event-driven clock.
+
+The stride phase advances with time (dt / period) and snaps to a foot's planned touch-down phase when
+that foot touches the ground (the event); a foot switches to swing when the plan says its stance is
+over. At the current phase the gait gives the trunk's height, orientation, velocity and acceleration,
+the feet's positions relative to the trunk (swing targets), the ground forces (stance) and the joint
+posture. With a library, the two gaits around the speed set-point are blended at the same phase.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from robots.robot import Robot
+from wbc.controller import ReferenceSource
+from wbc.reference import WbcReference
+
+
+class GaitTable:
+    """Per-node references of one gait on one robot, sampled by stride phase (linear interpolation)."""
+
+    def __init__(self, robot: Robot, gait) -> None:
+        import pinocchio as pin
+
+        model, data = robot.model, robot.model.createData()
+        N = gait.n_nodes
+        self.gait = gait
+        self.period_s = gait.period_s
+        self.speed_m_s = gait.speed_m_s
+        self.N = N
+        tid = model.getFrameId(robot.trunk_frame)
+        fids = [model.getFrameId(f) for f in robot.feet]
+        self.trunk_p = np.zeros((N + 1, 3))
+        self.trunk_rotvec = np.zeros((N + 1, 3))
+        self.trunk_v = np.zeros((N + 1, 6))
+        self.trunk_a = np.zeros((N + 1, 6))
+        self.feet_rel = np.zeros((N + 1, len(fids), 3))  # feet relative to the trunk, world axes
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        for k in range(N + 1):
+            kk = min(k, N - 1)
+            q, v, a = gait.q[k], gait.v[k], gait.a[kk]
+            pin.forwardKinematics(model, data, q, v, a)
+            pin.updateFramePlacements(model, data)
+            M = data.oMf[tid]
+            self.trunk_p[k] = M.translation
+            self.trunk_rotvec[k] = pin.log3(M.rotation)
+            vel = pin.getFrameVelocity(model, data, tid, lwa)
+            acc = pin.getFrameClassicalAcceleration(model, data, tid, lwa)
+            self.trunk_v[k] = np.r_[vel.linear, vel.angular]
+            self.trunk_a[k] = np.r_[acc.linear, acc.angular]
+            for i, fid in enumerate(fids):
+                self.feet_rel[k, i] = data.oMf[fid].translation - M.translation
+        self.forces = np.vstack([gait.f, gait.f[:1]])
+        self.contact = gait.contact.astype(bool)
+        nr = robot.state_map.n_root_q
+        self.joints = gait.q[:, nr:]
+        # planned touch-down and lift-off phases of each foot (first of each in the stride)
+        c = self.contact
+        self.touchdown_phase = np.full(c.shape[1], np.nan)
+        self.liftoff_phase = np.full(c.shape[1], np.nan)
+        for i in range(c.shape[1]):
+            for k in range(N):
+                if c[k, i] and not c[k - 1, i]:
+                    self.touchdown_phase[i] = k / N
+                if not c[k, i] and c[k - 1, i]:
+                    self.liftoff_phase[i] = k / N
+
+    def _interp(self, phase: float):
+        s = (phase % 1.0) * self.N
+        k = int(s)
+        return k, s - k
+
+    def sample(self, phase: float) -> dict:
+        k, w = self._interp(phase)
+        k1 = k + 1
+
+        def lerp(a):
+            return (1.0 - w) * a[k] + w * a[k1]
+
+        return {
+            "trunk_p": lerp(self.trunk_p),
+            "trunk_rotvec": lerp(self.trunk_rotvec),
+            "trunk_v": lerp(self.trunk_v),
+            "trunk_a": lerp(self.trunk_a),
+            "feet_rel": lerp(self.feet_rel),
+            "forces": lerp(self.forces),
+            "joints": lerp(self.joints),
+            "contact": self.contact[min(k, self.N - 1)],
+        }
+
+
+def blend(a: dict, b: dict, w: float) -> dict:
+    """Node-wise blend of two samples (w = 0: a, w = 1: b); contacts from the nearer one."""
+    out = {key: (1.0 - w) * a[key] + w * b[key] for key in a if key != "contact"}
+    out["contact"] = a["contact"] if w < 0.5 else b["contact"]
+    return out
+
+
+class GaitMode(ReferenceSource):
+    def __init__(
+        self,
+        robot: Robot,
+        tables: list[GaitTable],
+        speed_setpoint: Callable[[float], float] | None = None,
+        min_swing_fraction: float = 0.2,
+        snap_window: float = 0.25,
+    ) -> None:
+        import pinocchio as pin
+
+        self._pin = pin
+        self.robot = robot
+        self.tables = sorted(tables, key=lambda tb: tb.speed_m_s)
+        self.speed_setpoint = speed_setpoint or (lambda t: self.tables[0].speed_m_s)
+        self.min_swing_fraction = min_swing_fraction
+        self.snap_window = snap_window
+        self.phase = 0.0
+        self.t_prev: float | None = None
+        self.in_stance = np.zeros(len(robot.feet), dtype=bool)
+        self.swing_since = np.zeros(len(robot.feet))
+        self.events_log: list[tuple[float, int, str]] = []
+        self.ref = WbcReference(contact=np.zeros(len(robot.feet), dtype=bool))
+        self._prev_targets = np.zeros((len(robot.feet), 3))
+        self._hips = [robot.model.getFrameId(h) for h in robot.hip_frames]
+        self._lengths = [0.0] * len(robot.feet)
+
+    # -- the gait at the current speed set-point --
+    def _pick(self, speed: float) -> tuple[GaitTable, GaitTable, float]:
+        tb = self.tables
+        if speed <= tb[0].speed_m_s or len(tb) == 1:
+            return tb[0], tb[0], 0.0
+        if speed >= tb[-1].speed_m_s:
+            return tb[-1], tb[-1], 0.0
+        for lo, hi in zip(tb[:-1], tb[1:], strict=True):
+            if lo.speed_m_s <= speed <= hi.speed_m_s:
+                return lo, hi, (speed - lo.speed_m_s) / (hi.speed_m_s - lo.speed_m_s)
+        return tb[-1], tb[-1], 0.0
+
+    def sample(self, t: float) -> tuple[dict, GaitTable]:
+        lo, hi, w = self._pick(self.speed_setpoint(t))
+        s = lo.sample(self.phase)
+        if hi is not lo:
+            s = blend(s, hi.sample(self.phase), w)
+        s["period_s"] = (1.0 - w) * lo.period_s + w * hi.period_s
+        return s, (lo if w < 0.5 else hi)
+
+    def reset(self, t, q, v) -> None:
+        self.t_prev = None
+
+    def reference(self, t: float, q, v, terms, contact: np.ndarray) -> WbcReference:
+        pin = self._pin
+        if self.t_prev is None:
+            self.t_prev = t
+            s, table = self.sample(t)
+            self.in_stance[:] = s["contact"] & contact
+        s, table = self.sample(t)
+        self.phase = (self.phase + (t - self.t_prev) / s["period_s"]) % 1.0
+        self.t_prev = t
+        s, table = self.sample(t)
+        # events: touch-down (measured contact after enough swing) snaps the clock; planned lift-off
+        for i in range(len(contact)):
+            if not self.in_stance[i]:
+                swung = (self.phase - self.swing_since[i]) % 1.0
+                if contact[i] and swung >= self.min_swing_fraction:
+                    self.in_stance[i] = True
+                    self.events_log.append((t, i, "touchdown"))
+                    td = table.touchdown_phase[i]
+                    if np.isfinite(td):
+                        d = (td - self.phase + 0.5) % 1.0 - 0.5
+                        if abs(d) < self.snap_window:
+                            self.phase = td % 1.0
+                            s, table = self.sample(t)
+            elif not s["contact"][i]:
+                self.in_stance[i] = False
+                self.swing_since[i] = self.phase
+                self.events_log.append((t, i, "liftoff"))
+        ref = self.ref
+        ref.contact[:] = self.in_stance & contact
+        ref.forces_n[:] = s["forces"] * ref.contact[:, None]
+        R_ref = pin.exp3(s["trunk_rotvec"])
+        p = s["trunk_p"].copy()
+        p[0] = terms.trunk_position[0]  # forward position is free: the speed is tracked, not x
+        ref.trunk_position_m = p
+        ref.trunk_rotation = R_ref
+        ref.trunk_velocity = s["trunk_v"]
+        ref.trunk_acceleration = s["trunk_a"]
+        # swing targets: the gait's feet relative to the trunk, carried by the measured trunk
+        self._prev_targets[:] = ref.feet_position_m
+        ref.feet_position_m = terms.trunk_position + s["feet_rel"]
+        ref.feet_velocity = np.broadcast_to(terms.trunk_velocity[:3], ref.feet_position_m.shape).copy()
+        ref.joint_positions = s["joints"]
+        hips = terms.data.oMf
+        self._lengths = [float(np.linalg.norm(terms.p_feet[i] - hips[h].translation)) for i, h in enumerate(self._hips)]
+        return ref
+
+    def touchdown_times(self, foot: int) -> list[float]:
+        return [t for t, i, kind in self.events_log if i == foot and kind == "touchdown"]
+
+    @property
+    def leg_names(self) -> list[str]:
+        return ["FL", "FR", "HL", "HR"]
+
+    def tick_info(self) -> dict:
+        return {"gait_phase": self.phase, "ref_forces_n": self.ref.forces_n.copy(), "leg_length_m": self._lengths}
