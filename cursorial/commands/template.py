@@ -1,0 +1,137 @@
+"""``cursorial template {slip,dslip,bound,gallop}``: the paper's Section-4 runs and periodic orbits.
+
+Scenario: ``--preset paper|tuned --profile paper|const:V --duration S --out DIR`` writes
+``DIR/log.npz`` (1 kHz arrays), ``DIR/summary.json`` and ``DIR/<template>.png`` (speed, height,
+pitch with set-points; leg forces). Periodic orbit: ``--periodic --speed V --out DIR`` writes
+``DIR/orbit.json`` and ``DIR/orbit.npz`` (see :mod:`ocp.templates.periodic`). Files are written to a
+temporary name and renamed, so an error leaves no half-written file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+
+from robots.errors import CursorialError
+
+TEMPLATES = ("slip", "dslip", "bound", "gallop")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("template", help="spring-mass templates: Section-4 runs, periodic strides")
+    p.add_argument("name", choices=TEMPLATES, help="template model")
+    p.add_argument("--preset", choices=("paper", "tuned"), default="tuned", help="gain preset (default tuned)")
+    p.add_argument("--profile", default="paper", help="speed profile: paper | const:V (default paper)")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: profile's)")
+    p.add_argument("--periodic", action="store_true", help="find the periodic stride instead of a run")
+    p.add_argument("--speed", type=float, default=3.0, help="target speed of --periodic (m/s)")
+    p.add_argument(
+        "--robot", default=None, help="take mass, pitch inertia, hips and leg length from this robot (planar)"
+    )
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=_run)
+
+
+def _out_dir(path: str) -> str:
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise CursorialError(f"cannot create output folder {path!r}: {exc.strerror}") from None
+    if not os.access(path, os.W_OK):
+        raise CursorialError(f"output folder {path!r} is not writable")
+    return path
+
+
+def _atomic(path: str, write) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.splitext(path)[1])
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _save_json(path: str, data: dict) -> None:
+    def w(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            json.dump(data, f, indent=2)
+            f.write("\n")
+
+    _atomic(path, w)
+
+
+def _save_npz(path: str, arrays: dict) -> None:
+    import numpy as np
+
+    def w(tmp: str) -> None:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+
+    _atomic(path, w)
+
+
+def _progress(total: float):
+    if not sys.stderr.isatty():
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=round(total), unit="sim-s", leave=False)
+
+    def update(t: float) -> None:
+        bar.n = round(t)
+        bar.refresh()
+
+    return update, bar
+
+
+def _run(args: argparse.Namespace) -> int:
+    from ocp.templates import models, periodic, scenario
+
+    out = _out_dir(args.out)
+    if args.robot:
+        import robots
+        from ocp.templates.robot import template_for_robot
+
+        model = template_for_robot(args.name, robots.load(args.robot, "planar"), args.preset)
+    else:
+        model = models.build(args.name, args.preset)
+    if args.periodic:
+        orbit = periodic.find_orbit(model, args.speed)
+        info, arrays = periodic.export(orbit)
+        _save_npz(os.path.join(out, "orbit.npz"), arrays)
+        _save_json(os.path.join(out, "orbit.json"), info)
+        print(
+            json.dumps(
+                {
+                    k: info[k]
+                    for k in ("period_s", "stride_length_m", "speed_m_s", "fixed_point_residual", "floquet_abs")
+                }
+            )
+        )
+        return 0
+    prof = scenario.parse_profile(args.profile)
+    duration = prof.default_duration_s if args.duration is None else args.duration
+    update, bar = _progress(duration)
+    try:
+        res, summary = scenario.run(model, profile=prof, duration_s=duration, progress=update)
+    finally:
+        if bar is not None:
+            bar.close()
+    log = res.log or {}
+    arrays = dict(log)
+    arrays["leg_names"] = [leg.name for leg in model.legs]
+    _save_npz(os.path.join(out, "log.npz"), arrays)
+    if log:
+        png = os.path.join(out, f"{model.name}.png")
+        _atomic(png, lambda tmp: scenario.plot(model, log, tmp, f"{model.name} ({model.preset}, {prof.name})"))
+    _save_json(os.path.join(out, "summary.json"), summary)
+    keys = ("fell", "speed_rms_error_m_s", "apex_height_range_m", "pitch_range_rad", "strides", "wall_s")
+    print(json.dumps({k: summary.get(k) for k in keys}))
+    return 0

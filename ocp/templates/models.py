@@ -1,0 +1,241 @@
+"""The paper's four templates as data, and the ``paper`` / ``tuned`` presets.
+
+``build(name, preset)`` returns a :class:`~.params.TemplateModel`. Every template is a body, legs
+(hips in the body frame), leg groups and a contact schedule; nothing here is code per gait.
+
+Values the paper does not print (pitch inertia, hip positions, apex set-points) follow
+``pantograph-model.md``: the quadruped templates use the pantograph's 75 kg, ``I_yy`` 6.0 kg m^2 and
+hips at x = +-0.35 m; the 50 kg SLIP / D-SLIP prototypes a 1.7 kg m^2 pitch inertia (a 0.6 x 0.2 m
+slab). See :data:`PRESET_NOTES` for the reason of every tuned change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from ocp import OcpError
+from robots.errors import choices_message
+
+from .params import BodyParams, ControlParams, Gains, LegGroup, LegParams, Phase, TemplateModel
+
+THETA_G_RAD = math.pi / 18  # lead-follow leg angle (Tables 2, 4)
+TEMPLATES = ("slip", "dslip", "bound", "gallop")
+PRESETS = ("paper", "tuned")
+
+# Tables 1-4 as printed: (speed kp, ki, kd), (height kp, ki, kd), (pitch kp, ki, kd), F_cc (N)
+_PAPER_GAINS = {
+    "slip": Gains(1.1, 0.0, 0.2, 10.0, 60.0, 0.0, 50.0, 40.0, 0.0, 140.0),
+    "dslip": Gains(1.5, 0.05, 0.0, 60.0, 120.0, 0.0, 70.0, 200.0, 5.0, 300.0),
+    "bound": Gains(4.0, 0.3, 0.0, 0.35, 0.8, 0.0, 0.2, 1.5, 0.0, 500.0),
+    "gallop": Gains(2.5, 0.01, 0.2, 2.0, 4.0, 0.0, 0.5, 1.5, 0.0, 500.0),
+}
+
+_TUNED_GAINS = {
+    "slip": Gains(0.05, 0.01, 0.0, 1000.0, 300.0, 0.0, 200.0, 0.0, 20.0, 100.0),
+    "dslip": Gains(0.05, 0.03, 0.0, 2000.0, 600.0, 0.0, 200.0, 0.0, 20.0, 150.0),
+    "bound": Gains(0.05, 0.005, 0.0, 3000.0, 1000.0, 0.0, 2000.0, 500.0, 0.0, 300.0),
+    "gallop": Gains(0.05, 0.005, 0.0, 3000.0, 1000.0, 0.0, 2000.0, 500.0, 0.0, 300.0),
+}
+
+PRESET_NOTES = {
+    "paper": (
+        "Tables 1-4 as printed, read in SI units (speed gain in m of foot offset, or rad, per m/s; height "
+        "gain in N per m of apex error; pitch gain in N m (hip torque) or N (differential thrust) per "
+        "rad), with the physically derived signs of the controller module. Under these units every "
+        "template falls within seconds: the gains were tuned for the paper's (unstated) units."
+    ),
+    "tuned": "the paper's laws and structure, retuned gains; see TUNED_REASONS",
+}
+
+#: why each tuned gain differs from Tables 1-4 (same laws, same thrust timing)
+TUNED_REASONS = {
+    "speed_kp": (
+        "paper 1.1-4 m (or rad) per m/s asks for a foot offset of metres per m/s of error on a 0.6 m leg "
+        "and saturates the touch-down angle at once; 0.05 m (rad) per m/s is a Raibert-size gain"
+    ),
+    "speed_ki, speed_kd": (
+        "ki 0.01 (SLIP), 0.03 (D-SLIP), 0.005 (bound, gallop) per stride on the stride-averaged speed "
+        "error removes the steady error without the period-2 speed oscillation larger values start; "
+        "kd set to 0 (it only amplified the stride-to-stride speed ripple)"
+    ),
+    "height_kp_n_per_m, height_ki_n_per_m": (
+        "a thrust held over the whole stance does net work of only about F^2/k per stance, so centimetres "
+        "of apex error need thousands of N per m: 1000/300 (SLIP), 2000/600 (D-SLIP), 3000/1000 (bound, "
+        "gallop); the printed 0.35-60 N/m leave the apex uncontrolled"
+    ),
+    "pitch": (
+        "SLIP/D-SLIP hip torque: PD 200 N m/rad, 20 N m s/rad (the printed ki 40-200 per stride winds up "
+        "and the 0-5 damping lets the pitch ring); bound/gallop differential thrust: 2000 N/rad and "
+        "500 N/rad per stride (0.2-0.5 N/rad cannot move a 6 kg m^2 body)"
+    ),
+    "thrust_ff_n": (
+        "F_cc 100/150/300/300 N instead of 140/300/500/500 N: the feed-forward only has to cover the leg "
+        "dampers' loss, the integral supplies the rest"
+    ),
+}
+
+#: model readings that apply to both presets
+MODEL_NOTES = {
+    "bound virtual legs": "a virtual leg is a pair of real legs in parallel: 2 x 15 kN/m and 2 x 30 N s/m",
+    "gallop legs": "each of the four legs has Table 4's 10 kN/m and 15 N s/m; a pair in stance adds up",
+    "pitch inertia": "6.0 kg m^2 for the 75 kg quadruped templates (pantograph trunk), 1.7 for SLIP/D-SLIP",
+    "apex set-points": "0.70 m (SLIP, D-SLIP), 0.64 m (bound, gallop) for the 0.6 m leg",
+    "stance time": "first estimate pi sqrt(m/k_group) (half the printed 2 pi sqrt(m/k)), then the last stance",
+}
+
+
+def _body(mass: float, inertia: float) -> BodyParams:
+    return BodyParams(mass_kg=mass, pitch_inertia_kg_m2=inertia)
+
+
+def _leg(name, hip_x, k, c, retract=0.06, splay=0.0, l0=0.6, lmax=0.68, hip_z=0.0) -> LegParams:
+    return LegParams(
+        name=name,
+        hip_x_m=hip_x,
+        hip_z_m=hip_z,
+        stiffness_n_per_m=k,
+        damping_n_s_per_m=c,
+        rest_length_m=l0,
+        max_length_m=lmax,
+        retraction_m=retract,
+        splay_rad=splay,
+    )
+
+
+def _phases(*items: tuple[str, tuple[str, ...]]) -> tuple[Phase, ...]:
+    return tuple(Phase(name, frozenset(st)) for name, st in items)
+
+
+def _slip(g: Gains, thrust: str) -> TemplateModel:
+    return TemplateModel(
+        name="slip",
+        body=_body(50.0, 1.7),
+        legs=(_leg("leg", 0.0, 15000.0, 15.0, retract=0.05),),
+        groups=(LegGroup("leg", ("leg",)),),
+        schedule=_phases(("stance", ("leg",)), ("flight", ())),
+        control=ControlParams(
+            gains=g, speed_law="foot_offset", pitch_mode="hip_torque", apex_height_m=0.70, thrust_phase=thrust
+        ),
+        notes="SLIP prototype: body that pitches, one leg at the centre of mass with hip torque",
+    )
+
+
+def _dslip(g: Gains, thrust: str) -> TemplateModel:
+    return TemplateModel(
+        name="dslip",
+        body=_body(50.0, 1.7),
+        legs=(
+            _leg("lead", 0.0, 15000.0, 15.0, retract=0.05, splay=-THETA_G_RAD / 2),
+            _leg("follow", 0.0, 15000.0, 15.0, retract=0.05, splay=+THETA_G_RAD / 2),
+        ),
+        groups=(LegGroup("pair", ("lead", "follow")),),
+        schedule=_phases(
+            ("leading stance", ("lead",)),
+            ("both legs", ("lead", "follow")),
+            ("following stance", ("follow",)),
+            ("flight", ()),
+        ),
+        control=ControlParams(
+            gains=g,
+            speed_law="neutral_angle",
+            pitch_mode="hip_torque",
+            apex_height_m=0.70,
+            torque_min_stance_legs=2,
+            thrust_phase=thrust,
+        ),
+        notes="D-SLIP prototype: leading and following legs at one hip, splayed by theta_g",
+    )
+
+
+def _bound(g: Gains, thrust: str) -> TemplateModel:
+    return TemplateModel(
+        name="bound",
+        body=_body(75.0, 6.0),
+        # a virtual leg is a pair of real legs in parallel: twice Table 3's stiffness and damper
+        legs=(_leg("front", 0.35, 30000.0, 60.0), _leg("hind", -0.35, 30000.0, 60.0)),
+        groups=(LegGroup("front", ("front",), +1), LegGroup("hind", ("hind",), -1)),
+        schedule=_phases(
+            ("front stance", ("front",)),
+            ("gathered flight", ()),
+            ("hind stance", ("hind",)),
+            ("extended flight", ()),
+        ),
+        control=ControlParams(
+            gains=g,
+            speed_law="foot_offset",
+            pitch_mode="differential_thrust",
+            apex_height_m=0.64,
+            thrust_phase=thrust,
+        ),
+        robot_legs={"front": ("FL", "FR"), "hind": ("HL", "HR")},
+        initial_pitch_rad=0.05,
+        notes="double-flight bound, three-bar model: body and front/hind virtual legs",
+    )
+
+
+def _gallop(g: Gains, thrust: str) -> TemplateModel:
+    h = THETA_G_RAD / 2
+    return TemplateModel(
+        name="gallop",
+        body=_body(75.0, 6.0),
+        legs=(
+            _leg("FR", 0.35, 10000.0, 15.0, splay=-h),
+            _leg("FL", 0.35, 10000.0, 15.0, splay=+h),
+            _leg("HL", -0.35, 10000.0, 15.0, splay=-h),
+            _leg("HR", -0.35, 10000.0, 15.0, splay=+h),
+        ),
+        groups=(LegGroup("front", ("FR", "FL"), +1), LegGroup("hind", ("HL", "HR"), -1)),
+        schedule=_phases(
+            ("front leading", ("FR",)),
+            ("both front", ("FR", "FL")),
+            ("front following", ("FL",)),
+            ("gathered flight", ()),
+            ("hind leading", ("HL",)),
+            ("both hind", ("HL", "HR")),
+            ("hind following", ("HR",)),
+            ("extended flight", ()),
+        ),
+        control=ControlParams(
+            gains=g,
+            speed_law="neutral_angle",
+            pitch_mode="differential_thrust",
+            apex_height_m=0.64,
+            thrust_phase=thrust,
+        ),
+        robot_legs={"FR": ("FR",), "FL": ("FL",), "HL": ("HL",), "HR": ("HR",)},
+        initial_pitch_rad=0.05,
+        notes="rotary gallop, five-bar model; footfalls FR, FL, HL, HR",
+    )
+
+
+_BUILDERS = {"slip": _slip, "dslip": _dslip, "bound": _bound, "gallop": _gallop}
+_GAINS = {"paper": _PAPER_GAINS, "tuned": _TUNED_GAINS}
+#: the paper applies its thrust over the stance; the tuned preset only after the deepest compression
+_THRUST_PHASE = {"paper": "stance", "tuned": "stance"}
+
+
+def build(name: str, preset: str = "tuned") -> TemplateModel:
+    """The template ``name`` (one of :data:`TEMPLATES`) with the gains of ``preset``."""
+    if name not in _BUILDERS:
+        raise OcpError(choices_message("template", name, TEMPLATES))
+    if preset not in _GAINS:
+        raise OcpError(choices_message("preset", preset, PRESETS))
+    model = _BUILDERS[name](_GAINS[preset][name], _THRUST_PHASE[preset])
+    return replace(model, preset=preset)
+
+
+def with_body(
+    model: TemplateModel, body: BodyParams, hip_x_m: dict[str, float] | None = None, rest_length_m: float | None = None
+) -> TemplateModel:
+    """``model`` with another body (e.g. :func:`~.robot.body_from_robot`), hips and leg length."""
+    legs = []
+    for leg in model.legs:
+        changes = {}
+        if hip_x_m and leg.name in hip_x_m:
+            changes["hip_x_m"] = hip_x_m[leg.name]
+        if rest_length_m is not None:
+            changes["rest_length_m"] = rest_length_m
+            changes["max_length_m"] = rest_length_m + (leg.max_length_m - leg.rest_length_m)
+        legs.append(replace(leg, **changes))
+    return replace(model, body=body, legs=tuple(legs))

@@ -1,0 +1,279 @@
+"""Periodic strides: fixed points of the stride (Poincare) map by Newton, Floquet multipliers, export.
+
+Section: the apex (``vz = 0``) of the flight in the last state of the schedule (the flight before the
+first group's touch-down). Section coordinates ``y = (z, pitch, vx, pitch_rate)``; ``x`` is cyclic
+and ``vz = 0`` on the section.
+
+The stride map is the template under its controller with the controller's stride-to-stride memory
+(stance-time and air-time estimates, integral terms, differential-thrust force) held at the
+operating point (``TemplateController(adapt=False)``): a function of the body state alone, smooth
+because every event is located exactly and commands are recomputed at events. The timing memory is
+made consistent with the orbit itself (stance time = the orbit's stance, air time = period - stance)
+by a short outer iteration, so re-simulating the orbit with these estimates reproduces it.
+The speed is imposed through the speed set-point seen by the map (an extra unknown): the P term then
+supplies the foot placement bias that the integral term supplies in closed loop.
+
+``export`` gives the reference the OCP needs: one stride of body trajectory (``t, x, z, pitch`` and
+rates), per-leg world-frame ground-reaction forces keyed by robot leg (FL, FR, HL, HR: a bound's
+front virtual leg maps to FL and FR, each carrying half), per-leg touch-down / lift-off times,
+period and stride length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ocp import OcpError
+
+from .controller import LIFTOFF, TOUCHDOWN, TemplateController
+from .engine import TemplateEngine
+from .params import TemplateModel
+
+ROBOT_LEGS = ("FL", "FR", "HL", "HR")
+
+
+@dataclass
+class Orbit:
+    """A periodic stride and its stability."""
+
+    model: TemplateModel
+    section_state: np.ndarray  # (z, pitch, vx, pitch_rate) at the apex
+    speed_command_m_s: float
+    period_s: float
+    stride_length_m: float
+    floquet_multipliers: np.ndarray
+    fixed_point_residual: float
+    newton_iterations: int
+    memory: object
+
+    @property
+    def speed_m_s(self) -> float:
+        return self.stride_length_m / self.period_s
+
+
+class StrideMap:
+    """``y -> P(y)`` for ``model`` with frozen controller memory ``memory`` and speed command ``v``."""
+
+    def __init__(self, model: TemplateModel, memory, dt_s: float = 1e-3) -> None:
+        self.model = model
+        self.memory = memory
+        self.engine = TemplateEngine(model, dt_s)
+        self.controller = TemplateController(model, adapt=False)
+
+    def run(self, y, v_cmd: float, log: bool = False, max_time_s: float = 3.0):
+        z, th, vx, w = (float(v) for v in y)
+        self.controller.restore(self.memory)
+        res = self.engine.simulate(
+            self.controller,
+            (0.0, z, th, vx, 0.0, w),
+            max_time_s,
+            lambda t: v_cmd,
+            log=log,
+            stop_at_section=True,
+            min_section_time_s=1e-9,
+            reset=False,
+        )
+        if res.fell or not res.stopped_at_section:
+            raise OcpError(
+                f"stride map of {self.model.name}: no return to the section from y = {np.round(y, 5).tolist()}"
+                + (f" ({res.reason})" if res.reason else "")
+            )
+        return res
+
+    def __call__(self, y, v_cmd: float) -> tuple[np.ndarray, float, float]:
+        res = self.run(y, v_cmd)
+        x, z, th, vx, vz, w = res.state
+        return np.array([z, th, vx, w]), res.t, x
+
+
+def _consistent_memory(model: TemplateModel, memory, res) -> object:
+    """Timing estimates of ``memory`` replaced by the values of the stride ``res``."""
+    import copy
+
+    mem = copy.deepcopy(memory)
+    period = res.t
+    names = [leg.name for leg in model.legs]
+    td = {i: None for i in range(len(names))}
+    stance = {}
+    for t, i, kind in res.events:
+        if kind == TOUCHDOWN:
+            td[i] = t
+        elif kind == LIFTOFF and td[i] is not None:
+            stance[i] = (td[i], t)
+    for i, lm in enumerate(mem.legs):
+        if i in stance:
+            a, b = stance[i]
+            lm.air_last = period - (b - a)
+            lm.t_lo = b - period  # the previous lift-off, in the section's time
+            lm.t_td = a - period
+    for gi, grp in enumerate(model.groups):
+        idx = [names.index(n) for n in grp.legs]
+        spans = [stance[i] for i in idx if i in stance]
+        if spans:
+            mem.groups[gi].ts = max(b for _, b in spans) - min(a for a, _ in spans)
+    # flight before the section: from the last lift-off of the stride to its end + the section apex
+    last_lo = max((b for _, b in stance.values()), default=0.0)
+    first_td = min((a for a, _ in stance.values()), default=0.0)
+    mem.tf_last = (period - last_lo) + first_td
+    return mem
+
+
+def find_orbit(
+    model: TemplateModel,
+    speed_m_s: float,
+    settle_s: float = 8.0,
+    tol: float = 1e-10,
+    max_iter: int = 30,
+    fd_step: float = 1e-7,
+) -> Orbit:
+    """Periodic stride of ``model`` at ``speed_m_s`` (Newton on the stride map, see the module doc)."""
+    from .scenario import const_profile, initial_state
+
+    engine = TemplateEngine(model)
+    ctl = TemplateController(model)
+    # warm-up: from rest, 3 s in place, ramp at 0.25 m/s^2, settle
+    prof = const_profile(speed_m_s, accel_m_s2=0.25, in_place_s=3.0)
+    warmup_s = prof.ramp_end_s + settle_s
+    res = engine.simulate(
+        ctl,
+        initial_state(model, 0.0),
+        warmup_s + 5.0,
+        prof.speed,
+        log=False,
+        stop_at_section=True,
+        min_section_time_s=warmup_s,
+    )
+    if res.fell or not res.stopped_at_section:
+        raise OcpError(
+            f"{model.name} at {speed_m_s} m/s: the closed loop does not settle ({res.reason or 'no section'})"
+        )
+    x, z, th, vx, vz, w = res.state
+    memory = ctl.snapshot(res.t)
+    y = np.array([z, th, vx, w])
+    v_cmd = speed_m_s
+    n_it = 0
+    residual = np.inf
+    for _outer in range(4):
+        smap = StrideMap(model, memory)
+        for _ in range(max_iter):
+            n_it += 1
+            f0, period, length = smap(y, v_cmd)
+            r = np.concatenate([f0 - y, [length / period - speed_m_s]])
+            residual = float(np.max(np.abs(r)))
+            if residual <= tol:
+                break
+            jac = np.zeros((5, 5))
+            u = np.concatenate([y, [v_cmd]])
+            for j in range(5):
+                du = np.zeros(5)
+                h = fd_step * max(1.0, abs(u[j]))
+                du[j] = h
+                fp, pp, lp = smap((u + du)[:4], (u + du)[4])
+                fm, pm, lm = smap((u - du)[:4], (u - du)[4])
+                rp = np.concatenate([fp - (u + du)[:4], [lp / pp - speed_m_s]])
+                rm = np.concatenate([fm - (u - du)[:4], [lm / pm - speed_m_s]])
+                jac[:, j] = (rp - rm) / (2 * h)
+            step = np.linalg.solve(jac, -r)
+            scale = min(1.0, 0.05 / max(1e-12, float(np.max(np.abs(step[:4])))))
+            u = u + scale * step
+            y, v_cmd = u[:4], float(u[4])
+        res = smap.run(y, v_cmd)
+        new_mem = _consistent_memory(model, memory, res)
+        changed = max(abs(a.ts - b.ts) for a, b in zip(new_mem.groups, memory.groups, strict=True)) + abs(
+            new_mem.tf_last - memory.tf_last
+        )
+        memory = new_mem
+        if changed < 1e-12 and residual <= tol:
+            break
+    smap = StrideMap(model, memory)
+    f0, period, length = smap(y, v_cmd)
+    r = np.concatenate([f0 - y, [length / period - speed_m_s]])
+    residual = float(np.max(np.abs(r)))
+    # Floquet multipliers: eigenvalues of dP/dy at the fixed point (speed command held)
+    jac = np.zeros((4, 4))
+    for j in range(4):
+        dy = np.zeros(4)
+        h = 1e-6 * max(1.0, abs(y[j]))
+        dy[j] = h
+        jac[:, j] = (smap(y + dy, v_cmd)[0] - smap(y - dy, v_cmd)[0]) / (2 * h)
+    mult = np.linalg.eigvals(jac)
+    mult = mult[np.argsort(-np.abs(mult))]
+    return Orbit(
+        model=model,
+        section_state=y,
+        speed_command_m_s=v_cmd,
+        period_s=period,
+        stride_length_m=length,
+        floquet_multipliers=mult,
+        fixed_point_residual=residual,
+        newton_iterations=n_it,
+        memory=memory,
+    )
+
+
+def export(orbit: Orbit) -> tuple[dict, dict[str, np.ndarray]]:
+    """The OCP reference of ``orbit``: (``orbit.json`` content, ``orbit.npz`` arrays)."""
+    model = orbit.model
+    smap = StrideMap(model, orbit.memory)
+    res = smap.run(orbit.section_state, orbit.speed_command_m_s, log=True)
+    log = res.log
+    x, z, th, vx, vz, w = res.state
+    t = np.append(log["t"], res.t)
+    body = np.column_stack([log[k] for k in ("x", "z", "pitch", "vx", "vz", "pitch_rate")])
+    body = np.vstack(
+        [
+            np.concatenate(
+                [
+                    [0.0],
+                    [orbit.section_state[0], orbit.section_state[1]],
+                    [orbit.section_state[2], 0.0, orbit.section_state[3]],
+                ]
+            ),
+            body,
+            [x, z, th, vx, vz, w],
+        ]
+    )
+    t = np.concatenate([[0.0], t])
+    names = [leg.name for leg in model.legs]
+    fx = np.vstack([np.zeros(len(names)), log["force_x"], np.zeros(len(names))])
+    fz = np.vstack([np.zeros(len(names)), log["force_z"], np.zeros(len(names))])
+    robot_map = model.robot_legs or {n: () for n in names}
+    forces = {}
+    timing = {}
+    for i, n in enumerate(names):
+        tds = [ev[0] for ev in res.events if ev[1] == i and ev[2] == TOUCHDOWN]
+        los = [ev[0] for ev in res.events if ev[1] == i and ev[2] == LIFTOFF]
+        targets = robot_map.get(n, ())
+        share = 1.0 / len(targets) if targets else 1.0
+        for leg in targets or (n,):
+            forces[leg] = np.column_stack([share * fx[:, i], share * fz[:, i]])
+            timing[leg] = {"touchdown_s": tds, "liftoff_s": los, "template_leg": n, "force_share": share}
+    info = {
+        "template": model.name,
+        "preset": model.preset,
+        "period_s": orbit.period_s,
+        "stride_length_m": orbit.stride_length_m,
+        "speed_m_s": orbit.speed_m_s,
+        "speed_command_m_s": orbit.speed_command_m_s,
+        "floquet_multipliers": [[float(m.real), float(m.imag)] for m in orbit.floquet_multipliers],
+        "floquet_abs": [float(abs(m)) for m in orbit.floquet_multipliers],
+        "stable": bool(np.max(np.abs(orbit.floquet_multipliers)) < 1.0),
+        "fixed_point_residual": orbit.fixed_point_residual,
+        "newton_iterations": orbit.newton_iterations,
+        "section": "apex of the flight before the first touch-down of the stride",
+        "section_state": dict(
+            zip(("z_m", "pitch_rad", "vx_m_s", "pitch_rate_rad_s"), map(float, orbit.section_state), strict=True)
+        ),
+        "legs": timing,
+        "conventions": "x forward, z up, pitch about +y (nose down +); forces: world ground reaction on the robot, N",
+        "body_mass_kg": model.body.mass_kg,
+        "pitch_inertia_kg_m2": model.body.pitch_inertia_kg_m2,
+        "hip_x_m": {leg.name: leg.hip_x_m for leg in model.legs},
+        "arrays": "orbit.npz: t (s), body (x, z, pitch, vx, vz, pitch_rate), force_<LEG> (fx, fz) per robot leg",
+    }
+    arrays = {"t": t, "body": body}
+    for leg, f in forces.items():
+        arrays[f"force_{leg}"] = f
+    return info, arrays

@@ -1,0 +1,58 @@
+"""Periodic strides: Newton's fixed point, its re-simulation, the OCP export; the long Section-4 runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ocp.templates import models, periodic, scenario
+
+
+@pytest.fixture(scope="module")
+def bound_orbit():
+    return periodic.find_orbit(models.build("bound"), 3.0)
+
+
+def test_newton_fixed_point(bound_orbit):
+    o = bound_orbit
+    assert o.fixed_point_residual <= 1e-8
+    assert o.speed_m_s == pytest.approx(3.0, abs=1e-8)
+    assert o.stride_length_m == pytest.approx(o.speed_m_s * o.period_s)
+
+
+def test_fixed_point_resimulated_returns_to_itself(bound_orbit):
+    o = bound_orbit
+    smap = periodic.StrideMap(o.model, o.memory)
+    y1, period, length = smap(o.section_state, o.speed_command_m_s)
+    assert np.max(np.abs(y1 - o.section_state)) <= 1e-8
+    # twice round: still on the orbit (no slow drift hidden in one stride)
+    y2, _, _ = smap(y1, o.speed_command_m_s)
+    assert np.max(np.abs(y2 - o.section_state)) <= 1e-7
+    assert period == pytest.approx(o.period_s, abs=1e-12)
+
+
+def test_export_for_the_ocp(bound_orbit):
+    info, arrays = periodic.export(bound_orbit)
+    assert set(info["legs"]) == {"FL", "FR", "HL", "HR"}
+    assert info["legs"]["FL"]["force_share"] == 0.5
+    assert info["legs"]["FL"]["touchdown_s"] == info["legs"]["FR"]["touchdown_s"]
+    t = arrays["t"]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(info["period_s"])
+    # the ground forces carry the weight over a stride: mean vertical force = m g (to the trapezoid
+    # error of the 1 kHz samples across the force steps at touch-down and lift-off)
+    fz = sum(arrays[f"force_{leg}"][:, 1] for leg in ("FL", "FR", "HL", "HR"))
+    mean_fz = np.trapezoid(fz, t) / info["period_s"]
+    m_g = info["body_mass_kg"] * 9.81
+    assert mean_fz == pytest.approx(m_g, rel=5e-3)
+    body = arrays["body"]
+    assert body[-1, 0] - body[0, 0] == pytest.approx(info["stride_length_m"], abs=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", models.TEMPLATES)
+def test_paper_profile_acceptance(name):
+    _, s = scenario.run(name, "tuned", "paper")
+    assert not s["fell"]
+    assert s["speed_rms_error_m_s"] <= 0.1
+    lo, hi = s["apex_height_range_m"]
+    assert abs(lo - s["apex_height_setpoint_m"]) <= 0.05 and abs(hi - s["apex_height_setpoint_m"]) <= 0.05
