@@ -17,7 +17,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ocp.templates.controller import LIFTOFF, TOUCHDOWN, LegMeasurement, MeasuredState, PhaseEvent, TemplateController
+from ocp.templates.controller import (
+    BOTTOM,
+    LIFTOFF,
+    TOUCHDOWN,
+    LegMeasurement,
+    MeasuredState,
+    PhaseEvent,
+    TemplateController,
+)
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
@@ -50,6 +58,7 @@ class TemplateMode(ReferenceSource):
             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, legs=[LegMeasurement() for _ in range(self.n_legs)]
         )
         self.in_stance = [False] * self.n_legs
+        self.bottomed = [False] * self.n_legs
         self.t_switch = [0.0] * self.n_legs
         self.ref = WbcReference(contact=np.zeros(len(feet), dtype=bool))
         self.ref.joint_positions = robot.q_standing[robot.state_map.n_root_q :].copy()
@@ -110,12 +119,18 @@ class TemplateMode(ReferenceSource):
                     events.append(PhaseEvent(t, j, TOUCHDOWN))
             else:
                 leg = self.model.legs[j]
+                if not self.bottomed[j] and lm.length_rate_m_s >= 0.0 and since > 0.0:
+                    self.bottomed[j] = True  # deepest compression: the pitch controller samples here
+                    events.append(PhaseEvent(t, j, BOTTOM))
                 gone = cmds is not None and cmds[j].axial_force_n <= 0.0 and lm.length_rate_m_s > 0.0
                 if since >= self.min_stance_s and (gone or lm.length_m >= leg.max_length_m):
                     events.append(PhaseEvent(t, j, LIFTOFF))
         for e in events:
+            if e.kind == BOTTOM:
+                continue
             self.in_stance[e.leg] = e.kind == TOUCHDOWN
             self.t_switch[e.leg] = t
+            self.bottomed[e.leg] = False
         self.events_log.extend(events)
         return events
 
