@@ -69,12 +69,10 @@ def force_envelope(
     Pushing (F > 0) while extending (s_dot > 0) loses force quadratically with speed, as does
     pulling while retracting; against the motion the full force is available.
     """
-    s = np.asarray(rod_speed_m_s, dtype=float)
-    r = s / speed_max_m_s
-    loss = 1.0 - r * r
-    loss[loss < 0.0] = 0.0
-    upper = push_n * np.where(s > 0.0, loss, 1.0)
-    lower = -pull_n * np.where(s < 0.0, loss, 1.0)
+    r = np.asarray(rod_speed_m_s, dtype=float) / speed_max_m_s
+    lost = np.minimum(r * r, 1.0)  # fraction of the force lost to the flow
+    upper = push_n * (1.0 - lost * (r > 0.0))
+    lower = pull_n * (lost * (r < 0.0) - 1.0)
     return lower, upper
 
 
@@ -202,9 +200,15 @@ class CylinderTransmission:
         data = model.createData()
         pin.framesForwardKinematics(model, data, pin.neutral(model))
         oMt = data.oMf[self._trunk]
-        self._unit_foot = np.array([feet.index(model.frames[f].name) for f in self._foot])
-        self._hip_in_trunk = np.array([(oMt.inverse() * data.oMf[h]).translation for h in self._hip])
-        self._axis_over_n = self._axis / self.n
+        nf = len(feet)
+        unit_foot = [feet.index(model.frames[f].name) for f in self._foot]
+        hips = np.array([(oMt.inverse() * data.oMf[h]).translation for h in self._hip])
+        # s = S^T vec(R^T (p_F - p_T)) + s0: S picks each unit's foot and axis, divided by n
+        self._S = np.zeros((3 * nf, self.nu))
+        for i, k in enumerate(unit_foot):
+            self._S[3 * k : 3 * k + 3, i] = self._axis[i] / self.n
+        self._s0 = -np.einsum("ij,ij->i", self._axis, hips) / self.n
+        self._nf = nf
 
     def from_frames(
         self, R, p_trunk, w_trunk, alpha0_trunk, J_trunk, p_feet, v_trunk_lin, acc0_trunk_lin, J_feet, v_feet, acc0_feet
@@ -213,22 +217,23 @@ class CylinderTransmission:
         controller has already computed (world-aligned; ``acc0`` = classical accelerations at a = 0).
 
         The hip pivot is fixed on the trunk, so with e = p_F - p_T: r = R^T e - c_O,
-        dr/dt = R^T (e_dot - w x e), and the drift of r_ddot is R^T (e_ddot0 - alpha0 x e - 2 w x e_dot
-        + w x (w x e)). Call :meth:`bind_feet` once first.
+        dr/dt = R^T (e_dot - w x e) = R^T (J_F - J_T + [e]x J_w) v, and the drift of r_ddot is
+        R^T (e_ddot0 - alpha0 x e - 2 w x e_dot + w x (w x e)). Call :meth:`bind_feet` once first.
+        Every foot is handled at once (a few batched array operations, no per-unit loop).
         """
-        k = self._unit_foot
-        e = p_feet[k] - p_trunk  # (nu, 3)
-        e_dot = v_feet[k] - v_trunk_lin
-        e_dd0 = acc0_feet[k] - acc0_trunk_lin
-        ax = self._axis_over_n @ R.T  # (nu, 3): axis in world / n
-        s = np.einsum("ij,ij->i", ax, e) - np.einsum("ij,ij->i", self._axis_over_n, self._hip_in_trunk)
-        # J_rel = J_F - J_T,lin + [e]x J_w  (rows projected on the unit axes)
-        Jw = J_trunk[3:]
-        cross_rows = _cross_rows(e, ax)  # ax . (e x w) = -(e x ax) . w
-        J = np.einsum("ij,ijk->ik", ax, J_feet[k]) - ax @ J_trunk[:3] - cross_rows @ Jw
+        S = self._S
+        e = p_feet - p_trunk  # (nf, 3)
+        s = (e @ R).reshape(-1) @ S + self._s0
+        # [e_i]x as a (nf, 3, 3) stack
+        ex = np.zeros((self._nf, 3, 3))
+        ex[:, 0, 1], ex[:, 0, 2], ex[:, 1, 2] = -e[:, 2], e[:, 1], -e[:, 0]
+        ex[:, 1, 0], ex[:, 2, 0], ex[:, 2, 1] = e[:, 2], -e[:, 1], e[:, 0]
+        rel = R.T @ (J_feet - J_trunk[:3] + ex @ J_trunk[3:])  # (nf, 3, nv)
+        J = S.T @ rel.reshape(3 * self._nf, -1)
         Wt = _skew(w_trunk).T  # rows: x @ [w]x^T = w x x
-        drift_vec = e_dd0 - e @ _skew(alpha0_trunk).T - 2.0 * (e_dot @ Wt) + (e @ Wt) @ Wt
-        drift = np.einsum("ij,ij->i", ax, drift_vec)
+        e_dot = v_feet - v_trunk_lin
+        drift_vec = acc0_feet - acc0_trunk_lin - e @ _skew(alpha0_trunk).T - 2.0 * (e_dot @ Wt) + (e @ Wt) @ Wt
+        drift = (drift_vec @ R).reshape(-1) @ S
         return s, J, drift
 
     def rod_speeds(self, model, data, v: np.ndarray) -> np.ndarray:

@@ -18,9 +18,7 @@ from robots.registry import _DESCRIPTIONS
 
 def test_regenerating_the_pantograph_changes_nothing():
     for name, text in generate.render().items():
-        assert (generate.HERE / name).read_text() == text, (
-            f"{name} is stale: run python -m robots.pantograph.generate"
-        )
+        assert (generate.HERE / name).read_text() == text, f"{name} is stale: run python -m robots.pantograph.generate"
 
 
 def test_pantograph_numbers_match_the_parameter_source(load_robot):
@@ -34,15 +32,11 @@ def test_pantograph_numbers_match_the_parameter_source(load_robot):
     feet = robot.foot_positions(robot.q_standing)
     assert np.allclose(feet[:, 2], PARAMS.leg.foot_radius_m)
     assert np.allclose(
-        np.linalg.norm(
-            feet - [hips[robot.model.getFrameId(h)].translation for h in robot.hip_frames], axis=1
-        ),
+        np.linalg.norm(feet - [hips[robot.model.getFrameId(h)].translation for h in robot.hip_frames], axis=1),
         PARAMS.standing_leg_length_m,
     )
     cyl = PARAMS.cylinder
-    assert cyl.push_force_n == pytest.approx(10308, rel=1e-3) and cyl.pull_force_n == pytest.approx(
-        7075, rel=1e-3
-    )
+    assert cyl.push_force_n == pytest.approx(10308, rel=1e-3) and cyl.pull_force_n == pytest.approx(7075, rel=1e-3)
 
 
 def test_unknown_robot_lists_the_available_ones():
@@ -116,6 +110,4 @@ def test_cli_bad_robot_is_one_line():
         [sys.executable, "-m", "cursorial.cli", "robots", "--robot", "nope"], capture_output=True, text=True
     )
     assert out.returncode == 2
-    assert (
-        out.stderr.strip().count("\n") == 0 and "pantograph" in out.stderr and "Traceback" not in out.stderr
-    )
+    assert out.stderr.strip().count("\n") == 0 and "pantograph" in out.stderr and "Traceback" not in out.stderr
