@@ -110,9 +110,11 @@ class FrictionPyramid(Inequality):
 
     constant_matrix = True
 
-    def __init__(self, layout: Layout, mu: float, f_min_n: float, f_max_n: float) -> None:
+    def __init__(self, layout: Layout, mu: float, f_min_n: float, f_max_n: float, zero_in_swing: bool = False):
         super().__init__(layout, 5 * layout.nf)
         self.mu, self.f_min, self.f_max = mu, f_min_n, f_max_n
+        #: bound swing normal forces to zero here (when no :class:`ContactState` rows do it)
+        self.zero_in_swing = zero_in_swing
         for i in range(layout.nf):
             fx, fy, fz = (layout.nv + 3 * i + k for k in range(3))
             r = 5 * i
@@ -127,7 +129,7 @@ class FrictionPyramid(Inequality):
         for i in range(self.layout.nf):
             r = 5 * i + 4
             self.l[r] = self.f_min if ref.contact[i] else 0.0
-            self.u[r] = self.f_max
+            self.u[r] = self.f_max if (ref.contact[i] or not self.zero_in_swing) else 0.0
 
 
 class ActuatorForces(Inequality):

@@ -1,9 +1,13 @@
 """The 1 kHz whole-body controller: a reference source, the QP, and a safe fallback.
 
 A reference source turns the measured state (and contact events) into a :class:`WbcReference`; the
-QP turns that into actuator commands. When the QP fails or returns NaN, the controller holds its last
-good command (the documented safe command: bounded, and what the actuators were already doing),
-counts the failure and logs it; it never raises inside the loop.
+QP turns that into actuator commands. When the QP fails (no solution within its iterations, or NaN),
+the controller falls back, counts it and logs it; it never raises inside the loop:
+
+1. the same tick is solved again with the stance feet as a heavily weighted cost instead of
+   equalities (always feasible: it lets a foot that cannot be held slip a little);
+2. if that fails too, or the state itself is not finite, the last good command is held (bounded,
+   and what the actuators were already doing).
 """
 
 from __future__ import annotations
@@ -56,8 +60,13 @@ class WholeBodyController:
         self.source = source
         self.qp = WholeBodyQP(robot, config)
         self.times = TickTimes()
-        self.failures = 0
+        self.failures = 0  # ticks on which the primary QP failed
+        self.soft_fallbacks = 0  # ... and the soft-contact QP gave the command
+        self.held = 0  # ... and the last good command was held
         self.ticks = 0
+        from dataclasses import replace
+
+        self.fallback_qp = WholeBodyQP(robot, replace(self.qp.config, soft_contacts=True), terms=self.qp.terms)
         self.last_u = np.zeros(robot.nu)
         self.last_reference: WbcReference | None = None
         self.last_solution = None
@@ -80,7 +89,9 @@ class WholeBodyController:
             sol = qp.solve()
             t4 = time.perf_counter()
         except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:  # bad numbers in, not a bug
-            self._fail(t, f"{type(exc).__name__}: {exc}")
+            self.failures += 1
+            self.held += 1
+            self._log(t, f"{type(exc).__name__}: {exc}", "holding the last command")
             return self.last_u
         self.ticks += 1
         self.last_reference = ref
@@ -92,7 +103,16 @@ class WholeBodyController:
         tm.solve_us.append((t4 - t3) * 1e6)
         tm.total_us.append((t4 - t0) * 1e6)
         if not sol.ok:
-            self._fail(t, sol.status)
+            self.failures += 1
+            self.fallback_qp.assemble(ref)
+            soft = self.fallback_qp.solve()
+            if soft.ok:
+                self.soft_fallbacks += 1
+                self._log(t, sol.status, "used the soft-contact QP")
+                self.last_u = soft.u
+                return soft.u
+            self.held += 1
+            self._log(t, sol.status, "holding the last command")
             return self.last_u
         self.last_u = sol.u
         return sol.u
@@ -110,7 +130,6 @@ class WholeBodyController:
             info.update(extra())
         return info
 
-    def _fail(self, t: float, why: str) -> None:
-        self.failures += 1
+    def _log(self, t: float, why: str, action: str) -> None:
         if self.failures <= 5 or self.failures % 100 == 0:
-            log.warning("QP failed at t=%.3f s (%s); holding the last command (%d failures)", t, why, self.failures)
+            log.warning("QP failed at t=%.3f s (%s); %s (%d failures so far)", t, why, action, self.failures)

@@ -38,6 +38,8 @@ class GaitTable:
         self.trunk_v = np.zeros((N + 1, 6))
         self.trunk_a = np.zeros((N + 1, 6))
         self.feet_rel = np.zeros((N + 1, len(fids), 3))  # feet relative to the trunk, world axes
+        self.feet_v_rel = np.zeros((N + 1, len(fids), 3))  # their velocities relative to the trunk's
+        self.feet_z = np.zeros((N + 1, len(fids)))  # foot heights above the floor (world)
         lwa = pin.LOCAL_WORLD_ALIGNED
         for k in range(N + 1):
             kk = min(k, N - 1)
@@ -53,6 +55,8 @@ class GaitTable:
             self.trunk_a[k] = np.r_[acc.linear, acc.angular]
             for i, fid in enumerate(fids):
                 self.feet_rel[k, i] = data.oMf[fid].translation - M.translation
+                self.feet_v_rel[k, i] = pin.getFrameVelocity(model, data, fid, lwa).linear - vel.linear
+                self.feet_z[k, i] = data.oMf[fid].translation[2]
         self.forces = np.vstack([gait.f, gait.f[:1]])
         self.contact = gait.contact.astype(bool)
         nr = robot.state_map.n_root_q
@@ -86,6 +90,8 @@ class GaitTable:
             "trunk_v": lerp(self.trunk_v),
             "trunk_a": lerp(self.trunk_a),
             "feet_rel": lerp(self.feet_rel),
+            "feet_v_rel": lerp(self.feet_v_rel),
+            "feet_z": lerp(self.feet_z),
             "forces": lerp(self.forces),
             "joints": lerp(self.joints),
             "contact": self.contact[min(k, self.N - 1)],
@@ -107,6 +113,8 @@ class GaitMode(ReferenceSource):
         speed_setpoint: Callable[[float], float] | None = None,
         min_swing_fraction: float = 0.2,
         snap_window: float = 0.25,
+        reach_m: float = 0.02,
+        reach_speed_m_s: float = 0.3,
     ) -> None:
         import pinocchio as pin
 
@@ -116,13 +124,13 @@ class GaitMode(ReferenceSource):
         self.speed_setpoint = speed_setpoint or (lambda t: self.tables[0].speed_m_s)
         self.min_swing_fraction = min_swing_fraction
         self.snap_window = snap_window
+        self.reach_m, self.reach_speed_m_s = reach_m, reach_speed_m_s
         self.phase = 0.0
         self.t_prev: float | None = None
         self.in_stance = np.zeros(len(robot.feet), dtype=bool)
         self.swing_since = np.zeros(len(robot.feet))
         self.events_log: list[tuple[float, int, str]] = []
         self.ref = WbcReference(contact=np.zeros(len(robot.feet), dtype=bool))
-        self._prev_targets = np.zeros((len(robot.feet), 3))
         self._hips = [robot.model.getFrameId(h) for h in robot.hip_frames]
         self._lengths = [0.0] * len(robot.feet)
 
@@ -186,10 +194,17 @@ class GaitMode(ReferenceSource):
         ref.trunk_rotation = R_ref
         ref.trunk_velocity = s["trunk_v"]
         ref.trunk_acceleration = s["trunk_a"]
-        # swing targets: the gait's feet relative to the trunk, carried by the measured trunk
-        self._prev_targets[:] = ref.feet_position_m
+        # swing targets: fore-aft and sideways the gait's feet relative to the trunk, carried by the
+        # measured trunk; heights the gait's own (clearance does not depend on the trunk's pitch error)
         ref.feet_position_m = terms.trunk_position + s["feet_rel"]
-        ref.feet_velocity = np.broadcast_to(terms.trunk_velocity[:3], ref.feet_position_m.shape).copy()
+        ref.feet_position_m[:, 2] = s["feet_z"]
+        ref.feet_velocity = terms.trunk_velocity[:3] + s["feet_v_rel"]
+        ref.feet_velocity[:, 2] = s["feet_v_rel"][:, 2] + s["trunk_v"][2]
+        # a foot the plan has on the ground that has not touched yet reaches for it (a target on the
+        # floor would hold it a hair above, and no touch-down would ever be seen)
+        late = s["contact"] & ~ref.contact
+        ref.feet_position_m[late, 2] = self.robot.foot_radius_m - self.reach_m
+        ref.feet_velocity[late, 2] = -self.reach_speed_m_s
         ref.joint_positions = s["joints"]
         hips = terms.data.oMf
         self._lengths = [float(np.linalg.norm(terms.p_feet[i] - hips[h].translation)) for i, h in enumerate(self._hips)]

@@ -21,7 +21,15 @@ from wbc.constraints import ActuatorForces, ContactState, Dynamics, FrictionPyra
 from wbc.context import TickTerms
 from wbc.layout import Layout
 from wbc.reference import WbcReference
-from wbc.tasks import ContactForceTask, PostureTask, RegularisationTask, SwingFootTask, TrunkGains, TrunkTask
+from wbc.tasks import (
+    ContactForceTask,
+    PostureTask,
+    RegularisationTask,
+    StanceFootTask,
+    SwingFootTask,
+    TrunkGains,
+    TrunkTask,
+)
 
 
 @dataclass(frozen=True)
@@ -46,6 +54,9 @@ class WbcConfig:
     regularisation: float = 1e-3
     eps_abs: float = 1e-6
     max_iter: int = 200
+    #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
+    soft_contacts: bool = False
+    soft_contact_weight: float = 30.0
 
 
 @dataclass
@@ -84,7 +95,7 @@ def contact_structure(robot: Robot, samples: int = 3) -> tuple[np.ndarray, bool]
 
 
 class WholeBodyQP:
-    def __init__(self, robot: Robot, config: WbcConfig | None = None) -> None:
+    def __init__(self, robot: Robot, config: WbcConfig | None = None, terms: TickTerms | None = None) -> None:
         import proxsuite
 
         self._proxsuite = proxsuite
@@ -109,10 +120,20 @@ class WholeBodyQP:
             PostureTask(L, robot.state_map.n_root_v, weight=cfg.posture_weight),
             RegularisationTask(L, cfg.regularisation / self.D),
         ]
-        fixed, deficient = contact_structure(robot)
-        self.equalities = [Dynamics(L), ContactState(L, cfg.stance_drift_kd, fixed, deficient)]
+        if cfg.soft_contacts:
+            self.tasks.append(StanceFootTask(L, cfg.stance_drift_kd, cfg.soft_contact_weight))
+            self.equalities = [Dynamics(L)]
+        else:
+            fixed, deficient = contact_structure(robot)
+            self.equalities = [Dynamics(L), ContactState(L, cfg.stance_drift_kd, fixed, deficient)]
         self.inequalities = [
-            FrictionPyramid(L, mu, cfg.normal_force_min_n, cfg.normal_force_max_fraction_of_weight * weight),
+            FrictionPyramid(
+                L,
+                mu,
+                cfg.normal_force_min_n,
+                cfg.normal_force_max_fraction_of_weight * weight,
+                zero_in_swing=cfg.soft_contacts,
+            ),
             ActuatorForces(L),
         ]
         if lim.stroke_min_m is not None:
@@ -135,7 +156,7 @@ class WholeBodyQP:
         self._diag = np.zeros(self.n)
         self._di = np.diag_indices(self.n)
         self._DD = np.outer(self.D, self.D)
-        self.terms = TickTerms(robot)
+        self.terms = terms if terms is not None else TickTerms(robot)
         self._qp = None
         self.retries = 0  # cold re-solves after a failed warm-started one
         self.last_solution: WbcSolution | None = None

@@ -141,3 +141,17 @@ class RegularisationTask(Task):
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
         pass
+
+
+class StanceFootTask(Task):
+    """Soft version of the stance constraint (fallback QP): stance feet do not accelerate,
+    J a + Jdot v = -kd v_foot, as a heavily weighted cost, so that the QP is always feasible."""
+
+    def __init__(self, layout: Layout, kd: float = 50.0, weight: float = 30.0) -> None:
+        super().__init__(layout, 3 * layout.nf, layout.a)
+        self.kd, self.weight = kd, weight
+
+    def update(self, terms: TickTerms, ref: WbcReference) -> None:
+        self.w[:] = np.repeat(np.where(ref.contact, self.weight, 0.0), 3)
+        self.A[:] = terms.J_feet.reshape(-1, self.layout.nv)
+        self.b[:] = (-terms.dJv_feet - self.kd * terms.v_feet).reshape(-1)
