@@ -63,6 +63,7 @@ class WholeBodyController:
         self.failures = 0  # ticks on which the primary QP failed
         self.soft_fallbacks = 0  # ... and the soft-contact QP gave the command
         self.held = 0  # ... and the last good command was held
+        self.reference_faults = 0  # ticks whose reference had non-finite values
         self.ticks = 0
         from dataclasses import replace
 
@@ -83,6 +84,11 @@ class WholeBodyController:
             qp.terms.update(q, v)
             t1 = time.perf_counter()
             ref = self.source.reference(t, q, v, qp.terms, contact)
+            if not (np.isfinite(ref.forces_n).all() and np.isfinite(ref.feet_position_m).all()):
+                self.reference_faults += 1  # a reference with holes: keep the rest, zero the holes
+                log.warning("non-finite reference at t=%.3f s (%d so far); zeroed", t, self.reference_faults)
+                np.nan_to_num(ref.forces_n, copy=False)
+                np.nan_to_num(ref.feet_position_m, copy=False)
             t2 = time.perf_counter()
             qp.assemble(ref)
             t3 = time.perf_counter()

@@ -98,6 +98,22 @@ def gait_source(robot, reference: str, profile):
     return source, first.q[0].copy(), first.v[0].copy()
 
 
+def periodic_start(template, profile):
+    """For a flying start at V > 0: the template's periodic orbit at V (its apex state and controller
+    memory), so the robot starts in step instead of landing both leg pairs at once. None otherwise."""
+    from ocp import OcpError
+    from ocp.templates.periodic import find_orbit
+
+    v = profile.initial_speed_m_s
+    if v <= 0.0:
+        return None
+    try:
+        return find_orbit(template, v)
+    except OcpError as exc:
+        log.warning("no periodic orbit of %s at %.2f m/s (%s); starting from a level apex", template.name, v, exc)
+        return None
+
+
 def build(request: SimRequest):
     """(robot, controller, simulation, speed function, profile name, duration, touchdown log source)."""
     import robots
@@ -111,9 +127,10 @@ def build(request: SimRequest):
     duration = request.duration_s or (70.0 if profile.name == "paper" else 20.0)
     template = template_for_robot(request.gait, robot, request.preset)
     if request.reference == "template":
-        source = TemplateMode(robot, template, profile.speed)
+        orbit = periodic_start(template, profile)
+        source = TemplateMode(robot, template, profile.speed, start_memory=orbit.memory if orbit else None)
         config = template_mode_config()
-        q0, v0 = flying_start(robot, template, profile.initial_speed_m_s)
+        q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
     else:
         source, q0, v0 = gait_source(robot, request.reference, profile)
         config = gait_mode_config()

@@ -39,11 +39,14 @@ class TemplateMode(ReferenceSource):
         speed_setpoint: Callable[[float], float],
         min_swing_s: float = 0.04,
         min_stance_s: float = 0.02,
+        start_memory=None,
     ) -> None:
         self.robot = robot
         self.model = template_model
         self.controller = TemplateController(template_model)
         self.speed_setpoint = speed_setpoint
+        #: controller memory to start from (a periodic orbit's, times relative to its section)
+        self.start_memory = start_memory
         self.min_swing_s, self.min_stance_s = min_swing_s, min_stance_s
         feet = list(robot.feet)
         legs_of = template_model.robot_legs or {}
@@ -140,7 +143,10 @@ class TemplateMode(ReferenceSource):
     def reference(self, t: float, q, v, terms, contact: np.ndarray) -> WbcReference:
         meas = self._measure(t, terms, contact)
         if self.commands is None:
-            self.controller.reset(meas)
+            if self.start_memory is not None:
+                self.controller.restore(self.start_memory, t_ref=t)
+            else:
+                self.controller.reset(meas)
             for j, lm in enumerate(meas.legs):
                 self.in_stance[j] = lm.contact
                 self.t_switch[j] = t
@@ -213,15 +219,19 @@ def _skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def flying_start(robot: Robot, template_model, speed_m_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """The templates' start on the full robot: apex at the height set-point (the template's ground is
-    the foot-sphere centre plane, one foot radius above the floor), the template's initial pitch and
-    pitch rate, forward speed ``speed_m_s``, legs in the standing pose."""
+def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> tuple[np.ndarray, np.ndarray]:
+    """The templates' start on the full robot: an apex (the template's ground is the foot-sphere
+    centre plane, one foot radius above the floor) with legs in the standing pose. Without ``orbit``
+    the apex is level at the height set-point with forward speed ``speed_m_s`` (the templates' start
+    from rest); with a periodic ``orbit`` it is the orbit's Poincare-section state."""
     import pinocchio as pin
 
     from ocp.templates.scenario import initial_state
 
     x0, z0, pitch0, vx0, vz0, w0 = initial_state(template_model, speed_m_s)
+    if orbit is not None:
+        z0, pitch0, vx0, w0 = (float(c) for c in orbit.section_state)
+        vz0 = 0.0
     model, data = robot.model, robot.model.createData()
     q = robot.q_standing.copy()
     v = np.zeros(robot.nv)

@@ -415,7 +415,9 @@ class TemplateController:
         if not any(leg.contact for leg in mem.legs):
             mem.airborne = True
             mem.t_flight0 = t
-            mem.apex_run = -math.inf
+            # the ballistic apex predicted now (not -inf: a flight can end before the next tick
+            # updates it, e.g. on the full robot, and -inf would poison the height integrator)
+            mem.apex_run = meas.z + max(meas.vz, 0.0) ** 2 * self._inv2g
 
     def _bottom(self, i: int, meas: MeasuredState) -> None:
         lm = self.mem.legs[i]
