@@ -1,17 +1,22 @@
 """``cursorial demo [--out DIR]``: the main job on the default robot, end to end.
 
-Stages: robot check -> template periodic orbit -> full-body OCP gait -> closed-loop simulation ->
-comparison. A stage whose layer is not built yet is reported as missing, not faked.
+The pantograph on rails (planar root), bound at 3 m/s then the rotary gallop at 3 m/s: robot check
+-> template periodic orbit -> full-body OCP gait -> closed-loop MuJoCo simulation -> comparison
+(:mod:`cursorial.compare`). Writes ``DIR/report.md`` (plots embedded), ``DIR/demo.json`` and one
+folder per gait (``compare.json``, ``table.md``, PNGs, ``orbit.*``, ``gait.npz``, ``sim/``), all or
+nothing: the work happens in a temporary folder beside DIR, renamed on success. A source that does
+not work yet (no orbit, a failed solve, a fall) is reported as such in the report, not faked.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import time
 from pathlib import Path
 
-#: stage name -> "module:function" taking (out_dir: Path) and returning a dict of results
+#: stage name -> "module:function" taking (out_dir: Path, context: dict) and returning a dict
 STAGES = (
     ("robots", "cursorial.stages:robots_stage"),
     ("template orbit", "cursorial.stages:template_stage"),
@@ -28,25 +33,46 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cursorial.stages import StageMissing, prepare_out
+    from cursorial.compare import _jsonable, headline
+    from cursorial.report import summary_screen, write_report
+    from cursorial.stages import StagedOutput, StageMissing
 
-    out = prepare_out(Path(args.out))
-    t0 = time.perf_counter()
-    missing = []
-    context: dict = {}
-    for name, target in STAGES:
-        module_name, func = target.split(":")
-        fn = getattr(importlib.import_module(module_name), func)
-        t = time.perf_counter()
-        try:
-            result = fn(out, context)
-        except StageMissing as exc:
-            missing.append(name)
-            print(f"[demo] {name:<15} not built yet: {exc}")
-            continue
-        context[name] = result
-        print(f"[demo] {name:<15} done in {time.perf_counter() - t:6.1f} s  {result.get('line', '')}")
-    print(f"[demo] finished in {time.perf_counter() - t0:.1f} s; outputs in {out}")
+    staged = StagedOutput(Path(args.out)).check()
+    try:
+        out = staged.tmp
+        t0 = time.perf_counter()
+        missing = []
+        context: dict = {}
+        timings: dict = {}
+        for name, target in STAGES:
+            module_name, func = target.split(":")
+            fn = getattr(importlib.import_module(module_name), func)
+            t = time.perf_counter()
+            try:
+                result = fn(out, context)
+            except StageMissing as exc:
+                missing.append(name)
+                print(f"[demo] {name:<15} not built yet: {exc}", flush=True)
+                continue
+            timings[name] = time.perf_counter() - t
+            context[name] = result
+            print(f"[demo] {name:<15} done in {timings[name]:6.1f} s  {result.get('line', '')}", flush=True)
+        wall = time.perf_counter() - t0
+        timings["total_s"] = wall
+        runs = list(context.get("runs", {}).values())
+        write_report(out, runs, "cursorial demo: template vs full body vs closed loop", timings)
+        demo = {
+            "wall_s": round(wall, 1),
+            "stages_s": {k: round(v, 1) for k, v in timings.items()},
+            "missing": missing,
+            "gaits": {r.gait: {"speed_m_s": r.speed_m_s, "status": r.status, "headline": headline(r)} for r in runs},
+        }
+        (out / "demo.json").write_text(json.dumps(_jsonable(demo), indent=2) + "\n")
+        final = staged.commit()
+    except BaseException:
+        staged.discard()
+        raise
+    print(summary_screen(runs, final, wall))
     if missing:
         print(f"[demo] still missing: {', '.join(missing)}")
     return 0

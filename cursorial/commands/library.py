@@ -1,0 +1,58 @@
+"""``cursorial library --gait G --speeds 1:5:0.5 --out DIR [--workers N] [--scheduler ADDRESS]``.
+
+Sweeps speeds through a ``concurrent.futures`` executor (local processes, or a Dask distributed
+cluster with ``--scheduler``; needs ``cursorial[dask]``), each speed warm-started from its solved
+neighbour; writes one gait file per solved speed and ``index.json``. One line per finished speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from ocp.problem import REFERENCE_SOURCES
+    from ocp.schedule import GAIT_PATTERNS
+
+    p = sub.add_parser("library", help="gait library over speeds (gait files + index.json)")
+    p.add_argument("--gait", required=True, choices=sorted(GAIT_PATTERNS))
+    p.add_argument("--speeds", required=True, help="start:stop:step (stop included) or a list 1,3,5 (m/s)")
+    p.add_argument("--out", required=True, help="library directory")
+    p.add_argument("--robot", default="pantograph")
+    p.add_argument("--root", default="planar", help="planar | free")
+    p.add_argument("--workers", type=int, default=2, help="parallel seeds / local processes")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786)")
+    p.add_argument("--reference", default="auto", choices=REFERENCE_SOURCES)
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    import time
+
+    from ocp.library import build_library, make_executor, parse_speeds
+
+    speeds = parse_speeds(args.speeds)
+    executor, close = make_executor(args.workers, args.scheduler)
+    t0 = time.perf_counter()
+
+    def report(entry: dict) -> None:
+        if entry.get("file"):
+            warm = entry.get("warm_from_m_s")
+            start = f"from {warm:g} m/s" if warm is not None else f"from the {entry.get('start')}"
+            print(
+                f"{entry['speed_m_s']:6.3f} m/s  {entry['status']}  {entry['iterations']:3d} it  "
+                f"{entry['wall_s']:.2f} s  {start}  -> {entry['file']}",
+                flush=True,
+            )
+        else:
+            print(f"{entry['speed_m_s']:6.3f} m/s  FAILED: {entry.get('error', entry['status'])}", flush=True)
+
+    try:
+        index = build_library(
+            args.robot, args.root, args.gait, speeds, args.out, executor, args.workers, args.reference, report
+        )
+    finally:
+        close()
+    solved = sum(1 for e in index["entries"] if e.get("file"))
+    print(f"{solved}/{len(speeds)} speeds solved in {time.perf_counter() - t0:.1f} s; index {args.out}/index.json")
+    return 0 if solved == len(speeds) else 2

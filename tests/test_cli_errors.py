@@ -1,0 +1,66 @@
+"""Bad arguments: one clear line on stderr, exit code 2, no traceback, no output folder."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ENV = {**os.environ, "MUJOCO_GL": "egl"}
+
+
+def cursorial(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "cursorial.cli", *args], capture_output=True, text=True, env=ENV, timeout=120
+    )
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess, *words: str) -> None:
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    lines = [x for x in proc.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("cursorial: error:"), lines[0]
+    assert "Traceback" not in proc.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["compare", "--gait", "trot", "--speed", "3"], ["trot", "bound", "gallop"]),
+        (["compare", "--gait", "bound", "--speed", "20"], ["20", "0.5", "8"]),
+        (["compare", "--gait", "bound", "--speed", "0.1"], ["0.1", "0.5 to 8"]),
+        (["compare", "--gait", "bound", "--speed", "nan"], ["nan"]),
+        (["compare", "--gait", "gallop", "--speed", "3", "--root", "floating"], ["floating", "planar"]),
+        (["compare", "--gait", "bound", "--speed", "3", "--robot", "nope"], ["nope", "pantograph"]),
+    ],
+)
+def test_compare_bad_arguments(tmp_path, args, words):
+    out = tmp_path / "cmp"
+    assert_one_line_error(cursorial(*args, "--out", str(out)), *words)
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []  # no temporary folder left behind either
+
+
+def test_unwritable_output_folder(tmp_path):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("not a folder")
+    for cmd in (["compare", "--gait", "bound", "--speed", "3"], ["demo"]):
+        out = blocker / "sub"
+        assert_one_line_error(cursorial(*cmd, "--out", str(out)), "not writable")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
+
+
+def test_foreign_folder_is_not_replaced(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    assert_one_line_error(cursorial("demo", "--out", str(tmp_path)), "not an output of cursorial")
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+    assert not any(p.name.startswith(".") for p in Path(tmp_path.parent).iterdir() if tmp_path.name in p.name)
+
+
+def test_unknown_benchmark():
+    proc = cursorial("bench", "nope")
+    assert_one_line_error(proc, "nope", "all", "template", "ocp", "wbc")
+    assert proc.stdout == ""
