@@ -1,0 +1,89 @@
+"""``cursorial bench ocp``: wall times and IPOPT iterations of the periodic gait OCP (JSON-ready dict).
+
+Cases (pantograph, planar root, impulse reference so the numbers do not depend on the template
+engine): bound at 3 m/s from the template start and from the naive start (standing pose, zero
+forces), their iteration ratio; gallop at 3 m/s from the template start; a primal-dual neighbour
+warm start (bound 3.25 m/s from the solved 3 m/s). ``solve_wall_s`` is IPOPT's run (median over
+repeats); ``problem_build_s`` and ``solver_build_s`` the one-time construction (the IPOPT solver is
+cached per problem structure, so every later speed and repeat skips it); ``first_solve_total_s`` the
+three together for the first solve in a fresh process.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+
+def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
+    from ocp import warmstart
+    from ocp.gait import build_problem
+    from ocp.problem import SolverSettings, solve
+
+    t0 = time.perf_counter()
+    problem = build_problem(robot, gait, speed, reference="impulse")
+    problem_s = time.perf_counter() - t0
+    guess = warmstart.template_guess if start == "template" else warmstart.naive_guess
+    walls, iters, builds = [], [], []
+    solution = None
+    for _ in range(repeats):
+        x0 = guess(problem)
+        solution = solve(problem, x0, SolverSettings.for_start(start), start=start)
+        walls.append(solution.wall_s)
+        iters.append(solution.iterations)
+        builds.append(solution.build_s)
+    return {
+        "gait": gait,
+        "speed_m_s": speed,
+        "start": start,
+        "status": solution.status,
+        "iterations": int(statistics.median(iters)),
+        "solve_wall_s": round(statistics.median(walls), 3),
+        "problem_build_s": round(problem_s, 3),
+        "solver_build_s": round(max(builds), 3),
+        "first_solve_total_s": round(problem_s + builds[0] + walls[0], 3),
+        "reference": problem.reference.source,
+        "solution": solution,
+    }
+
+
+def run(quick: bool = False) -> dict:
+    import robots
+    from ocp import gaitfile
+    from ocp.gait import generate, multipliers_of
+
+    repeats = 1 if quick else 3
+    robot = robots.load("pantograph", "planar")
+    bound_t = _case(robot, "bound", 3.0, "template", repeats)
+    bound_n = _case(robot, "bound", 3.0, "naive", repeats)
+    gallop_t = _case(robot, "gallop", 3.0, "template", repeats)
+    seed = bound_t["solution"]
+    near = generate(
+        robot,
+        "bound",
+        3.25,
+        reference="impulse",
+        neighbour=gaitfile.from_solution(seed),
+        multipliers=multipliers_of(seed),
+    )
+    check = gaitfile.check(gaitfile.from_solution(seed), robot)
+    out = {}
+    for name, case in (("bound_3_template", bound_t), ("bound_3_naive", bound_n), ("gallop_3_template", gallop_t)):
+        case = dict(case)
+        case.pop("solution")
+        out[name] = case
+    out["template_over_naive_iterations"] = round(bound_t["iterations"] / max(bound_n["iterations"], 1), 3)
+    out["bound_3.25_from_3_primal_dual"] = {
+        "start": near.solution.start,
+        "status": near.solution.status,
+        "iterations": near.solution.iterations,
+        "solve_wall_s": round(near.solution.wall_s, 3),
+    }
+    out["bound_3_check"] = {k: float(f"{v:.3g}") for k, v in check.items()}
+    out["repeats"] = repeats
+    out["targets"] = {
+        "bound_3_template_solve_wall_s_max": 5.0,
+        "gallop_3_template_solve_wall_s_max": 15.0,
+        "template_over_naive_iterations_max": 0.5,
+    }
+    return out

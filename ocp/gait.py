@@ -1,0 +1,94 @@
+"""One call from a gait name and a speed to a solved, checked stride: :func:`generate`.
+
+reference (:func:`ocp.problem.template_reference`) -> :class:`~ocp.problem.PeriodicGaitProblem` ->
+initial guess (:mod:`ocp.warmstart`: ``template``, ``naive`` or a neighbour gait) -> IPOPT
+(:func:`ocp.problem.solve`) -> :class:`~ocp.gaitfile.Gait`. IPOPT failures raise
+:class:`ocp.problem.SolveError` (an :class:`ocp.OcpError`) with the status in the message.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from ocp import OcpError
+from robots.errors import choices_message
+
+STARTS = ("template", "naive")
+
+
+@dataclass
+class GaitResult:
+    gait: object  # ocp.gaitfile.Gait
+    solution: object  # ocp.problem.GaitSolution
+    problem: object  # ocp.problem.PeriodicGaitProblem
+
+
+def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", nodes: int | None = None):
+    """The :class:`~ocp.problem.PeriodicGaitProblem` of ``gait`` at ``speed_m_s`` for ``robot``."""
+    from ocp.problem import PeriodicGaitProblem, ProblemOptions, template_reference
+    from ocp.schedule import gait_pattern
+
+    pattern = gait_pattern(gait)
+    ref = template_reference(robot, gait, speed_m_s, source=reference)
+    return PeriodicGaitProblem(robot, ref, ProblemOptions(nodes=nodes or pattern.nodes))
+
+
+def generate(
+    robot,
+    gait: str,
+    speed_m_s: float,
+    reference: str = "auto",
+    start: str = "template",
+    neighbour=None,
+    multipliers: dict | None = None,
+    nodes: int | None = None,
+    progress: Callable[[int, float, float], None] | None = None,
+    settings=None,
+) -> GaitResult:
+    """Solve one stride. ``neighbour`` (a :class:`~ocp.gaitfile.Gait` at another speed) overrides
+    ``start`` with a resampled warm start; ``multipliers`` (:func:`multipliers_of` of the neighbour's
+    solution) make it a primal-dual warm start when the problems have the same structure."""
+    from ocp import gaitfile, warmstart
+    from ocp.problem import SolverSettings, solve
+
+    if start not in STARTS:
+        raise OcpError(choices_message("start", start, STARTS))
+    problem = build_problem(robot, gait, speed_m_s, reference, nodes)
+    warm = None
+    if neighbour is not None:
+        x0, start = warmstart.neighbour_guess(problem, neighbour), "neighbour"
+        warm = compatible_multipliers(problem, multipliers)
+        if warm is not None:
+            start = "neighbour+multipliers"
+    elif start == "template":
+        x0 = warmstart.template_guess(problem)
+    else:
+        x0 = warmstart.naive_guess(problem)
+    settings = settings or SolverSettings.for_start(start)
+    solution = solve(problem, x0, settings, progress=progress, start=start, multipliers=warm)
+    return GaitResult(gaitfile.from_solution(solution), solution, problem)
+
+
+def multipliers_of(solution) -> dict:
+    """What a primal-dual warm start of a same-structure problem needs from ``solution``."""
+    return {
+        "lam_x": solution.lam_x,
+        "lam_g": solution.lam_g,
+        "contact": solution.problem.contact,
+        "structure": repr(solution.problem.structure_key),
+    }
+
+
+def compatible_multipliers(problem, multipliers: dict | None):
+    """``(lam_x, lam_g)`` if ``multipliers`` come from a problem of the same structure and schedule."""
+    if not multipliers:
+        return None
+    same = (
+        multipliers.get("structure") == repr(problem.structure_key)
+        and multipliers["contact"].shape == problem.contact.shape
+        and bool((multipliers["contact"] == problem.contact).all())
+        and multipliers["lam_x"].size == problem.nw
+        and multipliers["lam_g"].size == problem.g.shape[0]
+    )
+    return (multipliers["lam_x"], multipliers["lam_g"]) if same else None

@@ -1,0 +1,397 @@
+"""Gait files (``cursorial.gait/1``): one periodic stride as an ``.npz`` without pickled objects.
+
+Contents:
+
+* ``meta`` -- JSON text: ``schema``, ``robot``, ``root``, ``gait``, ``speed_m_s``, ``period_s``,
+  ``stride_length_m``, ``feet``, ``actuators``, ``integrator``, ``solver`` (status, iterations, wall
+  time), ``reference`` (source of the template stride);
+* arrays ``t`` (N+1) s, ``q`` (N+1, nq), ``v`` (N+1, nv), ``a`` (N, nv), ``u`` (N, nu),
+  ``f`` (N, feet, 3) world-frame contact forces on the feet (zero in swing), ``contact`` (N, feet) bool.
+
+At every node ``rnea(q_k, v_k, a_k) = B(q_k) u_k + sum_i J_i(q_k)^T f_k,i`` (Pinocchio conventions;
+``J_i`` the foot's translational Jacobian in world-aligned axes), and ``v_{k+1} = v_k + dt a_k``,
+``q_{k+1} = integrate(q_k, dt v_{k+1})``. Node N is node 0 shifted by one stride along x.
+
+* :func:`save` writes atomically (temporary file in the same directory, then rename);
+* :func:`load` validates (schema, robot, shapes, finiteness) and raises :class:`GaitFileError`;
+* :func:`check` is an independent numerical check with Pinocchio (no CasADi) of a gait on a robot.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ocp import OcpError
+
+SCHEMA = "cursorial.gait/1"
+META_KEYS = (
+    "schema",
+    "robot",
+    "root",
+    "gait",
+    "speed_m_s",
+    "period_s",
+    "stride_length_m",
+    "feet",
+    "actuators",
+    "integrator",
+    "solver",
+)
+ARRAYS = ("t", "q", "v", "a", "u", "f", "contact")
+
+
+class GaitFileError(OcpError):
+    """A gait file that cannot be used (the message names the file and what is wrong)."""
+
+
+@dataclass(frozen=True)
+class Gait:
+    """One stride (see the module docstring). ``meta`` is the decoded JSON."""
+
+    meta: dict
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    u: np.ndarray
+    f: np.ndarray
+    contact: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of intervals N (nodes 0..N)."""
+        return self.a.shape[0]
+
+    @property
+    def period_s(self) -> float:
+        return float(self.meta["period_s"])
+
+    @property
+    def dt(self) -> float:
+        return self.period_s / self.n_nodes
+
+    @property
+    def speed_m_s(self) -> float:
+        return float(self.meta["speed_m_s"])
+
+    @property
+    def stride_length_m(self) -> float:
+        return float(self.meta["stride_length_m"])
+
+    @property
+    def feet(self) -> tuple[str, ...]:
+        return tuple(self.meta["feet"])
+
+    def phase(self, k: int | np.ndarray) -> np.ndarray | float:
+        """Stride phase in [0, 1) of node ``k``."""
+        return (np.asarray(k) / self.n_nodes) % 1.0
+
+    def leg_progress(self, k: int) -> np.ndarray:
+        """Per foot, the elapsed fraction in [0, 1) of its current stance or swing at node ``k``
+        (intervals counted cyclically over the stride; ``contact[k]`` says which of the two)."""
+        n = self.n_nodes
+        out = np.zeros(len(self.feet))
+        for i in range(len(self.feet)):
+            col = self.contact[:, i]
+            if col.all() or not col.any():
+                out[i] = (k % n) / n
+                continue
+            start = k
+            while col[(start - 1) % n] == col[k % n]:
+                start -= 1
+            end = k
+            while col[(end + 1) % n] == col[k % n]:
+                end += 1
+            out[i] = (k - start) / (end - start + 1)
+        return out
+
+    def node(self, k: int) -> dict:
+        """Everything at node ``k`` (0..N-1): ``t, phase, q, v, a, u, f, contact, leg_progress``."""
+        if not 0 <= k < self.n_nodes:
+            raise GaitFileError(f"node {k} out of range; valid: 0..{self.n_nodes - 1}")
+        return {
+            "t": float(self.t[k]),
+            "phase": float(self.phase(k)),
+            "q": self.q[k],
+            "v": self.v[k],
+            "a": self.a[k],
+            "u": self.u[k],
+            "f": self.f[k],
+            "contact": self.contact[k],
+            "leg_progress": self.leg_progress(k),
+        }
+
+    def at_time(self, time_s: float) -> dict:
+        """The node in force at ``time_s`` (periodic; q shifted by whole strides along x)."""
+        strides = math.floor(time_s / self.period_s)
+        k = min(int((time_s - strides * self.period_s) / self.dt), self.n_nodes - 1)
+        out = self.node(k)
+        q = out["q"].copy()
+        q[0] += strides * self.stride_length_m
+        out["q"] = q
+        return out
+
+
+def from_solution(solution, reference_source: str | None = None) -> Gait:
+    """A :class:`Gait` from an :class:`ocp.problem.GaitSolution`."""
+    from ocp.problem import INTEGRATOR
+
+    p = solution.problem
+    arr = solution.arrays()
+    robot = p.robot
+    meta = {
+        "schema": SCHEMA,
+        "robot": robot.name,
+        "root": robot.root,
+        "gait": p.reference.gait,
+        "speed_m_s": float(p.speed_m_s),
+        "period_s": float(p.period_s),
+        "stride_length_m": float(p.stride_length_m),
+        "feet": list(robot.feet),
+        "actuators": list(robot.actuator_names),
+        "actuation": robot.actuation.kind,
+        "integrator": INTEGRATOR,
+        "solver": solution.solver_meta(),
+        "reference": reference_source or p.reference.source,
+        "nodes": int(p.N),
+        "friction": float(p.mu),
+        "foot_radius_m": float(p.foot_radius),
+    }
+    f = arr["f"].copy()
+    f[~p.contact] = 0.0
+    return Gait(meta, p.t.copy(), arr["q"], arr["v"], arr["a"], arr["u"], f, p.contact.copy())
+
+
+def save(gait: Gait, path: str | os.PathLike) -> Path:
+    """Write ``gait`` to ``path`` atomically (``.npz``, no pickles). Returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(
+                fh,
+                meta=np.array(json.dumps(gait.meta, sort_keys=True)),
+                t=gait.t,
+                q=gait.q,
+                v=gait.v,
+                a=gait.a,
+                u=gait.u,
+                f=gait.f,
+                contact=gait.contact.astype(bool),
+            )
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def load(path: str | os.PathLike, robot=None) -> Gait:
+    """Read and validate a gait file; with ``robot`` also check it is that robot's (name, root, sizes)."""
+    path = Path(path)
+    if not path.is_file():
+        raise GaitFileError(f"{path}: no such gait file")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            contents = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise GaitFileError(f"{path}: not a readable .npz gait file ({exc})") from None
+    if "meta" not in contents:
+        raise GaitFileError(f"{path}: missing array 'meta'; a gait file holds meta, {', '.join(ARRAYS)}")
+    try:
+        meta = json.loads(str(contents["meta"]))
+    except json.JSONDecodeError as exc:
+        raise GaitFileError(f"{path}: meta is not JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise GaitFileError(f"{path}: meta must be a JSON object")
+    if meta.get("schema") != SCHEMA:
+        raise GaitFileError(f"{path}: schema {meta.get('schema')!r} is not supported; valid choices: {SCHEMA}")
+    missing = [k for k in META_KEYS if k not in meta]
+    if missing:
+        raise GaitFileError(f"{path}: meta lacks {', '.join(missing)}")
+    for name in ARRAYS:
+        if name not in contents:
+            raise GaitFileError(f"{path}: missing array {name!r}; a gait file holds meta, {', '.join(ARRAYS)}")
+    arrays = {k: contents[k] for k in ARRAYS}
+    _validate(path, meta, arrays)
+    gait = Gait(
+        meta=meta, **{k: (arrays[k].astype(bool) if k == "contact" else arrays[k].astype(float)) for k in ARRAYS}
+    )
+    if robot is not None:
+        _check_robot(path, gait, robot)
+    return gait
+
+
+def _validate(path: Path, meta: dict, arr: dict) -> None:
+    for key in ("speed_m_s", "period_s", "stride_length_m"):
+        value = meta[key]
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise GaitFileError(f"{path}: meta {key} must be a positive number, got {value!r}")
+    feet, actuators = meta["feet"], meta["actuators"]
+    if not (isinstance(feet, list) and feet and isinstance(actuators, list) and actuators):
+        raise GaitFileError(f"{path}: meta feet and actuators must be non-empty lists")
+    if arr["q"].ndim != 2 or arr["q"].shape[0] < 2:
+        raise GaitFileError(f"{path}: q must have shape (N+1, nq), got {arr['q'].shape}")
+    n1, nq = arr["q"].shape
+    n = n1 - 1
+    nv = arr["v"].shape[1] if arr["v"].ndim == 2 else -1
+    expected = {
+        "t": (n + 1,),
+        "v": (n + 1, nv),
+        "a": (n, nv),
+        "u": (n, len(actuators)),
+        "f": (n, len(feet), 3),
+        "contact": (n, len(feet)),
+    }
+    for name, shape in expected.items():
+        if arr[name].shape != shape or nv < 1:
+            raise GaitFileError(f"{path}: array {name!r} has shape {arr[name].shape}, expected {shape}")
+    if arr["contact"].dtype != bool:
+        raise GaitFileError(f"{path}: contact must be bool, got {arr['contact'].dtype}")
+    for name in ARRAYS[:-1]:
+        if not np.issubdtype(arr[name].dtype, np.number):
+            raise GaitFileError(f"{path}: array {name!r} must be numeric, got {arr[name].dtype}")
+        if not np.all(np.isfinite(arr[name])):
+            raise GaitFileError(f"{path}: array {name!r} contains NaN or infinite values")
+    if np.any(arr["f"][~arr["contact"]] != 0.0):
+        raise GaitFileError(f"{path}: swing feet (contact false) carry non-zero forces")
+    dt = meta["period_s"] / n
+    if np.max(np.abs(arr["t"] - dt * np.arange(n + 1))) > 1e-9 * max(1.0, meta["period_s"]):
+        raise GaitFileError(f"{path}: t is not the uniform grid 0..period_s with N = {n} intervals")
+
+
+def _check_robot(path: Path, gait: Gait, robot) -> None:
+    if gait.meta["robot"] != robot.name:
+        raise GaitFileError(f"{path}: gait of robot {gait.meta['robot']!r}, not of {robot.name!r}")
+    if gait.meta["root"] != robot.root:
+        raise GaitFileError(f"{path}: gait with a {gait.meta['root']!r} root, the robot has a {robot.root!r} root")
+    if gait.q.shape[1] != robot.nq or gait.v.shape[1] != robot.nv:
+        raise GaitFileError(
+            f"{path}: q/v sizes ({gait.q.shape[1]}, {gait.v.shape[1]}) differ from the robot's ({robot.nq}, {robot.nv})"
+        )
+    if tuple(gait.meta["feet"]) != tuple(robot.feet) or tuple(gait.meta["actuators"]) != tuple(robot.actuator_names):
+        raise GaitFileError(f"{path}: feet or actuators differ from robot {robot.name!r}")
+
+
+# ---------------------------------------------------------------------------------------------- check
+def check(gait: Gait, robot) -> dict[str, float]:
+    """Independent residuals of ``gait`` on ``robot`` with Pinocchio (no CasADi). All in SI units:
+
+    ``dynamics_rel`` (max |rnea - B u - sum J^T f| / max |rnea|), ``integrator_v``, ``integrator_q``,
+    ``periodic_q``, ``periodic_v`` (after removing the stride shift), ``mean_speed_error_m_s``,
+    ``friction`` (max of sqrt(fx^2 + fy^2) - mu fz), ``unilateral`` (max of -fz), ``stance_height``
+    (max |z - r|), ``stance_slip`` (xy motion of a stance foot per interval), ``force_bounds``,
+    ``stroke``, ``rod_speed``, ``force_velocity`` (violations of ``robot.force_bounds``),
+    ``joint_position``, ``joint_velocity`` (violations of the model's limits).
+    """
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    n, dt = gait.n_nodes, gait.dt
+    frames = [model.getFrameId(x) for x in robot.feet]
+    mu = float(robot.friction)
+    r = float(robot.foot_radius_m)
+    out: dict[str, float] = {}
+    dyn, tau_max = 0.0, 0.0
+    ivel, ipos = 0.0, 0.0
+    fb = stroke = rods = fv = 0.0
+    lim = robot.limits
+    for k in range(n):
+        q, v, a, u, f = gait.q[k], gait.v[k], gait.a[k], gait.u[k], gait.f[k]
+        tau = pin.rnea(model, data, q, v, a).copy()
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        rhs = robot.actuation_matrix(q, data) @ u
+        for i, fid in enumerate(frames):
+            rhs += pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3].T @ f[i]
+        dyn = max(dyn, float(np.abs(tau - rhs).max()))
+        tau_max = max(tau_max, float(np.abs(tau).max()))
+        ivel = max(ivel, float(np.abs(gait.v[k + 1] - v - dt * a).max()))
+        ipos = max(
+            ipos, float(np.abs(pin.difference(model, pin.integrate(model, q, dt * gait.v[k + 1]), gait.q[k + 1])).max())
+        )
+        fb = max(fb, float(np.max(np.maximum(lim.force_min - u, 0.0) + np.maximum(u - lim.force_max, 0.0))))
+        lo, hi = robot.force_bounds(q, v, data)
+        fv = max(fv, float(np.max(np.maximum(lo - u, 0.0) + np.maximum(u - hi, 0.0))))
+        if lim.rod_speed_max_m_s is not None:
+            sd = robot.actuator_rates(q, v, data)
+            rods = max(rods, float(np.max(np.abs(sd) - lim.rod_speed_max_m_s)))
+            pin.framesForwardKinematics(model, data, q)
+            s = robot.actuation.strokes(data)
+            stroke = max(
+                stroke, float(np.max(np.maximum(lim.stroke_min_m - s, 0.0) + np.maximum(s - lim.stroke_max_m, 0.0)))
+            )
+    out["dynamics_abs"] = dyn
+    out["max_generalised_force"] = tau_max
+    out["dynamics_rel"] = dyn / max(tau_max, 1e-12)
+    out["integrator_v"] = ivel
+    out["integrator_q"] = ipos
+    shifted = gait.q[0].copy()
+    shifted[0] += gait.stride_length_m
+    out["periodic_q"] = float(np.abs(pin.difference(model, shifted, gait.q[n])).max())
+    out["periodic_v"] = float(np.abs(gait.v[n] - gait.v[0]).max())
+    out["mean_speed_error_m_s"] = abs((gait.q[n, 0] - gait.q[0, 0]) / gait.period_s - gait.speed_m_s)
+    fz = gait.f[:, :, 2]
+    tangential = np.linalg.norm(gait.f[:, :, :2], axis=2)
+    stance = gait.contact
+    out["friction"] = float(np.max(np.where(stance, tangential - mu * fz, 0.0), initial=0.0))
+    out["unilateral"] = float(np.max(np.where(stance, -fz, 0.0), initial=0.0))
+    out["swing_force"] = float(np.abs(gait.f[~stance]).max(initial=0.0))
+    height = slip = 0.0
+    for k in range(n):
+        p0 = robot.foot_positions(gait.q[k], data)
+        p1 = robot.foot_positions(gait.q[k + 1], data)
+        for i in range(len(frames)):
+            if stance[k, i]:
+                height = max(height, abs(p0[i, 2] - r), abs(p1[i, 2] - r))
+                slip = max(slip, float(np.linalg.norm(p1[i, :2] - p0[i, :2])))
+    out["stance_height"] = height
+    out["stance_slip"] = slip
+    out["force_bounds"] = fb
+    out["force_velocity"] = fv
+    out["stroke"] = stroke
+    out["rod_speed"] = max(rods, 0.0)
+    nr = robot.state_map.n_root_q
+    qlo, qhi = model.lowerPositionLimit[nr:], model.upperPositionLimit[nr:]
+    qj = gait.q[:, nr:]
+    out["joint_position"] = float(np.max(np.maximum(qlo - qj, 0.0) + np.maximum(qj - qhi, 0.0)))
+    nrv = robot.state_map.n_root_v
+    vlim = model.velocityLimit[nrv:]
+    out["joint_velocity"] = float(np.max(np.maximum(np.abs(gait.v[:, nrv:]) - vlim, 0.0)))
+    return out
+
+
+#: tolerances of :func:`passes` (SI units; ``dynamics_rel`` relative to the largest generalised force)
+TOLERANCES = {
+    "dynamics_rel": 1e-6,
+    "integrator_v": 1e-6,
+    "integrator_q": 1e-6,
+    "periodic_q": 1e-6,
+    "periodic_v": 1e-6,
+    "mean_speed_error_m_s": 1e-6,
+    "friction": 1e-6,
+    "unilateral": 1e-6,
+    "swing_force": 0.0,
+    "stance_height": 1e-6,
+    "stance_slip": 1e-6,
+    "force_bounds": 1e-6,
+    "force_velocity": 1e-3,
+    "stroke": 1e-6,
+    "rod_speed": 1e-6,
+    "joint_position": 1e-6,
+    "joint_velocity": 1e-6,
+}
+
+
+def failures(residuals: dict[str, float]) -> dict[str, float]:
+    """The residuals of :func:`check` above :data:`TOLERANCES` (empty when the gait passes)."""
+    return {k: v for k, v in residuals.items() if k in TOLERANCES and not v <= TOLERANCES[k]}

@@ -1,0 +1,324 @@
+"""Gait libraries: one gait file per speed plus ``index.json``, solved through a ``concurrent.futures``
+executor (local processes by default, a Dask distributed cluster when an address is given).
+
+Order of work: the speeds are split into as many contiguous groups as there are workers; each group's
+middle speed starts from the template, and from there each group walks outwards, every speed
+warm-started from its solved neighbour (:func:`ocp.warmstart.neighbour_guess`, plus the neighbour's
+IPOPT multipliers when both problems have the same structure: a primal-dual warm start). Tasks
+exchange gait files as bytes, so workers need no shared file system; the client writes every file
+(atomically). Each solved speed passes :func:`ocp.gaitfile.check` before it is kept.
+
+``index.json`` (schema ``cursorial.gait-library/1``)::
+
+    {"schema": ..., "robot": "pantograph", "root": "planar", "gait": "bound",
+     "entries": [{"speed_m_s": 1.0, "file": "bound_1.000.npz", "status": "Solve_Succeeded",
+                  "period_s": 0.28, "stride_length_m": 0.28, "iterations": 9, "wall_s": 0.4,
+                  "start": "neighbour+multipliers", "warm_from_m_s": 1.5, ...}, ...]}
+
+A speed IPOPT cannot solve (or whose gait fails the check) is listed with ``"file": null``, its
+status and the error; no file is written. :func:`load_library` / :meth:`Library.gait` read it back.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Executor, wait
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ocp import OcpError
+
+INDEX_SCHEMA = "cursorial.gait-library/1"
+INDEX_FILE = "index.json"
+
+
+def parse_speeds(text: str) -> list[float]:
+    """``"1:5:0.5"`` -> [1.0, 1.5, ..., 5.0] (start:stop:step, stop included); ``"1,3,5"`` a list."""
+    try:
+        if ":" in text:
+            start, stop, step = (float(x) for x in text.split(":"))
+            if not step > 0 or stop < start:
+                raise ValueError
+            count = int(math.floor((stop - start) / step + 1e-9)) + 1
+            speeds = [round(start + i * step, 9) for i in range(count)]
+        else:
+            speeds = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise OcpError(
+            f"speeds {text!r}: expected start:stop:step with step > 0 (e.g. 1:5:0.5) or a list 1,3,5"
+        ) from None
+    if not speeds or any(not (math.isfinite(s) and s > 0) for s in speeds):
+        raise OcpError(f"speeds {text!r}: every speed must be a positive number of m/s")
+    return sorted(set(speeds))
+
+
+# ---------------------------------------------------------------------------------- worker side
+_ROBOTS: dict[tuple[str, str], object] = {}
+
+
+def _robot(name: str, root: str):
+    import robots
+
+    if (name, root) not in _ROBOTS:
+        _ROBOTS[(name, root)] = robots.load(name, root)
+    return _ROBOTS[(name, root)]
+
+
+def gait_to_bytes(gait) -> bytes:
+    from ocp import gaitfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = gaitfile.save(gait, Path(tmp) / "g.npz")
+        return path.read_bytes()
+
+
+def gait_from_bytes(blob: bytes, robot=None):
+    from ocp import gaitfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "g.npz"
+        path.write_bytes(blob)
+        return gaitfile.load(path, robot)
+
+
+def solve_speed(
+    robot_name: str, root: str, gait: str, speed_m_s: float, reference: str, neighbour: tuple | None
+) -> dict:
+    """One library entry (runs on a worker). ``neighbour``: (gait file bytes, multipliers) of a solved
+    speed. Returns status, timings, the gait file as bytes and the multipliers."""
+    from ocp.gait import generate, multipliers_of
+    from ocp.problem import SolveError
+
+    robot = _robot(robot_name, root)
+    neighbour_gait, multipliers = None, None
+    if neighbour is not None:
+        neighbour_gait, multipliers = gait_from_bytes(neighbour[0], robot), neighbour[1]
+    try:
+        result = generate(
+            robot, gait, speed_m_s, reference=reference, neighbour=neighbour_gait, multipliers=multipliers
+        )
+    except SolveError as exc:
+        sol = exc.solution
+        return {
+            "speed_m_s": speed_m_s,
+            "status": exc.status,
+            "iterations": sol.iterations if sol else None,
+            "wall_s": round(sol.wall_s, 4) if sol else None,
+            "start": sol.start if sol else None,
+            "error": str(exc),
+            "gait": None,
+        }
+    from ocp import gaitfile
+
+    s = result.solution
+    bad = gaitfile.failures(gaitfile.check(result.gait, robot))
+    if bad:
+        return {
+            "speed_m_s": speed_m_s,
+            "status": "check_failed",
+            "iterations": s.iterations,
+            "wall_s": round(s.wall_s, 4),
+            "start": s.start,
+            "error": f"IPOPT {s.status} but the independent check fails: {bad}",
+            "gait": None,
+        }
+    return {
+        "speed_m_s": speed_m_s,
+        "period_s": result.gait.period_s,
+        "stride_length_m": result.gait.stride_length_m,
+        "status": s.status,
+        "iterations": s.iterations,
+        "wall_s": round(s.wall_s, 4),
+        "build_s": round(s.build_s, 4),
+        "start": s.start,
+        "reference": result.gait.meta["reference"],
+        "gait": (gait_to_bytes(result.gait), multipliers_of(s)),
+    }
+
+
+# ---------------------------------------------------------------------------------- client side
+@dataclass
+class _Chain:
+    """Speeds solved in order, each from the previous successful one (None: template start)."""
+
+    speeds: list[float]
+    anchor: tuple | None = None  # (gait file bytes, multipliers) of the last solved speed
+    anchor_speed: float | None = None
+
+
+def _plan(speeds: list[float], groups: int) -> list[tuple[_Chain, _Chain | None]]:
+    """Contiguous groups, each seeded at its middle speed: (upward chain from the seed, downward
+    chain that starts once the seed is solved)."""
+    groups = max(1, min(groups, len(speeds)))
+    bounds = np.linspace(0, len(speeds), groups + 1).round().astype(int)
+    plan = []
+    for g in range(groups):
+        part = speeds[bounds[g] : bounds[g + 1]]
+        mid = len(part) // 2
+        down = _Chain(list(reversed(part[:mid]))) if mid > 0 else None
+        plan.append((_Chain([part[mid], *part[mid + 1 :]]), down))
+    return plan
+
+
+def file_name(gait: str, speed_m_s: float) -> str:
+    return f"{gait}_{speed_m_s:.3f}.npz"
+
+
+def build_library(
+    robot_name: str,
+    root: str,
+    gait: str,
+    speeds: list[float],
+    out_dir: str | os.PathLike,
+    executor: Executor,
+    workers: int = 2,
+    reference: str = "auto",
+    on_entry: Callable[[dict], None] | None = None,
+) -> dict:
+    """Solve ``speeds`` through ``executor`` and write the library to ``out_dir`` (module docstring)."""
+    from ocp.schedule import gait_pattern
+
+    gait_pattern(gait)  # validates the name
+    _robot(robot_name, root)  # validates robot and root on the client
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    waiting: dict[float, _Chain] = {}  # seed speed -> the downward chain that waits for it
+    plan = _plan(list(speeds), workers)
+    for up, down in plan:
+        if down is not None:
+            waiting[up.speeds[0]] = down
+    entries: dict[float, dict] = {}
+    running = {}
+
+    def submit(chain: _Chain) -> None:
+        speed = chain.speeds.pop(0)
+        fut = executor.submit(solve_speed, robot_name, root, gait, speed, reference, chain.anchor)
+        running[fut] = (chain, speed)
+
+    for up, _ in plan:
+        submit(up)
+    while running:
+        done, _ = wait(list(running), return_when=FIRST_COMPLETED)
+        for fut in done:
+            chain, speed = running.pop(fut)
+            try:
+                res = fut.result()
+            except Exception as exc:  # a worker's crash is recorded for its speed, the sweep goes on
+                res = {"speed_m_s": speed, "status": "error", "error": f"{type(exc).__name__}: {exc}", "gait": None}
+            blob = res.pop("gait", None)
+            res["warm_from_m_s"] = chain.anchor_speed
+            if blob is not None:
+                path = out / file_name(gait, speed)
+                _write_atomic(path, blob[0])
+                res["file"] = path.name
+                chain.anchor, chain.anchor_speed = blob, speed
+            else:
+                res["file"] = None
+            entries[speed] = res
+            if on_entry is not None:
+                on_entry(res)
+            follower = waiting.pop(speed, None)
+            if follower is not None:
+                if blob is not None:
+                    follower.anchor, follower.anchor_speed = blob, speed
+                submit(follower)
+            if chain.speeds:
+                submit(chain)
+    index = {
+        "schema": INDEX_SCHEMA,
+        "robot": robot_name,
+        "root": root,
+        "gait": gait,
+        "entries": [entries[s] for s in sorted(entries)],
+    }
+    _write_atomic(out / INDEX_FILE, (json.dumps(index, indent=2) + "\n").encode())
+    return index
+
+
+def _write_atomic(path: Path, blob: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(blob)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+@dataclass(frozen=True)
+class Library:
+    """A loaded library: its index and directory."""
+
+    directory: Path
+    index: dict
+
+    @property
+    def speeds(self) -> list[float]:
+        return [e["speed_m_s"] for e in self.index["entries"] if e.get("file")]
+
+    def gait(self, speed_m_s: float, robot=None):
+        """The gait file of the solved speed nearest to ``speed_m_s`` (validated on load)."""
+        from ocp import gaitfile
+
+        solved = [e for e in self.index["entries"] if e.get("file")]
+        if not solved:
+            raise OcpError(f"{self.directory}: the library holds no solved gait")
+        entry = min(solved, key=lambda e: abs(e["speed_m_s"] - speed_m_s))
+        return gaitfile.load(self.directory / entry["file"], robot)
+
+
+def load_library(directory: str | os.PathLike) -> Library:
+    """Read ``index.json`` of a library directory."""
+    directory = Path(directory)
+    path = directory / INDEX_FILE
+    if not path.is_file():
+        raise OcpError(f"{directory}: no {INDEX_FILE}; not a gait library")
+    try:
+        index = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise OcpError(f"{path}: not JSON ({exc})") from None
+    if index.get("schema") != INDEX_SCHEMA:
+        raise OcpError(f"{path}: schema {index.get('schema')!r}; valid choices: {INDEX_SCHEMA}")
+    return Library(directory, index)
+
+
+def make_executor(
+    workers: int, scheduler: str | None = None, timeout_s: float = 20.0
+) -> tuple[Executor, Callable[[], None]]:
+    """A local process pool, or the executor of a Dask cluster at ``scheduler``; and its closer."""
+    if scheduler:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise OcpError("--scheduler needs Dask: pip install 'cursorial[dask]' (dask[distributed])") from None
+        try:
+            client = Client(scheduler, timeout=f"{timeout_s}s")
+        except OSError as exc:
+            raise OcpError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        return client.get_executor(), client.close
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if workers < 1:
+        raise OcpError(f"workers must be >= 1, got {workers}")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    return pool, pool.shutdown
+
+
+__all__ = [
+    "INDEX_SCHEMA",
+    "Library",
+    "build_library",
+    "load_library",
+    "make_executor",
+    "parse_speeds",
+    "solve_speed",
+]

@@ -1,0 +1,38 @@
+"""The periodic full-body gait OCP: reference stride, symbolic actuation, builder, IPOPT solve.
+
+>>> import robots
+>>> from ocp.problem import ProblemOptions, PeriodicGaitProblem, solve, template_reference
+>>> from ocp.warmstart import template_guess
+>>> robot = robots.load("pantograph", "planar")
+>>> ref = template_reference(robot, "bound", 3.0)
+>>> problem = PeriodicGaitProblem(robot, ref, ProblemOptions(nodes=40))
+>>> solution = solve(problem, template_guess(problem))
+
+:func:`build_gait` does the three steps for a gait name and a speed.
+"""
+
+from ocp.problem.builder import INTEGRATOR, CostWeights, PeriodicGaitProblem, ProblemOptions
+from ocp.problem.reference import (
+    REFERENCE_SOURCES,
+    TemplateReference,
+    impulse_reference,
+    reference_from_orbit_export,
+    template_reference,
+)
+from ocp.problem.solve import GaitSolution, SolveError, SolverSettings, solve
+
+__all__ = [
+    "INTEGRATOR",
+    "REFERENCE_SOURCES",
+    "CostWeights",
+    "GaitSolution",
+    "PeriodicGaitProblem",
+    "ProblemOptions",
+    "SolveError",
+    "SolverSettings",
+    "TemplateReference",
+    "impulse_reference",
+    "reference_from_orbit_export",
+    "solve",
+    "template_reference",
+]

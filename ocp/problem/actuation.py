@@ -1,0 +1,159 @@
+"""Symbolic (CasADi SX) actuation for the OCP: ``tau = B(q) u``, actuator rates, limits and effort.
+
+One class per actuation kind of :mod:`robots.actuation`, chosen by ``robot.actuation.kind`` through
+:data:`SYMBOLIC_ACTUATION` (the builder never asks which robot it is):
+
+* :class:`CylinderSX` -- hydraulic cylinders. Strokes ``s = axis . R_trunk^T (p_F - p_O) / n``
+  (``+x`` for the ``_h`` unit, ``-z`` for ``_v``) from the SX frame kinematics of
+  :mod:`ocp.dynamics`; ``B = (ds/dq)^T`` in the tangent space, differentiated through
+  ``integrate(q, dv)`` at ``dv = 0``, so it holds for planar and free roots. Path constraints:
+  stroke range, rod-speed range and the force-velocity envelope, effort: a hydraulic-power proxy.
+* :class:`JointTorqueSX` -- electric joints: constant selection matrix ``B``, joint-speed limits.
+
+Force-velocity envelope (``robots.hydraulics.force_envelope``): ``F <= F_push (1 - (s_dot+/s_dot_max)^2)``
+and ``-F <= F_pull (1 - (s_dot-/s_dot_max)^2)`` with ``s_dot+ = max(s_dot, 0)``,
+``s_dot- = max(-s_dot, 0)``. Both constraints hold for every sign of ``s_dot`` (against the motion the
+full force remains). ``max(., 0)`` is replaced by the smooth ``(x + sqrt(x^2 + eps^2)) / 2``, which is
+never below ``max(x, 0)``: the smooth envelope lies inside the true one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ocp import OcpError
+from robots.errors import choices_message
+
+#: smoothing of max(s_dot, 0) in the force-velocity envelope (m/s)
+ENVELOPE_SMOOTHING_M_S = 0.01
+
+
+@dataclass
+class PathConstraint:
+    """``lower <= expr <= upper`` at every node (expr: SX column, bounds: arrays of its size)."""
+
+    name: str
+    expr: ca.SX
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def _smooth_positive(x: ca.SX, eps: float) -> ca.SX:
+    return 0.5 * (x + ca.sqrt(x * x + eps * eps))
+
+
+class CylinderSX:
+    """Hydraulic cylinders of ``robot.actuation`` (a ``robots.actuation.CylinderActuation``)."""
+
+    kind = "hydraulic_cylinder"
+
+    def __init__(self, robot, dyn) -> None:
+        act = robot.actuation
+        t = act.transmission
+        self.robot, self.dyn = robot, dyn
+        self.nu = act.nu
+        self.n = float(t.n)
+        self.units = t.units
+        self.limits = act.limits
+        self.push_n = np.asarray(t.force_max_n, dtype=float)
+        self.pull_n = -np.asarray(t.force_min_n, dtype=float)
+        self.rod_speed_max = np.asarray(t.rod_speed_max_m_s, dtype=float)
+        q = ca.SX.sym("q", dyn.nq)
+        dv = ca.SX.sym("dv", dyn.nv)
+        s = self._strokes(q)
+        moved = self._strokes(dyn.expressions.integrate(q, dv))
+        jac = ca.substitute(ca.jacobian(moved, dv), dv, ca.SX.zeros(dyn.nv))
+        self.strokes = ca.Function("strokes", [q], [s], ["q"], ["s"])
+        self.stroke_jacobian = ca.Function("stroke_jacobian", [q], [jac], ["q"], ["ds_dq"])
+
+    def _strokes(self, q: ca.SX) -> ca.SX:
+        e = self.dyn.expressions
+        trunk = self.robot.trunk_frame
+        rot = e.frame_rotation(trunk, q)
+        out = []
+        for unit in self.units:
+            d = e.frame_position(unit.foot_frame, q) - e.frame_position(unit.hip_frame, q)
+            r = ca.mtimes(rot.T, d) / self.n
+            out.append(r[0] if unit.unit == "h" else -r[2])
+        return ca.vertcat(*out)
+
+    def matrix(self, q: ca.SX) -> ca.SX:
+        """``B(q) = (ds/dq)^T`` (nv x nu)."""
+        return self.stroke_jacobian(q).T
+
+    def rates(self, q: ca.SX, v: ca.SX) -> ca.SX:
+        """Rod speeds ``s_dot = (ds/dq) v`` (m/s)."""
+        return ca.mtimes(self.stroke_jacobian(q), v)
+
+    def force_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return -self.pull_n, self.push_n
+
+    def path_constraints(self, q: ca.SX, v: ca.SX, u: ca.SX) -> list[PathConstraint]:
+        s = self.strokes(q)
+        sd = self.rates(q, v)
+        eps = ENVELOPE_SMOOTHING_M_S
+        pos = _smooth_positive(sd, eps) / self.rod_speed_max
+        neg = _smooth_positive(-sd, eps) / self.rod_speed_max
+        push = (u - self.push_n * (1.0 - pos * pos)) / self.push_n
+        pull = (-u - self.pull_n * (1.0 - neg * neg)) / self.pull_n
+        inf = np.full(self.nu, np.inf)
+        return [
+            PathConstraint("stroke", s, self.limits.stroke_min_m, self.limits.stroke_max_m),
+            PathConstraint("rod_speed", sd / self.rod_speed_max, -np.ones(self.nu), np.ones(self.nu)),
+            PathConstraint("push_envelope", push, -inf, np.zeros(self.nu)),
+            PathConstraint("pull_envelope", pull, -inf, np.zeros(self.nu)),
+        ]
+
+    def effort(self, q: ca.SX, v: ca.SX, u: ca.SX, power_weight: float, force_weight: float) -> ca.SX:
+        """Hydraulic-power proxy ``sum (u s_dot / (F0 s_dot_max))^2`` plus ``sum (u / F0)^2``."""
+        sd = self.rates(q, v)
+        power = u * sd / (self.push_n * self.rod_speed_max)
+        return power_weight * ca.sumsqr(power) + force_weight * ca.sumsqr(u / self.push_n)
+
+
+class JointTorqueSX:
+    """Joint-torque actuation (``robots.actuation.JointTorqueActuation``): ``B`` constant."""
+
+    kind = "joint_torque"
+
+    def __init__(self, robot, dyn) -> None:
+        act = robot.actuation
+        self.nu = act.nu
+        self.B = np.asarray(act.B, dtype=float)
+        self.v_index = np.asarray(act.v_index, dtype=int)
+        self.limits = act.limits
+        self.torque_max = np.maximum(np.abs(act.limits.force_min), np.abs(act.limits.force_max))
+
+    def matrix(self, q: ca.SX) -> ca.SX:
+        return ca.DM(self.B)
+
+    def rates(self, q: ca.SX, v: ca.SX) -> ca.SX:
+        return ca.mtimes(ca.DM(self.B.T), v)
+
+    def force_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(self.limits.force_min, float), np.asarray(self.limits.force_max, float)
+
+    def path_constraints(self, q: ca.SX, v: ca.SX, u: ca.SX) -> list[PathConstraint]:
+        if self.limits.velocity_max is None:
+            return []
+        vmax = np.asarray(self.limits.velocity_max, dtype=float)
+        return [PathConstraint("joint_speed", self.rates(q, v) / vmax, -np.ones(self.nu), np.ones(self.nu))]
+
+    def effort(self, q: ca.SX, v: ca.SX, u: ca.SX, power_weight: float, force_weight: float) -> ca.SX:
+        """``sum (u / tau_max)^2`` (times ``force_weight + power_weight``: no hydraulics)."""
+        return (force_weight + power_weight) * ca.sumsqr(u / self.torque_max)
+
+
+#: actuation kind (``robot.actuation.kind``) -> symbolic model
+SYMBOLIC_ACTUATION = {CylinderSX.kind: CylinderSX, JointTorqueSX.kind: JointTorqueSX}
+
+
+def symbolic_actuation(robot, dyn) -> CylinderSX | JointTorqueSX:
+    """The symbolic actuation model of ``robot`` (by its actuation kind)."""
+    kind = getattr(robot.actuation, "kind", None)
+    if kind not in SYMBOLIC_ACTUATION:
+        raise OcpError(choices_message("actuation kind", kind, sorted(SYMBOLIC_ACTUATION)))
+    return SYMBOLIC_ACTUATION[kind](robot, dyn)

@@ -1,0 +1,491 @@
+"""The periodic full-body gait OCP, built and inspectable before it is solved.
+
+:class:`PeriodicGaitProblem` is one builder for every gait and robot: the contact schedule (which
+feet are in stance over each interval) is data, taken from the reference stride; the actuation comes
+from :mod:`ocp.problem.actuation` by actuation kind.
+
+Transcription (multiple shooting, inverse-dynamics form), nodes ``k = 0..N`` with ``dt = T / N``:
+
+* variables: ``q_k, v_k`` (``k = 0..N``), ``a_k, u_k, f_k`` (``k = 0..N-1``; ``f_k`` the world-frame
+  ground reactions on the feet, feet x 3);
+* dynamics at every node: ``rnea(q_k, v_k, a_k) = B(q_k) u_k + sum_i J_i(q_k)^T f_k,i``
+  (``J_i`` the translational foot Jacobian in world-aligned axes);
+* integrator :data:`INTEGRATOR` (semi-implicit Euler on the manifold): ``v_{k+1} = v_k + dt a_k``,
+  ``q_{k+1} = integrate(q_k, dt v_{k+1})``;
+* a foot in stance over interval ``k`` is on the ground (sphere centre at the foot radius) at nodes
+  ``k`` and ``k+1`` and does not move in x, y between them; its force lies in the friction pyramid
+  ``|f_x|, |f_y| <= mu' f_z`` (``mu' = mu`` when ``f_y`` is fixed at zero by a planar root, ``mu/sqrt 2``
+  otherwise, inside the cone); a swing foot carries no force and clears ``r + h sin^2(pi s)`` at
+  swing progress ``s`` (``s = 1`` one node before touch-down); with ``soft_touchdown`` a foot's
+  velocity ``J v`` is zero at its touch-down node (the model has no impacts);
+* actuator force bounds, the actuation kind's path constraints (strokes, rod speeds, force-velocity
+  envelope; joint speeds), joint position and speed limits of the model;
+* periodicity: ``q_N = q_0`` shifted by the stride length along x (the free root's quaternion by its
+  vector part, its norm fixed at node 0), ``v_N = v_0``; with ``x_0 = 0`` this makes the mean speed the
+  target; a free root also starts with ``y = 0`` and no roll or yaw.
+
+Cost (mean over the nodes): actuator effort (hydraulic-power proxy for cylinders) + weighted tracking
+of the reference's trunk x, z, pitch and foot forces + a small joint-acceleration term; free roots
+also penalise lateral position, roll and yaw.
+
+Decision variables are scaled (forces by ``m g``, cylinder forces by their push force, accelerations
+by ``g``) so IPOPT sees numbers of order one; :meth:`PeriodicGaitProblem.unpack` returns SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ocp import OcpError
+from ocp.dynamics import SymbolicDynamics
+from ocp.problem.actuation import symbolic_actuation
+from ocp.problem.reference import TemplateReference
+
+INTEGRATOR = "semi_implicit_euler"
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the cost terms (each term is dimensionless, see the module docstring)."""
+
+    effort_force: float = 0.1
+    effort_power: float = 1.0
+    body_x: float = 0.1  # per (0.05 m)^2
+    body_z: float = 1.0  # per (0.05 m)^2
+    pitch: float = 1.0  # per (0.1 rad)^2
+    force: float = 1.0  # per (m g)^2
+    lateral: float = 10.0  # free root: y per (0.05 m)^2, roll and yaw per (0.1 rad)^2
+    joint_acceleration: float = 1e-3  # per (g / l0)^2
+
+
+@dataclass(frozen=True)
+class ProblemOptions:
+    """Discretisation and modelling choices of the OCP."""
+
+    nodes: int = 40
+    clearance_leg_lengths: float = 0.08  # swing apex clearance, in leg rest lengths
+    #: a foot touches down at zero velocity (no impact: the model has none)
+    soft_touchdown: bool = True
+    weights: CostWeights = field(default_factory=CostWeights)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.nodes, int) and self.nodes >= 8):
+            raise OcpError(f"nodes must be an integer >= 8, got {self.nodes!r}")
+        if not (math.isfinite(self.clearance_leg_lengths) and self.clearance_leg_lengths >= 0):
+            raise OcpError(f"clearance_leg_lengths must be >= 0, got {self.clearance_leg_lengths!r}")
+
+
+@dataclass
+class _Block:
+    name: str
+    start: int
+    size: int
+
+
+class PeriodicGaitProblem:
+    """The NLP of one periodic stride of ``robot`` following ``reference`` (module docstring).
+
+    Inspect before solving: :meth:`counts`, ``contact`` (N, feet), ``lbw/ubw/lbg/ubg``,
+    :meth:`residuals` of any point; :func:`ocp.problem.solve` solves it.
+    """
+
+    def __init__(self, robot, reference: TemplateReference, options: ProblemOptions | None = None) -> None:
+        self.robot = robot
+        self.reference = reference
+        self.options = options or ProblemOptions()
+        opts = self.options
+        self.dyn = SymbolicDynamics(robot.model)
+        self.act = symbolic_actuation(robot, self.dyn)
+        self.feet = tuple(robot.feet)
+        if reference.n_feet != len(self.feet):
+            raise OcpError(f"reference has {reference.n_feet} feet, robot {robot.name!r} has {len(self.feet)}")
+        self.N = n = opts.nodes
+        self.period_s = reference.period_s
+        self.dt = reference.period_s / n
+        self.stride_length_m = reference.stride_length_m
+        self.speed_m_s = reference.speed_m_s
+        self.schedule = reference.schedule()
+        self.contact = self.schedule.stance_table(n)
+        self.t = np.arange(n + 1) * self.dt
+        self.nq, self.nv, self.nu, self.nf = robot.nq, robot.nv, self.act.nu, len(self.feet)
+        self.mass_kg = self.dyn.total_mass
+        self.gravity = float(np.linalg.norm(robot.model.gravity.linear))
+        self.mu = float(robot.friction)
+        self.lateral_forces = robot.root != "planar"
+        self.foot_radius = float(robot.foot_radius_m)
+        self.leg_length = float(robot.leg_rest_length_m)
+        self.clearance_m = opts.clearance_leg_lengths * self.leg_length
+        self.n_root_q = robot.state_map.n_root_q
+        self._layout()
+        self._build()
+
+    # ------------------------------------------------------------------ layout and scaling
+    def _layout(self) -> None:
+        n, nq, nv, nu, nf = self.N, self.nq, self.nv, self.nu, self.nf
+        blocks, start = {}, 0
+        for name, rows, cols in (("q", n + 1, nq), ("v", n + 1, nv), ("a", n, nv), ("u", n, nu), ("f", n, 3 * nf)):
+            blocks[name] = _Block(name, start, rows * cols)
+            start += rows * cols
+        self.blocks = blocks
+        self.nw = start
+        lo_u, hi_u = self.act.force_bounds()
+        u_scale = np.maximum(np.abs(lo_u), np.abs(hi_u))
+        scale = np.ones(self.nw)
+        scale[self._sl("a")] = self.gravity
+        scale[self._sl("u")] = np.tile(u_scale, n)
+        scale[self._sl("f")] = self.mass_kg * self.gravity
+        self.scale = scale
+
+    def _sl(self, name: str) -> slice:
+        b = self.blocks[name]
+        return slice(b.start, b.start + b.size)
+
+    def _shape(self, name: str) -> tuple[int, int]:
+        cols = {"q": self.nq, "v": self.nv, "a": self.nv, "u": self.nu, "f": 3 * self.nf}[name]
+        return self.blocks[name].size // cols, cols
+
+    def unpack(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """SI arrays ``q (N+1, nq), v (N+1, nv), a (N, nv), u (N, nu), f (N, feet, 3)`` of a scaled point."""
+        x = np.asarray(x, dtype=float).ravel() * self.scale
+        out = {name: x[self._sl(name)].reshape(self._shape(name)) for name in self.blocks}
+        out["f"] = out["f"].reshape(self.N, self.nf, 3)
+        return out
+
+    def pack(self, q, v, a, u, f) -> np.ndarray:
+        """Scaled decision vector from SI arrays (the inverse of :meth:`unpack`)."""
+        x = np.empty(self.nw)
+        for name, arr in (("q", q), ("v", v), ("a", a), ("u", u), ("f", f)):
+            arr = np.asarray(arr, dtype=float).reshape(-1)
+            if arr.size != self.blocks[name].size:
+                raise OcpError(f"{name}: {arr.size} values given, the problem has {self.blocks[name].size}")
+            x[self._sl(name)] = arr
+        return x / self.scale
+
+    # ------------------------------------------------------------------ building
+    def _build(self) -> None:
+        n, nq, nv, nu, nf = self.N, self.nq, self.nv, self.nu, self.nf
+        e = self.dyn.expressions
+        wts = self.options.weights
+        mg = self.mass_kg * self.gravity
+        r = self.foot_radius
+        mu_eff = self.mu / math.sqrt(2.0) if self.lateral_forces else self.mu
+        n_cone = 4 if self.lateral_forces else 2
+
+        # ---- one node, SX: (q_k, v_k, a_k, u_k, f_k, q_k+1, v_k+1) -> constraints, cost terms
+        q, v, a, u = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("a", nv), ca.SX.sym("u", nu)
+        f = ca.SX.sym("f", 3 * nf)
+        q1, v1 = ca.SX.sym("q1", nq), ca.SX.sym("v1", nv)
+        ref = ca.SX.sym("ref", 3 + 3 * nf)  # trunk x, z, pitch; forces
+        dt = ca.SX.sym("dt")
+        jac_t_f = ca.SX.zeros(nv)
+        feet_pos, feet_vel = [], []
+        for i, foot in enumerate(self.feet):
+            jac = e.frame_jacobian(foot, q)
+            jac_t_f += ca.mtimes(jac.T, f[3 * i : 3 * i + 3])
+            feet_pos.append(e.frame_position(foot, q))
+            feet_vel.append(ca.mtimes(jac, v))
+        residual = e.rnea(q, v, a) - ca.mtimes(self.act.matrix(q), u) - jac_t_f
+        self.dynamics_residual = ca.Function("dynamics_residual", [q, v, a, u, f], [residual])
+        pk = ca.horzcat(*feet_pos)
+        self.feet_positions = ca.Function("feet_positions", [q], [pk])  # 3 x feet
+        p1 = self.feet_positions(q1)
+        cone = []
+        for i in range(nf):
+            fx, fy, fz = f[3 * i] / mg, f[3 * i + 1] / mg, f[3 * i + 2] / mg
+            cone += [mu_eff * fz - fx, mu_eff * fz + fx]
+            if self.lateral_forces:
+                cone += [mu_eff * fz - fy, mu_eff * fz + fy]
+        path = self.act.path_constraints(q, v, u)
+        self.path_names = [p.name for p in path]
+        pieces = [
+            ("dynamics", residual / mg),
+            ("integrator_v", v1 - v - dt * a),
+            ("integrator_q", q1 - e.integrate(q, dt * v1)),
+            ("foot_height", (pk[2, :] - r).T),
+            ("stance_fixed", ca.reshape(p1[0:2, :] - pk[0:2, :], 2 * nf, 1)),
+            ("touchdown_velocity", ca.vertcat(*feet_vel)),
+            ("friction", ca.vertcat(*cone)),
+        ] + [(f"actuator_{p.name}", p.expr) for p in path]
+        node_g = ca.densify(ca.vertcat(*[x for _, x in pieces]))
+        self._node_layout = []
+        offset = 0
+        for name, expr in pieces:
+            self._node_layout.append((name, offset, expr.shape[0]))
+            offset += expr.shape[0]
+        self.ng_node = offset
+        trunk = self.robot.trunk_frame
+        rot = e.frame_rotation(trunk, q)
+        pos = e.frame_position(trunk, q)
+        pitch = ca.atan2(rot[0, 2], rot[2, 2])
+        self.trunk_pose = ca.Function("trunk_pose", [q], [ca.vertcat(pos[0], pos[2], pitch)])
+        joint_v = list(range(self.robot.state_map.n_root_v, nv))
+        acc_scale = self.gravity / self.leg_length
+        term = self.act.effort(q, v, u, wts.effort_power, wts.effort_force)
+        term += wts.body_x * ((pos[0] - ref[0]) / 0.05) ** 2
+        term += wts.body_z * ((pos[2] - ref[1]) / 0.05) ** 2
+        term += wts.pitch * ((pitch - ref[2]) / 0.1) ** 2
+        term += wts.force * ca.sumsqr((f - ref[3:]) / mg)
+        term += wts.joint_acceleration * ca.sumsqr(a[joint_v] / acc_scale)
+        if self.lateral_forces:
+            lateral = ca.vertcat(pos[1] / 0.05, rot[1, 0] / 0.1, rot[1, 2] / 0.1, rot[0, 1] / 0.1)
+            term += wts.lateral * ca.sumsqr(lateral)
+        node_fun = ca.Function("node", [q, v, a, u, f, q1, v1, ref, dt], ca.cse([node_g, term / n]))
+        self.node_function = node_fun
+
+        # ---- the stride: N mapped nodes on MX, plus periodicity
+        w = ca.MX.sym("w", self.nw)
+        wp = w * ca.DM(self.scale)
+
+        def matrix(name: str) -> ca.MX:
+            rows, cols = self._shape(name)
+            return ca.reshape(wp[self._sl(name)], cols, rows)  # column k = node k
+
+        Q, V, A, U, F = (matrix(x) for x in ("q", "v", "a", "u", "f"))
+        ref_body, ref_force = self.reference.sample(self.t[:-1])
+        self.ref_body, self.ref_force = ref_body, ref_force
+        # parameters (so one built solver serves every speed): dt, stride length, reference rows
+        n_ref = 3 + 3 * nf
+        par = ca.MX.sym("p", 2 + n * n_ref)
+        R = ca.reshape(par[2:], n_ref, n)
+        self.parameters = np.concatenate(
+            [[self.dt, self.stride_length_m], np.column_stack([ref_body[:, :3], ref_force.reshape(n, -1)]).ravel()]
+        )
+        mapped = node_fun.map(n)
+        G, C = mapped(Q[:, :n], V[:, :n], A, U, F, Q[:, 1:], V[:, 1:], R, par[0])
+        keep = [i for i in range(nq) if not (self.lateral_forces and i == self.n_root_q - 1)]
+        shifted = ca.vertcat(Q[0, 0] + par[1], Q[1:, 0])
+        tail = [(Q[:, n] - shifted)[keep], V[:, n] - V[:, 0]]
+        tail_names = [("periodic_q", len(keep)), ("periodic_v", nv)]
+        if self.lateral_forces:
+            tail.append(ca.sumsqr(Q[3:7, 0]) - 1.0)
+            tail_names.append(("unit_quaternion", 1))
+        self.w = w
+        self.p = par
+        self._node_inputs = (Q, V, A, U, F, R)
+        self._g_tail = ca.vertcat(*tail)
+        self.g = ca.vertcat(ca.reshape(G, -1, 1), self._g_tail)
+        self.cost = ca.sum2(C)
+        lbg, ubg = self._node_bounds(path, n_cone)
+        tail_size = sum(s for _, s in tail_names)
+        self.lbg = np.concatenate([lbg.ravel(), np.zeros(tail_size)])
+        self.ubg = np.concatenate([ubg.ravel(), np.zeros(tail_size)])
+        blocks = []
+        for k in range(n):
+            for name, off, size in self._node_layout:
+                blocks.append((name, k * self.ng_node + off, size))
+        start = n * self.ng_node
+        for name, size in tail_names:
+            blocks.append((name, start, size))
+            start += size
+        self.constraint_blocks = blocks
+        self.lbw, self.ubw = self._variable_bounds()
+        self._g_fun = ca.Function("g", [w, par], [self.g])
+        self._f_fun = ca.Function("f", [w, par], [self.cost])
+        self.structure_key = (
+            self.robot.name,
+            self.robot.root,
+            n,
+            self.ng_node,
+            repr(self.options.weights),
+            round(self.foot_radius, 12),
+            self.options.soft_touchdown,
+        )
+
+    # ------------------------------------------------------------------ derivatives
+    def derivative_functions(self) -> tuple[ca.Function, ca.Function]:
+        """``jac_g(x, p) -> (g, J)`` and ``hess_lag(x, p, lam_f, lam_g) -> triu(H)`` assembled from
+        one node's SX Jacobian and Hessian (built once, mapped over the nodes, scattered into the
+        stride's sparsity by a constant 0/1 matrix). Exact, like expanding the whole NLP to SX, but
+        built in a fraction of the time because the node is differentiated once, not N times."""
+        if getattr(self, "_derivatives", None) is None:
+            self._derivatives = self._assemble_derivatives()
+        return self._derivatives
+
+    def _z_index(self) -> np.ndarray:
+        """(nz, N): indices in w of node k's inputs (q_k, v_k, a_k, u_k, f_k, q_k+1, v_k+1)."""
+        cols = []
+        for k in range(self.N):
+            parts = []
+            for name, kk in (("q", k), ("v", k), ("a", k), ("u", k), ("f", k), ("q", k + 1), ("v", k + 1)):
+                width = self._shape(name)[1]
+                start = self.blocks[name].start + kk * width
+                parts.append(np.arange(start, start + width))
+            cols.append(np.concatenate(parts))
+        return np.column_stack(cols)
+
+    def _assemble_derivatives(self) -> tuple[ca.Function, ca.Function]:
+        nf_, n, ngn, nw = self.node_function, self.N, self.ng_node, self.nw
+        ins = [ca.SX.sym(nf_.name_in(i), nf_.sparsity_in(i)) for i in range(nf_.n_in())]
+        g_node, c_node = nf_(*ins)
+        z, ref, dt = ca.vertcat(*ins[:7]), ins[7], ins[8]
+        lam = ca.SX.sym("lam", ngn)
+        sigma = ca.SX.sym("sigma")
+        jac = ca.jacobian(g_node, z)
+        hess = ca.triu(ca.hessian(sigma * c_node + ca.dot(lam, g_node), z)[0])
+        jac_fun = ca.Function("node_jac", [z, ref, dt], [ca.cse(jac)])
+        hess_fun = ca.Function("node_hess", [z, ref, dt, lam, sigma], [ca.cse(hess)])
+        idx = self._z_index()
+        scale = self.scale
+        jr, jc = (np.asarray(x) for x in jac.sparsity().get_triplet())
+        hr, hc = (np.asarray(x) for x in hess.sparsity().get_triplet())
+        # global positions and scale factors of every mapped nonzero (node-major, as map outputs them)
+        j_rows = np.concatenate([k * ngn + jr for k in range(n)])
+        j_cols = np.concatenate([idx[jc, k] for k in range(n)])
+        h_a = np.concatenate([idx[hr, k] for k in range(n)])
+        h_b = np.concatenate([idx[hc, k] for k in range(n)])
+        j_sp, j_map = _scatter(n * ngn, nw, j_rows, j_cols)
+        h_sp, h_map = _scatter(nw, nw, np.minimum(h_a, h_b), np.maximum(h_a, h_b))
+        Q, V, A, U, F, R = self._node_inputs
+        w, par = self.w, self.p
+        Z = ca.vertcat(Q[:, :n], V[:, :n], A, U, F, Q[:, 1:], V[:, 1:])
+        jac_nodes = jac_fun.map(n)(Z, R, par[0])
+        j_vals = ca.mtimes(j_map, jac_nodes.nz[:] * ca.DM(scale[j_cols]))
+        jac_g = ca.vertcat(ca.MX(j_sp, j_vals), ca.jacobian(self._g_tail, w))
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.g.shape[0])
+        hess_nodes = hess_fun.map(n)(Z, R, par[0], ca.reshape(lam_g[: n * ngn], ngn, n), lam_f)
+        h_vals = ca.mtimes(h_map, hess_nodes.nz[:] * ca.DM(scale[h_a] * scale[h_b]))
+        tail_h = ca.triu(ca.hessian(ca.dot(lam_g[n * ngn :], self._g_tail), w)[0])
+        hess_l = ca.MX(h_sp, h_vals) + tail_h
+        return (
+            ca.Function("jac_g", [w, par], [self.g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
+            ca.Function("hess_lag", [w, par, lam_f, lam_g], [hess_l], ["x", "p", "lam_f", "lam_g"], ["hess"]),
+        )
+
+    def _node_bounds(self, path, n_cone: int) -> tuple[np.ndarray, np.ndarray]:
+        """(N, ng_node) bounds: the contact schedule and the clearance profile enter here, as data."""
+        n, nf = self.N, self.nf
+        lo = np.full((n, self.ng_node), -np.inf)
+        hi = np.full((n, self.ng_node), np.inf)
+        layout = {name: (off, size) for name, off, size in self._node_layout}
+        clear = self._clearance_table()
+        for name in ("dynamics", "integrator_v", "integrator_q"):
+            off, size = layout[name]
+            lo[:, off : off + size] = hi[:, off : off + size] = 0.0
+        for k in range(n):
+            for i in range(nf):
+                grounded = self.contact[k, i] or self.contact[(k - 1) % n, i]
+                off = layout["foot_height"][0] + i
+                if grounded:
+                    lo[k, off] = hi[k, off] = 0.0
+                elif clear[k, i] > 0.0:
+                    lo[k, off] = clear[k, i]
+                touchdown = self.contact[k, i] and not self.contact[(k - 1) % n, i]
+                if touchdown and self.options.soft_touchdown:
+                    off = layout["touchdown_velocity"][0] + 3 * i
+                    comps = (0, 1, 2) if self.lateral_forces else (0, 2)
+                    for c in comps:
+                        lo[k, off + c] = hi[k, off + c] = 0.0
+                if self.contact[k, i]:
+                    off = layout["stance_fixed"][0] + 2 * i
+                    lo[k, off : off + 2] = hi[k, off : off + 2] = 0.0
+                    off = layout["friction"][0] + n_cone * i
+                    lo[k, off : off + n_cone] = 0.0
+        for p in path:
+            off, size = layout[f"actuator_{p.name}"]
+            lo[:, off : off + size] = p.lower
+            hi[:, off : off + size] = p.upper
+        return lo, hi
+
+    def _clearance_table(self) -> np.ndarray:
+        """(N, feet) minimum height above the foot radius at swing nodes (0: no constraint)."""
+        n, out = self.N, np.zeros((self.N, self.nf))
+        for i in range(self.nf):
+            col = self.contact[:, i]
+            if col.all() or not col.any():
+                continue
+            # swing runs of intervals [ka, kb]; nodes ka+1..kb are strictly inside
+            start = int(np.argmax(col))  # a stance interval
+            k = start
+            for _ in range(n):
+                k1 = (k + 1) % n
+                if col[k] and not col[k1]:  # lift-off at node k+1
+                    ka = k1
+                    length = 0
+                    while not col[(ka + length) % n]:
+                        length += 1
+                    for j in range(1, length - 1):  # the node before touch-down has no clearance
+                        node = (ka + j) % n
+                        out[node, i] = self.clearance_m * math.sin(math.pi * j / (length - 1)) ** 2
+                k = k1
+        return out
+
+    def _variable_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        n, nf = self.N, self.nf
+        lo = np.full(self.nw, -np.inf)
+        hi = np.full(self.nw, np.inf)
+        model = self.robot.model
+
+        def finite(x: np.ndarray) -> np.ndarray:
+            return np.where(np.abs(x) > 1e10, np.inf * np.sign(x), x)
+
+        qlo, qhi = finite(np.array(model.lowerPositionLimit)), finite(np.array(model.upperPositionLimit))
+        vmax = finite(np.array(model.velocityLimit))
+        qlo[: self.n_root_q], qhi[: self.n_root_q] = -np.inf, np.inf
+        vmax[: self.robot.state_map.n_root_v] = np.inf
+        lo[self._sl("q")] = np.tile(qlo, n + 1)
+        hi[self._sl("q")] = np.tile(qhi, n + 1)
+        lo[self._sl("v")] = np.tile(-vmax, n + 1)
+        hi[self._sl("v")] = np.tile(vmax, n + 1)
+        ulo, uhi = self.act.force_bounds()
+        lo[self._sl("u")] = np.tile(ulo, n)
+        hi[self._sl("u")] = np.tile(uhi, n)
+        flo = np.zeros((n, nf, 3))
+        fhi = np.zeros((n, nf, 3))
+        for k in range(n):
+            for i in range(nf):
+                if self.contact[k, i]:
+                    flo[k, i] = [-np.inf, -np.inf if self.lateral_forces else 0.0, 0.0]
+                    fhi[k, i] = [np.inf, np.inf if self.lateral_forces else 0.0, np.inf]
+        b = self.blocks["f"].start
+        lo[b : b + flo.size], hi[b : b + fhi.size] = flo.ravel(), fhi.ravel()
+        q0 = self.blocks["q"].start
+        lo[q0], hi[q0] = 0.0, 0.0  # x_0 = 0
+        if self.lateral_forces:  # y_0 = 0, no roll or yaw at node 0 (quaternion x, z), w > 0
+            for idx in (1, 3, 5):
+                lo[q0 + idx], hi[q0 + idx] = 0.0, 0.0
+            lo[q0 + 6] = 0.0
+        return lo / self.scale, hi / self.scale
+
+    # ------------------------------------------------------------------ inspection
+    def counts(self) -> dict[str, int]:
+        """Sizes: variables, constraints (and per block), nodes, stance intervals."""
+        out = {"variables": int(self.nw), "constraints": int(self.g.shape[0]), "nodes": self.N}
+        active = np.isfinite(self.lbg) | np.isfinite(self.ubg)
+        for name, start, size in self.constraint_blocks:
+            out[f"g_{name}"] = out.get(f"g_{name}", 0) + int(active[start : start + size].sum())
+        out["constraints_active"] = int(active.sum())
+        out["stance_intervals"] = int(self.contact.sum())
+        return out
+
+    def residuals(self, x: np.ndarray) -> dict[str, float]:
+        """Largest violation per constraint block and of the variable bounds at the scaled point ``x``."""
+        x = np.asarray(x, dtype=float).ravel()
+        g = np.array(self._g_fun(x, self.parameters)).ravel()
+        with np.errstate(invalid="ignore"):
+            viol = np.nan_to_num(np.maximum(self.lbg - g, 0.0) + np.maximum(g - self.ubg, 0.0))
+        out: dict[str, float] = {}
+        for name, start, size in self.constraint_blocks:
+            out[name] = max(out.get(name, 0.0), float(viol[start : start + size].max(initial=0.0)))
+        bound = np.maximum(self.lbw - x, 0.0) + np.maximum(x - self.ubw, 0.0)
+        out["bounds"] = float((bound * self.scale).max(initial=0.0))
+        return out
+
+    def objective(self, x: np.ndarray) -> float:
+        return float(self._f_fun(np.asarray(x, dtype=float).ravel(), self.parameters))
+
+
+def _scatter(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray) -> tuple[ca.Sparsity, ca.DM]:
+    """Sparsity of the entries ``(rows, cols)`` (duplicates summed) and the 0/1 matrix taking the
+    list of entry values to that sparsity's nonzeros (column-major)."""
+    import scipy.sparse as sparse
+
+    keys = cols.astype(np.int64) * nrow + rows
+    unique, inverse = np.unique(keys, return_inverse=True)
+    colind = np.searchsorted(unique // nrow, np.arange(ncol + 1))
+    pattern = ca.Sparsity(nrow, ncol, colind.tolist(), (unique % nrow).tolist())
+    m = sparse.csc_matrix((np.ones(len(keys)), (inverse, np.arange(len(keys)))), shape=(len(unique), len(keys)))
+    return pattern, ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)

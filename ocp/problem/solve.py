@@ -1,0 +1,243 @@
+"""Solve a :class:`~ocp.problem.builder.PeriodicGaitProblem` with IPOPT: :func:`solve` -> :class:`GaitSolution`.
+
+IPOPT runs with the exact Hessian, MUMPS, silent (``print_level 0``, ``sb yes``). The constraint
+Jacobian and the Hessian of the Lagrangian come from
+:meth:`~ocp.problem.builder.PeriodicGaitProblem.derivative_functions` (one node differentiated in
+SX, mapped and scattered: built in about a second) or, with ``derivatives="expand"``, from CasADi
+expanding the whole NLP to SX (same numbers, several times slower to build). Built solvers are cached
+per problem structure, so every further speed of a gait reuses one.
+
+``progress`` (a callable ``(iteration, objective, infeasibility)``) is called from IPOPT's
+intermediate callback. A return status other than success raises :class:`SolveError` (an
+:class:`ocp.OcpError`) naming the status (``Infeasible_Problem_Detected``,
+``Maximum_Iterations_Exceeded``, ...); the last iterate is on the error as ``error.solution``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ocp import OcpError
+from robots.errors import choices_message
+
+#: how the NLP derivatives are built (see SolverSettings.derivatives)
+DERIVATIVES = ("assembled", "expand")
+#: IPOPT statuses accepted as a solved problem
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+class SolveError(OcpError):
+    """IPOPT did not solve the problem; ``status`` is IPOPT's return status, ``solution`` the last point."""
+
+    def __init__(self, message: str, status: str, solution: GaitSolution | None) -> None:
+        super().__init__(message)
+        self.status = status
+        self.solution = solution
+
+
+#: IPOPT options for a primal-dual warm start (a solved neighbour's point and multipliers)
+PRIMAL_DUAL_WARM_START_OPTIONS = {
+    "mu_strategy": "monotone",
+    "mu_init": 1e-6,
+    "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-9,
+    "warm_start_slack_bound_push": 1e-9,
+    "warm_start_mult_bound_push": 1e-9,
+}
+
+
+@dataclass
+class SolverSettings:
+    """IPOPT settings that matter here (``extra`` goes to IPOPT as is)."""
+
+    max_iter: int = 300
+    tol: float = 1e-6
+    constr_viol_tol: float = 1e-7
+    max_wall_time_s: float = 600.0
+    #: "assembled" (node derivatives mapped and scattered, fast to build) or "expand" (whole NLP in SX)
+    derivatives: str = "assembled"
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def for_start(cls, start: str, **kwargs) -> SolverSettings:
+        """Settings for a start. A primal start (template, naive, neighbour) keeps IPOPT's adaptive
+        barrier: measured, a low initial barrier does not save iterations without multipliers. A
+        primal-dual start (``"neighbour+multipliers"``) starts the barrier at 1e-6 with small pushes."""
+        settings = cls(**kwargs)
+        if start == "neighbour+multipliers":
+            settings.extra = {**PRIMAL_DUAL_WARM_START_OPTIONS, **settings.extra}
+        return settings
+
+    def ipopt_options(self) -> dict:
+        out = {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": int(self.max_iter),
+            "tol": float(self.tol),
+            "constr_viol_tol": float(self.constr_viol_tol),
+            "acceptable_iter": 0,
+            "max_wall_time": float(self.max_wall_time_s),
+            "mu_strategy": "adaptive",
+            "linear_solver": "mumps",
+            "nlp_scaling_method": "gradient-based",
+            "bound_relax_factor": 0.0,
+        }
+        out.update(self.extra)
+        return out
+
+
+@dataclass
+class GaitSolution:
+    """A solved (or failed) stride: SI arrays, IPOPT's status, iterations and wall times."""
+
+    problem: object
+    x: np.ndarray
+    status: str
+    success: bool
+    iterations: int
+    wall_s: float
+    build_s: float
+    objective: float
+    start: str
+    lam_x: np.ndarray | None = None
+    lam_g: np.ndarray | None = None
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return self.problem.unpack(self.x)
+
+    def solver_meta(self) -> dict:
+        return {
+            "name": "ipopt",
+            "status": self.status,
+            "success": self.success,
+            "iterations": int(self.iterations),
+            "wall_s": round(float(self.wall_s), 4),
+            "build_s": round(float(self.build_s), 4),
+            "objective": float(self.objective),
+            "start": self.start,
+        }
+
+
+class _Progress(ca.Callback):
+    """IPOPT intermediate callback -> ``progress(iteration, objective, infeasibility)``."""
+
+    def __init__(self, problem, progress: Callable[[int, float, float], None]) -> None:
+        ca.Callback.__init__(self)
+        self._nx, self._ng = problem.nw, problem.g.shape[0]
+        self._progress = progress
+        self._lbg, self._ubg = problem.lbg, problem.ubg
+        self._iteration = 0
+        self.construct("progress", {"enable_fd": False})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self._nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self._ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        g = np.array(arg[ca.nlpsol_out().index("g")]).ravel()
+        infeasibility = float(np.max(np.maximum(self._lbg - g, 0) + np.maximum(g - self._ubg, 0), initial=0.0))
+        self._progress(self._iteration, float(arg[ca.nlpsol_out().index("f")]), infeasibility)
+        self._iteration += 1
+        return [0]
+
+
+#: built IPOPT solvers by problem structure and settings (one build serves every speed of a gait)
+_SOLVERS: dict[tuple, ca.Function] = {}
+_CACHE_SIZE = 8
+
+
+def _solver(problem, settings: SolverSettings, progress) -> ca.Function:
+    """The nlpsol of ``problem``'s structure (cached; with a progress callback never cached)."""
+    if settings.derivatives not in DERIVATIVES:
+        raise OcpError(choices_message("derivatives", settings.derivatives, DERIVATIVES))
+    opts = {"ipopt": settings.ipopt_options(), "print_time": False, "error_on_fail": False}
+    if settings.derivatives == "expand":
+        opts["expand"] = True
+    else:
+        opts["jac_g"], opts["hess_lag"] = problem.derivative_functions()
+    callback = None
+    if progress is not None:
+        callback = _Progress(problem, progress)
+        opts["iteration_callback"] = callback
+    key = (problem.structure_key, settings.derivatives, repr(sorted(opts["ipopt"].items())))
+    if progress is None and key in _SOLVERS:
+        return _SOLVERS[key]
+    nlp = {"x": problem.w, "p": problem.p, "f": problem.cost, "g": problem.g}
+    solver = ca.nlpsol("gait", "ipopt", nlp, opts)
+    solver.progress_callback = callback  # IPOPT calls it: it must live as long as the solver
+    if progress is None:
+        if len(_SOLVERS) >= _CACHE_SIZE:
+            _SOLVERS.pop(next(iter(_SOLVERS)))
+        _SOLVERS[key] = solver
+    return solver
+
+
+def solve(
+    problem,
+    x0: np.ndarray,
+    settings: SolverSettings | None = None,
+    progress: Callable[[int, float, float], None] | None = None,
+    start: str = "given",
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None,
+) -> GaitSolution:
+    """Solve ``problem`` from the scaled point ``x0``; raise :class:`SolveError` unless IPOPT succeeds."""
+    settings = settings or SolverSettings.for_start(start)
+    t0 = time.perf_counter()
+    solver = _solver(problem, settings, progress)
+    build_s = time.perf_counter() - t0
+    x0 = np.clip(np.asarray(x0, dtype=float), problem.lbw, problem.ubw)
+    t1 = time.perf_counter()
+    warm = {}
+    if multipliers is not None:
+        warm = {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
+    res = solver(
+        x0=x0, p=problem.parameters, lbx=problem.lbw, ubx=problem.ubw, lbg=problem.lbg, ubg=problem.ubg, **warm
+    )
+    wall = time.perf_counter() - t1
+    stats = solver.stats()
+    status = str(stats.get("return_status", "unknown"))
+    solution = GaitSolution(
+        problem=problem,
+        x=np.array(res["x"]).ravel(),
+        status=status,
+        success=status in SUCCESS_STATUSES,
+        iterations=int(stats.get("iter_count", -1)),
+        wall_s=wall,
+        build_s=build_s,
+        objective=float(res["f"]),
+        start=start,
+        lam_x=np.array(res["lam_x"]).ravel(),
+        lam_g=np.array(res["lam_g"]).ravel(),
+    )
+    if not solution.success:
+        raise SolveError(
+            f"IPOPT did not solve the {problem.reference.gait} of {problem.robot.name} ({problem.robot.root} root) at "
+            f"{problem.speed_m_s:g} m/s: status {status} after {solution.iterations} iterations "
+            f"({wall:.1f} s); no gait written",
+            status,
+            solution,
+        )
+    return solution

@@ -1,0 +1,238 @@
+"""Initial guesses for :class:`ocp.problem.PeriodicGaitProblem` (all return a scaled decision vector).
+
+* :func:`template_guess` -- trunk path and forces from the reference stride; stance feet under the hip
+  at mid-stance, swing feet on a smooth arc to the next foothold; joints by damped least-squares
+  inverse kinematics (Pinocchio); velocities and accelerations by differences along the integrator;
+  actuator commands by least squares on the dynamics.
+* :func:`naive_guess` -- the standing pose at every node, zero velocities, forces and commands.
+* :func:`neighbour_guess` -- a solved gait (another speed) resampled by stride phase, its x stretched
+  to the new stride; velocities, accelerations and commands recomputed as in the template guess.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ocp import OcpError
+
+
+def _root_pose(problem, x: float, z: float, pitch: float, q_like: np.ndarray) -> np.ndarray:
+    q = q_like.copy()
+    if problem.n_root_q == 3:
+        q[0:3] = [x, z, pitch]
+    else:  # free flyer: position, quaternion (x, y, z, w) of a rotation about +y
+        q[0:3] = [x, 0.0, z]
+        q[3:7] = [0.0, np.sin(pitch / 2), 0.0, np.cos(pitch / 2)]
+    return q
+
+
+def _inverse_kinematics(robot, q: np.ndarray, targets: np.ndarray, iterations: int = 30) -> np.ndarray:
+    """Joint coordinates putting the feet at ``targets`` (feet x 3, world) with the root of ``q`` fixed."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    nrv = robot.state_map.n_root_v
+    frames = [model.getFrameId(f) for f in robot.feet]
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    q = q.copy()
+    for _ in range(iterations):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        err = np.concatenate([targets[i] - data.oMf[fid].translation for i, fid in enumerate(frames)])
+        if np.max(np.abs(err)) < 1e-9:
+            break
+        jac = np.vstack([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3] for fid in frames])
+        jj = jac[:, nrv:]
+        dq = np.zeros(model.nv)
+        dq[nrv:] = jj.T @ np.linalg.solve(jj @ jj.T + 1e-6 * np.eye(len(err)), err)
+        q = pin.integrate(model, q, dq)
+        q[robot.state_map.n_root_q :] = np.clip(
+            q[robot.state_map.n_root_q :], lo[robot.state_map.n_root_q :], hi[robot.state_map.n_root_q :]
+        )
+    return q
+
+
+def _foot_targets(problem) -> np.ndarray:
+    """(N+1, feet, 3) world foot targets from the reference body path and the stance table: stance
+    feet under their hip at mid-stance, swing feet on a smoothstep / sin^2 arc that reaches the next
+    foothold one node before touch-down."""
+    import pinocchio as pin
+
+    robot, n, contact = problem.robot, problem.N, problem.contact
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q_standing)
+    trunk = data.oMf[robot.model.getFrameId(robot.trunk_frame)]
+    stand = robot.foot_positions(robot.q_standing)
+    hip_off = np.array([(trunk.inverse() * data.oMf[robot.model.getFrameId(h)]).translation for h in robot.hip_frames])
+    t = problem.t
+    body_nodes, _ = problem.reference.sample(t)
+    out = np.zeros((n + 1, problem.nf, 3))
+    r = problem.foot_radius
+    height = problem.clearance_m * 1.5
+    for i in range(problem.nf):
+        col = contact[:, i]
+        out[:, i, 1] = stand[i, 1]
+        if not col.any():
+            out[:, i, 0] = body_nodes[:, 0] + hip_off[i, 0]
+            out[:, i, 2] = stand[i, 2]
+            continue
+        # stance runs [ka, kb] over intervals -> nodes ka..kb+1, foothold under the hip at mid-stance
+        runs = _runs(col)
+        holds = []
+        for ka, length in runs:
+            mid_t = (ka + 0.5 * length) * problem.dt
+            body_mid, _ = problem.reference.sample(np.array([mid_t]))
+            th = body_mid[0, 2]
+            holds.append((ka, length, body_mid[0, 0] + hip_off[i, 0] * np.cos(th)))
+        for idx, (ka, length, xh) in enumerate(holds):
+            for j in range(length + 1):
+                node = ka + j
+                for rep in (-1, 0, 1):
+                    m = node + rep * n
+                    if 0 <= m <= n:
+                        out[m, i, 0] = xh + rep * problem.stride_length_m
+                        out[m, i, 2] = r
+            # swing from the end of this stance to the next one
+            kb_node = ka + length
+            nxt = holds[(idx + 1) % len(holds)]
+            nxt_node = nxt[0] + (n if (idx + 1) >= len(holds) else 0)
+            nxt_x = nxt[2] + (problem.stride_length_m if (idx + 1) >= len(holds) else 0.0)
+            span = nxt_node - kb_node
+            for j in range(1, span):
+                s = min(j / max(span - 1, 1), 1.0)  # at the foothold one node early: soft touchdown
+                blend = 3 * s * s - 2 * s**3
+                for rep in (-1, 0, 1):
+                    m = kb_node + j + rep * n
+                    if 0 <= m <= n:
+                        out[m, i, 0] = xh + blend * (nxt_x - xh) + rep * problem.stride_length_m
+                        out[m, i, 2] = r + height * np.sin(np.pi * s) ** 2
+    return out
+
+
+def _runs(col: np.ndarray) -> list[tuple[int, int]]:
+    """Cyclic runs of True in ``col`` as (start, length), starts in [0, n)."""
+    n = len(col)
+    if col.all():
+        return [(0, n)]
+    start = int(np.argmin(col))  # a False
+    runs, k = [], 0
+    while k < n:
+        idx = (start + k) % n
+        if col[idx]:
+            length = 0
+            while length < n and col[(idx + length) % n]:
+                length += 1
+            runs.append((idx, length))
+            k += length
+        else:
+            k += 1
+    return sorted(runs)
+
+
+def complete_guess(problem, q: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """Scaled vector from configurations ``q`` (N+1, nq) and forces (N, feet, 3): velocities,
+    accelerations along the integrator, commands by least squares on the dynamics."""
+    import pinocchio as pin
+
+    robot, n, dt = problem.robot, problem.N, problem.dt
+    model = robot.model
+    v = np.zeros((n + 1, problem.nv))
+    for k in range(n):
+        v[k + 1] = pin.difference(model, q[k], q[k + 1]) / dt
+    v[0] = v[n]
+    a = (v[1:] - v[:-1]) / dt
+    f = np.where(problem.contact[:, :, None], forces, 0.0)
+    if not problem.lateral_forces:
+        f[:, :, 1] = 0.0
+    u = np.zeros((n, problem.nu))
+    ulo, uhi = problem.act.force_bounds()
+    u_scale = 1.0 / np.maximum(np.abs(ulo), np.abs(uhi))
+    mg = 1.0 / (problem.mass_kg * problem.gravity)
+    force_weight = 1e-4
+    data = model.createData()
+    frames = [model.getFrameId(x) for x in robot.feet]
+    for k in range(n):
+        tau = pin.rnea(model, data, q[k], v[k], a[k])
+        pin.computeJointJacobians(model, data, q[k])
+        pin.updateFramePlacements(model, data)
+        for i, fid in enumerate(frames):
+            tau -= pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3].T @ f[k, i]
+        B = robot.actuation_matrix(q[k], data)
+        # least squares on [B, J_stance^T] [u; df] = tau - J^T f: forces stay near the reference
+        cols, idx = [B / u_scale], []
+        for i, fid in enumerate(frames):
+            if problem.contact[k, i]:
+                jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+                comps = [0, 1, 2] if problem.lateral_forces else [0, 2]
+                cols.append(jac[comps].T / mg)
+                idx.extend((i, c) for c in comps)
+        M = np.hstack(cols)
+        reg = np.sqrt(force_weight) * np.eye(M.shape[1])
+        reg[: problem.nu, : problem.nu] *= 0.1
+        sol = np.linalg.lstsq(np.vstack([M, reg]), np.concatenate([tau, np.zeros(M.shape[1])]), rcond=None)[0]
+        u[k] = np.clip(sol[: problem.nu] / u_scale, ulo, uhi)
+        for j, (i, c) in enumerate(idx):
+            f[k, i, c] += sol[problem.nu + j] / mg
+        f[k, :, 2] = np.maximum(f[k, :, 2], 0.0)
+    return problem.pack(q, v, a, u, f)
+
+
+def template_guess(problem) -> np.ndarray:
+    """Initial guess from the reference stride (module docstring)."""
+    robot, n = problem.robot, problem.N
+    body, _ = problem.reference.sample(problem.t)
+    feet = _foot_targets(problem)
+    q = np.zeros((n + 1, problem.nq))
+    prev = robot.q_standing.copy()
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    for k in range(n + 1):
+        # the template body is the centre of mass: move the trunk until the robot's CoM is on it
+        x, z = body[k, 0], body[k, 1]
+        for _ in range(3):
+            qk = _root_pose(problem, x, z, body[k, 2], prev)
+            qk = _inverse_kinematics(robot, qk, feet[k])
+            com = pin.centerOfMass(robot.model, data, qk)
+            x, z = x + body[k, 0] - com[0], z + body[k, 1] - com[2]
+        prev = qk
+        q[k] = qk
+    q[n] = q[0]
+    q[n, 0] = q[0, 0] + problem.stride_length_m
+    return complete_guess(problem, q, problem.ref_force)
+
+
+def naive_guess(problem) -> np.ndarray:
+    """Standing pose at every node (x = 0), zero velocities, accelerations, forces and commands."""
+    n = problem.N
+    q = np.tile(problem.robot.q_standing, (n + 1, 1))
+    zeros = np.zeros
+    return problem.pack(
+        q, zeros((n + 1, problem.nv)), zeros((n, problem.nv)), zeros((n, problem.nu)), zeros((n, problem.nf, 3))
+    )
+
+
+def neighbour_guess(problem, gait) -> np.ndarray:
+    """Initial guess from a solved gait (``ocp.gaitfile.Gait``) of the same robot at another speed."""
+    if gait.q.shape[1] != problem.nq:
+        raise OcpError(f"neighbour gait has nq = {gait.q.shape[1]}, the problem {problem.nq}")
+    n_old = gait.a.shape[0]
+    phase_new = np.arange(problem.N + 1) / problem.N
+    phase_old = np.arange(n_old + 1) / n_old
+    q = np.empty((problem.N + 1, problem.nq))
+    for j in range(problem.nq):
+        q[:, j] = np.interp(phase_new, phase_old, gait.q[:, j])
+    stretch = problem.stride_length_m / gait.stride_length_m
+    q[:, 0] = gait.q[0, 0] + (q[:, 0] - gait.q[0, 0]) * stretch
+    q[:, 0] -= q[0, 0]
+    if problem.n_root_q == 7:
+        q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    f_old = np.concatenate([gait.f, gait.f[:1]])
+    f = np.empty((problem.N, problem.nf, 3))
+    mid = (np.arange(problem.N) + 0.5) / problem.N
+    mid = np.where(mid < 0.5 / n_old, mid + 1.0, mid)
+    mid_old = (np.arange(n_old + 1) + 0.5) / n_old
+    for i in range(problem.nf):
+        for c in range(3):
+            f[:, i, c] = np.interp(mid, mid_old, f_old[:, i, c])
+    return complete_guess(problem, q, np.where(problem.contact[:, :, None], f, problem.ref_force))

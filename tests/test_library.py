@@ -1,0 +1,79 @@
+"""Gait libraries: speed sweeps through concurrent.futures (a local Dask cluster and local processes)."""
+
+import json
+
+import pytest
+
+from ocp import OcpError, gaitfile
+from ocp.library import INDEX_SCHEMA, build_library, load_library, make_executor, parse_speeds
+
+
+def test_parse_speeds():
+    assert parse_speeds("1:5:0.5") == [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0]
+    assert parse_speeds("3,1,2") == [1.0, 2.0, 3.0]
+    for bad in ("1:5:0", "5:1:1", "a:b:c", "-1,2"):
+        with pytest.raises(OcpError, match="speeds"):
+            parse_speeds(bad)
+
+
+def _check_library(directory, speeds, load_robot):
+    lib = load_library(directory)
+    assert lib.index["schema"] == INDEX_SCHEMA and lib.speeds == speeds
+    robot = load_robot("pantograph", "planar")
+    starts = {}
+    for entry in lib.index["entries"]:
+        gait = gaitfile.load(directory / entry["file"], robot)
+        assert gait.speed_m_s == pytest.approx(entry["speed_m_s"])
+        assert gaitfile.failures(gaitfile.check(gait, robot)) == {}
+        starts[entry["speed_m_s"]] = (entry["start"], entry["warm_from_m_s"])
+    return starts
+
+
+def test_library_on_a_local_dask_cluster(tmp_path, load_robot):
+    distributed = pytest.importorskip("distributed")
+    speeds = [2.5, 3.0, 3.5]
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
+        executor, close = make_executor(2, cluster.scheduler_address)
+        try:
+            index = build_library("pantograph", "planar", "bound", speeds, tmp_path, executor, 2, "impulse")
+        finally:
+            close()
+    assert [e["status"] for e in index["entries"]] == ["Solve_Succeeded"] * 3
+    starts = _check_library(tmp_path, speeds, load_robot)
+    # two workers: two seeds from the template, the third speed warm-started from a solved neighbour
+    seeds = [s for s, (start, _) in starts.items() if start == "template"]
+    warm = {s: w for s, (start, w) in starts.items() if start.startswith("neighbour")}
+    assert len(seeds) == 2 and len(warm) == 1
+    ((speed, source),) = warm.items()
+    assert source in seeds and abs(source - speed) == pytest.approx(0.5)
+    assert json.loads((tmp_path / "index.json").read_text()) == index
+
+
+def test_library_cli_with_local_processes(tmp_path, load_robot, capsys):
+    from cursorial.cli import main
+
+    out = tmp_path / "lib"
+    code = main(
+        [
+            "library",
+            "--gait",
+            "bound",
+            "--speeds",
+            "3:3.5:0.5",
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--reference",
+            "impulse",
+        ]
+    )
+    assert code == 0
+    assert "2/2 speeds solved" in capsys.readouterr().out
+    starts = _check_library(out, [3.0, 3.5], load_robot)
+    assert starts[3.5] == ("template", None) and starts[3.0][1] == 3.5
+
+
+def test_unreachable_scheduler_is_a_clear_error():
+    with pytest.raises(OcpError, match="Dask scheduler"):
+        make_executor(1, "tcp://127.0.0.1:1", timeout_s=2.0)

@@ -1,0 +1,160 @@
+"""The periodic gait OCP with real IPOPT: solutions pass an independent Pinocchio check.
+
+Default suite: the planar pantograph bound at 3 m/s (template and naive starts, the CLI, an
+unreachable speed) and the solo12 planar bound. ``-m slow``: bound and gallop at 1, 3, 5 m/s, free
+root bound at 3 m/s.
+"""
+
+import numpy as np
+import pytest
+
+from ocp import OcpError, gaitfile, warmstart
+from ocp.gait import build_problem, generate
+from ocp.problem import SolveError, SolverSettings, solve
+
+
+@pytest.fixture(scope="module")
+def bound3(load_robot):
+    robot = load_robot("pantograph", "planar")
+    return generate(robot, "bound", 3.0, reference="impulse")
+
+
+def test_bound_3_passes_independent_check(bound3, load_robot):
+    robot = load_robot("pantograph", "planar")
+    res = gaitfile.check(bound3.gait, robot)
+    assert bound3.solution.status == "Solve_Succeeded"
+    assert res["dynamics_rel"] <= 1e-6
+    assert res["max_generalised_force"] > 0.5 * robot.mass_kg * 9.81  # the stance legs carry the body
+    assert gaitfile.failures(res) == {}
+    assert abs((bound3.gait.q[-1, 0] - bound3.gait.q[0, 0]) / bound3.gait.period_s - 3.0) < 1e-9
+
+
+def test_bound_3_is_a_bound(bound3):
+    """Front feet together, then hind feet together, two flight phases; forces carry the weight."""
+    gait = bound3.gait
+    c = gait.contact
+    assert (c[:, 0] == c[:, 1]).all() and (c[:, 2] == c[:, 3]).all()
+    assert not (c[:, 0] & c[:, 2]).any()  # never front and hind together
+    flight = ~c.any(axis=1)
+    assert flight.sum() >= 2
+    mean_fz = gait.f[:, :, 2].sum(axis=1).mean()
+    weight = bound3.problem.mass_kg * bound3.problem.gravity
+    # mean vertical reaction equals the weight over a periodic stride (momentum balance)
+    assert mean_fz == pytest.approx(weight, rel=1e-3)
+
+
+def test_checker_is_independent_and_catches_errors(bound3, load_robot):
+    robot = load_robot("pantograph", "planar")
+    g = bound3.gait
+    k = int(np.argmax(g.contact[:, 0]))
+    u = g.u.copy()
+    u[k, 0] += 50.0
+    bad = gaitfile.Gait(g.meta, g.t, g.q, g.v, g.a, u, g.f, g.contact)
+    assert gaitfile.check(bad, robot)["dynamics_rel"] > 1e-3
+    f = g.f.copy()
+    f[k, 0, 0] = 2.0 * robot.friction * f[k, 0, 2]
+    assert gaitfile.check(gaitfile.Gait(g.meta, g.t, g.q, g.v, g.a, g.u, f, g.contact), robot)["friction"] > 0
+    q = g.q.copy()
+    q[-1, 2] += 0.01
+    assert gaitfile.check(gaitfile.Gait(g.meta, g.t, q, g.v, g.a, g.u, g.f, g.contact), robot)["periodic_q"] > 1e-3
+
+
+def test_problem_is_inspectable_before_solving(load_robot):
+    robot = load_robot("pantograph", "planar")
+    problem = build_problem(robot, "bound", 3.0, reference="impulse")
+    counts = problem.counts()
+    assert counts["variables"] == problem.nw and counts["g_dynamics"] == problem.N * robot.nv
+    assert counts["stance_intervals"] == int(problem.contact.sum())
+    x0 = warmstart.template_guess(problem)
+    res = problem.residuals(x0)
+    assert res["integrator_q"] < 1e-12 and res["periodic_q"] < 1e-12  # the guess integrates exactly
+    assert res["dynamics"] > 1e-3  # but is not dynamically consistent
+    arrays = problem.unpack(x0)
+    np.testing.assert_allclose(problem.pack(**arrays), x0)
+
+
+def test_template_start_needs_fewer_iterations_than_naive(bound3, load_robot):
+    robot = load_robot("pantograph", "planar")
+    naive = generate(robot, "bound", 3.0, reference="impulse", start="naive")
+    assert bound3.solution.iterations < naive.solution.iterations
+    # both reach the same optimum
+    assert naive.solution.objective == pytest.approx(bound3.solution.objective, rel=1e-4)
+
+
+def test_neighbour_primal_dual_warm_start(bound3, load_robot):
+    from ocp.gait import multipliers_of
+
+    robot = load_robot("pantograph", "planar")
+    near = generate(
+        robot, "bound", 3.25, reference="impulse", neighbour=bound3.gait, multipliers=multipliers_of(bound3.solution)
+    )
+    assert near.solution.start == "neighbour+multipliers"
+    assert near.solution.iterations < bound3.solution.iterations
+    assert gaitfile.failures(gaitfile.check(near.gait, robot)) == {}
+
+
+def test_cli_writes_a_valid_gait_file(tmp_path, load_robot, capsys):
+    from cursorial.cli import main
+
+    out = tmp_path / "bound3.npz"
+    assert main(["gait", "bound", "--speed", "3", "--reference", "impulse", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "Solve_Succeeded" in text and "wrote" in text
+    robot = load_robot("pantograph", "planar")
+    gait = gaitfile.load(out, robot)
+    assert gait.meta["solver"]["status"] == "Solve_Succeeded" and gait.meta["integrator"] == "semi_implicit_euler"
+    assert gaitfile.failures(gaitfile.check(gait, robot)) == {}
+
+
+def test_unreachable_speed_reports_infeasibility_and_writes_nothing(tmp_path, capsys):
+    """12 m/s needs rod speeds of 4 m/s in stance (limit 2 m/s): IPOPT's verdict is printed plainly
+    (measured: Infeasible_Problem_Detected), exit code 2, and no file appears."""
+    from cursorial.cli import main
+
+    out = tmp_path / "fast.npz"
+    assert main(["gait", "bound", "--speed", "12", "--reference", "impulse", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no gait written" in err
+    statuses = ("Infeasible_Problem_Detected", "Restoration_Failed", "Maximum_Iterations_Exceeded")
+    assert any(f"status {s}" in err for s in statuses)
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_solve_error_is_an_ocp_error_with_status(load_robot):
+    robot = load_robot("pantograph", "planar")
+    problem = build_problem(robot, "bound", 3.0, reference="impulse")
+    with pytest.raises(SolveError) as info:
+        solve(problem, warmstart.naive_guess(problem), SolverSettings(max_iter=2), start="naive")
+    assert info.value.status == "Maximum_Iterations_Exceeded" and isinstance(info.value, OcpError)
+
+
+def test_solo12_planar_bound_joint_torques(load_robot):
+    """The same builder drives a torque-controlled robot (solo12): no robot-specific code path."""
+    robot = load_robot("solo12", "planar")
+    result = generate(robot, "bound", 1.0, reference="impulse")
+    res = gaitfile.check(result.gait, robot)
+    assert gaitfile.failures(res) == {}
+    assert np.abs(result.gait.u).max() <= robot.limits.force_max[0] + 1e-6
+
+
+def test_unknown_gait_names_the_choices(load_robot):
+    with pytest.raises(OcpError, match="valid choices: bound, gallop"):
+        build_problem(load_robot("pantograph", "planar"), "trot", 1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("gait", ["bound", "gallop"])
+@pytest.mark.parametrize("speed", [1.0, 3.0, 5.0])
+def test_planar_pantograph_speeds(load_robot, gait, speed):
+    robot = load_robot("pantograph", "planar")
+    result = generate(robot, gait, speed, reference="impulse")
+    assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
+
+
+@pytest.mark.slow
+def test_free_root_bound_3(load_robot):
+    robot = load_robot("pantograph", "free")
+    result = generate(robot, "bound", 3.0, reference="impulse")
+    res = gaitfile.check(result.gait, robot)
+    assert gaitfile.failures(res) == {}
+    assert np.abs(result.gait.q[:, 1]).max() < 1e-3  # no lateral drift
