@@ -10,7 +10,8 @@ from __future__ import annotations
 import os
 
 # Before numpy or mujoco are imported: headless rendering works without a display (EGL), and the
-# 1 kHz loop's small matrices must not wake BLAS thread pools (p99 latency grows 10x with them).
+# 1 kHz loop's small matrices must not wake BLAS/OpenMP thread pools (p99 latency grows 10x with
+# them, and OpenMP reductions inside ProxSuite make closed-loop runs differ bit for bit run to run).
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")

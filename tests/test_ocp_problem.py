@@ -158,3 +158,28 @@ def test_free_root_bound_3(load_robot):
     res = gaitfile.check(result.gait, robot)
     assert gaitfile.failures(res) == {}
     assert np.abs(result.gait.q[:, 1]).max() < 1e-3  # no lateral drift
+
+
+@pytest.mark.parametrize("robot_name, root", [("pantograph", "planar"), ("pantograph", "free")])
+def test_assembled_derivatives_equal_casadi_autodiff(load_robot, robot_name, root):
+    """The node-assembled Jacobian and Hessian equal CasADi's AD of the whole NLP at a random point."""
+    import casadi as ca
+
+    robot = load_robot(robot_name, root)
+    problem = build_problem(robot, "bound", 3.0, reference="impulse", nodes=10)
+    rng = np.random.default_rng(0)
+    x = warmstart.template_guess(problem) + 0.01 * rng.normal(size=problem.nw)
+    lam_g = rng.normal(size=problem.g.shape[0])
+    lam_f = 0.7
+    jac_g, hess_lag = problem.derivative_functions()
+    g, jac = jac_g(x, problem.parameters)
+    hess = hess_lag(x, problem.parameters, lam_f, lam_g)
+    w, p = problem.w, problem.p
+    ref_jac = ca.Function("J", [w, p], [ca.jacobian(problem.g, w)])(x, problem.parameters)
+    lagrangian = lam_f * problem.cost + ca.dot(ca.DM(lam_g), problem.g)
+    ref_hess = ca.Function("H", [w, p], [ca.hessian(lagrangian, w)[0]])(x, problem.parameters)
+    np.testing.assert_allclose(np.array(g).ravel(), np.array(problem._g_fun(x, problem.parameters)).ravel())
+    np.testing.assert_allclose(np.array(ca.densify(jac)), np.array(ca.densify(ref_jac)), atol=1e-9, rtol=1e-9)
+    np.testing.assert_allclose(
+        np.array(ca.densify(hess)), np.triu(np.array(ca.densify(ref_hess))), atol=1e-8, rtol=1e-8
+    )
