@@ -1,11 +1,13 @@
 import os
 
-import numpy as np
-import pytest
-
+# before numpy, proxsuite and mujoco load (as the CLI does): headless rendering, one thread each
+# (OpenMP reductions in ProxSuite make closed-loop runs differ bit for bit from run to run)
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-os.environ.setdefault("OMP_NUM_THREADS", "1")  # ProxSuite with OpenMP threads is not bit-reproducible
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 ROBOT_ROOTS = [(r, root) for r in ("pantograph", "solo12") for root in ("planar", "free")]
 

@@ -174,6 +174,9 @@ def _solver(problem, settings: SolverSettings, progress) -> ca.Function:
     if settings.derivatives not in DERIVATIVES:
         raise OcpError(choices_message("derivatives", settings.derivatives, DERIVATIVES))
     opts = {"ipopt": settings.ipopt_options(), "print_time": False, "error_on_fail": False}
+    key = (problem.structure_key, settings.derivatives, repr(sorted(opts["ipopt"].items())))
+    if progress is None and key in _SOLVERS:
+        return _SOLVERS[key]
     if settings.derivatives == "expand":
         opts["expand"] = True
     else:
@@ -182,9 +185,6 @@ def _solver(problem, settings: SolverSettings, progress) -> ca.Function:
     if progress is not None:
         callback = _Progress(problem, progress)
         opts["iteration_callback"] = callback
-    key = (problem.structure_key, settings.derivatives, repr(sorted(opts["ipopt"].items())))
-    if progress is None and key in _SOLVERS:
-        return _SOLVERS[key]
     nlp = {"x": problem.w, "p": problem.p, "f": problem.cost, "g": problem.g}
     solver = ca.nlpsol("gait", "ipopt", nlp, opts)
     solver.progress_callback = callback  # IPOPT calls it: it must live as long as the solver
