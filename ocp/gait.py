@@ -48,9 +48,11 @@ def generate(
 ) -> GaitResult:
     """Solve one stride. ``neighbour`` (a :class:`~ocp.gaitfile.Gait` at another speed) overrides
     ``start`` with a resampled warm start; ``multipliers`` (:func:`multipliers_of` of the neighbour's
-    solution) make it a primal-dual warm start when the problems have the same structure."""
+    solution) make it a primal-dual warm start when the problems have the same structure. With
+    ``reference="auto"`` a failed solve on the template orbit's stride is retried once on the impulse
+    reference (``gait.meta["reference"]`` tells which one was used)."""
     from ocp import gaitfile, warmstart
-    from ocp.problem import SolverSettings, solve
+    from ocp.problem import SolveError, SolverSettings, solve
 
     if start not in STARTS:
         raise OcpError(choices_message("start", start, STARTS))
@@ -65,8 +67,13 @@ def generate(
         x0 = warmstart.template_guess(problem)
     else:
         x0 = warmstart.naive_guess(problem)
-    settings = settings or SolverSettings.for_start(start)
-    solution = solve(problem, x0, settings, progress=progress, start=start, multipliers=warm)
+    try:
+        solution = solve(problem, x0, settings or SolverSettings.for_start(start), progress, start, warm)
+    except SolveError:
+        if reference != "auto" or problem.reference.source != "template":
+            raise
+        # "auto": the template orbit's stride may not suit the robot; retry on the impulse reference
+        return generate(robot, gait, speed_m_s, "impulse", start, neighbour, multipliers, nodes, progress, settings)
     return GaitResult(gaitfile.from_solution(solution), solution, problem)
 
 

@@ -8,6 +8,10 @@ from ocp.problem.reference import impulse_reference, reference_from_orbit_export
 from ocp.schedule import ContactSchedule, gait_pattern
 
 
+def _trapezoid(y, x):
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)))
+
+
 @pytest.mark.parametrize("gait", ["bound", "gallop"])
 def test_impulse_reference_is_a_periodic_rigid_body_stride(load_robot, gait):
     robot = load_robot("pantograph", "planar")
@@ -16,9 +20,9 @@ def test_impulse_reference_is_a_periodic_rigid_body_stride(load_robot, gait):
     t, f = ref.t, ref.forces
     weight = body.mass_kg * body.gravity_m_s2
     # vertical impulse over the stride carries the weight; pitch moments cancel (trapezoid rule)
-    assert np.trapezoid(f[:, :, 2].sum(axis=1), t) == pytest.approx(weight * ref.period_s, rel=1e-3)
+    assert _trapezoid(f[:, :, 2].sum(axis=1), t) == pytest.approx(weight * ref.period_s, rel=1e-3)
     moment = -(f[:, :, 2] * np.asarray(body.hip_x_m)).sum(axis=1)
-    assert abs(np.trapezoid(moment, t)) < 1e-3 * weight * ref.period_s
+    assert abs(_trapezoid(moment, t)) < 1e-3 * weight * ref.period_s
     assert ref.body[0, 1] == pytest.approx(ref.body[-1, 1], abs=1e-6)  # z periodic
     assert ref.body[0, 2] == pytest.approx(ref.body[-1, 2], abs=1e-6)  # pitch periodic
     assert ref.speed_m_s == pytest.approx(3.0)
