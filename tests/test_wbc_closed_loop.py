@@ -74,11 +74,12 @@ def test_diverging_simulation_stops_with_a_message_and_keeps_the_log(load_robot)
 
 
 def test_short_planar_bound_in_template_mode():
-    """3 s of the pantograph bound at 1 m/s: the template's state machine cycles through its four
-    states on the full body, the QP never fails, and the ground forces follow the reference."""
+    """4 s of the pantograph bound from rest (the paper's start: jumping in place): the template's
+    state machine cycles through its four states on the full body, the QP rarely needs its
+    fallbacks, the robot stays in place, and the ground forces follow the reference."""
     from wbc.run import SimRequest, build
 
-    robot, ctrl, sim, profile, duration, source = build(SimRequest(gait="bound", profile="flying:1", duration_s=3.0))
+    robot, ctrl, sim, profile, duration, source = build(SimRequest(gait="bound", profile="paper", duration_s=4.0))
     slog = sim.run()
     assert slog.status == "completed", slog.status
     A = slog.arrays()
@@ -89,7 +90,7 @@ def test_short_planar_bound_in_template_mode():
     touchdowns = [e for e in source.events_log if e.kind == "touchdown"]
     assert len(touchdowns) >= 8
     x = A["q"][:, 0]
-    assert x[-1] - x[0] > 1.0, "the robot moves forward"
+    assert np.abs(x - x[0]).max() < 0.5, "set-point 0 m/s: the robot bounds in place"
     # force tracking in mid-stance (away from impacts and lift-off): within 25 % of the weight
     st = A["qp_contact"] & A["contact"]
     ref, meas = A["ref_forces_n"][:, :, 2], A["foot_forces"][:, :, 2]

@@ -6,8 +6,11 @@ the controller falls back, counts it and logs it; it never raises inside the loo
 
 1. the same tick is solved again with the stance feet as a heavily weighted cost instead of
    equalities (always feasible: it lets a foot that cannot be held slip a little);
-2. if that fails too, or the state itself is not finite, the last good command is held (bounded,
-   and what the actuators were already doing).
+2. if that one does not converge either, its last iterate is used when it is finite (the soft
+   problem is always feasible, so the iterate is close to its optimum), clipped to the actuator
+   envelope;
+3. if nothing finite is left, or the state itself is not finite, the last good command is held
+   (bounded, and what the actuators were already doing).
 """
 
 from __future__ import annotations
@@ -62,6 +65,7 @@ class WholeBodyController:
         self.times = TickTimes()
         self.failures = 0  # ticks on which the primary QP failed
         self.soft_fallbacks = 0  # ... and the soft-contact QP gave the command
+        self.iterate_fallbacks = 0  # ... and the soft QP's unconverged iterate gave it
         self.held = 0  # ... and the last good command was held
         self.reference_faults = 0  # ticks whose reference had non-finite values
         self.ticks = 0
@@ -117,6 +121,12 @@ class WholeBodyController:
                 self._log(t, sol.status, "used the soft-contact QP")
                 self.last_u = soft.u
                 return soft.u
+            if np.all(np.isfinite(soft.u)):
+                self.iterate_fallbacks += 1
+                self._log(t, sol.status, "used the soft-contact QP's last iterate")
+                u = np.clip(soft.u, qp.terms.force_lo, qp.terms.force_hi)
+                self.last_u = u
+                return u
             self.held += 1
             self._log(t, sol.status, "holding the last command")
             return self.last_u

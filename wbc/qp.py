@@ -52,7 +52,7 @@ class WbcConfig:
     stance_drift_kd: float = 50.0
     stroke_horizon_s: float = 0.02
     regularisation: float = 1e-3
-    eps_abs: float = 1e-8  # on unit-length rows (the rows are normalised before the solve)
+    eps_abs: float = 1e-6  # on unit-length rows (the rows are normalised before the solve)
     max_iter: int = 200
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False

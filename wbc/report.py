@@ -65,6 +65,7 @@ def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float
         out["mean_speed_hold_m_s"] = float(vx_world[w].mean()) if w.any() else None
     out["qp_failures"] = int(getattr(controller, "failures", 0))
     out["qp_soft_fallbacks"] = int(getattr(controller, "soft_fallbacks", 0))
+    out["qp_iterate_fallbacks"] = int(getattr(controller, "iterate_fallbacks", 0))
     out["qp_held_last_command"] = int(getattr(controller, "held", 0))
     times = controller.times.summary() if hasattr(controller, "times") else {}
     total = times.get("total_us", {"median": None, "p99": None})
