@@ -36,6 +36,98 @@ State = tuple[float, float, float, float, float, float]
 _TOL_H = 1e-13
 
 
+_STEPPERS: dict[tuple, Callable] = {}
+
+
+def _stepper_factory(shape: tuple[tuple[bool, ...], ...]) -> Callable:
+    """Compile (once per ``shape``) a factory of RK4 steps specialised to the stance legs ``act``.
+
+    ``shape`` holds, per hip group of ``act``, one flag per stance leg (hip torque non-zero). The
+    generated code is :meth:`TemplateEngine._acc` unrolled four times inside :meth:`TemplateEngine.step`
+    with the same floating-point operations in the same order, so it returns bit-identical states;
+    the per-leg constants are closure cells instead of tuples unpacked at every evaluation.
+    """
+    fn = _STEPPERS.get(shape)
+    if fn is not None:
+        return fn
+    args = ["g", "inv_m", "inv_J"]
+    for gi, legs in enumerate(shape):
+        args += [f"bx{gi}", f"bz{gi}"]
+        for li in range(len(legs)):
+            args += [f"{n}{gi}_{li}" for n in ("k", "cd", "l0", "px", "ex", "tau")]
+    src = [f"def factory({', '.join(args)}):", "    def step(s, h):", "        x, z, th, vx, vz, w = s"]
+    if not shape:
+        src.append("        return (x + vx * h, z + vz * h - 0.5 * g * h * h, th + w * h, vx, vz - g * h, w)")
+    else:
+        src.append("        h2 = 0.5 * h")
+
+        def acc(X, Z, TH, VX, VZ, W, out):
+            o = [f"        c = cos({TH})", f"        sn = sin({TH})"]
+            mom_set = False  # mom starts at 0.0: its first update is an assignment (exact)
+            for gi, legs in enumerate(shape):
+                o += [
+                    f"        rx = bx{gi} * c + bz{gi} * sn",
+                    f"        rz = bz{gi} * c - bx{gi} * sn",
+                    f"        hx = {X} + rx",
+                    f"        hz = {Z} + rz",
+                    f"        hvx = {VX} + {W} * rz",
+                    f"        hvz = {VZ} - {W} * rx",
+                ]
+                for li, has_tau in enumerate(legs):
+                    sfx = f"{gi}_{li}"
+                    o += [
+                        f"        dx = hx - px{sfx}",
+                        "        l = sqrt(dx * dx + hz * hz)",
+                        "        ux = dx / l",
+                        "        uz = hz / l",
+                        f"        f = k{sfx} * (l0{sfx} - l) - cd{sfx} * (ux * hvx + uz * hvz) + ex{sfx}",
+                    ]
+                    op = "=" if li == 0 else "+="
+                    if has_tau:
+                        o += [
+                            f"        tl = tau{sfx} / l",
+                            f"        fxh {op} f * ux + tl * uz",
+                            f"        fzh {op} f * uz - tl * ux",
+                            f"        mom -= tau{sfx}" if mom_set else f"        mom = -tau{sfx}",
+                        ]
+                        mom_set = True
+                    else:
+                        o += [f"        fxh {op} f * ux", f"        fzh {op} f * uz"]
+                if gi == 0:
+                    o += ["        fxs = fxh", "        fzs = fzh"]
+                else:
+                    o += ["        fxs += fxh", "        fzs += fzh"]
+                o.append(f"        mom {'+=' if mom_set else '='} rz * fxh - rx * fzh")
+                mom_set = True
+            a, b, cc = out
+            o += [f"        {a} = fxs * inv_m", f"        {b} = fzs * inv_m - g", f"        {cc} = mom * inv_J"]
+            return o
+
+        src += acc("x", "z", "th", "vx", "vz", "w", ("a1", "b1", "c1"))
+        src += ["        vx2 = vx + h2 * a1", "        vz2 = vz + h2 * b1", "        w2 = w + h2 * c1"]
+        src += acc("x + h2 * vx", "z + h2 * vz", "th + h2 * w", "vx2", "vz2", "w2", ("a2", "b2", "c2"))
+        src += ["        vx3 = vx + h2 * a2", "        vz3 = vz + h2 * b2", "        w3 = w + h2 * c2"]
+        src += acc("x + h2 * vx2", "z + h2 * vz2", "th + h2 * w2", "vx3", "vz3", "w3", ("a3", "b3", "c3"))
+        src += ["        vx4 = vx + h * a3", "        vz4 = vz + h * b3", "        w4 = w + h * c3"]
+        src += acc("x + h * vx3", "z + h * vz3", "th + h * w3", "vx4", "vz4", "w4", ("a4", "b4", "c4"))
+        src += [
+            "        h6 = h / 6.0",
+            "        return (",
+            "            x + h6 * (vx + 2.0 * vx2 + 2.0 * vx3 + vx4),",
+            "            z + h6 * (vz + 2.0 * vz2 + 2.0 * vz3 + vz4),",
+            "            th + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4),",
+            "            vx + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),",
+            "            vz + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4),",
+            "            w + h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4),",
+            "        )",
+        ]
+    src.append("    return step")
+    ns = {"cos": math.cos, "sin": math.sin, "sqrt": math.sqrt}
+    exec(compile("\n".join(src), f"<template stepper {shape}>", "exec"), ns)  # noqa: S102
+    fn = _STEPPERS[shape] = ns["factory"]
+    return fn
+
+
 @dataclass
 class SimResult:
     """What a run returns; ``log`` holds 1 kHz arrays (see :meth:`TemplateEngine.simulate`)."""
@@ -234,6 +326,7 @@ class TemplateEngine:
         # swing legs hold their commanded world angle between control ticks (the servo's set-point is
         # converted with the pitch measured at the tick)
         phi_held = [c.angle_body_rad - s[2] for c in cmds]
+        cphi = [math.cos(p) for p in phi_held]  # cos(phi_held[i]), refreshed with phi_held
         n_sec_state = len(self.model.schedule)
         events: list[tuple[float, int, str]] = []
         leg_range = range(n_leg)
@@ -245,7 +338,6 @@ class TemplateEngine:
         t = 0.0
         g = self._g
         z_fall = 0.35 * min(p[4] for p in legc)
-        step = self.step
         cos, sin, sqrt = math.cos, math.sin, math.sqrt
         nan = math.nan
 
@@ -255,9 +347,17 @@ class TemplateEngine:
         for i in leg_range:
             hips.setdefault((legc[i][0], legc[i][1]), []).append(i)
         hip_groups = [(bx, bz, tuple(idx)) for (bx, bz), idx in hips.items()]
+        mlegs = meas.legs
+        leg_fast = tuple((i, p[0], p[1], p[2], p[3], p[5], mlegs[i]) for i, p in enumerate(legc))
+        atan2 = math.atan2
+
+        inv_m, inv_J = self._inv_m, self._inv_J
 
         def active():
+            """The stance legs ``act`` (see :meth:`_acc`) and the RK4 step compiled for them."""
             out = []
+            shape = []
+            flat = [g, inv_m, inv_J]
             for bx, bz, idx in hip_groups:
                 legs = tuple(
                     (legc[i][2], legc[i][3], rest[i], feet[i], cmds[i].thrust_n, cmds[i].hip_torque_nm)
@@ -266,34 +366,74 @@ class TemplateEngine:
                 )
                 if legs:
                     out.append((bx, bz, legs))
-            return tuple(out)
+                    shape.append(tuple(bool(lg[5]) for lg in legs))
+                    flat += (bx, bz)
+                    for lg in legs:
+                        flat += lg
+            # per leg, for evals_next: swing (i, None, hip bx, bz, meas) or stance
+            # (i, foot x, hip bx, bz, meas, k, c, rest, thrust, max length, bottomed)
+            legs_ev = tuple(
+                (i, px, bx, bz, lm)
+                if px is None
+                else (i, px, bx, bz, lm, k, cd, rest[i], cmds[i].thrust_n, lmx, bottomed[i])
+                for (i, bx, bz, k, cd, lmx, lm), px in zip(leg_fast, feet, strict=True)
+            )
+            return tuple(out), _stepper_factory(tuple(shape))(*flat), legs_ev
 
         def evals_next(st, prev):
-            """:func:`evals` at the end of a step; swing feet more than 5 cm up cannot land in it."""
+            """:func:`evals` at the end of a step; swing feet more than 5 cm up cannot land in it.
+
+            Returns the values and whether any of them may have crossed from > 0 to <= 0 since
+            ``prev``. Also fills ``meas`` for the stance legs at ``st`` as :meth:`measure` does (same
+            arithmetic), so a tick that ends on ``st`` need not measure them again."""
             x, z, th, vx, vz, w = st
             c = cos(th)
             sn = sin(th)
             out = []
-            for i in leg_range:
-                px = feet[i]
+            crossed = False
+            for lg in legs_ev:
+                i, px, bx, bz, lm = lg[:5]
                 if px is None:
+                    if lm.contact:
+                        cm = cmds[i]
+                        lm.contact = False
+                        lm.length_m = cm.length_m
+                        lm.angle_body_rad = cm.angle_body_rad
+                        lm.length_rate_m_s = 0.0
+                        lm.angle_rate_rad_s = 0.0
                     if prev[i][0] > 0.05:
                         out.append(far)
                         continue
-                    bx, bz = legc[i][0], legc[i][1]
-                    cm = cmds[i]
-                    out.append((z + bz * c - bx * sn - cm.length_m * cos(phi_held[i]), 1.0, 1.0))
+                    a1 = z + bz * c - bx * sn - cmds[i].length_m * cphi[i]
+                    out.append((a1, 1.0, 1.0))
+                    if a1 <= 0.0:
+                        crossed = True  # maybe: the caller checks exactly
                 else:
-                    bx, bz, k, cd, l0, lmx = legc[i]
+                    k, cd, l0, thr, lmx, btm = lg[5:]
                     rx = bx * c + bz * sn
                     rz = bz * c - bx * sn
+                    hvx = vx + w * rz
+                    hvz = vz - w * rx
                     dx = x + rx - px
                     dz = z + rz
                     l = sqrt(dx * dx + dz * dz)
-                    ld = (dx * (vx + w * rz) + dz * (vz - w * rx)) / l
-                    f = k * (rest[i] - l) - cd * ld + cmds[i].thrust_n
-                    out.append((f, lmx - l, 1.0 if bottomed[i] else -ld))
-            return out
+                    ld = (dx * hvx + dz * hvz) / l
+                    f = k * (l0 - l) - cd * ld + thr
+                    b1 = lmx - l
+                    c1 = 1.0 if btm else -ld
+                    out.append((f, b1, c1))
+                    if f <= 0.0 or b1 <= 0.0 or c1 <= 0.0:
+                        crossed = True
+                    # measurement (``measure``; -bx sn + bz c == bz c - bx sn exactly)
+                    ex = px - x - rx
+                    l2 = ex * ex + dz * dz
+                    lm_ = sqrt(l2)
+                    lm.contact = True
+                    lm.length_m = lm_
+                    lm.length_rate_m_s = (-ex * hvx + dz * hvz) / lm_
+                    lm.angle_body_rad = atan2(ex, dz) + th
+                    lm.angle_rate_rad_s = (-hvx * dz - ex * hvz) / l2 + w
+            return out, crossed
 
         far = (1.0, 1.0, 1.0)
 
@@ -313,7 +453,7 @@ class TemplateEngine:
                 px = feet[i]
                 cm = cmds[i]
                 if px is None:
-                    out.append((z + rz - cm.length_m * cos(phi_held[i]), 1.0, 1.0))
+                    out.append((z + rz - cm.length_m * cphi[i], 1.0, 1.0))
                 else:
                     dx = x + rx - px
                     dz = z + rz
@@ -323,11 +463,34 @@ class TemplateEngine:
                     out.append((f, lmx - l, 1.0 if bottomed[i] else -ld))
             return out
 
-        def locate(s0, h1, act, i, which):
-            """Illinois root of event ``(i, which)`` on ``h -> step(s0, h)`` in ``[0, h1]``."""
+        def ev1(st, i, which):
+            """``evals(st)[i][which]`` (same arithmetic), for leg ``i`` only."""
+            x, z, th, vx, vz, w = st
+            c = cos(th)
+            sn = sin(th)
+            bx, bz, k, cd, l0, lmx = legc[i]
+            rx = bx * c + bz * sn
+            rz = bz * c - bx * sn
+            px = feet[i]
+            if px is None:
+                return z + rz - cmds[i].length_m * cphi[i] if which == 0 else 1.0
+            dx = x + rx - px
+            dz = z + rz
+            l = sqrt(dx * dx + dz * dz)
+            if which == 1:
+                return lmx - l
+            if which == 2 and bottomed[i]:
+                return 1.0
+            ld = (dx * (vx + w * rz) + dz * (vz - w * rx)) / l
+            if which == 2:
+                return -ld
+            return k * (rest[i] - l) - cd * ld + cmds[i].thrust_n
+
+        def locate(s0, h1, stp, i, which):
+            """Illinois root of event ``(i, which)`` on ``h -> stp(s0, h)`` in ``[0, h1]``."""
             a, b = 0.0, h1
-            fa = evals(s0)[i][which]
-            fb = evals(step(s0, b, act))[i][which]
+            fa = ev1(s0, i, which)
+            fb = ev1(stp(s0, b), i, which)
             side = 0
             for _ in range(200):
                 if b - a < _TOL_H:
@@ -335,7 +498,7 @@ class TemplateEngine:
                 cpt = b - fb * (b - a) / (fb - fa) if fb != fa else 0.5 * (a + b)
                 if not (a < cpt < b):
                     cpt = 0.5 * (a + b)
-                fc = evals(step(s0, cpt, act))[i][which]
+                fc = ev1(stp(s0, cpt), i, which)
                 if fc > 0.0:
                     a, fa = cpt, fc
                     if side == -1:
@@ -372,6 +535,37 @@ class TemplateEngine:
             rest[i] = rest_i
             return True
 
+        leg_meas = tuple(zip(leg_range, mlegs, [(p[0], p[1]) for p in legc], strict=True))
+
+        def measure_tick(t, s):
+            """:meth:`measure` (same arithmetic) with ``swing_pose`` false."""
+            x, z, th, vx, vz, w = s
+            meas.t, meas.x, meas.z, meas.pitch, meas.vx, meas.vz, meas.pitch_rate = t, x, z, th, vx, vz, w
+            c, sn = cos(th), sin(th)
+            for i, lm, (bx, bz) in leg_meas:
+                px = feet[i]
+                if px is None:
+                    if lm.contact:
+                        cm = cmds[i]
+                        lm.contact = False
+                        lm.length_m = cm.length_m
+                        lm.angle_body_rad = cm.angle_body_rad
+                        lm.length_rate_m_s = 0.0
+                        lm.angle_rate_rad_s = 0.0
+                    continue
+                rx = bx * c + bz * sn
+                rz = -bx * sn + bz * c
+                hvx, hvz = vx + w * rz, vz - w * rx
+                ex = px - x - rx  # foot ahead of hip
+                hz = z + rz
+                l2 = ex * ex + hz * hz
+                l = sqrt(l2)
+                lm.contact = True
+                lm.length_m = l
+                lm.length_rate_m_s = (-ex * hvx + hz * hvz) / l
+                lm.angle_body_rad = atan2(ex, hz) + th
+                lm.angle_rate_rad_s = (-hvx * hz - ex * hvz) / l2 + w
+
         bottomed = [False] * n_leg
         v_end = evals(s)
         ver_log = -1
@@ -381,13 +575,18 @@ class TemplateEngine:
         rows_v: list[tuple[float, int]] = []
         rows_leg: list[int] = []
         legrows: list[tuple] = []
-        act = active()
+        add_t, add_s, add_v, add_leg = rows_t.append, rows_s.append, rows_v.append, rows_leg.append
+        i_legrow = -1
+        isfinite = math.isfinite
+        leg_hips = tuple((i, p[0], p[1]) for i, p in enumerate(legc))
+        act, stp, legs_ev = active()
+        s_meas = None
         ver_act = -1
         n_ev_act = 0
         for tick in range(n_ticks):
             t_end = (tick + 1) * dt
             if n_ev_act != len(events) or controller.version != ver_act:
-                act = active()
+                act, stp, legs_ev = active()
                 ver_act = controller.version
                 n_ev_act = len(events)
             v0 = v_end
@@ -395,16 +594,20 @@ class TemplateEngine:
                 h = t_end - t
                 if h <= 0.0:
                     break
-                s1 = step(s, h, act)
-                v1 = evals_next(s1, v0)
+                s1 = stp(s, h)
+                v1, crossed = evals_next(s1, v0)
+                s_meas = s1
+                if not crossed and not stop_at_section:
+                    s = s1
+                    t = t_end
+                    v0 = v1
+                    break
                 hit = None
                 if stop_at_section and not act and controller.mem.state == n_sec_state and t >= min_section_time_s:
                     vz = s[4]
                     if vz > 0.0 and vz - g * h <= 0.0:
                         hit = (vz / g, -1, "section")
-                for i in leg_range:
-                    a0, b0, c0 = v0[i]
-                    a1, b1, c1 = v1[i]
+                for i, (a0, b0, c0), (a1, b1, c1) in zip(leg_range, v0, v1, strict=True):
                     if a0 > 0.0 and a1 <= 0.0:
                         which = 0
                     elif b0 > 0.0 and b1 <= 0.0:
@@ -413,7 +616,7 @@ class TemplateEngine:
                         which = 2
                     else:
                         continue
-                    hs = locate(s, h, act, i, which)
+                    hs = locate(s, h, stp, i, which)
                     if hit is None or hs < hit[0]:
                         kind = TOUCHDOWN if feet[i] is None else (BOTTOM if which == 2 else LIFTOFF)
                         hit = (hs, i, kind)
@@ -423,7 +626,7 @@ class TemplateEngine:
                     v0 = v1
                     break
                 hs, i, kind = hit
-                s = step(s, hs, act)
+                s = stp(s, hs)
                 t = t + hs
                 if kind == "section":
                     at_section = True
@@ -448,8 +651,9 @@ class TemplateEngine:
                 events.append((t, i, kind))
                 cmds = controller.update(meas, evs, vd)
                 for j in leg_range:
-                    phi_held[j] = cmds[j].angle_body_rad - s[2]
-                act = active()
+                    phi_held[j] = p = cmds[j].angle_body_rad - s[2]
+                    cphi[j] = cos(p)
+                act, stp, legs_ev = active()
                 v0 = evals(s)
                 if kind == LIFTOFF:
                     v0[i] = (0.0, 1.0, 1.0)  # the foot leaves from the ground
@@ -460,23 +664,28 @@ class TemplateEngine:
                 break
             # control tick
             vd = speed_profile(t)
-            self.measure(t, s, feet, cmds, meas)
+            if s is s_meas:  # the legs were measured at s by evals_next
+                meas.t, meas.x, meas.z, meas.pitch, meas.vx, meas.vz, meas.pitch_rate = t, *s
+            else:
+                measure_tick(t, s)
             ver_before = controller.version
             cmds = controller.update(meas, (), vd)
             # event values after the new commands: swing feet moved; stance values change only
             # when the held thrust changed
             z_, th_ = s[1], s[2]
+            sth = sin(th_)
+            cth = cos(th_)
             v_end = v0
             fresh = False
-            for i in leg_range:
+            for i, bx, bz in leg_hips:
                 cm = cmds[i]
                 if feet[i] is None:
                     if not fresh:
                         v_end = list(v0)
                         fresh = True
-                    bx, bz = legc[i][0], legc[i][1]
-                    phi_held[i] = cm.angle_body_rad - th_
-                    fz = z_ - bx * sin(th_) + bz * cos(th_) - cm.length_m * cos(phi_held[i])
+                    phi_held[i] = p = cm.angle_body_rad - th_
+                    cphi[i] = cp = cos(p)
+                    fz = z_ - bx * sth + bz * cth - cm.length_m * cp
                     v_end[i] = (fz, 1.0, 1.0)
                     if fz <= 0.0 and cm.expect_contact and try_touchdown(s, i, project=True):
                         events.append((t, i, TOUCHDOWN))
@@ -484,7 +693,8 @@ class TemplateEngine:
                         bottomed[i] = meas.legs[i].length_rate_m_s >= 0.0
                         cmds = controller.update(meas, (PhaseEvent(t, i, TOUCHDOWN),), vd)
                         for j in leg_range:
-                            phi_held[j] = cmds[j].angle_body_rad - th_
+                            phi_held[j] = p = cmds[j].angle_body_rad - th_
+                            cphi[j] = cos(p)
                         v_end = evals(s)
                         break
                 elif controller.version != ver_before:
@@ -500,14 +710,15 @@ class TemplateEngine:
                     )
                     ver_log = controller.version
                     n_ev = len(events)
-                rows_t.append(t)
-                rows_s.append(s)
-                rows_v.append((vd, controller.mem.state))
-                rows_leg.append(len(legrows) - 1)
+                    i_legrow = len(legrows) - 1
+                add_t(t)
+                add_s(s)
+                add_v((vd, controller.mem.state))
+                add_leg(i_legrow)
             if progress is not None and tick % 1000 == 0:
                 progress(t)
             z = s[1]
-            if z < z_fall or abs(s[2]) > 1.2 or not math.isfinite(z):
+            if z < z_fall or abs(s[2]) > 1.2 or not isfinite(z):
                 fell = True
                 reason = f"body fell at t = {t:.3f} s (z = {z:.3f} m, pitch = {s[2]:.3f} rad)"
                 break
