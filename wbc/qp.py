@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robots.robot import Robot
-from wbc.constraints import INF, ActuatorForces, ContactState, Dynamics, FrictionPyramid, StrokeLimits
+from wbc.constraints import ActuatorForces, ContactState, Dynamics, FrictionPyramid, StrokeLimits
 from wbc.context import TickTerms
 from wbc.layout import Layout
 from wbc.reference import WbcReference
@@ -52,7 +52,7 @@ class WbcConfig:
     stance_drift_kd: float = 50.0
     stroke_horizon_s: float = 0.02
     regularisation: float = 1e-3
-    eps_abs: float = 1e-6  # on unit-length rows (the rows are normalised before the solve)
+    eps_abs: float = 1e-6
     max_iter: int = 200
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False
@@ -69,14 +69,6 @@ class WbcSolution:
     iterations: int
     solve_us: float
     assemble_us: float
-
-
-def _unit_rows(M: np.ndarray) -> np.ndarray:
-    """Scale the rows of ``M`` in place to unit length; returns the factors (zero rows stay zero)."""
-    norms = np.sqrt(np.einsum("ij,ij->i", M, M))
-    factors = np.where(norms > 0.0, 1.0 / np.where(norms > 0.0, norms, 1.0), 1.0)
-    M *= factors[:, None]
-    return factors
 
 
 def contact_structure(robot: Robot, samples: int = 3) -> tuple[np.ndarray, bool]:
@@ -157,15 +149,9 @@ class WholeBodyQP:
         self.l = np.zeros(self.n_in)
         self.u = np.zeros(self.n_in)
         r = 0
-        # every constraint row is normalised to unit length (ProxSuite's own equilibration alone
-        # stalls on these mixed-unit rows: N for dynamics and limits, m/s^2 for strokes); constant
-        # rows are scaled once here, the others every tick, and their bounds with them
-        self._rc = np.ones(self.n_in)
-        for c in self.inequalities:
+        for c in self.inequalities:  # constant rows are scaled once
             k = c.C.shape[0]
             self.C[r : r + k] = c.C * self.D
-            if c.constant_matrix:
-                self._rc[r : r + k] = _unit_rows(self.C[r : r + k])
             r += k
         self._diag = np.zeros(self.n)
         self._di = np.diag_indices(self.n)
@@ -209,22 +195,15 @@ class WholeBodyQP:
             np.multiply(c.A, D, out=self.A[r : r + k])
             self.b[r : r + k] = c.b
             r += k
-        self.b *= _unit_rows(self.A)
         r = 0
-        rc = self._rc
         for c in self.inequalities:
             c.update(terms, ref)
             k = c.C.shape[0]
             if not c.constant_matrix:
                 np.multiply(c.C, D, out=self.C[r : r + k])
-                rc[r : r + k] = _unit_rows(self.C[r : r + k])
             self.l[r : r + k] = c.l
             self.u[r : r + k] = c.u
             r += k
-        # scale finite bounds with their rows; "infinite" (|bound| >= INF) ones stay as they are
-        fl, fu = self.l > -INF, self.u < INF
-        self.l[fl] *= rc[fl]
-        self.u[fu] *= rc[fu]
 
     # -- solve --
     def _new_solver(self, warm_start: bool):

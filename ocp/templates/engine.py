@@ -23,6 +23,7 @@ the tick), so a pitching body does not sweep the foot through the ground between
 from __future__ import annotations
 
 import math
+from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -73,11 +74,13 @@ def _stepper_factory(shape: tuple[tuple[bool, ...], ...]) -> Callable:
                     f"        hvx = {VX} + {W} * rz",
                     f"        hvz = {VZ} - {W} * rx",
                 ]
+                if len(legs) > 1:
+                    o.append("        hz2 = hz * hz")
                 for li, has_tau in enumerate(legs):
                     sfx = f"{gi}_{li}"
                     o += [
                         f"        dx = hx - px{sfx}",
-                        "        l = sqrt(dx * dx + hz * hz)",
+                        "        l = sqrt(dx * dx + hz2)" if len(legs) > 1 else "        l = sqrt(dx * dx + hz * hz)",
                         "        ux = dx / l",
                         "        uz = hz / l",
                         f"        f = k{sfx} * (l0{sfx} - l) - cd{sfx} * (ux * hvx + uz * hvz) + ex{sfx}",
@@ -370,15 +373,14 @@ class TemplateEngine:
                     flat += (bx, bz)
                     for lg in legs:
                         flat += lg
-            # per leg, for evals_next: swing (i, None, hip bx, bz, meas) or stance
-            # (i, foot x, hip bx, bz, meas, k, c, rest, thrust, max length, bottomed)
+            # per leg, for evals_next: (i, foot x, hip bx, bz, meas, stance) with foot x and stance
+            # None in swing, stance = (k, c, rest, thrust, max length, bottomed)
             legs_ev = tuple(
-                (i, px, bx, bz, lm)
-                if px is None
-                else (i, px, bx, bz, lm, k, cd, rest[i], cmds[i].thrust_n, lmx, bottomed[i])
+                (i, px, bx, bz, lm, None if px is None else (k, cd, rest[i], cmds[i].thrust_n, lmx, bottomed[i]))
                 for (i, bx, bz, k, cd, lmx, lm), px in zip(leg_fast, feet, strict=True)
             )
-            return tuple(out), _stepper_factory(tuple(shape))(*flat), legs_ev
+            swing = tuple(lh for lh in leg_hips if feet[lh[0]] is None)
+            return tuple(out), _stepper_factory(tuple(shape))(*flat), legs_ev, swing
 
         def evals_next(st, prev):
             """:func:`evals` at the end of a step; swing feet more than 5 cm up cannot land in it.
@@ -391,8 +393,7 @@ class TemplateEngine:
             sn = sin(th)
             out = []
             crossed = False
-            for lg in legs_ev:
-                i, px, bx, bz, lm = lg[:5]
+            for i, px, bx, bz, lm, sp in legs_ev:
                 if px is None:
                     if lm.contact:
                         cm = cmds[i]
@@ -409,7 +410,7 @@ class TemplateEngine:
                     if a1 <= 0.0:
                         crossed = True  # maybe: the caller checks exactly
                 else:
-                    k, cd, l0, thr, lmx, btm = lg[5:]
+                    k, cd, l0, thr, lmx, btm = sp
                     rx = bx * c + bz * sn
                     rz = bz * c - bx * sn
                     hvx = vx + w * rz
@@ -570,23 +571,25 @@ class TemplateEngine:
         v_end = evals(s)
         ver_log = -1
         n_ev = -1
-        rows_t: list[float] = []
-        rows_s: list[State] = []
-        rows_v: list[tuple[float, int]] = []
-        rows_leg: list[int] = []
+        # log rows in flat typed buffers (no per-tick tuple objects): t; the 6 state values;
+        # (speed set-point, state-machine state); index into legrows
+        rows_t = array("d")
+        rows_s = array("d")
+        rows_v = array("d")
+        rows_leg = array("q")
         legrows: list[tuple] = []
-        add_t, add_s, add_v, add_leg = rows_t.append, rows_s.append, rows_v.append, rows_leg.append
+        add_t, add_s, add_v, add_leg = rows_t.append, rows_s.extend, rows_v.extend, rows_leg.append
         i_legrow = -1
         isfinite = math.isfinite
         leg_hips = tuple((i, p[0], p[1]) for i, p in enumerate(legc))
-        act, stp, legs_ev = active()
+        act, stp, legs_ev, swing_hips = active()
         s_meas = None
         ver_act = -1
         n_ev_act = 0
         for tick in range(n_ticks):
             t_end = (tick + 1) * dt
             if n_ev_act != len(events) or controller.version != ver_act:
-                act, stp, legs_ev = active()
+                act, stp, legs_ev, swing_hips = active()
                 ver_act = controller.version
                 n_ev_act = len(events)
             v0 = v_end
@@ -653,7 +656,7 @@ class TemplateEngine:
                 for j in leg_range:
                     phi_held[j] = p = cmds[j].angle_body_rad - s[2]
                     cphi[j] = cos(p)
-                act, stp, legs_ev = active()
+                act, stp, legs_ev, swing_hips = active()
                 v0 = evals(s)
                 if kind == LIFTOFF:
                     v0[i] = (0.0, 1.0, 1.0)  # the foot leaves from the ground
@@ -677,7 +680,8 @@ class TemplateEngine:
             cth = cos(th_)
             v_end = v0
             fresh = False
-            for i, bx, bz in leg_hips:
+            # stance legs only matter here when the commands' version changed
+            for i, bx, bz in swing_hips if controller.version == ver_before else leg_hips:
                 cm = cmds[i]
                 if feet[i] is None:
                     if not fresh:
@@ -726,10 +730,10 @@ class TemplateEngine:
         return SimResult(state=s, t=t, fell=fell, reason=reason, events=events, log=out, stopped_at_section=at_section)
 
     def _log_arrays(self, rows_t, rows_s, rows_v, rows_leg, legrows, n_leg: int) -> dict[str, np.ndarray]:
-        t = np.asarray(rows_t, dtype=float)
-        body = np.asarray(rows_s, dtype=float)
+        t = np.array(rows_t, dtype=float)
+        body = np.array(rows_s, dtype=float).reshape(len(t), 6)
         x, z, th, vx, vz, w = (body[:, j] for j in range(6))
-        sv = np.asarray(rows_v, dtype=float)
+        sv = np.array(rows_v, dtype=float).reshape(len(t), 2)
         legs = np.asarray(legrows, dtype=float)[np.asarray(rows_leg)]
         feet = legs[:, 0:n_leg]
         thrust = legs[:, n_leg : 2 * n_leg]
