@@ -571,14 +571,11 @@ class TemplateEngine:
         v_end = evals(s)
         ver_log = -1
         n_ev = -1
-        # log rows in flat typed buffers (no per-tick tuple objects): t; the 6 state values;
-        # (speed set-point, state-machine state); index into legrows
-        rows_t = array("d")
-        rows_s = array("d")
-        rows_v = array("d")
-        rows_leg = array("q")
+        # log rows in one flat buffer, _LOG_COLS values per tick: t, the 6 state values, speed
+        # set-point, state-machine state, index into legrows (integers are exact as doubles)
+        rows = array("d")
         legrows: list[tuple] = []
-        add_t, add_s, add_v, add_leg = rows_t.append, rows_s.extend, rows_v.extend, rows_leg.append
+        add_row = rows.extend
         i_legrow = -1
         isfinite = math.isfinite
         leg_hips = tuple((i, p[0], p[1]) for i, p in enumerate(legc))
@@ -715,10 +712,7 @@ class TemplateEngine:
                     ver_log = controller.version
                     n_ev = len(events)
                     i_legrow = len(legrows) - 1
-                add_t(t)
-                add_s(s)
-                add_v((vd, controller.mem.state))
-                add_leg(i_legrow)
+                add_row((t, *s, vd, controller.mem.state, i_legrow))
             if progress is not None and tick % 1000 == 0:
                 progress(t)
             z = s[1]
@@ -726,15 +720,15 @@ class TemplateEngine:
                 fell = True
                 reason = f"body fell at t = {t:.3f} s (z = {z:.3f} m, pitch = {s[2]:.3f} rad)"
                 break
-        out = self._log_arrays(rows_t, rows_s, rows_v, rows_leg, legrows, n_leg) if log and rows_t else None
+        out = self._log_arrays(rows, legrows, n_leg) if log and rows else None
         return SimResult(state=s, t=t, fell=fell, reason=reason, events=events, log=out, stopped_at_section=at_section)
 
-    def _log_arrays(self, rows_t, rows_s, rows_v, rows_leg, legrows, n_leg: int) -> dict[str, np.ndarray]:
-        t = np.array(rows_t, dtype=float)
-        body = np.array(rows_s, dtype=float).reshape(len(t), 6)
-        x, z, th, vx, vz, w = (body[:, j] for j in range(6))
-        sv = np.array(rows_v, dtype=float).reshape(len(t), 2)
-        legs = np.asarray(legrows, dtype=float)[np.asarray(rows_leg)]
+    def _log_arrays(self, rows, legrows, n_leg: int) -> dict[str, np.ndarray]:
+        tab = np.array(rows, dtype=float).reshape(-1, 10)  # see simulate: t, state (6), v_d, state, row
+        t = tab[:, 0].copy()
+        x, z, th, vx, vz, w = (tab[:, 1 + j] for j in range(6))
+        sv = tab[:, 7:9]
+        legs = np.asarray(legrows, dtype=float)[tab[:, 9].astype(np.intp)]
         feet = legs[:, 0:n_leg]
         thrust = legs[:, n_leg : 2 * n_leg]
         tau = legs[:, 2 * n_leg : 3 * n_leg]
