@@ -788,18 +788,6 @@ def template_step(run: GaitRun, out: Path) -> None:
     run.timings_s["template"] = _now() - t0
 
 
-def ipopt_callback(bar) -> Callable[[int, float, float], None] | None:
-    """IPOPT iteration callback for a :func:`cursorial.progress.progress_bar` (None when quiet)."""
-    if bar.bar is None:
-        return None
-
-    def callback(iteration: int, objective: float, infeasibility: float) -> None:
-        bar.update(1)
-        bar.set_postfix(obj=f"{objective:.4g}", inf=f"{infeasibility:.1e}")
-
-    return callback
-
-
 def ocp_step(run: GaitRun, out: Path, progress=None) -> None:
     """The full-body periodic gait by the OCP (IPOPT), checked by Pinocchio; writes ``gait.npz``."""
     import robots

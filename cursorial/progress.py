@@ -39,3 +39,15 @@ def progress_bar(desc: str, total: float | None = None, unit: str = "it"):
 
     with tqdm(total=total, desc=desc, unit=unit, leave=False, dynamic_ncols=True) as bar:
         yield _Bar(bar)
+
+
+def ipopt_callback(bar):
+    """IPOPT iteration callback advancing a :func:`progress_bar` (None when the bar is quiet)."""
+    if bar.bar is None:
+        return None
+
+    def callback(iteration: int, objective: float, infeasibility: float) -> None:
+        bar.update(1)
+        bar.set_postfix(obj=f"{objective:.4g}", inf=f"{infeasibility:.1e}")
+
+    return callback

@@ -122,8 +122,8 @@ def template_stage(out: Path, context: dict) -> dict:
 
 
 def ocp_stage(out: Path, context: dict) -> dict:
-    from cursorial.compare import ipopt_callback, ocp_step
-    from cursorial.progress import progress_bar
+    from cursorial.compare import ocp_step
+    from cursorial.progress import ipopt_callback, progress_bar
 
     runs = _runs(context)
     for gait, run in runs.items():

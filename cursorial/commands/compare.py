@@ -45,12 +45,11 @@ def _run(args: argparse.Namespace) -> int:
         check_speed,
         compare_step,
         headline,
-        ipopt_callback,
         ocp_step,
         sim_step,
         template_step,
     )
-    from cursorial.progress import progress_bar
+    from cursorial.progress import ipopt_callback, progress_bar
     from cursorial.report import summary_screen, write_report
     from cursorial.stages import StagedOutput
 

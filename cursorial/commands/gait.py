@@ -26,21 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def ipopt_progress(bar):
-    """IPOPT iteration callback advancing a :func:`cursorial.progress.progress_bar` (None when quiet)."""
-    if bar.bar is None:
-        return None
-
-    def callback(iteration: int, objective: float, infeasibility: float) -> None:
-        bar.update(1)
-        bar.set_postfix(obj=f"{objective:.4g}", inf=f"{infeasibility:.1e}")
-
-    return callback
-
-
 def _run(args: argparse.Namespace) -> int:
     import robots
-    from cursorial.progress import progress_bar
+    from cursorial.progress import ipopt_callback, progress_bar
     from ocp import OcpError, gaitfile
     from ocp.gait import generate
 
@@ -53,7 +41,7 @@ def _run(args: argparse.Namespace) -> int:
             reference=args.reference,
             start=args.start,
             nodes=args.nodes,
-            progress=ipopt_progress(bar),
+            progress=ipopt_callback(bar),
         )
     residuals = gaitfile.check(result.gait, robot)
     bad = gaitfile.failures(residuals)

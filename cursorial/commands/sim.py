@@ -15,7 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("gait", choices=GAITS)
     p.add_argument("--robot", default="pantograph")
     p.add_argument("--root", default="planar", choices=("planar", "free"))
-    p.add_argument("--profile", default="paper", help="paper | const:V (in place, ramp to V m/s) | flying:V (start at V m/s)")
+    p.add_argument(
+        "--profile", default="paper", help="paper | const:V (in place, ramp to V m/s) | flying:V (start at V m/s)"
+    )
     p.add_argument("--reference", default="template", help="template | a gait file (.npz)")
     p.add_argument("--controller", default="qp", choices=CONTROLLERS)
     p.add_argument("--preset", default="tuned", choices=("paper", "tuned"), help="template gains")
