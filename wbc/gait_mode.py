@@ -60,7 +60,10 @@ class GaitTable:
         self.forces = np.vstack([gait.f, gait.f[:1]])
         self.contact = gait.contact.astype(bool)
         nr = robot.state_map.n_root_q
+        nrv = robot.state_map.n_root_v
         self.joints = gait.q[:, nr:]
+        self.joint_v = gait.v[:, nrv:]
+        self.joint_a = np.vstack([gait.a, gait.a[:1]])[:, nrv:]
         # planned touch-down and lift-off phases of each foot (first of each in the stride)
         c = self.contact
         self.touchdown_phase = np.full(c.shape[1], np.nan)
@@ -94,6 +97,8 @@ class GaitTable:
             "feet_z": lerp(self.feet_z),
             "forces": lerp(self.forces),
             "joints": lerp(self.joints),
+            "joint_v": lerp(self.joint_v),
+            "joint_a": lerp(self.joint_a),
             "contact": self.contact[min(k, self.N - 1)],
         }
 
@@ -206,6 +211,9 @@ class GaitMode(ReferenceSource):
         ref.feet_position_m[late, 2] = self.robot.foot_radius_m - self.reach_m
         ref.feet_velocity[late, 2] = -self.reach_speed_m_s
         ref.joint_positions = s["joints"]
+        ref.joint_velocities = s["joint_v"]
+        ref.joint_accelerations = s["joint_a"]
+        ref.trunk_weight_scale = 1.0 if ref.contact.any() else 0.0
         hips = terms.data.oMf
         self._lengths = [float(np.linalg.norm(terms.p_feet[i] - hips[h].translation)) for i, h in enumerate(self._hips)]
         return ref

@@ -112,7 +112,7 @@ class WholeBodyQP:
         self.D = np.concatenate([np.ones(L.nv), np.full(3 * L.nf, self.f_scale), np.full(L.nu, self.u_scale)])
         planar = robot.root == "planar"
         trunk = TrunkTask(L, cfg.trunk, planar)
-        trunk.w *= cfg.trunk_weight
+        trunk.w0 = trunk.w0 * cfg.trunk_weight
         self.tasks = [
             trunk,
             SwingFootTask(L, cfg.swing_kp, cfg.swing_kd, cfg.swing_weight),

@@ -29,6 +29,12 @@ class WbcReference:
     feet_acceleration: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
     #: joint posture target (joint angles below the root, rad); None keeps the posture task off
     joint_positions: np.ndarray | None = None
+    #: joint velocity and acceleration feed-forward of the posture task (rad/s, rad/s^2); None: zero
+    joint_velocities: np.ndarray | None = None
+    joint_accelerations: np.ndarray | None = None
+    #: scales the trunk task this tick (0: off, e.g. in flight, where the trunk can only be steered
+    #: by swinging the legs away from their plan)
+    trunk_weight_scale: float = 1.0
 
     def copy(self) -> WbcReference:
         return WbcReference(
@@ -42,4 +48,5 @@ class WbcReference:
             feet_velocity=self.feet_velocity.copy(),
             feet_acceleration=self.feet_acceleration.copy(),
             joint_positions=None if self.joint_positions is None else self.joint_positions.copy(),
+            trunk_weight_scale=self.trunk_weight_scale,
         )

@@ -75,7 +75,7 @@ def gait_mode_config():
     """QP weights for gait mode: the gait's trunk motion and forces are both references."""
     from wbc.qp import WbcConfig
 
-    return WbcConfig(force_weight=3.0, posture_weight=0.05)
+    return WbcConfig(force_weight=3.0, posture_weight=1.0)
 
 
 def gait_source(robot, reference: str, profile):

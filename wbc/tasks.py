@@ -66,6 +66,7 @@ class TrunkTask(Task):
         w = np.array(gains.weight, dtype=float)
         if planar:  # the rails hold y, roll and yaw
             w[[1, 3, 5]] = 0.0
+        self.w0 = w
         self.w[:] = w
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
@@ -73,6 +74,7 @@ class TrunkTask(Task):
         e[:3] = ref.trunk_position_m - terms.trunk_position
         e[3:] = -rotation_error(terms.trunk_rotation, ref.trunk_rotation)
         de = ref.trunk_velocity - terms.trunk_velocity
+        self.w[:] = self.w0 * ref.trunk_weight_scale
         self.A[:] = terms.J_trunk
         self.b[:] = ref.trunk_acceleration + self.kp * e + self.kd * de - terms.dJv_trunk
 
@@ -128,6 +130,10 @@ class PostureTask(Task):
         qj = terms.q[nq_root:]
         vj = terms.v[self.n_root_v :]
         self.b[:] = self.kp * (ref.joint_positions - qj) - self.kd * vj
+        if ref.joint_velocities is not None:
+            self.b += self.kd * ref.joint_velocities
+        if ref.joint_accelerations is not None:
+            self.b += ref.joint_accelerations
 
 
 class RegularisationTask(Task):
