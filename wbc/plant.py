@@ -34,13 +34,10 @@ class Plant:
         self._queue: deque = deque()
         self.saturated_ticks = 0
 
-    def apply(self, command: np.ndarray, actuator_rates: np.ndarray) -> np.ndarray:
-        """The command MuJoCo receives: clipped to what the actuators can deliver right now."""
-        lo, hi = self.robot.actuation.bounds_at_rates(actuator_rates)
-        return self.clip(command, lo, hi)
-
     def clip(self, command: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Clip to bounds already evaluated at the current actuator rates (force-velocity envelope)."""
+        """The command MuJoCo receives: clipped to what the actuators can deliver right now, the
+        bounds evaluated at the current actuator rates (``Robot.actuation.bounds_at_rates``: the
+        force-velocity envelope for cylinders)."""
         out = np.minimum(np.maximum(command, lo), hi)
         if np.any(out != command):
             self.saturated_ticks += 1
