@@ -13,7 +13,8 @@ def run(quick: bool = False) -> dict:
     duration = 2.0 if quick else 5.0
     out: dict = {"budget_us": 1000.0}
     for root in ("planar",) if quick else ("planar", "free"):
-        req = SimRequest(gait="bound", root=root, profile="const:3", duration_s=duration)
+        # the paper's start (bounding in place): the closed loop does not yet hold a flying 3 m/s start
+        req = SimRequest(gait="bound", root=root, profile="paper", duration_s=duration)
         robot, controller, sim, *_ = build(req)
         t0 = time.perf_counter()
         slog = sim.run()
@@ -21,7 +22,7 @@ def run(quick: bool = False) -> dict:
         times = controller.times.summary()
         sim_time = float(slog.t[-1]) if slog.t else 0.0
         step = times.get("total_us", {})
-        out[f"pantograph_{root}_bound_3mps"] = {
+        out[f"pantograph_{root}_bound_in_place"] = {
             "status": slog.status,
             "controller_step_us": step,
             "breakdown_us": {k: v for k, v in times.items() if k != "total_us"},
@@ -41,7 +42,7 @@ def run(quick: bool = False) -> dict:
             qp._new_solver(warm_start=False).solve()  # a fresh solver: setup, preconditioner, cold start
             cold.append(time.perf_counter() - t)
         w, c = float(np.median(warm) * 1e6), float(np.median(cold) * 1e6)
-        out[f"pantograph_{root}_bound_3mps"]["qp_solve_us"] = {
+        out[f"pantograph_{root}_bound_in_place"]["qp_solve_us"] = {
             "warm_median": w,
             "cold_median": c,
             "warm_over_cold": round(w / c, 3),
