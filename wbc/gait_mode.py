@@ -3,9 +3,12 @@ event-driven clock.
 
 The stride phase advances with time (dt / period) and snaps to a foot's planned touch-down phase when
 that foot touches the ground (the event); a foot switches to swing when the plan says its stance is
-over. At the current phase the gait gives the trunk's height, orientation, velocity and acceleration,
-the feet's positions relative to the trunk (swing targets), the ground forces (stance) and the joint
-posture. With a library, the two gaits around the speed set-point are blended at the same phase.
+over. Feet the plan puts down together (the left/right feet of a planar pair) act as a unit: once one
+touches, a partner within ``partner_gap_m`` of the floor counts as touching too (they never touch on
+the same tick, and the first alone would be asked for the whole pair's force). At the current phase
+the gait gives the trunk's height, orientation, velocity and acceleration, the feet's positions
+relative to the trunk (swing targets), the ground forces (stance) and the joint posture. With a
+library, the two gaits around the speed set-point are blended at the same phase.
 """
 
 from __future__ import annotations
@@ -74,6 +77,11 @@ class GaitTable:
                     self.touchdown_phase[i] = k / N
                 if not c[k, i] and c[k - 1, i]:
                     self.liftoff_phase[i] = k / N
+        #: feet the plan puts down together (same touch-down node), e.g. the left/right feet of a pair
+        self.partners = [
+            [j for j in range(c.shape[1]) if j != i and np.array_equal(c[:, i], c[:, j]) and c[:, i].any()]
+            for i in range(c.shape[1])
+        ]
 
     def _interp(self, phase: float):
         s = (phase % 1.0) * self.N
@@ -120,6 +128,7 @@ class GaitMode(ReferenceSource):
         snap_window: float = 0.25,
         reach_m: float = 0.02,
         reach_speed_m_s: float = 0.3,
+        partner_gap_m: float = 0.005,
     ) -> None:
         import pinocchio as pin
 
@@ -130,6 +139,7 @@ class GaitMode(ReferenceSource):
         self.min_swing_fraction = min_swing_fraction
         self.snap_window = snap_window
         self.reach_m, self.reach_speed_m_s = reach_m, reach_speed_m_s
+        self.partner_gap_m = partner_gap_m
         self.phase = 0.0
         self.t_prev: float | None = None
         self.in_stance = np.zeros(len(robot.feet), dtype=bool)
@@ -168,10 +178,21 @@ class GaitMode(ReferenceSource):
             self.t_prev = t
             s, table = self.sample(t)
             self.in_stance[:] = s["contact"] & contact
+            # feet in swing at the start have swung since their planned lift-off
+            lo = table.liftoff_phase
+            self.swing_since[:] = np.where(np.isfinite(lo), lo, self.phase - 0.5) % 1.0
         s, table = self.sample(t)
         self.phase = (self.phase + (t - self.t_prev) / s["period_s"]) % 1.0
         self.t_prev = t
         s, table = self.sample(t)
+        # a foot within a few mm of the floor whose partner (same planned touch-down) touches counts
+        # as touching: the feet of a planar pair never touch on the same tick, and one of them alone
+        # would carry the pair's force
+        near = terms.p_feet[:, 2] - self.robot.foot_radius_m < self.partner_gap_m
+        contact = contact.copy()
+        for i in range(len(contact)):
+            if near[i] and any(contact[j] for j in table.partners[i]):
+                contact[i] = True
         # events: touch-down (measured contact after enough swing) snaps the clock; planned lift-off
         for i in range(len(contact)):
             if not self.in_stance[i]:

@@ -72,10 +72,16 @@ def template_mode_config():
 
 
 def gait_mode_config():
-    """QP weights for gait mode: the gait's trunk motion and forces are both references."""
-    from wbc.qp import WbcConfig
+    """QP weights for gait mode: the gait's trunk motion and forces are both references.
 
-    return WbcConfig(force_weight=3.0, posture_weight=1.0)
+    With one leg pair in stance the planar trunk has three degrees of freedom (x, z, pitch) and the
+    pair two: the trunk task cannot meet all three, and pitch errors (which the next flight turns into
+    a late or early touch-down) matter more than a transient speed error. Pitch weighs 3, forward
+    speed 0.1 (the phase clock and the force reference carry the speed)."""
+    from wbc.qp import WbcConfig
+    from wbc.tasks import TrunkGains
+
+    return WbcConfig(trunk=TrunkGains(weight=(0.1, 1.0, 1.0, 1.0, 3.0, 1.0)), force_weight=3.0, posture_weight=1.0)
 
 
 def gait_source(robot, reference: str, profile):
@@ -93,7 +99,9 @@ def gait_source(robot, reference: str, profile):
         gaits = [gaitfile.load(path, robot)]
     tables = [GaitTable(robot, g) for g in gaits]
     speed = profile.speed if len(tables) > 1 else None
-    source = GaitMode(robot, tables, speed)
+    # a touch-down snaps the clock only when it is within 0.12 stride of the plan's (a foot that lands
+    # later than that restarts its stance where it is, instead of rewinding the trunk reference)
+    source = GaitMode(robot, tables, speed, snap_window=0.12)
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
     return source, first.q[0].copy(), first.v[0].copy()
 

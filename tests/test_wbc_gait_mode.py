@@ -1,0 +1,53 @@
+"""Gait mode on the planar pantograph bound at 3 m/s: the QP follows the OCP stride in MuJoCo.
+
+The stride is solved once (``ocp.gait.generate``, a few seconds) and followed for 2 s (~6.5 strides)
+from its own first node. Before the paired-feet handling and the start-of-run swing bookkeeping, this
+run fell at ~0.76 s with one foot of each planar pair carrying the whole pair's force."""
+
+import numpy as np
+import pytest
+
+SPEED = 3.0
+DURATION_S = 2.0
+
+
+@pytest.fixture(scope="module")
+def bound_run(load_robot, tmp_path_factory):
+    from ocp import gaitfile
+    from ocp.gait import generate
+    from wbc.run import SimRequest, build
+
+    robot = load_robot("pantograph", "planar")
+    path = gaitfile.save(generate(robot, "bound", SPEED).gait, tmp_path_factory.mktemp("gait") / "bound3.npz")
+    request = SimRequest(gait="bound", profile=f"flying:{SPEED:g}", reference=str(path), duration_s=DURATION_S)
+    robot, ctrl, sim, profile, duration, source = build(request)
+    slog = sim.run()
+    return robot, source, slog, slog.arrays()
+
+
+def test_gait_mode_bound_does_not_fall(bound_run):
+    robot, source, slog, A = bound_run
+    assert slog.status == "completed" and not slog.fell, slog.status
+    strides = DURATION_S / source.tables[0].period_s
+    for foot in (0, 2):  # front and hind pairs keep touching down, once per stride
+        assert len(source.touchdown_times(foot)) >= int(strides) - 1
+
+
+def test_gait_mode_bound_tracks_planned_vertical_forces(bound_run):
+    robot, source, slog, A = bound_run
+    table = source.tables[0]
+    fz = A["foot_forces"][:, :, 2]
+    plan = np.array([table.sample(p)["forces"][:, 2] for p in A["gait_phase"]])
+    # over whole strides the mean vertical force is the weight, planned and measured alike: the total
+    # vertical impulse must match the plan's to within 15 %
+    total = fz.sum() / plan.sum()
+    assert 0.85 < total < 1.15, total
+    for pair in ([0, 1], [2, 3]):
+        # each pair carries its planned share of that impulse to within 40 % (the trunk task moves
+        # load between the front and hind stances to correct pitch: 1.19 and 0.73 when written)
+        share = fz[:, pair].sum() / plan[:, pair].sum()
+        assert 0.6 < share < 1.4, (pair, share)
+        # the two feet of a planar pair share the load (without the pairing one foot carried it all:
+        # imbalance 0.55 for the front pair); 10 % allows for touch-down ticks where one leads
+        imbalance = np.abs(fz[:, pair[0]] - fz[:, pair[1]]).sum() / fz[:, pair].sum()
+        assert imbalance < 0.1, (pair, imbalance)
