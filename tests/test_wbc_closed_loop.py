@@ -53,14 +53,14 @@ def test_diverging_simulation_stops_with_a_message_and_keeps_the_log(load_robot)
     robot = load_robot("pantograph", "planar")
 
     class Wild:
-        qp = WholeBodyController(robot, StandingReference(robot)).qp
+        terms = WholeBodyController(robot, StandingReference(robot)).terms
         failures = 0
 
         def reset(self, *a, **k):
             pass
 
         def step(self, t, q, v, contact):
-            self.qp.terms.update(q, v)
+            self.terms.update(q, v)
             return np.full(robot.nu, 1e12)
 
     sim = Simulation(robot, Wild(), SimConfig(duration_s=1.0))

@@ -95,10 +95,6 @@ class BaselineController:
         self.times.total_us.append((time.perf_counter() - t0) * 1e6)
         return u
 
-    @property
-    def qp(self):  # the harness reads actuator rates from here, as for the QP controller
-        return self
-
     def tick_info(self) -> dict:
         info = {"qp_ok": True, "qp_iterations": 0, "qp_contact": self.last_reference.contact.copy()}
         extra = getattr(self.source, "tick_info", None)

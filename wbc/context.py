@@ -28,6 +28,7 @@ class TickTerms:
         self.trunk_id = robot.model.getFrameId(robot.trunk_frame)
         self.M = np.zeros((nv, nv))
         self._lower = np.tril_indices(nv, -1)
+        self._a0 = np.zeros(nv)  # zero acceleration: the drift terms Jdot v
         self.h = np.zeros(nv)
         self.B = np.zeros((nv, self.nu))
         self.J_feet = np.zeros((self.nf, 3, nv))  # world-aligned translational Jacobians
@@ -58,7 +59,7 @@ class TickTerms:
         self.M[:] = data.M  # Pinocchio fills the upper triangle only
         self.M[self._lower] = self.M.T[self._lower]
         self.h[:] = data.nle
-        pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
+        pin.forwardKinematics(model, data, q, v, self._a0)
         pin.updateFramePlacements(model, data)
         lwa = pin.LOCAL_WORLD_ALIGNED
         for i, fid in enumerate(self.foot_ids):

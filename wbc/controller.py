@@ -76,6 +76,11 @@ class WholeBodyController:
         self.last_reference: WbcReference | None = None
         self.last_solution = None
 
+    @property
+    def terms(self):
+        """This tick's Pinocchio terms (the harness reads the actuator envelope from them)."""
+        return self.qp.terms
+
     def reset(self, t: float, q: np.ndarray, v: np.ndarray, u0: np.ndarray | None = None) -> None:
         self.source.reset(t, q, v)
         if u0 is not None:

@@ -161,6 +161,11 @@ class GaitMode(ReferenceSource):
                 return lo, hi, (speed - lo.speed_m_s) / (hi.speed_m_s - lo.speed_m_s)
         return tb[-1], tb[-1], 0.0
 
+    def period_s(self, t: float) -> float:
+        """Stride period at the speed set-point (blended like the samples)."""
+        lo, hi, w = self._pick(self.speed_setpoint(t))
+        return (1.0 - w) * lo.period_s + w * hi.period_s
+
     def sample(self, t: float) -> tuple[dict, GaitTable]:
         lo, hi, w = self._pick(self.speed_setpoint(t))
         s = lo.sample(self.phase)
@@ -181,8 +186,7 @@ class GaitMode(ReferenceSource):
             # feet in swing at the start have swung since their planned lift-off
             lo = table.liftoff_phase
             self.swing_since[:] = np.where(np.isfinite(lo), lo, self.phase - 0.5) % 1.0
-        s, table = self.sample(t)
-        self.phase = (self.phase + (t - self.t_prev) / s["period_s"]) % 1.0
+        self.phase = (self.phase + (t - self.t_prev) / self.period_s(t)) % 1.0
         self.t_prev = t
         s, table = self.sample(t)
         # a foot within a few mm of the floor whose partner (same planned touch-down) touches counts

@@ -67,6 +67,9 @@ def trunk_tilt(robot: Robot, q: np.ndarray) -> tuple[float, float]:
 
 
 class Simulation:
+    """``controller`` offers ``reset(t, q, v, u0)``, ``step(t, q, v, contact) -> u`` and ``terms`` (its
+    :class:`~wbc.context.TickTerms` of the tick, whose actuator envelope the plant applies)."""
+
     def __init__(self, robot: Robot, controller, config: SimConfig | None = None, observers=()) -> None:
         import mujoco
 
@@ -112,7 +115,7 @@ class Simulation:
             contact, forces = self.contacts.measure(m, d)
             qm, vm = self.plant.measure(q, v)
             u_cmd = self.controller.step(t, qm, vm, contact)
-            terms = self.controller.qp.terms  # the actuator envelope at this state, computed by the controller
+            terms = self.controller.terms  # the actuator envelope at this state, computed by the controller
             u = self.plant.clip(u_cmd, terms.force_lo, terms.force_hi)
             d.ctrl[:] = u
             self._apply_pushes(t)
