@@ -37,6 +37,11 @@ def check_root(root: str) -> str:
     return root
 
 
+def skew(w: np.ndarray) -> np.ndarray:
+    """[w]x, the matrix with [w]x v = w x v."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
 def quat_to_matrix_xyzw(qx: float, qy: float, qz: float, qw: float) -> np.ndarray:
     """Rotation matrix of a unit quaternion given as (x, y, z, w)."""
     return np.array(

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robots.conventions import skew
 from robots.errors import RobotError
 
 
@@ -162,7 +163,7 @@ class CylinderTransmission:
             Jo = pin.getFrameJacobian(model, data, hip, lwa)[:3]
             d = data.oMf[foot].translation - data.oMf[hip].translation
             # d/dt (R^T d) = R^T (d_dot - omega x d) = R^T (d_dot + [d]x omega)
-            rel = R.T @ (Jf - Jo + _skew(d) @ Jw)
+            rel = R.T @ (Jf - Jo + skew(d) @ Jw)
             for i in units:
                 out[i] = self._axis[i] @ rel / self.n
         return out
@@ -230,9 +231,9 @@ class CylinderTransmission:
         ex[:, 1, 0], ex[:, 2, 0], ex[:, 2, 1] = e[:, 2], -e[:, 1], e[:, 0]
         rel = R.T @ (J_feet - J_trunk[:3] + ex @ J_trunk[3:])  # (nf, 3, nv)
         J = S.T @ rel.reshape(3 * self._nf, -1)
-        Wt = _skew(w_trunk).T  # rows: x @ [w]x^T = w x x
+        Wt = skew(w_trunk).T  # rows: x @ [w]x^T = w x x
         e_dot = v_feet - v_trunk_lin
-        drift_vec = acc0_feet - acc0_trunk_lin - e @ _skew(alpha0_trunk).T - 2.0 * (e_dot @ Wt) + (e @ Wt) @ Wt
+        drift_vec = acc0_feet - acc0_trunk_lin - e @ skew(alpha0_trunk).T - 2.0 * (e_dot @ Wt) + (e @ Wt) @ Wt
         drift = (drift_vec @ R).reshape(-1) @ S
         return s, J, drift
 
@@ -269,10 +270,6 @@ def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     return out
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
 def _frame_id(model, name: str) -> int:

@@ -26,6 +26,7 @@ from ocp.templates.controller import (
     PhaseEvent,
     TemplateController,
 )
+from robots.conventions import skew
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
@@ -93,7 +94,7 @@ class TemplateMode(ReferenceSource):
         # hips are fixed on the trunk: world positions and velocities of all four at once
         r = self._hips_in_trunk @ R.T
         self._hip_p[:] = terms.trunk_position + r
-        self._hip_v[:] = terms.trunk_velocity[:3] + r @ _skew(w).T
+        self._hip_v[:] = terms.trunk_velocity[:3] + r @ skew(w).T
         G = self._group_mean
         hp, hv = G @ self._hip_p, G @ self._hip_v
         fp, fv = G @ terms.p_feet, G @ terms.v_feet
@@ -213,10 +214,6 @@ class TemplateMode(ReferenceSource):
             ref.feet_velocity[:] = self._hip_v
         self._t_prev = meas.t
         return ref
-
-
-def _skew(w: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
 def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> tuple[np.ndarray, np.ndarray]:
