@@ -52,3 +52,39 @@ def test_stroke_drift_is_the_second_derivative_at_zero_acceleration(load_robot, 
         pin.forwardKinematics(robot.model, data, q, v, np.zeros(robot.nv))
         pin.updateFramePlacements(robot.model, data)
         assert np.allclose(t.stroke_drift(robot.model, data, v), terms.stroke_drift, atol=1e-9)
+
+
+#: every attribute the tasks, constraints, reference sources and the harness read
+TERM_NAMES = (
+    "M h B J_feet dJv_feet p_feet v_feet J_trunk dJv_trunk trunk_rotation trunk_position trunk_velocity "
+    "com vcom p_hips strokes stroke_drift actuator_rates force_lo force_hi"
+).split()
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "casadi-vm"])
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_compiled_terms_agree_with_the_pinocchio_terms(load_robot, name, root, compiled):
+    """Two implementations of the same quantities: Pinocchio calls plus numpy (the reference) and
+    one generated CasADi function of the SX model (compiled C, or CasADi's virtual machine)."""
+    from wbc.compiled_terms import CompiledTickTerms
+
+    robot = load_robot(name, root)
+    ref, fast = TickTerms(robot), CompiledTickTerms(robot, compiled=compiled)
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        q, v = random_state(robot, rng)
+        v = v * 3.0  # drift terms grow with v^2: test them where they matter
+        ref.update(q, v)
+        fast.update(q, v)
+        for key in TERM_NAMES:
+            a, b = getattr(ref, key), getattr(fast, key)
+            assert a.shape == b.shape, key
+            assert np.abs(a - b).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
+
+
+def test_unknown_terms_backend_names_the_choices():
+    from wbc import WbcError
+    from wbc.qp import WbcConfig
+
+    with pytest.raises(WbcError, match="terms backend 'fast'; valid choices: compiled, pinocchio"):
+        WbcConfig(terms_backend="fast")

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from robots.robot import Robot
-from wbc.context import TickTerms
+from wbc.context import make_terms
 from wbc.controller import ReferenceSource, TickTimes
 
 
@@ -32,7 +32,7 @@ class BaselineController:
 
         self.robot = robot
         self.source = source
-        self.terms = TickTerms(robot)
+        self.terms = make_terms(robot)
         self.kr, self.dr = radial_stiffness_n_per_m, radial_damping_n_s_per_m
         self.ka, self.da = angular_stiffness_n_per_rad, angular_damping_n_s_per_rad
         self.times = TickTimes()
@@ -66,13 +66,12 @@ class BaselineController:
         ref = self.source.reference(t, q, v, terms, contact)
         self.last_reference = ref
         u = np.zeros(self.robot.nu)
-        data = terms.data
         for i, (cols, acts) in enumerate(zip(self.leg_joints, self.leg_actuators, strict=True)):
             J = terms.J_feet[i][:, cols]
             if ref.contact[i]:
                 tau = -J.T @ ref.forces_n[i]
             else:
-                hip = data.oMf[self.hip_ids[i]].translation
+                hip = terms.p_hips[i]
                 d = terms.p_feet[i] - hip
                 dv = terms.v_feet[i] - terms.J_feet[i] @ v + J @ v[cols]  # foot velocity relative to the hip
                 target = ref.feet_position_m[i] - hip

@@ -11,6 +11,24 @@ import numpy as np
 
 from robots.robot import Robot
 
+#: how the per-tick terms are computed: one compiled CasADi function (CasADi's virtual machine when
+#: there is no C compiler; :mod:`wbc.compiled_terms`), or the readable Pinocchio reference
+TERMS_BACKENDS = ("compiled", "pinocchio")
+
+
+def make_terms(robot: Robot, backend: str = "compiled"):
+    """The per-tick terms of ``robot`` by ``backend`` (one of :data:`TERMS_BACKENDS`)."""
+    if backend == "pinocchio":
+        return TickTerms(robot)
+    if backend == "compiled":
+        from wbc.compiled_terms import CompiledTickTerms
+
+        return CompiledTickTerms(robot)
+    from robots.errors import choices_message
+    from wbc import WbcError
+
+    raise WbcError(choices_message("terms backend", backend, TERMS_BACKENDS))
+
 
 class TickTerms:
     """Dynamics and kinematics of one robot at the current state (arrays reused across ticks)."""
@@ -26,6 +44,7 @@ class TickTerms:
         self.nv, self.nu, self.nf = nv, robot.nu, len(robot.feet)
         self.foot_ids = [robot.model.getFrameId(f) for f in robot.feet]
         self.trunk_id = robot.model.getFrameId(robot.trunk_frame)
+        self.hip_ids = [robot.model.getFrameId(f) for f in robot.hip_frames]
         self.M = np.zeros((nv, nv))
         self._lower = np.tril_indices(nv, -1)
         self._a0 = np.zeros(nv)  # zero acceleration: the drift terms Jdot v
@@ -40,6 +59,9 @@ class TickTerms:
         self.trunk_rotation = np.eye(3)
         self.trunk_position = np.zeros(3)
         self.trunk_velocity = np.zeros(6)  # world-aligned [linear; angular]
+        self.com = np.zeros(3)  # centre of mass (world, m) and its velocity (m/s)
+        self.vcom = np.zeros(3)
+        self.p_hips = np.zeros((len(self.hip_ids), 3))
         self.actuator_rates = np.zeros(self.nu)
         self.force_lo = np.zeros(self.nu)
         self.force_hi = np.zeros(self.nu)
@@ -59,6 +81,8 @@ class TickTerms:
         self.M[:] = data.M  # Pinocchio fills the upper triangle only
         self.M[self._lower] = self.M.T[self._lower]
         self.h[:] = data.nle
+        self.com[:] = data.com[0]
+        self.vcom[:] = data.vcom[0]
         pin.forwardKinematics(model, data, q, v, self._a0)
         pin.updateFramePlacements(model, data)
         lwa = pin.LOCAL_WORLD_ALIGNED
@@ -75,6 +99,8 @@ class TickTerms:
         self.trunk_rotation[:] = data.oMf[tid].rotation
         self.trunk_position[:] = data.oMf[tid].translation
         self.trunk_velocity[:] = self.J_trunk @ v
+        for i, fid in enumerate(self.hip_ids):
+            self.p_hips[i] = data.oMf[fid].translation
         robot = self.robot
         act = robot.actuation
         if self.has_strokes:  # cylinders: from the foot and trunk kinematics above, all legs at once

@@ -16,6 +16,7 @@ the controller falls back, counts it and logs it; it never raises inside the loo
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -93,7 +94,7 @@ class WholeBodyController:
             qp.terms.update(q, v)
             t1 = time.perf_counter()
             ref = self.source.reference(t, q, v, qp.terms, contact)
-            if not (np.isfinite(ref.forces_n).all() and np.isfinite(ref.feet_position_m).all()):
+            if not math.isfinite(float(ref.forces_n.sum() + ref.feet_position_m.sum())):  # NaN/inf show in the sum
                 self.reference_faults += 1  # a reference with holes: keep the rest, zero the holes
                 log.warning("non-finite reference at t=%.3f s (%d so far); zeroed", t, self.reference_faults)
                 np.nan_to_num(ref.forces_n, copy=False)

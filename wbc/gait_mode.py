@@ -239,8 +239,7 @@ class GaitMode(ReferenceSource):
         ref.joint_velocities = s["joint_v"]
         ref.joint_accelerations = s["joint_a"]
         ref.trunk_weight_scale = 1.0 if ref.contact.any() else 0.0
-        hips = terms.data.oMf
-        self._lengths = [float(np.linalg.norm(terms.p_feet[i] - hips[h].translation)) for i, h in enumerate(self._hips)]
+        self._lengths = np.linalg.norm(terms.p_feet - terms.p_hips, axis=1).tolist()
         return ref
 
     def touchdown_times(self, foot: int) -> list[float]:

@@ -11,6 +11,7 @@ the problem is well conditioned; :class:`WbcSolution` returns them in SI units.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -18,7 +19,7 @@ import numpy as np
 
 from robots.robot import Robot
 from wbc.constraints import ActuatorForces, ContactState, Dynamics, FrictionPyramid, StrokeLimits
-from wbc.context import TickTerms
+from wbc.context import TERMS_BACKENDS, TickTerms, make_terms
 from wbc.layout import Layout
 from wbc.reference import WbcReference
 from wbc.tasks import (
@@ -57,6 +58,15 @@ class WbcConfig:
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False
     soft_contact_weight: float = 30.0
+    #: how the per-tick Pinocchio terms are computed (:data:`wbc.context.TERMS_BACKENDS`)
+    terms_backend: str = "compiled"
+
+    def __post_init__(self) -> None:
+        if self.terms_backend not in TERMS_BACKENDS:
+            from robots.errors import choices_message
+            from wbc import WbcError
+
+            raise WbcError(choices_message("terms backend", self.terms_backend, TERMS_BACKENDS))
 
 
 @dataclass
@@ -156,8 +166,9 @@ class WholeBodyQP:
         self._diag = np.zeros(self.n)
         self._di = np.diag_indices(self.n)
         self._DD = np.outer(self.D, self.D)
-        self.terms = terms if terms is not None else TickTerms(robot)
+        self.terms = terms if terms is not None else make_terms(robot, cfg.terms_backend)
         self._qp = None
+        self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         self.retries = 0  # cold re-solves after a failed warm-started one
         self.last_solution: WbcSolution | None = None
 
@@ -241,9 +252,9 @@ class WholeBodyQP:
             ok, status = self._status()
         solve_us = (time.perf_counter() - t0) * 1e6
         res = self._qp.results
-        x = res.x * self.D
+        x = res.x * self.D  # a new array: the views below are not shared with the solver
         a, f, u = self.layout.split(x)
-        sol = WbcSolution(a.copy(), f.copy(), u.copy(), ok, status, int(res.info.iter), solve_us, 0.0)
+        sol = WbcSolution(a, f, u, ok, status, int(res.info.iter), solve_us, 0.0)
         if not ok:
             self._qp = None  # the next tick starts cold
         self.last_solution = sol
@@ -251,8 +262,10 @@ class WholeBodyQP:
 
     def _status(self) -> tuple[bool, str]:
         res = self._qp.results
-        status = str(res.info.status).split(".")[-1]
-        return status == "PROXQP_SOLVED" and bool(np.all(np.isfinite(res.x))), status
+        status = res.info.status
+        if status == self._solved and math.isfinite(float(res.x.sum())):  # a NaN or inf anywhere shows in the sum
+            return True, "PROXQP_SOLVED"
+        return False, str(status).split(".")[-1]
 
     def step(self, q: np.ndarray, v: np.ndarray, ref: WbcReference) -> WbcSolution:
         t0 = time.perf_counter()

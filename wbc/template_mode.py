@@ -83,8 +83,7 @@ class TemplateMode(ReferenceSource):
 
     # -- measurement --
     def _measure(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
-        data = terms.data
-        com, vcom = data.com[0], data.vcom[0]
+        com, vcom = terms.com, terms.vcom
         R = terms.trunk_rotation
         pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
         w = terms.trunk_velocity[3:]

@@ -1,0 +1,238 @@
+"""The per-tick Pinocchio terms from one generated, compiled CasADi function.
+
+:class:`wbc.context.TickTerms` is the readable reference: a dozen Pinocchio calls and a few dozen
+small numpy operations per tick, which cost ~100 us in Python on a slow core although Pinocchio's
+own work is a few microseconds. :class:`CompiledTickTerms` has the same attributes, computed by a
+single function ``(q, v) -> everything`` built from :mod:`ocp.dynamics` (the SX model of the same
+``pinocchio.Model``), generated as C, compiled once with the system C compiler and cached on disk,
+then called every tick through CasADi's buffer interface into preallocated numpy memory, so every
+attribute is a fixed view into one output array. Without a C compiler the same function runs in
+CasADi's virtual machine (slower, same numbers). The tests check the two classes agree at random
+states for every robot and root.
+
+Cache: ``$CURSORIAL_CACHE`` or ``$XDG_CACHE_HOME/cursorial`` (default ``~/.cache/cursorial``),
+keyed by a hash of the model, the actuation, the frames and :data:`BUILDER_VERSION`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from robots.robot import Robot
+
+log = logging.getLogger("cursorial.wbc")
+
+#: bump when the outputs or their order change (invalidates cached libraries)
+BUILDER_VERSION = "1"
+_FUNCTIONS: dict[str, object] = {}  # fingerprint -> casadi.Function (external or SX), per process
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("CURSORIAL_CACHE")
+    if root:
+        return Path(root)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "cursorial"
+
+
+def _fingerprint(robot: Robot) -> str:
+    h = hashlib.sha256()
+    h.update(BUILDER_VERSION.encode())
+    h.update(robot.model.saveToString().encode())
+    for part in (robot.feet, (robot.trunk_frame,), robot.hip_frames):
+        h.update(repr(tuple(part)).encode())
+    act = robot.actuation
+    h.update(repr(getattr(act, "kind", type(act).__name__)).encode())
+    t = getattr(act, "transmission", None)
+    if t is not None:
+        h.update(repr((t.units, float(t.n))).encode())
+    else:
+        h.update(np.asarray(act.B, dtype=float).tobytes())
+    return h.hexdigest()[:24]
+
+
+def _layout(robot: Robot) -> list[tuple[str, tuple[int, ...]]]:
+    """Output arrays in order, row-major shapes (the function writes each as vec of its transpose)."""
+    nv, nu, nf, nh = robot.nv, robot.nu, len(robot.feet), len(robot.hip_frames)
+    return [
+        ("M", (nv, nv)),
+        ("h", (nv,)),
+        ("J_feet", (nf, 3, nv)),
+        ("dJv_feet", (nf, 3)),
+        ("p_feet", (nf, 3)),
+        ("v_feet", (nf, 3)),
+        ("J_trunk", (6, nv)),
+        ("dJv_trunk", (6,)),
+        ("trunk_rotation", (3, 3)),
+        ("trunk_position", (3,)),
+        ("trunk_velocity", (6,)),
+        ("com", (3,)),
+        ("vcom", (3,)),
+        ("p_hips", (nh, 3)),
+        ("stroke_jacobian", (nu, nv)),
+        ("strokes", (nu,)),
+        ("stroke_drift", (nu,)),
+        ("actuator_rates", (nu,)),
+    ]
+
+
+def _build_sx(robot: Robot):
+    """The SX function (q, v) -> one dense column with every output of :func:`_layout`."""
+    import casadi as ca
+
+    from ocp.dynamics import SymbolicDynamics
+    from ocp.problem.actuation import symbolic_actuation
+
+    dyn = SymbolicDynamics(robot.model)
+    e = dyn.expressions
+    nv = robot.nv
+    q = ca.SX.sym("q", robot.nq)
+    v = ca.SX.sym("v", nv)
+    eps = ca.SX.sym("eps")
+
+    def rows(mat):  # row-major flattening of a matrix
+        return ca.vec(mat.T)
+
+    def along_v(expr_of_q):  # d/dt expr(q(t)) for q(t) = integrate(q, t v), i.e. at zero acceleration
+        moved = expr_of_q(e.integrate(q, eps * v))
+        return ca.substitute(ca.jacobian(moved, eps), eps, 0.0)
+
+    feet = robot.feet
+    J_feet = [e.frame_jacobian(f, q) for f in feet]
+    world, vel, acc = e._frame_motion(robot.trunk_frame, q, v)
+    R = world.rotation
+    w = ca.mtimes(R, vel.angular)
+    J_trunk = ca.vertcat(e.frame_jacobian(robot.trunk_frame, q), ca.jacobian(w, v))
+    dJv_trunk = ca.vertcat(e.frame_acceleration_drift(robot.trunk_frame, q, v), ca.mtimes(R, acc.angular))
+    com = e.com(q)
+    act = symbolic_actuation(robot, dyn)
+    if hasattr(act, "stroke_jacobian"):
+        Js = act.stroke_jacobian(q)
+        strokes = act.strokes(q)
+        drift = along_v(lambda qq: ca.mtimes(act.stroke_jacobian(qq), v))
+    else:
+        Js = ca.DM(np.asarray(act.B, dtype=float).T)
+        strokes = ca.SX.zeros(robot.nu)
+        drift = ca.SX.zeros(robot.nu)
+    outs = {
+        "M": rows(e.mass_matrix(q)),
+        "h": e.nonlinear_effects(q, v),
+        "J_feet": ca.vertcat(*[rows(J) for J in J_feet]),
+        "dJv_feet": ca.vertcat(*[e.frame_acceleration_drift(f, q, v) for f in feet]),
+        "p_feet": ca.vertcat(*[e.frame_position(f, q) for f in feet]),
+        "v_feet": ca.vertcat(*[ca.mtimes(J, v) for J in J_feet]),
+        "J_trunk": rows(J_trunk),
+        "dJv_trunk": dJv_trunk,
+        "trunk_rotation": rows(R),
+        "trunk_position": world.translation,
+        "trunk_velocity": ca.mtimes(J_trunk, v),
+        "com": com,
+        "vcom": along_v(e.com),
+        "p_hips": ca.vertcat(*[e.frame_position(hp, q) for hp in robot.hip_frames]),
+        "stroke_jacobian": rows(ca.SX(Js)),
+        "strokes": strokes,
+        "stroke_drift": drift,
+        "actuator_rates": ca.mtimes(ca.SX(Js), v),
+    }
+    flat = ca.densify(ca.vertcat(*[ca.SX(outs[name]) for name, _ in _layout(robot)]))
+    return ca.Function("cursorial_tick_terms", [q, v], [flat], ["q", "v"], ["terms"], {"cse": True})
+
+
+def _compiler() -> str | None:
+    cc = os.environ.get("CC")
+    return cc if cc and shutil.which(cc) else (shutil.which("cc") or shutil.which("gcc"))
+
+
+def _compile(fn, library: Path) -> bool:
+    """C code of ``fn`` compiled to ``library`` (written atomically). False if that fails."""
+    import casadi as ca
+
+    cc = _compiler()
+    if cc is None:
+        return False
+    library.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
+        src = Path(tmp) / "terms.c"
+        out = Path(tmp) / "terms.so"
+        gen = ca.CodeGenerator("terms.c")
+        gen.add(fn)
+        gen.generate(tmp + os.sep)
+        cmd = [cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"]
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        if run.returncode != 0:
+            log.warning("compiling the tick terms failed (%s); using CasADi's virtual machine", run.stderr[-300:])
+            return False
+        os.replace(out, library)
+    return True
+
+
+def tick_function(robot: Robot, compiled: bool = True):
+    """The casadi.Function for ``robot``: a cached compiled library when possible, else SX."""
+    import casadi as ca
+
+    key = f"{_fingerprint(robot)}-{'so' if compiled else 'sx'}"
+    if key in _FUNCTIONS:
+        return _FUNCTIONS[key]
+    fn = None
+    if compiled:
+        library = cache_dir() / "terms" / f"{key}.so"
+        if not library.exists():
+            try:
+                _compile(_build_sx(robot), library)
+            except OSError as exc:  # unwritable cache, no disk space: run in the virtual machine
+                log.warning("cannot cache compiled tick terms in %s (%s)", library.parent, exc)
+        if library.exists():
+            fn = ca.external("cursorial_tick_terms", str(library))
+    if fn is None:
+        fn = _build_sx(robot)
+    _FUNCTIONS[key] = fn
+    return fn
+
+
+class CompiledTickTerms:
+    """The attributes of :class:`wbc.context.TickTerms`, from one compiled function call per tick."""
+
+    def __init__(self, robot: Robot, compiled: bool = True) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.nv, self.nu, self.nf = robot.nv, robot.nu, len(robot.feet)
+        self.has_strokes = hasattr(robot.actuation, "transmission")
+        fn = tick_function(robot, compiled)
+        self.function = fn
+        self._q = np.zeros(robot.nq)
+        self._v = np.zeros(robot.nv)
+        layout = _layout(robot)
+        self._out = np.zeros(sum(int(np.prod(s)) for _, s in layout))
+        if self._out.size != fn.nnz_out(0):
+            raise RuntimeError(f"tick terms function writes {fn.nnz_out(0)} values, expected {self._out.size}")
+        r = 0
+        for name, shape in layout:  # fixed views into the one output array
+            k = int(np.prod(shape))
+            setattr(self, name, self._out[r : r + k].reshape(shape))
+            r += k
+        self.B = self.stroke_jacobian.T  # (nv, nu) view
+        self._buffer, self._eval = fn.buffer()
+        self._buffer.set_arg(0, memoryview(self._q))
+        self._buffer.set_arg(1, memoryview(self._v))
+        self._buffer.set_res(0, memoryview(self._out))
+        self.force_lo = np.zeros(self.nu)
+        self.force_hi = np.zeros(self.nu)
+        self.q = None
+        self.v = None
+
+    def update(self, q: np.ndarray, v: np.ndarray) -> CompiledTickTerms:
+        self.q, self.v = q, v
+        self._q[:] = q
+        self._v[:] = v
+        self._eval()
+        lo, hi = self.robot.actuation.bounds_at_rates(self.actuator_rates)
+        self.force_lo[:] = lo
+        self.force_hi[:] = hi
+        return self
