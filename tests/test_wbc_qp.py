@@ -82,22 +82,21 @@ def solve_with_quadprog(qp):
     """The same scaled problem through quadprog. Active-set solvers need linearly independent active
     constraints, so inequality rows on variables that equalities fix to zero (swing-foot forces,
     forces along rails) are dropped: they are redundant there."""
-    H = qp.H
-    g = qp.g
+    H, g, A, b, C, lo, hi = qp.problem
     # linearly dependent (consistent) equality rows, e.g. four feet on legs without abduction: keep
     # an independent subset (rank-revealing QR), as an active-set method requires
-    _, R, piv = scipy.linalg.qr(qp.A.T, pivoting=True)
+    _, R, piv = scipy.linalg.qr(A.T, pivoting=True)
     rank = int(np.sum(np.abs(np.diag(R)) > 1e-9 * np.abs(R[0, 0])))
     eq = np.sort(piv[:rank])
-    C_rows, b_rows = [qp.A[eq]], [qp.b[eq]]
-    single = (np.count_nonzero(qp.A, axis=1) == 1) & (qp.b == 0)
-    fixed = np.zeros(qp.n, dtype=bool)
-    fixed[np.nonzero(qp.A[single])[1]] = True
-    keep = ~np.all((qp.C == 0) | fixed[None, :], axis=1)
-    fin_l = (qp.l > -1e19) & keep
-    fin_u = (qp.u < 1e19) & keep
-    C_rows += [qp.C[fin_l], -qp.C[fin_u]]
-    b_rows += [qp.l[fin_l], -qp.u[fin_u]]
+    C_rows, b_rows = [A[eq]], [b[eq]]
+    single = (np.count_nonzero(A, axis=1) == 1) & (b == 0)
+    fixed = np.zeros(H.shape[0], dtype=bool)
+    fixed[np.nonzero(A[single])[1]] = True
+    keep = ~np.all((C == 0) | fixed[None, :], axis=1)
+    fin_l = (lo > -1e19) & keep
+    fin_u = (hi < 1e19) & keep
+    C_rows += [C[fin_l], -C[fin_u]]
+    b_rows += [lo[fin_l], -hi[fin_u]]
     Cq = np.vstack(C_rows)
     bq = np.concatenate(b_rows)
     x = quadprog.solve_qp(H, -g, Cq.T, bq, meq=rank)[0]
@@ -121,9 +120,64 @@ def test_proxsuite_agrees_with_quadprog(load_robot, name, root):
                 solve_with_quadprog(qp)
             continue
         x_qg = solve_with_quadprog(qp)
-        obj = lambda x: 0.5 * x @ qp.H @ x + qp.g @ x  # noqa: E731
+        H, g = qp.problem[:2]
+        obj = lambda x, H=H, g=g: 0.5 * x @ H @ x + g @ x  # noqa: E731
         # ProxSuite stops at eps_abs on unit-length rows; an active-set solution is exact
         assert abs(obj(x_px) - obj(x_qg)) <= 1e-4 * (1 + abs(obj(x_qg)))
         assert np.allclose(x_px, x_qg, rtol=1e-3, atol=1e-3 * (1 + np.abs(x_qg).max())), np.abs(x_px - x_qg).max()
         agreed_solved += 1
     assert agreed_solved >= 14
+
+
+@pytest.mark.parametrize("soft", [False, True], ids=["hard", "soft-contacts"])
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_compiled_assembly_equals_the_numpy_assembly(load_robot, name, root, soft):
+    """The generated, compiled assembly (each task's and constraint's ``symbolic`` form) and the
+    readable numpy one give the same scaled problem, entry by entry."""
+    from wbc.qp import WbcConfig
+
+    robot = load_robot(name, root)
+    fast = WholeBodyQP(robot, WbcConfig(soft_contacts=soft, eliminate_actuators=False))
+    assert fast._assembly is not None, "every task and constraint has a symbolic form"
+    rng = np.random.default_rng(13)
+    for _ in range(10):
+        q, v, ref = random_instance(robot, rng)
+        if rng.random() < 0.5:
+            ref.joint_positions = None  # posture task off
+        ref.trunk_weight_scale = float(rng.uniform(0.0, 1.0))
+        ref.trunk_rotation = pin.rpy.rpyToMatrix(*rng.normal(scale=0.3, size=3))
+        fast.update(q, v, ref)
+        fast.assemble_reference(ref)
+        reference = (fast.H, fast.g, fast.A, fast.b, fast.C, fast.l, fast.u)
+        for key, a, b in zip("H g A b C l u".split(), reference, fast.problem, strict=True):
+            assert a.shape == b.shape, key
+            assert np.abs(a - b).max() <= 1e-11 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
+
+
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_eliminating_the_actuators_keeps_the_optimum(load_robot, name, root):
+    """The QP over [a, f_free] (u from the joint rows of the dynamics) and the full QP over
+    [a, f, u] have the same solution; the reduced one satisfies the joint dynamics exactly."""
+    from wbc.qp import WbcConfig
+
+    robot = load_robot(name, root)
+    tight = dict(eps_abs=1e-10, max_iter=1000)
+    reduced = WholeBodyQP(robot, WbcConfig(**tight))
+    full = WholeBodyQP(robot, WbcConfig(eliminate_actuators=False, **tight))
+    assert reduced.elimination is not None and full.elimination is None
+    assert reduced.problem[0].shape[0] < full.problem[0].shape[0]
+    rng = np.random.default_rng(14)
+    compared = 0
+    for _ in range(20):
+        q, v, ref = random_instance(robot, rng)
+        a, b = reduced.step(q, v, ref), full.step(q, v, ref)
+        if not (a.ok and b.ok):
+            continue
+        compared += 1
+        scale = 1.0 + np.abs(full.x_scaled).max()
+        assert np.abs(reduced.x_scaled - full.x_scaled).max() < 1e-5 * scale
+        t = reduced.terms
+        nrv = robot.state_map.n_root_v
+        tau = t.M @ a.a + t.h - sum(t.J_feet[i].T @ a.f[i] for i in range(4))
+        assert np.abs((tau - t.B @ a.u)[nrv:]).max() < 1e-9 * (1.0 + np.abs(tau).max())
+    assert compared >= 14

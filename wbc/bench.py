@@ -42,9 +42,44 @@ def run(quick: bool = False) -> dict:
             qp._new_solver(warm_start=False).solve()  # a fresh solver: setup, preconditioner, cold start
             cold.append(time.perf_counter() - t)
         w, c = float(np.median(warm) * 1e6), float(np.median(cold) * 1e6)
-        out[f"pantograph_{root}_bound_in_place"]["qp_solve_us"] = {
-            "warm_median": w,
-            "cold_median": c,
-            "warm_over_cold": round(w / c, 3),
+        entry = out[f"pantograph_{root}_bound_in_place"]
+        entry["qp_solve_us"] = {"warm_median": w, "cold_median": c, "warm_over_cold": round(w / c, 3)}
+        entry["qp_dimensions"] = {
+            "variables": int(qp.problem[0].shape[0]),
+            "equalities": int(qp.problem[2].shape[0]),
+            "inequalities": int(qp.problem[4].shape[0]),
+            "actuators_eliminated": qp.elimination is not None,
         }
+        entry["compiled_vs_reference_us"] = _compiled_vs_reference(robot, controller, 100 if quick else 400)
+    return out
+
+
+def _median_us(fn, reps: int) -> float:
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times) * 1e6)
+
+
+def _compiled_vs_reference(robot, controller, reps: int) -> dict:
+    """Same state, same reference, same process: the compiled terms and assembly against the
+    readable Pinocchio terms and numpy assembly (what a tick would cost without code generation)."""
+    from dataclasses import replace
+
+    from wbc.qp import WholeBodyQP
+
+    qp = controller.qp
+    q, v, ref = qp.terms.q.copy(), qp.terms.v.copy(), controller.last_reference
+    slow = WholeBodyQP(robot, replace(qp.config, terms_backend="pinocchio"))
+    slow.update(q, v, ref)
+    out = {
+        "terms_compiled": _median_us(lambda: qp.terms.update(q, v), reps),
+        "terms_pinocchio": _median_us(lambda: slow.terms.update(q, v), reps),
+        "assembly_compiled": _median_us(lambda: qp.assemble(ref), reps),
+        "assembly_numpy": _median_us(lambda: slow.assemble(ref), reps),
+    }
+    out["terms_ratio"] = round(out["terms_compiled"] / out["terms_pinocchio"], 3)
+    out["assembly_ratio"] = round(out["assembly_compiled"] / out["assembly_numpy"], 3)
     return out

@@ -150,7 +150,7 @@ def _compiler() -> str | None:
     return cc if cc and shutil.which(cc) else (shutil.which("cc") or shutil.which("gcc"))
 
 
-def _compile(fn, library: Path) -> bool:
+def compile_function(fn, library: Path) -> bool:
     """C code of ``fn`` compiled to ``library`` (written atomically). False if that fails."""
     import casadi as ca
 
@@ -164,7 +164,7 @@ def _compile(fn, library: Path) -> bool:
         gen = ca.CodeGenerator("terms.c")
         gen.add(fn)
         gen.generate(tmp + os.sep)
-        cmd = [cc, "-O2", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"]
+        cmd = [cc, "-O1", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"]
         run = subprocess.run(cmd, capture_output=True, text=True)
         if run.returncode != 0:
             log.warning("compiling the tick terms failed (%s); using CasADi's virtual machine", run.stderr[-300:])
@@ -185,7 +185,7 @@ def tick_function(robot: Robot, compiled: bool = True):
         library = cache_dir() / "terms" / f"{key}.so"
         if not library.exists():
             try:
-                _compile(_build_sx(robot), library)
+                compile_function(_build_sx(robot), library)
             except OSError as exc:  # unwritable cache, no disk space: run in the virtual machine
                 log.warning("cannot cache compiled tick terms in %s (%s)", library.parent, exc)
         if library.exists():
@@ -206,6 +206,7 @@ class CompiledTickTerms:
         self.has_strokes = hasattr(robot.actuation, "transmission")
         fn = tick_function(robot, compiled)
         self.function = fn
+        self.fingerprint = f"{_fingerprint(robot)}-{'so' if compiled else 'sx'}"
         self._q = np.zeros(robot.nq)
         self._v = np.zeros(robot.nv)
         layout = _layout(robot)
@@ -222,6 +223,8 @@ class CompiledTickTerms:
         self._buffer.set_arg(0, memoryview(self._q))
         self._buffer.set_arg(1, memoryview(self._v))
         self._buffer.set_res(0, memoryview(self._out))
+        #: (q, v, outputs): the arrays a compiled consumer (:mod:`wbc.compiled_qp`) binds to
+        self.buffers = (self._q, self._v, self._out)
         self.force_lo = np.zeros(self.nu)
         self.force_hi = np.zeros(self.nu)
         self.q = None

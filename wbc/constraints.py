@@ -3,6 +3,8 @@
 One contract: an equality fills ``A x = b``; an inequality fills ``l <= C x <= u`` (rows over the
 unscaled variables x = [a, f, u]). Row counts are fixed at construction, so the QP's dimensions do
 not change across ticks: a swing foot keeps its rows, made trivially satisfied (0 = 0, f = 0).
+``symbolic(T, R)`` returns the same (A, b) or (C, l, u) on CasADi SX stand-ins for the compiled
+assembly (:mod:`wbc.compiled_qp`); tests check the two agree.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import numpy as np
 from wbc.context import TickTerms
 from wbc.layout import Layout
 from wbc.reference import WbcReference
+from wbc.tasks import ca_repeat3
 
 INF = 1e20
 
@@ -53,6 +56,11 @@ class Dynamics(Equality):
             self.A[:, L.foot(i)] = -terms.J_feet[i].T
         self.A[:, L.u] = -terms.B
         self.b[:] = -terms.h
+
+    def symbolic(self, T, R):
+        import casadi as ca
+
+        return ca.horzcat(T.M, -T.J_feet.T, -T.B), -T.h
 
 
 class ContactState(Equality):
@@ -103,6 +111,23 @@ class ContactState(Equality):
         A[rows, L.a] = J
         b[rows] = rhs
 
+    def symbolic(self, T, R):
+        """Every row at once: c_r (J_r a = rhs_r) + (1 - c_r) (f_r = 0), with c_r = 1 for a stance
+        foot's free direction. The projection over the stance rows equals the one above: swing rows
+        are zeroed, so they decouple in G and project to zero."""
+        import casadi as ca
+
+        L = self.layout
+        c = ca_repeat3(R.contact) * ca.DM((~self.fixed).reshape(-1).astype(float))
+        J = T.J_feet * ca.repmat(c, 1, L.nv)
+        rhs = c * (-T.dJv_feet - self.kd * T.v_feet)
+        if self.rank_deficient:
+            G = ca.mtimes(J, J.T)
+            G = G + (1e-9 * (1.0 + ca.trace(G)) + (1.0 - c) * 1.0) * ca.DM.eye(3 * L.nf)
+            rhs = ca.mtimes(J, ca.mtimes(J.T, ca.solve(G, rhs)))
+        forces = ca.diag(1.0 - c)
+        return ca.horzcat(J, forces, ca.DM.zeros(3 * L.nf, L.nu)), rhs
+
 
 class FrictionPyramid(Inequality):
     """|f_x|, |f_y| <= mu f_z (4 rows per foot) and f_min <= f_z <= f_max in stance (swing forces are
@@ -131,6 +156,16 @@ class FrictionPyramid(Inequality):
             self.l[r] = self.f_min if ref.contact[i] else 0.0
             self.u[r] = self.f_max if (ref.contact[i] or not self.zero_in_swing) else 0.0
 
+    def symbolic(self, T, R):
+        import casadi as ca
+
+        lo, hi = [], []
+        for i in range(self.layout.nf):
+            c = R.contact[i]
+            lo += [-INF] * 4 + [c * self.f_min]
+            hi += [0.0] * 4 + [c * self.f_max if self.zero_in_swing else self.f_max]
+        return ca.DM(self.C), ca.vertcat(*lo), ca.vertcat(*hi)
+
 
 class ActuatorForces(Inequality):
     """Actuator force limits, for cylinders the force-velocity envelope at the measured rod speed."""
@@ -144,6 +179,11 @@ class ActuatorForces(Inequality):
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
         self.l[:] = terms.force_lo
         self.u[:] = terms.force_hi
+
+    def symbolic(self, T, R):
+        import casadi as ca
+
+        return ca.DM(self.C), T.force_lo, T.force_hi
 
 
 class StrokeLimits(Inequality):
@@ -175,3 +215,14 @@ class StrokeLimits(Inequality):
         np.maximum(hi, -self.a_cap, out=hi)
         self.l[:] = lo - terms.stroke_drift
         self.u[:] = hi - terms.stroke_drift
+
+    def symbolic(self, T, R):
+        import casadi as ca
+
+        L, Tz = self.layout, self.T
+        pred = T.strokes + T.actuator_rates * Tz
+        k = 2.0 / Tz**2
+        lo = ca.fmin(k * (ca.DM(self.s_min) - pred), self.a_cap)
+        hi = ca.fmax(k * (ca.DM(self.s_max) - pred), -self.a_cap)
+        C = ca.horzcat(T.B.T, ca.DM.zeros(L.nu, 3 * L.nf + L.nu))
+        return C, lo - T.stroke_drift, hi - T.stroke_drift

@@ -53,13 +53,18 @@ class WbcConfig:
     stance_drift_kd: float = 50.0
     stroke_horizon_s: float = 0.02
     regularisation: float = 1e-3
-    eps_abs: float = 1e-6
+    #: ProxSuite's absolute tolerance on the solved (scaled, possibly reduced) problem; the reduced
+    #: problem has directions of curvature ~regularisation^2, where 1e-6 leaves errors of ~1 m/s^2
+    eps_abs: float = 1e-9
     max_iter: int = 200
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False
     soft_contact_weight: float = 30.0
     #: how the per-tick Pinocchio terms are computed (:data:`wbc.context.TERMS_BACKENDS`)
     terms_backend: str = "compiled"
+    #: with the compiled assembly, solve over [a, f] with u eliminated through the joint rows of the
+    #: dynamics when every joint has one actuator (see :class:`Elimination`)
+    eliminate_actuators: bool = True
 
     def __post_init__(self) -> None:
         if self.terms_backend not in TERMS_BACKENDS:
@@ -67,6 +72,31 @@ class WbcConfig:
             from wbc import WbcError
 
             raise WbcError(choices_message("terms backend", self.terms_backend, TERMS_BACKENDS))
+
+
+@dataclass(frozen=True)
+class Elimination:
+    """Which variables and rows the compiled assembly eliminates (:func:`wbc.compiled_qp._eliminate`).
+
+    When every joint has one actuator (B_j square and invertible: solo12's motors, the pantograph's
+    two cylinders per leg), the joint rows of the dynamics give u = B_j^{-1} (M_j a + h_j - J_j^T f),
+    and forces along directions a foot cannot move in are zero: ProxSuite solves over
+    z = [a, f_free], a much smaller KKT system, for the same optimum (the same strictly convex
+    problem restricted to the affine set the dropped rows define). The joint dynamics then hold to
+    round-off by construction."""
+
+    n_root_v: int
+    free_forces: np.ndarray  # indices into the stacked forces (3 per foot) that are kept
+    kept_equalities: np.ndarray  # rows of the full equality system that stay
+    nz: int
+
+    @staticmethod
+    def possible(robot: Robot) -> bool:
+        nrv = robot.state_map.n_root_v
+        if robot.nv - nrv != robot.nu:
+            return False
+        B = robot.actuation_matrix(robot.q_standing)
+        return bool(np.linalg.cond(B[nrv:]) < 1e8)
 
 
 @dataclass
@@ -130,11 +160,11 @@ class WholeBodyQP:
             PostureTask(L, robot.state_map.n_root_v, weight=cfg.posture_weight),
             RegularisationTask(L, cfg.regularisation / self.D),
         ]
+        fixed, deficient = contact_structure(robot)
         if cfg.soft_contacts:
             self.tasks.append(StanceFootTask(L, cfg.stance_drift_kd, cfg.soft_contact_weight))
             self.equalities = [Dynamics(L)]
         else:
-            fixed, deficient = contact_structure(robot)
             self.equalities = [Dynamics(L), ContactState(L, cfg.stance_drift_kd, fixed, deficient)]
         self.inequalities = [
             FrictionPyramid(
@@ -167,6 +197,25 @@ class WholeBodyQP:
         self._di = np.diag_indices(self.n)
         self._DD = np.outer(self.D, self.D)
         self.terms = terms if terms is not None else make_terms(robot, cfg.terms_backend)
+        #: the problem ProxSuite sees, (H, g, A, b, C, l, u): the arrays above, or the compiled
+        #: assembly's when every task and constraint has a symbolic form (:mod:`wbc.compiled_qp`)
+        self._assembly = None
+        self._problem = (self.H, self.g, self.A, self.b, self.C, self.l, self.u)
+        self.elimination: Elimination | None = None
+        if cfg.terms_backend == "compiled":
+            from wbc import compiled_qp
+
+            if compiled_qp.supported(self):
+                if cfg.eliminate_actuators and Elimination.possible(robot):
+                    nrv = robot.state_map.n_root_v
+                    dropped = list(range(nrv, L.nv))  # joint rows of the dynamics: they give u
+                    if not cfg.soft_contacts:  # zero-force rows of the directions a foot cannot move in
+                        dropped += [L.nv + 3 * i + k for i, k in zip(*np.nonzero(fixed), strict=True)]
+                    free = np.nonzero(~fixed.reshape(-1))[0]
+                    kept = np.setdiff1d(np.arange(self.n_eq), dropped)
+                    self.elimination = Elimination(nrv, free, kept, L.nv + free.size)
+                self._assembly = compiled_qp.CompiledAssembly(self)
+                self._problem = self._assembly.problem
         self._qp = None
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         self.retries = 0  # cold re-solves after a failed warm-started one
@@ -178,7 +227,19 @@ class WholeBodyQP:
         self.terms.update(q, v)
         self.assemble(ref)
 
+    @property
+    def problem(self) -> tuple[np.ndarray, ...]:
+        """The scaled problem of the last :meth:`assemble`: (H, g, A, b, C, l, u), x = D x_hat."""
+        return self._problem
+
     def assemble(self, ref: WbcReference) -> None:
+        if self._assembly is not None:
+            self._assembly.assemble(ref)
+            return
+        self.assemble_reference(ref)
+
+    def assemble_reference(self, ref: WbcReference) -> None:
+        """The readable assembly in numpy (always fills ``H, g, A, b, C, l, u``)."""
         terms, D = self.terms, self.D
         H, g = self.H, self.g
         H[:] = 0.0
@@ -219,7 +280,8 @@ class WholeBodyQP:
     # -- solve --
     def _new_solver(self, warm_start: bool):
         px = self._proxsuite.proxqp
-        qp = px.dense.QP(self.n, self.n_eq, self.n_in)
+        H, g, A, b, C, l, u = self._problem
+        qp = px.dense.QP(H.shape[0], A.shape[0], C.shape[0])
         st = qp.settings
         st.eps_abs = self.config.eps_abs
         st.eps_rel = 0.0
@@ -232,7 +294,7 @@ class WholeBodyQP:
         st.initial_guess = (
             px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT if warm_start else px.InitialGuess.NO_INITIAL_GUESS
         )
-        qp.init(self.H, self.g, self.A, self.b, self.C, self.l, self.u)
+        qp.init(H, g, A, b, C, l, u)
         return qp
 
     def solve(self, warm_start: bool = True) -> WbcSolution:
@@ -242,7 +304,7 @@ class WholeBodyQP:
         if self._qp is None or not warm_start:
             self._qp = self._new_solver(warm_start)
         else:
-            self._qp.update(self.H, self.g, self.A, self.b, self.C, self.l, self.u)
+            self._qp.update(*self._problem)
         self._qp.solve()
         ok, status = self._status()
         if not ok and warm_start:
@@ -252,7 +314,9 @@ class WholeBodyQP:
             ok, status = self._status()
         solve_us = (time.perf_counter() - t0) * 1e6
         res = self._qp.results
-        x = res.x * self.D  # a new array: the views below are not shared with the solver
+        #: the solution in the full scaled variables x_hat (x = D x_hat)
+        self.x_scaled = res.x if self._assembly is None else self._assembly.expand(res.x)
+        x = self.x_scaled * self.D  # a new array: the views below are not shared with the solver
         a, f, u = self.layout.split(x)
         sol = WbcSolution(a, f, u, ok, status, int(res.info.iter), solve_us, 0.0)
         if not ok:

@@ -108,7 +108,7 @@ class Simulation:
         for k in range(n_ticks):
             t = d.time
             q, v = robot.from_mujoco(d.qpos, d.qvel)
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            if not math.isfinite(float(q.sum() + v.sum())):  # a NaN or inf anywhere shows in the sum
                 slog.status = f"diverged: non-finite state at t={t:.4f} s"
                 log.error("simulation %s; keeping the log so far", slog.status)
                 break

@@ -27,11 +27,26 @@ def rotation_error(R: np.ndarray, R_ref: np.ndarray) -> np.ndarray:
     return np.array([E[2][1] - E[1][2], E[0][2] - E[2][0], E[1][0] - E[0][1]]) * scale
 
 
+def rotation_error_sx(R, R_ref):
+    """:func:`rotation_error` on CasADi SX matrices (the compiled assembly, :mod:`wbc.compiled_qp`)."""
+    import casadi as ca
+
+    E = ca.mtimes(R, R_ref.T)
+    cos = ca.fmin(1.0, ca.fmax(-1.0, 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)))
+    angle = ca.fmax(ca.acos(cos), 1e-9)  # angle / sin(angle) -> 1 at zero, without 0 / 0
+    scale = 0.5 * angle / ca.sin(angle)
+    return ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]) * scale
+
+
 class Task:
     """Base: ``self.A``, ``self.b``, ``self.w`` are buffers that ``update`` fills each tick.
 
     ``A`` spans only the columns ``self.cols`` (a slice of x); a task whose A is the identity on its
-    columns sets ``diagonal = True`` and leaves ``A`` empty (its cost is added to the diagonal)."""
+    columns sets ``diagonal = True`` and leaves ``A`` empty (its cost is added to the diagonal).
+
+    ``symbolic(T, R) -> (A, b, w)`` is the same computation on CasADi SX stand-ins for the terms and
+    the reference (:class:`wbc.compiled_qp.SymbolicTick`; ``A`` is None for diagonal tasks), from
+    which :mod:`wbc.compiled_qp` generates the compiled assembly. Tests check the two agree."""
 
     diagonal = False
 
@@ -78,6 +93,14 @@ class TrunkTask(Task):
         self.A[:] = terms.J_trunk
         self.b[:] = ref.trunk_acceleration + self.kp * e + self.kd * de - terms.dJv_trunk
 
+    def symbolic(self, T, R):
+        import casadi as ca
+
+        e = ca.vertcat(R.trunk_position - T.trunk_position, -rotation_error_sx(T.trunk_rotation, R.trunk_rotation))
+        de = R.trunk_velocity - T.trunk_velocity
+        b = R.trunk_acceleration + ca.DM(self.kp) * e + ca.DM(self.kd) * de - T.dJv_trunk
+        return T.J_trunk, b, ca.DM(self.w0) * R.trunk_weight_scale
+
 
 class SwingFootTask(Task):
     """Swing feet follow their targets: J a + Jdot v = a_ref + kp (p_ref - p) + kd (v_ref - v)."""
@@ -96,6 +119,11 @@ class SwingFootTask(Task):
             - terms.dJv_feet
         ).reshape(-1)
 
+    def symbolic(self, T, R):
+        w = ca_repeat3((1.0 - R.contact) * self.weight)
+        b = R.feet_acceleration + self.kp * (R.feet_position - T.p_feet) + self.kd * (R.feet_velocity - T.v_feet)
+        return T.J_feet, b - T.dJv_feet, w
+
 
 class ContactForceTask(Task):
     """Stance forces follow the reference forces (template or OCP)."""
@@ -108,6 +136,11 @@ class ContactForceTask(Task):
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
         self.b[:] = ref.forces_n.reshape(-1)
+
+    def symbolic(self, T, R):
+        import casadi as ca
+
+        return None, R.forces, ca.DM(self.w)
 
 
 class PostureTask(Task):
@@ -135,6 +168,12 @@ class PostureTask(Task):
         if ref.joint_accelerations is not None:
             self.b += ref.joint_accelerations
 
+    def symbolic(self, T, R):
+        """Absent feed-forwards are zeros in ``R``; no posture target turns the weight off."""
+        qj, vj = T.q[T.q.shape[0] - (T.nv - self.n_root_v) :], T.v[self.n_root_v :]
+        b = self.kp * (R.joint_positions - qj) - self.kd * vj + self.kd * R.joint_velocities + R.joint_accelerations
+        return None, b, R.posture_on * self.weight * ca_ones(b.shape[0])
+
 
 class RegularisationTask(Task):
     """Small weights on every variable (scaled to their magnitudes) so the QP is strictly convex."""
@@ -147,6 +186,11 @@ class RegularisationTask(Task):
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
         pass
+
+    def symbolic(self, T, R):
+        import casadi as ca
+
+        return None, ca.DM.zeros(self.layout.n), ca.DM(self.w)
 
 
 class StanceFootTask(Task):
@@ -161,3 +205,19 @@ class StanceFootTask(Task):
         self.w[:] = np.repeat(np.where(ref.contact, self.weight, 0.0), 3)
         self.A[:] = terms.J_feet.reshape(-1, self.layout.nv)
         self.b[:] = (-terms.dJv_feet - self.kd * terms.v_feet).reshape(-1)
+
+    def symbolic(self, T, R):
+        return T.J_feet, -T.dJv_feet - self.kd * T.v_feet, ca_repeat3(R.contact * self.weight)
+
+
+def ca_repeat3(x):
+    """Each entry of the column ``x`` three times (per-foot weights to per-component weights)."""
+    import casadi as ca
+
+    return ca.vec(ca.repmat(x.T, 3, 1))
+
+
+def ca_ones(n: int):
+    import casadi as ca
+
+    return ca.DM.ones(n)
