@@ -2,8 +2,10 @@
 
 * :func:`template_guess` -- trunk path and forces from the reference stride; stance feet under the hip
   at mid-stance, swing feet on a smooth arc to the next foothold; joints by damped least-squares
-  inverse kinematics (Pinocchio); velocities and accelerations by differences along the integrator;
-  actuator commands by least squares on the dynamics.
+  inverse kinematics (Pinocchio); velocities and accelerations by differences along the integrator
+  (so the integrator, stance and periodicity constraints hold exactly); actuator commands and stance
+  forces per node by a small QP on the dynamics inside the friction pyramid and the actuator limits
+  (strictly inside, by a margin).
 * :func:`naive_guess` -- the standing pose at every node, zero velocities, forces and commands.
 * :func:`neighbour_guess` -- a solved gait (another speed) resampled by stride phase, its x stretched
   to the new stride; velocities, accelerations and commands recomputed as in the template guess.
@@ -129,9 +131,10 @@ def _runs(col: np.ndarray) -> list[tuple[int, int]]:
     return sorted(runs)
 
 
-def complete_guess(problem, q: np.ndarray, forces: np.ndarray) -> np.ndarray:
-    """Scaled vector from configurations ``q`` (N+1, nq) and forces (N, feet, 3): velocities,
-    accelerations along the integrator, commands by least squares on the dynamics."""
+def complete_guess(problem, q: np.ndarray, forces: np.ndarray, margin: float = 0.02) -> np.ndarray:
+    """Scaled vector from configurations ``q`` (N+1, nq) and forces (N, feet, 3): velocities and
+    accelerations along the integrator, then per node a small QP (:func:`_node_commands`) for the
+    commands and the stance forces on the dynamics."""
     import pinocchio as pin
 
     robot, n, dt = problem.robot, problem.N, problem.dt
@@ -141,65 +144,135 @@ def complete_guess(problem, q: np.ndarray, forces: np.ndarray) -> np.ndarray:
         v[k + 1] = pin.difference(model, q[k], q[k + 1]) / dt
     v[0] = v[n]
     a = (v[1:] - v[:-1]) / dt
-    f = np.where(problem.contact[:, :, None], forces, 0.0)
+    f_ref = np.where(problem.contact[:, :, None], forces, 0.0)
     if not problem.lateral_forces:
-        f[:, :, 1] = 0.0
+        f_ref[:, :, 1] = 0.0
     u = np.zeros((n, problem.nu))
-    ulo, uhi = problem.act.force_bounds()
-    u_scale = 1.0 / np.maximum(np.abs(ulo), np.abs(uhi))
-    mg = 1.0 / (problem.mass_kg * problem.gravity)
-    force_weight = 1e-4
+    f = np.zeros_like(f_ref)
+    limits = _CommandLimits(problem)
     data = model.createData()
-    frames = [model.getFrameId(x) for x in robot.feet]
     for k in range(n):
-        tau = pin.rnea(model, data, q[k], v[k], a[k])
-        pin.computeJointJacobians(model, data, q[k])
-        pin.updateFramePlacements(model, data)
-        for i, fid in enumerate(frames):
-            tau -= pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3].T @ f[k, i]
-        B = robot.actuation_matrix(q[k], data)
-        # least squares on [B, J_stance^T] [u; df] = tau - J^T f: forces stay near the reference
-        cols, idx = [B / u_scale], []
-        for i, fid in enumerate(frames):
-            if problem.contact[k, i]:
-                jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-                comps = [0, 1, 2] if problem.lateral_forces else [0, 2]
-                cols.append(jac[comps].T / mg)
-                idx.extend((i, c) for c in comps)
-        M = np.hstack(cols)
-        reg = np.sqrt(force_weight) * np.eye(M.shape[1])
-        reg[: problem.nu, : problem.nu] *= 0.1
-        sol = np.linalg.lstsq(np.vstack([M, reg]), np.concatenate([tau, np.zeros(M.shape[1])]), rcond=None)[0]
-        u[k] = np.clip(sol[: problem.nu] / u_scale, ulo, uhi)
-        for j, (i, c) in enumerate(idx):
-            f[k, i, c] += sol[problem.nu + j] / mg
-        f[k, :, 2] = np.maximum(f[k, :, 2], 0.0)
+        u[k], f[k] = _node_commands(problem, limits, data, q[k], v[k], a[k], f_ref[k], problem.contact[k], margin)
     return problem.pack(q, v, a, u, f)
 
 
-def template_guess(problem) -> np.ndarray:
+class _CommandLimits:
+    """The actuator constraints that are affine in the commands at a given state: force bounds and
+    the actuation kind's path constraints (the force-velocity envelope of cylinders), ``lo <= g0 + G u <= hi``."""
+
+    def __init__(self, problem) -> None:
+        import casadi as ca
+
+        q, v, u = ca.SX.sym("q", problem.nq), ca.SX.sym("v", problem.nv), ca.SX.sym("u", problem.nu)
+        rows = [p for p in problem.act.path_constraints(q, v, u) if ca.depends_on(p.expr, u)]
+        self.lower_u, self.upper_u = problem.act.force_bounds()
+        self.function = None
+        if rows:
+            g = ca.vertcat(*[p.expr for p in rows])
+            self.lower = np.concatenate([p.lower for p in rows])
+            self.upper = np.concatenate([p.upper for p in rows])
+            self.function = ca.Function(
+                "affine", [q, v], [ca.substitute(g, u, ca.DM.zeros(problem.nu)), ca.jacobian(g, u)]
+            )
+
+    def rows(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(G, lo - g0, hi - g0)`` at the state (empty when the kind has no such constraint)."""
+        if self.function is None:
+            return np.zeros((0, len(self.lower_u))), np.zeros(0), np.zeros(0)
+        g0, jac = (np.array(x) for x in self.function(q, v))
+        g0 = g0.ravel()
+        return jac, self.lower - g0, self.upper - g0
+
+
+def _node_commands(problem, limits, data, q, v, a, f_ref, stance, margin):
+    """Commands ``u`` and forces ``f`` (feet x 3) of one node: the least-squares dynamics residual
+    ``rnea - B u - sum J^T f`` (in m g) plus a small pull of the forces to the reference, subject to the
+    friction pyramid, the actuator force bounds and the affine path constraints, all shrunk by
+    ``margin`` so the guess is strictly inside them (ProxSuite, dense: a few tens of unknowns)."""
+    import pinocchio as pin
+    import proxsuite
+
+    robot, model = problem.robot, problem.robot.model
+    nu = problem.nu
+    mg = problem.mass_kg * problem.gravity
+    u_scale = np.maximum(np.abs(limits.lower_u), np.abs(limits.upper_u))
+    comps = [0, 1, 2] if problem.lateral_forces else [0, 2]
+    mu = problem.mu / np.sqrt(2.0) if problem.lateral_forces else problem.mu
+    tau = pin.rnea(model, data, q, v, a).copy()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    cols, idx = [robot.actuation_matrix(q, data) * u_scale / mg], []
+    for i, foot in enumerate(robot.feet):
+        if stance[i]:
+            jac = pin.getFrameJacobian(model, data, model.getFrameId(foot), pin.LOCAL_WORLD_ALIGNED)[:3]
+            cols.append(jac[comps].T)
+            idx.extend((i, c) for c in comps)
+    # unknowns z = [u / u_scale, f_stance / (m g)]; residual M z - tau / (m g)
+    M = np.hstack(cols)
+    nz = M.shape[1]
+    force_weight = 1e-4
+    weights = np.concatenate([np.full(nu, 1e-8), np.full(nz - nu, force_weight)])
+    z_ref = np.concatenate([np.zeros(nu), [f_ref[i, c] / mg for i, c in idx]])
+    hessian = M.T @ M + np.diag(weights)
+    gradient = -M.T @ (tau / mg) - weights * z_ref
+    eye = np.eye(nz)
+    G, lo_g, hi_g = limits.rows(q, v)
+    C = [eye[:nu], (G * u_scale) @ eye[:nu]]
+    lo = [limits.lower_u / u_scale * (1 - margin), lo_g + margin]
+    hi = [limits.upper_u / u_scale * (1 - margin), hi_g - margin]
+    feet_cols: dict[int, dict[int, int]] = {}
+    for j, (i, c) in enumerate(idx):
+        feet_cols.setdefault(i, {})[c] = nu + j
+    for cmap in feet_cols.values():
+        for c in comps[:-1]:
+            for sign in (1.0, -1.0):  # mu (1 - margin) f_z -+ f_c >= 0
+                row = np.zeros(nz)
+                row[cmap[2]], row[cmap[c]] = mu * (1 - margin), -sign
+                C.append(row[None])
+                lo.append(np.zeros(1))
+                hi.append(np.full(1, np.inf))
+    big = 1e20
+    lo_all = np.clip(np.concatenate(lo), -big, big)
+    hi_all = np.clip(np.concatenate(hi), -big, big)
+    res = proxsuite.proxqp.dense.solve(hessian, gradient, None, None, np.vstack(C), lo_all, hi_all, eps_abs=1e-10)
+    z = np.asarray(res.x)
+    f = np.zeros((problem.nf, 3))
+    for j, (i, c) in enumerate(idx):
+        f[i, c] = z[nu + j] * mg
+    return z[:nu] * u_scale, f
+
+
+def template_guess(problem, margin: float = 0.02) -> np.ndarray:
     """Initial guess from the reference stride (module docstring)."""
+    import pinocchio as pin
+
     robot, n = problem.robot, problem.N
     body, _ = problem.reference.sample(problem.t)
     feet = _foot_targets(problem)
     q = np.zeros((n + 1, problem.nq))
     prev = robot.q_standing.copy()
-    import pinocchio as pin
-
+    # The reference is the trunk's x, z, pitch (what the cost tracks) of a rigid body whose centre of
+    # mass moves under the reference forces. Put the robot's centre of mass where that body's is: on
+    # the reference less the trunk-to-CoM offset of the standing pose, so the trunk is on the
+    # reference on average and the CoM accelerations are the reference's.
     data = robot.model.createData()
+    trunk0 = np.asarray(problem.trunk_pose(robot.q_standing)).ravel()
+    com0 = pin.centerOfMass(robot.model, data, robot.q_standing)
+    offset = np.array([trunk0[0] - com0[0], trunk0[1] - com0[2]])
     for k in range(n + 1):
-        # the template body is the centre of mass: move the trunk until the robot's CoM is on it
+        target = body[k, :2] - offset
         x, z = body[k, 0], body[k, 1]
         for _ in range(3):
             qk = _root_pose(problem, x, z, body[k, 2], prev)
             qk = _inverse_kinematics(robot, qk, feet[k])
             com = pin.centerOfMass(robot.model, data, qk)
-            x, z = x + body[k, 0] - com[0], z + body[k, 1] - com[2]
+            x, z = x + target[0] - com[0], z + target[1] - com[2]
         prev = qk
         q[k] = qk
     q[n] = q[0]
     q[n, 0] = q[0, 0] + problem.stride_length_m
-    return complete_guess(problem, q, problem.ref_force)
+    q[:, 0] -= q[0, 0]  # x_0 = 0 is a bound of the problem: meet it here, not by clipping one node
+    return complete_guess(problem, q, problem.ref_force, margin)
 
 
 def naive_guess(problem) -> np.ndarray:

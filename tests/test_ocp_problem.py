@@ -73,6 +73,33 @@ def test_problem_is_inspectable_before_solving(load_robot):
     np.testing.assert_allclose(problem.pack(**arrays), x0)
 
 
+def test_template_guess_is_kinematically_exact_and_strictly_inside(load_robot):
+    """The template guess meets the integrator, stance and periodicity constraints and the variable
+    bounds exactly (nothing to clip), leaves no residual in the joint rows of the dynamics (the
+    commands absorb it), and is strictly inside the friction pyramid and the force-velocity envelope
+    (checked with Pinocchio's envelope of the robot, not the OCP's smoothed one)."""
+    robot = load_robot("pantograph", "planar")
+    problem = build_problem(robot, "bound", 3.0, reference="impulse")
+    x0 = warmstart.template_guess(problem)
+    np.testing.assert_array_equal(np.clip(x0, problem.lbw, problem.ubw), x0)
+    res = problem.residuals(x0)
+    for block in ("integrator_q", "integrator_v", "foot_height", "stance_fixed", "periodic_q", "periodic_v"):
+        assert res[block] < 1e-9, block
+    arrays = problem.unpack(x0)
+    q, v, a, u, f = (arrays[k] for k in ("q", "v", "a", "u", "f"))
+    mg = problem.mass_kg * problem.gravity
+    n_root = robot.state_map.n_root_v
+    for k in range(problem.N):
+        r = np.asarray(problem.dynamics_residual(q[k], v[k], a[k], u[k], f[k].ravel())).ravel()
+        assert np.abs(r[n_root:]).max() < 1e-6 * mg, k  # the root rows keep the template's misfit
+        lo, hi = robot.force_bounds(q[k], v[k])
+        assert (u[k] > lo).all() and (u[k] < hi).all(), k
+        stance = problem.contact[k]
+        fz, fx = f[k, stance, 2], f[k, stance, 0]
+        assert (np.abs(fx) < robot.friction * fz).all(), k
+        assert not f[k, ~stance].any()  # swing feet carry nothing
+
+
 def test_template_start_needs_fewer_iterations_than_naive(bound3, load_robot):
     robot = load_robot("pantograph", "planar")
     naive = generate(robot, "bound", 3.0, reference="impulse", start="naive")
