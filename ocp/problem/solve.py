@@ -51,6 +51,16 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 }
 
 
+#: IPOPT options for the template start (a primal guess inside the inequality constraints): bound
+#: multipliers from the barrier (``mu / slack``) instead of 1, and a lower initial barrier. Measured on
+#: the pantograph bound at 3 m/s: 14 -> 12 iterations from the template guess (the exact optimum as a
+#: primal start needs 10 with IPOPT's defaults, 11 with these).
+TEMPLATE_START_OPTIONS = {
+    "bound_mult_init_method": "mu-based",
+    "mu_init": 1e-2,
+}
+
+
 @dataclass
 class SolverSettings:
     """IPOPT settings that matter here (``extra`` goes to IPOPT as is)."""
@@ -65,12 +75,14 @@ class SolverSettings:
 
     @classmethod
     def for_start(cls, start: str, **kwargs) -> SolverSettings:
-        """Settings for a start. A primal start (template, naive, neighbour) keeps IPOPT's adaptive
-        barrier: measured, a low initial barrier does not save iterations without multipliers. A
-        primal-dual start (``"neighbour+multipliers"``) starts the barrier at 1e-6 with small pushes."""
+        """Settings for a start. The naive and neighbour (primal) starts keep IPOPT's defaults; the
+        template start adds :data:`TEMPLATE_START_OPTIONS`; a primal-dual start
+        (``"neighbour+multipliers"``) starts the barrier at 1e-6 with small pushes."""
         settings = cls(**kwargs)
         if start == "neighbour+multipliers":
             settings.extra = {**PRIMAL_DUAL_WARM_START_OPTIONS, **settings.extra}
+        elif start == "template":
+            settings.extra = {**TEMPLATE_START_OPTIONS, **settings.extra}
         return settings
 
     def ipopt_options(self) -> dict:
