@@ -2,11 +2,15 @@
 
 Cases (pantograph, planar root, impulse reference so the numbers do not depend on the template
 engine): bound at 3 m/s from the template start and from the naive start (standing pose, zero
-forces), their iteration ratio; gallop at 3 m/s from the template start; a primal-dual neighbour
+forces), their iteration ratio and objectives; the template start uses its own IPOPT options
+(``ipopt_options``, :data:`ocp.problem.solve.TEMPLATE_START_OPTIONS`), the naive start IPOPT's
+defaults; gallop at 3 m/s from the template start; a primal-dual neighbour
 warm start (bound 3.25 m/s from the solved 3 m/s). ``solve_wall_s`` is IPOPT's run (median over
 repeats); ``problem_build_s`` and ``solver_build_s`` the one-time construction (the IPOPT solver is
 cached per problem structure, so every later speed and repeat skips it); ``first_solve_total_s`` the
-three together for the first solve in a fresh process.
+three together for the first solve in a fresh process. ``guess_s`` builds the initial guess (IK and
+the per-node QPs for the template start), ``guess_plus_solve_s`` adds it to ``solve_wall_s``;
+``guess_objective`` and ``guess_violation`` (largest violation per constraint block, those above 1e-9) describe it.
 """
 
 from __future__ import annotations
@@ -24,14 +28,18 @@ def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
     problem = build_problem(robot, gait, speed, reference="impulse")
     problem_s = time.perf_counter() - t0
     guess = warmstart.template_guess if start == "template" else warmstart.naive_guess
-    walls, iters, builds = [], [], []
+    settings = SolverSettings.for_start(start)
+    walls, iters, builds, guesses = [], [], [], []
     solution = None
     for _ in range(repeats):
+        t1 = time.perf_counter()
         x0 = guess(problem)
-        solution = solve(problem, x0, SolverSettings.for_start(start), start=start)
+        guesses.append(time.perf_counter() - t1)
+        solution = solve(problem, x0, settings, start=start)
         walls.append(solution.wall_s)
         iters.append(solution.iterations)
         builds.append(solution.build_s)
+    residuals = problem.residuals(x0)
     return {
         "gait": gait,
         "speed_m_s": speed,
@@ -43,6 +51,12 @@ def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
         "solver_build_s": round(max(builds), 3),
         "first_solve_total_s": round(problem_s + builds[0] + walls[0], 3),
         "reference": problem.reference.source,
+        "objective": float(f"{solution.objective:.10g}"),
+        "guess_s": round(statistics.median(guesses), 3),
+        "guess_plus_solve_s": round(statistics.median(guesses) + statistics.median(walls), 3),
+        "guess_objective": float(f"{problem.objective(x0):.4g}"),
+        "guess_violation": {k: float(f"{v:.2g}") for k, v in residuals.items() if v > 1e-9},
+        "ipopt_options": dict(settings.extra),
         "solution": solution,
     }
 
@@ -73,6 +87,12 @@ def run(quick: bool = False) -> dict:
         case.pop("solution")
         out[name] = case
     out["template_over_naive_iterations"] = round(bound_t["iterations"] / max(bound_n["iterations"], 1), 3)
+    out["template_over_naive_guess_plus_solve_s"] = round(
+        bound_t["guess_plus_solve_s"] / max(bound_n["guess_plus_solve_s"], 1e-9), 3
+    )
+    out["template_naive_objective_rel_diff"] = float(
+        f"{abs(bound_t['objective'] - bound_n['objective']) / abs(bound_n['objective']):.2g}"
+    )
     out["bound_3.25_from_3_primal_dual"] = {
         "start": near.solution.start,
         "status": near.solution.status,
