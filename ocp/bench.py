@@ -11,6 +11,8 @@ cached per problem structure, so every later speed and repeat skips it); ``first
 three together for the first solve in a fresh process. ``guess_s`` builds the initial guess (IK and
 the per-node QPs for the template start), ``guess_plus_solve_s`` adds it to ``solve_wall_s``;
 ``guess_objective`` and ``guess_violation`` (largest violation per constraint block, those above 1e-9) describe it.
+``bound_3_optimum_as_primal_start_iterations``: IPOPT restarted at the bound's own optimum without
+multipliers, the floor of any primal start (template or naive) under those options.
 """
 
 from __future__ import annotations
@@ -61,6 +63,18 @@ def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
     }
 
 
+def _optimum_as_primal_start(solution) -> dict:
+    """IPOPT's iterations when started at the solved optimum itself without its multipliers, under the
+    template start's options and under IPOPT's defaults: the fewest any primal guess can need."""
+    from ocp.problem import SolverSettings, solve
+
+    out = {}
+    for start in ("template", "naive"):
+        again = solve(solution.problem, solution.x, SolverSettings.for_start(start), start=start)
+        out["template_options" if start == "template" else "ipopt_defaults"] = again.iterations
+    return out
+
+
 def run(quick: bool = False) -> dict:
     import robots
     from ocp import gaitfile
@@ -81,6 +95,7 @@ def run(quick: bool = False) -> dict:
         multipliers=multipliers_of(seed),
     )
     check = gaitfile.check(gaitfile.from_solution(seed), robot)
+    floor = _optimum_as_primal_start(seed)
     out = {}
     for name, case in (("bound_3_template", bound_t), ("bound_3_naive", bound_n), ("gallop_3_template", gallop_t)):
         case = dict(case)
@@ -99,6 +114,7 @@ def run(quick: bool = False) -> dict:
         "iterations": near.solution.iterations,
         "solve_wall_s": round(near.solution.wall_s, 3),
     }
+    out["bound_3_optimum_as_primal_start_iterations"] = floor
     out["bound_3_check"] = {k: float(f"{v:.3g}") for k, v in check.items()}
     out["repeats"] = repeats
     out["targets"] = {
