@@ -236,6 +236,13 @@ def _node_commands(problem, limits, data, q, v, a, f_ref, stance, margin):
     hi_all = np.clip(np.concatenate(hi), -big, big)
     res = proxsuite.proxqp.dense.solve(hessian, gradient, None, None, np.vstack(C), lo_all, hi_all, eps_abs=1e-10)
     z = np.asarray(res.x)
+    if res.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or not np.isfinite(z).all():
+        # no command meets every limit at this state (e.g. a rod faster than its envelope allows):
+        # the unconstrained least squares, clipped to the force bounds, with non-negative f_z
+        z = np.linalg.solve(hessian, -gradient)
+        z[:nu] = np.clip(z[:nu], limits.lower_u / u_scale, limits.upper_u / u_scale)
+        for cmap in feet_cols.values():
+            z[cmap[2]] = max(z[cmap[2]], 0.0)
     f = np.zeros((problem.nf, 3))
     for j, (i, c) in enumerate(idx):
         f[i, c] = z[nu + j] * mg

@@ -100,6 +100,24 @@ def test_template_guess_is_kinematically_exact_and_strictly_inside(load_robot):
         assert not f[k, ~stance].any()  # swing feet carry nothing
 
 
+def test_node_commands_fall_back_when_no_command_meets_the_limits(load_robot):
+    """A node whose rods move far faster than the envelope allows has no admissible command: the
+    guess falls back to clipped least squares (finite, within the force bounds), it does not fail."""
+    robot = load_robot("pantograph", "planar")
+    problem = build_problem(robot, "bound", 3.0, reference="impulse")
+    limits = warmstart._CommandLimits(problem)
+    q, v = robot.q_standing, np.zeros(problem.nv)
+    v[robot.state_map.n_root_v :] = 200.0  # rad/s at every joint: rod speeds far beyond the limit
+    stance = problem.contact[0]
+    f_ref = np.zeros((problem.nf, 3))
+    u, f = warmstart._node_commands(
+        problem, limits, robot.model.createData(), q, v, np.zeros(problem.nv), f_ref, stance, 0.02
+    )
+    assert np.isfinite(u).all() and np.isfinite(f).all()
+    assert (u >= limits.lower_u).all() and (u <= limits.upper_u).all()
+    assert (f[:, 2] >= 0.0).all()
+
+
 def test_template_start_needs_fewer_iterations_than_naive(bound3, load_robot):
     robot = load_robot("pantograph", "planar")
     naive = generate(robot, "bound", 3.0, reference="impulse", start="naive")
