@@ -129,7 +129,11 @@ def _fingerprint(qp) -> str:
     h.update(qp.terms.fingerprint.encode())
     h.update(qp.D.tobytes())
     el = qp.elimination
-    h.update(b"full" if el is None else el.free_forces.tobytes() + el.kept_equalities.tobytes())
+    if el is None:
+        h.update(b"full")
+    else:
+        for arr in (el.free_forces, el.kept_equalities, el.actuation_pattern, el.actuation_constant):
+            h.update(b"-" if arr is None else arr.tobytes())
     for part in [*qp.tasks, "|", *qp.equalities, "|", *qp.inequalities]:
         if isinstance(part, str):
             h.update(part.encode())
@@ -194,7 +198,10 @@ def _eliminate(qp, T, parts):
     f_scale, u_scale = float(qp.D[L.f][0]), float(qp.D[L.u][0])
     Jt = T.J_feet[free.tolist(), nrv:].T  # (nj, n_free)
     rhs = ca.horzcat(T.M[nrv:, :], -f_scale * Jt, T.h[nrv:])
-    X = ca.solve(T.B[nrv:, :], rhs) / u_scale
+    # B_j with its structural zeros (one leg's actuators move one leg's joints) or, for motors, its
+    # constant value: the generated solve is then per leg instead of a dense nj x nj one
+    Bj = el.actuation_constant if el.actuation_constant is not None else T.B[nrv:, :] * ca.DM(el.actuation_pattern)
+    X = ca.solve(Bj, rhs) / u_scale
     Tm = ca.SX.zeros(L.n, nz)
     Tm[: L.nv, : L.nv] = ca.DM.eye(L.nv)
     for k, i in enumerate(free):

@@ -89,6 +89,24 @@ class Elimination:
     free_forces: np.ndarray  # indices into the stacked forces (3 per foot) that are kept
     kept_equalities: np.ndarray  # rows of the full equality system that stay
     nz: int
+    #: (nj, nu) structural pattern of B_j (entries that are ever non-zero), as 0/1 floats
+    actuation_pattern: np.ndarray
+    #: B_j itself when it does not depend on q (joint motors), else None
+    actuation_constant: np.ndarray | None
+
+    @staticmethod
+    def pattern(robot: Robot, samples: int = 3) -> tuple[np.ndarray, np.ndarray | None]:
+        """(structural pattern of B_j over random states, B_j if it is the same at all of them)."""
+        nrv, nr = robot.state_map.n_root_v, robot.state_map.n_root_q
+        rng = np.random.default_rng(0)
+        mats = []
+        for _ in range(samples):
+            q = robot.q_standing.copy()
+            q[nr:] += rng.normal(scale=0.1, size=robot.nq - nr)
+            mats.append(robot.actuation_matrix(q)[nrv:])
+        pattern = (np.max(np.abs(mats), axis=0) > 1e-12).astype(float)
+        constant = mats[0] if all(np.array_equal(mats[0], m) for m in mats[1:]) else None
+        return pattern, constant
 
     @staticmethod
     def possible(robot: Robot) -> bool:
@@ -213,7 +231,7 @@ class WholeBodyQP:
                         dropped += [L.nv + 3 * i + k for i, k in zip(*np.nonzero(fixed), strict=True)]
                     free = np.nonzero(~fixed.reshape(-1))[0]
                     kept = np.setdiff1d(np.arange(self.n_eq), dropped)
-                    self.elimination = Elimination(nrv, free, kept, L.nv + free.size)
+                    self.elimination = Elimination(nrv, free, kept, L.nv + free.size, *Elimination.pattern(robot))
                 self._assembly = compiled_qp.CompiledAssembly(self)
                 self._problem = self._assembly.problem
         self._qp = None
