@@ -14,10 +14,11 @@ Used when the tick terms are the compiled ones and every task and constraint has
 from __future__ import annotations
 
 import hashlib
+import sys
 
 import numpy as np
 
-from wbc.compiled_terms import _FUNCTIONS, _layout, cache_dir, compile_function
+from wbc.compiled_terms import _FUNCTIONS, _layout, cache_dir, compile_function, source_digest
 
 
 class _Namespace:
@@ -127,6 +128,8 @@ def _fingerprint(qp) -> str:
     """Robot terms plus every task's and constraint's parameters (their buffers as built)."""
     h = hashlib.sha256()
     h.update(qp.terms.fingerprint.encode())
+    parts = [*qp.tasks, *qp.equalities, *qp.inequalities]
+    h.update(source_digest(sys.modules[__name__], *{type(p) for p in parts}))
     h.update(qp.D.tobytes())
     el = qp.elimination
     if el is None:

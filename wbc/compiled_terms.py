@@ -21,6 +21,7 @@ import logging
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -42,9 +43,40 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "cursorial"
 
 
+def source_digest(*modules) -> bytes:
+    """Digest of the source files of ``modules`` (module objects or classes): a cached library is
+    rebuilt whenever the code that generates it changes."""
+    import inspect
+
+    h = hashlib.sha256()
+    for path in sorted({inspect.getsourcefile(m) for m in modules}):
+        h.update(Path(path).read_bytes())
+    return h.digest()
+
+
+def _generator_modules():
+    import ocp.dynamics.joints
+    import ocp.dynamics.lie_group
+    import ocp.dynamics.spatial
+    import ocp.dynamics.symbolic_model
+    import ocp.dynamics.tree
+    import ocp.problem.actuation
+
+    return (
+        sys.modules[__name__],
+        ocp.dynamics.joints,
+        ocp.dynamics.lie_group,
+        ocp.dynamics.spatial,
+        ocp.dynamics.symbolic_model,
+        ocp.dynamics.tree,
+        ocp.problem.actuation,
+    )
+
+
 def _fingerprint(robot: Robot) -> str:
     h = hashlib.sha256()
     h.update(BUILDER_VERSION.encode())
+    h.update(source_digest(*_generator_modules()))
     h.update(robot.model.saveToString().encode())
     for part in (robot.feet, (robot.trunk_frame,), robot.hip_frames):
         h.update(repr(tuple(part)).encode())
@@ -106,7 +138,7 @@ def _build_sx(robot: Robot):
 
     feet = robot.feet
     J_feet = [e.frame_jacobian(f, q) for f in feet]
-    world, vel, acc = e._frame_motion(robot.trunk_frame, q, v)
+    world, vel, acc = e.frame_motion(robot.trunk_frame, q, v)
     R = world.rotation
     w = ca.mtimes(R, vel.angular)
     J_trunk = ca.vertcat(e.frame_jacobian(robot.trunk_frame, q), ca.jacobian(w, v))

@@ -220,6 +220,11 @@ class SymbolicModel:
             placement.act_inv_motion(kin.acceleration),
         )
 
+    def frame_motion(self, name: str, q: ca.SX, v: ca.SX) -> tuple[Transform, Motion, Motion]:
+        """(world placement, spatial velocity, spatial acceleration at a = 0), the motions in the
+        frame's local axes (Pinocchio's LOCAL): the angular velocity in world axes is R w."""
+        return self._frame_motion(name, q, v)
+
     def frame_velocity(self, name: str, q: ca.SX, v: ca.SX) -> ca.SX:
         """Velocity of the frame origin in world axes (m/s, 3x1), equal to ``J(q) v``."""
         world, velocity, _ = self._frame_motion(name, q, v)
