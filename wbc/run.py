@@ -71,6 +71,17 @@ def template_mode_config():
     return WbcConfig(trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01)
 
 
+def actuator_force_lag_s(robot) -> float:
+    """The actuators' force time constant (s) in the robot's MuJoCo model: ``dynprm[0]`` of first-order
+    filter actuators (the hydraulic cylinders' force lag), the largest over the actuators; 0 for
+    actuators without force dynamics (motors)."""
+    import mujoco
+
+    m = robot.mj_model
+    lagged = np.isin(m.actuator_dyntype, (mujoco.mjtDyn.mjDYN_FILTER, mujoco.mjtDyn.mjDYN_FILTEREXACT))
+    return float(m.actuator_dynprm[lagged, 0].max()) if lagged.any() else 0.0
+
+
 def gait_mode_config():
     """QP weights for gait mode: the gait's trunk motion and forces are both references.
 
@@ -136,7 +147,11 @@ def build(request: SimRequest):
     template = template_for_robot(request.gait, robot, request.preset)
     if request.reference == "template":
         orbit = periodic_start(template, profile)
-        source = TemplateMode(robot, template, profile.speed, start_memory=orbit.memory if orbit else None)
+        # the force lag plus the control period: a command computed from the state at t acts from t + dt
+        lead = actuator_force_lag_s(robot) + SimConfig().control_dt_s
+        source = TemplateMode(
+            robot, template, profile.speed, start_memory=orbit.memory if orbit else None, force_lead_s=lead
+        )
         config = template_mode_config()
         q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
     else:

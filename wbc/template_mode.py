@@ -7,7 +7,10 @@ feet: a template leg touches down when its first robot foot does; it lifts off w
 axial force is gone while the leg lengthens, or at its maximum length (the template's own lift-off
 conditions). The controller's leg commands become the QP's reference: stance legs give ground forces
 ``F u + (tau / l) n`` shared by their feet, swing legs give foot targets from the desired leg angle
-and length.
+and length. The actuators' force lag (``force_lead_s``) is compensated by evaluating the stance legs'
+spring at the length predicted that far ahead (``l + dl/dt * lead``): a spring force that lags the leg
+length by ``d`` is a negative damper ``k d`` (with 10 kN/m legs and the pantograph's 5 ms cylinders,
+about 4 x 50 N s/m against the legs' 4 x 15 N s/m) and pumps energy into every hop.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from ocp.templates.controller import (
 )
 from robots.conventions import skew
 from robots.robot import Robot
+from wbc import WbcError
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
 
@@ -41,7 +45,10 @@ class TemplateMode(ReferenceSource):
         min_swing_s: float = 0.04,
         min_stance_s: float = 0.02,
         start_memory=None,
+        force_lead_s: float = 0.0,
     ) -> None:
+        if not (math.isfinite(force_lead_s) and force_lead_s >= 0.0):
+            raise WbcError(f"force_lead_s must be a non-negative number of seconds, got {force_lead_s!r}")
         self.robot = robot
         self.model = template_model
         self.controller = TemplateController(template_model)
@@ -71,6 +78,10 @@ class TemplateMode(ReferenceSource):
         self._hip_p = np.zeros((4, 3))
         self._hip_v = np.zeros((4, 3))
         self._prev_targets = np.zeros((4, 3))
+        #: how far ahead (s) the stance legs' spring force is evaluated: the actuators' force lag (a
+        #: spring force that lags the leg length by d acts as a negative damper k d and pumps energy)
+        self.force_lead_s = force_lead_s
+        self._stiffness = [leg.stiffness_n_per_m for leg in template_model.legs]
         # hip pivots in the trunk frame (constant) and the averaging matrix of the virtual legs
         data = robot.model.createData()
         robot.update_kinematics(robot.q_standing, data)
@@ -189,13 +200,17 @@ class TemplateMode(ReferenceSource):
                 ux, uz = -math.sin(phi), math.cos(phi)  # foot -> hip
                 nx, nz = uz, -ux
                 tau_l = cmd.hip_torque_nm / max(lm.length_m, 1e-3)
-                fx = cmd.axial_force_n * ux + tau_l * nx
-                fz = cmd.axial_force_n * uz + tau_l * nz
+                # the spring evaluated at the length the leg will have when the lagging force acts
+                axial = cmd.axial_force_n - self._stiffness[j] * lm.length_rate_m_s * self.force_lead_s
+                fx = axial * ux + tau_l * nx
+                fz = axial * uz + tau_l * nz
                 down = [i for i in group if contact[i]] or group
                 for i in group:
                     ref.contact[i] = i in down and bool(contact[i])
                     if ref.contact[i]:
                         ref.forces_n[i] = (fx / len(down), 0.0, fz / len(down))
+                        # the foot is its own target (the first swing tick's velocity starts from it)
+                        ref.feet_position_m[i] = terms.p_feet[i]
                     else:  # the pair's other foot still landing: aim it at the ground below its hip
                         ref.feet_position_m[i] = (terms.p_feet[i][0], self._hip_p[i][1], r_foot)
             else:
