@@ -35,7 +35,7 @@ _TUNED_GAINS = {
     "slip": Gains(0.05, 0.01, 0.0, 1000.0, 300.0, 0.0, 200.0, 0.0, 20.0, 100.0),
     "dslip": Gains(0.05, 0.03, 0.0, 2000.0, 600.0, 0.0, 200.0, 0.0, 20.0, 150.0),
     "bound": Gains(0.05, 0.005, 0.0, 3000.0, 1000.0, 0.0, 2000.0, 500.0, 0.0, 300.0),
-    "gallop": Gains(0.05, 0.005, 0.0, 3000.0, 1000.0, 0.0, 2000.0, 500.0, 0.0, 300.0),
+    "gallop": Gains(0.1, 0.02, 0.0, 3000.0, 1000.0, 0.0, 2000.0, 500.0, 0.0, 300.0),
 }
 
 PRESET_NOTES = {
@@ -52,12 +52,16 @@ PRESET_NOTES = {
 TUNED_REASONS = {
     "speed_kp": (
         "paper 1.1-4 m (or rad) per m/s asks for a foot offset of metres per m/s of error on a 0.6 m leg "
-        "and saturates the touch-down angle at once; 0.05 m (rad) per m/s is a Raibert-size gain"
+        "and saturates the touch-down angle at once; 0.05 m (rad) per m/s is a Raibert-size gain (gallop: 0.1 rad "
+        "per m/s, see speed_ki)"
     ),
     "speed_ki, speed_kd": (
-        "ki 0.01 (SLIP), 0.03 (D-SLIP), 0.005 (bound, gallop) per stride on the stride-averaged speed "
+        "ki 0.01 (SLIP), 0.03 (D-SLIP), 0.005 (bound) per stride on the stride-averaged speed "
         "error removes the steady error without the period-2 speed oscillation larger values start; "
-        "kd set to 0 (it only amplified the stride-to-stride speed ripple)"
+        "kd set to 0 (it only amplified the stride-to-stride speed ripple). Gallop: kp 0.1 rad per m/s, ki 0.02 "
+        "per stride: the template tracks the paper profile as well (RMS 0.008 m/s instead of 0.010) and the full "
+        "robot, whose neutral angle is biased by what the massless template legs do not have (foot impacts, leg "
+        "inertia), lags the 0.125 m/s^2 ramp by 0.1-0.15 m/s instead of 0.3-0.6 m/s over 12-30 s"
     ),
     "height_kp_n_per_m, height_ki_n_per_m": (
         "a thrust held over the whole stance does net work of only about F^2/k per stance, so centimetres "
