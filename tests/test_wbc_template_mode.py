@@ -73,3 +73,45 @@ def test_negative_lead_is_rejected(load_robot):
     robot = load_robot("pantograph", "planar")
     with pytest.raises(WbcError, match="force_lead_s"):
         TemplateMode(robot, template_for_robot("gallop", robot), lambda t: 0.0, force_lead_s=-1.0)
+
+
+def test_template_mode_qp_realises_the_stance_force_of_a_moving_leg(load_robot):
+    """The trunk runs forward at 2.5 m/s over one stance foot (its joints move with it), the other
+    feet swing along with the trunk, and the reference asks that foot for a forward-and-up force. A
+    posture task fights the stance leg's joint motion and can only be met through the trunk, i.e. the
+    force; template mode's QP must give the reference force (within 2 %)."""
+    from dataclasses import replace
+
+    from wbc.qp import WholeBodyQP
+    from wbc.reference import WbcReference
+    from wbc.run import template_mode_config
+
+    robot = load_robot("pantograph", "planar")
+    q, v = robot.q_standing.copy(), np.zeros(robot.nv)
+    v[0] = 2.5
+    terms = TickTerms(robot).update(q, v)
+    nr = robot.state_map.n_root_v
+    stance = 1  # FR
+    J = terms.J_feet[stance][[0, 2]]
+    cols = [c for c in range(nr, robot.nv) if np.abs(J[:, c]).max() > 1e-9]
+    v[cols] = np.linalg.solve(J[:, cols], -J[:, :nr] @ v[:nr])
+    terms.update(q, v)
+    assert np.abs(terms.v_feet[stance]).max() < 1e-9 and np.abs(v[nr:]).max() > 1.0
+    ref = WbcReference()
+    ref.contact = np.arange(4) == stance
+    ref.forces_n[stance] = (200.0, 0.0, 900.0)
+    ref.feet_position_m[:] = terms.p_feet
+    ref.feet_velocity[:] = terms.v_feet
+    ref.joint_positions = robot.q_standing[robot.state_map.n_root_q :].copy()
+    errors = {}
+    for name, cfg in (
+        ("template", template_mode_config()),
+        ("posture", replace(template_mode_config(), posture_weight=0.01)),
+    ):
+        qp = WholeBodyQP(robot, cfg)
+        qp.update(q, v, ref)
+        sol = qp.solve()
+        assert sol.ok
+        errors[name] = np.linalg.norm(sol.f[stance] - ref.forces_n[stance]) / np.linalg.norm(ref.forces_n[stance])
+    assert errors["posture"] > 0.05, "a posture task must pull on the force (or this proves nothing)"
+    assert errors["template"] < 0.02
