@@ -64,17 +64,11 @@ def parse_sim_profile(text: str):
 
 def template_mode_config():
     """QP weights for template mode: the template's forces drive the trunk; the trunk task only
-    holds what the planar template does not control (lateral position, roll, yaw).
-
-    No posture task: the swing feet and the stance constraints already fix every leg joint, and a
-    stance leg's joints move because the trunk moves over its foot, so a posture task (joint
-    accelerations toward the standing pose, damped by the joint rates) can only be met by changing
-    the trunk's acceleration, i.e. the ground forces: at weight 0.01 it took a third of a galloping
-    stance leg's forward thrust (at 2.5 m/s, 132 of 194 N)."""
+    holds what the planar template does not control (lateral position, roll, yaw)."""
     from wbc.qp import WbcConfig
     from wbc.tasks import TrunkGains
 
-    return WbcConfig(trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.0)
+    return WbcConfig(trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01)
 
 
 def actuator_force_lag_s(robot) -> float:
