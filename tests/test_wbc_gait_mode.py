@@ -51,3 +51,19 @@ def test_gait_mode_bound_tracks_planned_vertical_forces(bound_run):
         # imbalance 0.55 for the front pair); 10 % allows for touch-down ticks where one leads
         imbalance = np.abs(fz[:, pair[0]] - fz[:, pair[1]]).sum() / fz[:, pair].sum()
         assert imbalance < 0.1, (pair, imbalance)
+
+
+def test_gait_table_foot_accelerations_are_the_derivative_of_foot_velocities(load_robot, bound_run):
+    """The swing feed-forward: the tabulated foot accelerations (world, classical) are the time
+    derivative of the tabulated world foot velocities (trunk velocity + foot velocity relative to it):
+    over the swing nodes the finite difference agrees with them to within 15 % RMS (the gait's
+    accelerations are per shooting interval, the difference a chord)."""
+    robot, source, slog, A = bound_run
+    tb = source.tables[0]
+    dt = tb.period_s / tb.N
+    v_world = tb.trunk_v[:, None, :3] + tb.feet_v_rel
+    fd = (v_world[1:] - v_world[:-1]) / dt
+    swing = ~tb.contact  # node k to k + 1 in swing
+    err = (fd - tb.feet_a[:-1])[swing]
+    scale = tb.feet_a[:-1][swing]
+    assert np.sqrt((err**2).mean()) < 0.15 * np.sqrt((scale**2).mean())

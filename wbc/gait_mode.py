@@ -43,6 +43,7 @@ class GaitTable:
         self.feet_rel = np.zeros((N + 1, len(fids), 3))  # feet relative to the trunk, world axes
         self.feet_v_rel = np.zeros((N + 1, len(fids), 3))  # their velocities relative to the trunk's
         self.feet_z = np.zeros((N + 1, len(fids)))  # foot heights above the floor (world)
+        self.feet_a = np.zeros((N + 1, len(fids), 3))  # foot accelerations (world, classical)
         lwa = pin.LOCAL_WORLD_ALIGNED
         for k in range(N + 1):
             kk = min(k, N - 1)
@@ -60,6 +61,7 @@ class GaitTable:
                 self.feet_rel[k, i] = data.oMf[fid].translation - M.translation
                 self.feet_v_rel[k, i] = pin.getFrameVelocity(model, data, fid, lwa).linear - vel.linear
                 self.feet_z[k, i] = data.oMf[fid].translation[2]
+                self.feet_a[k, i] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).linear
         self.forces = np.vstack([gait.f, gait.f[:1]])
         self.contact = gait.contact.astype(bool)
         nr = robot.state_map.n_root_q
@@ -103,6 +105,7 @@ class GaitTable:
             "feet_rel": lerp(self.feet_rel),
             "feet_v_rel": lerp(self.feet_v_rel),
             "feet_z": lerp(self.feet_z),
+            "feet_a": lerp(self.feet_a),
             "forces": lerp(self.forces),
             "joints": lerp(self.joints),
             "joint_v": lerp(self.joint_v),
@@ -232,9 +235,12 @@ class GaitMode(ReferenceSource):
         ref.feet_velocity[:, 2] = s["feet_v_rel"][:, 2] + s["trunk_v"][2]
         # a foot the plan has on the ground that has not touched yet reaches for it (a target on the
         # floor would hold it a hair above, and no touch-down would ever be seen)
+        # the gait's foot accelerations feed forward (without them the PD lags the swing by a/kp, cm)
+        ref.feet_acceleration[:] = s["feet_a"]
         late = s["contact"] & ~ref.contact
         ref.feet_position_m[late, 2] = self.robot.foot_radius_m - self.reach_m
         ref.feet_velocity[late, 2] = -self.reach_speed_m_s
+        ref.feet_acceleration[late] = 0.0
         ref.joint_positions = s["joints"]
         ref.joint_velocities = s["joint_v"]
         ref.joint_accelerations = s["joint_a"]

@@ -77,11 +77,15 @@ def gait_mode_config():
     With one leg pair in stance the planar trunk has three degrees of freedom (x, z, pitch) and the
     pair two: the trunk task cannot meet all three, and pitch errors (which the next flight turns into
     a late or early touch-down) matter more than a transient speed error. Pitch weighs 3, forward
-    speed 0.1 (the phase clock and the force reference carry the speed)."""
+    speed 0.1 (the phase clock and the force reference carry the speed).
+
+    The posture task (the gait's joint angles, rates and accelerations) weighs 0.3: at 1.0 it
+    overrode the trunk and swing tasks (the 3 m/s bound fell at 3.5 s; at 0.5 its speed decayed to
+    zero in 8 s), at 0.1 and below the speed crept up (4.3 m/s after 10 s at 0.1, a fall at 0.03)."""
     from wbc.qp import WbcConfig
     from wbc.tasks import TrunkGains
 
-    return WbcConfig(trunk=TrunkGains(weight=(0.1, 1.0, 1.0, 1.0, 3.0, 1.0)), force_weight=3.0, posture_weight=1.0)
+    return WbcConfig(trunk=TrunkGains(weight=(0.1, 1.0, 1.0, 1.0, 3.0, 1.0)), force_weight=3.0, posture_weight=0.3)
 
 
 def gait_source(robot, reference: str, profile):
