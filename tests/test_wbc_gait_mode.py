@@ -67,3 +67,30 @@ def test_gait_table_foot_accelerations_are_the_derivative_of_foot_velocities(loa
     err = (fd - tb.feet_a[:-1])[swing]
     scale = tb.feet_a[:-1][swing]
     assert np.sqrt((err**2).mean()) < 0.15 * np.sqrt((scale**2).mean())
+
+
+def test_leg_joints_are_the_joints_that_move_each_foot(bound_run):
+    """The posture task's swing scaling acts on a leg's own joints: perturbing a joint of foot i's
+    list moves foot i, perturbing any other joint leaves it in place (finite differences), and on
+    the pantograph the four lists partition the joints."""
+    robot, source, slog, A = bound_run
+    model, data = robot.model, robot.model.createData()
+    nrq, nrv = robot.state_map.n_root_q, robot.state_map.n_root_v
+    assert nrq == nrv  # planar root: joint q and v indices coincide below the root
+    fids = [model.getFrameId(f) for f in robot.feet]
+
+    def feet(q):
+        robot.update_kinematics(q, data)
+        return np.array([data.oMf[f].translation for f in fids])
+
+    q0 = robot.q_standing.copy()
+    p0 = feet(q0)
+    nj = model.nv - nrv
+    for j in range(nj):
+        q = q0.copy()
+        q[nrq + j] += 1e-4
+        moved = np.linalg.norm(feet(q) - p0, axis=1) > 1e-9
+        listed = np.array([j in source._leg_joints[i] for i in range(len(fids))])
+        assert np.array_equal(moved, listed), (j, moved, listed)
+    joints = np.sort(np.concatenate(source._leg_joints))
+    assert np.array_equal(joints, np.arange(nj))

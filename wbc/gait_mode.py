@@ -132,6 +132,7 @@ class GaitMode(ReferenceSource):
         reach_m: float = 0.02,
         reach_speed_m_s: float = 0.3,
         partner_gap_m: float = 0.005,
+        posture_swing_scale: float = 1.0,
     ) -> None:
         import pinocchio as pin
 
@@ -143,6 +144,12 @@ class GaitMode(ReferenceSource):
         self.snap_window = snap_window
         self.reach_m, self.reach_speed_m_s = reach_m, reach_speed_m_s
         self.partner_gap_m = partner_gap_m
+        #: the posture task's weight on a swinging leg's joints, relative to a stance leg's (a swing
+        #: foot's target fixes its joints, and the gait's joint angles disagree with it by the trunk's
+        #: pitch error)
+        self.posture_swing_scale = posture_swing_scale
+        self._leg_joints = self._joints_of_feet(robot)
+        self._joint_scale = np.ones(robot.nv - robot.state_map.n_root_v)
         self.phase = 0.0
         self.t_prev: float | None = None
         self.in_stance = np.zeros(len(robot.feet), dtype=bool)
@@ -233,21 +240,41 @@ class GaitMode(ReferenceSource):
         ref.feet_position_m[:, 2] = s["feet_z"]
         ref.feet_velocity = terms.trunk_velocity[:3] + s["feet_v_rel"]
         ref.feet_velocity[:, 2] = s["feet_v_rel"][:, 2] + s["trunk_v"][2]
-        # a foot the plan has on the ground that has not touched yet reaches for it (a target on the
-        # floor would hold it a hair above, and no touch-down would ever be seen)
         # the gait's foot accelerations feed forward (without them the PD lags the swing by a/kp, cm)
         ref.feet_acceleration[:] = s["feet_a"]
+        # a foot the plan has on the ground that has not touched yet reaches for it (a target on the
+        # floor would hold it a hair above, and no touch-down would ever be seen)
         late = s["contact"] & ~ref.contact
         ref.feet_position_m[late, 2] = self.robot.foot_radius_m - self.reach_m
         ref.feet_velocity[late, 2] = -self.reach_speed_m_s
         ref.feet_acceleration[late] = 0.0
         ref.joint_positions = s["joints"]
+        if self.posture_swing_scale != 1.0:
+            js = self._joint_scale
+            js[:] = 1.0
+            for i in np.flatnonzero(~ref.contact):
+                js[self._leg_joints[i]] = self.posture_swing_scale
+            ref.joint_weight_scale = js
         ref.joint_velocities = s["joint_v"]
         ref.joint_accelerations = s["joint_a"]
         ref.trunk_weight_scale = 1.0 if ref.contact.any() else 0.0
         hips = terms.data.oMf
         self._lengths = [float(np.linalg.norm(terms.p_feet[i] - hips[h].translation)) for i, h in enumerate(self._hips)]
         return ref
+
+    @staticmethod
+    def _joints_of_feet(robot: Robot) -> list[np.ndarray]:
+        """Per foot, the joint velocity indices (below the root) that move it (non-zero Jacobian columns)."""
+        import pinocchio as pin
+
+        model, data = robot.model, robot.model.createData()
+        robot.update_kinematics(robot.q_standing, data)
+        nr = robot.state_map.n_root_v
+        out = []
+        for f in robot.feet:
+            J = pin.getFrameJacobian(model, data, model.getFrameId(f), pin.LOCAL_WORLD_ALIGNED)[:3, nr:]
+            out.append(np.flatnonzero(np.abs(J).max(axis=0) > 1e-12))
+        return out
 
     def touchdown_times(self, foot: int) -> list[float]:
         return [t for t, i, kind in self.events_log if i == foot and kind == "touchdown"]

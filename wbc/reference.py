@@ -35,6 +35,8 @@ class WbcReference:
     #: scales the trunk task this tick (0: off, e.g. in flight, where the trunk can only be steered
     #: by swinging the legs away from their plan)
     trunk_weight_scale: float = 1.0
+    #: per-joint scale of the posture task's weight this tick (None: 1 for every joint)
+    joint_weight_scale: np.ndarray | None = None
 
     def copy(self) -> WbcReference:
         return WbcReference(
@@ -49,4 +51,5 @@ class WbcReference:
             feet_acceleration=self.feet_acceleration.copy(),
             joint_positions=None if self.joint_positions is None else self.joint_positions.copy(),
             trunk_weight_scale=self.trunk_weight_scale,
+            joint_weight_scale=None if self.joint_weight_scale is None else self.joint_weight_scale.copy(),
         )

@@ -105,7 +105,10 @@ def gait_source(robot, reference: str, profile):
     speed = profile.speed if len(tables) > 1 else None
     # a touch-down snaps the clock only when it is within 0.12 stride of the plan's (a foot that lands
     # later than that restarts its stance where it is, instead of rewinding the trunk reference)
-    source = GaitMode(robot, tables, speed, snap_window=0.12)
+    # a swinging leg's joints weigh 0.7 of a stance leg's in the posture task: at full weight the 3 m/s
+    # OCP gallop fell within 3 s; lower, the bound runs faster than its gait (20 s runs: 3.8 m/s at 0.1,
+    # 3.55 at 0.5, 3.32 at 0.7, against 3.0 at 1.0)
+    source = GaitMode(robot, tables, speed, snap_window=0.12, posture_swing_scale=0.7)
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
     return source, first.q[0].copy(), first.v[0].copy()
 

@@ -126,6 +126,8 @@ class PostureTask(Task):
             self.w[:] = 0.0
             return
         self.w[:] = self.weight
+        if ref.joint_weight_scale is not None:
+            self.w *= ref.joint_weight_scale
         nq_root = terms.model.nq - (terms.nv - self.n_root_v)
         qj = terms.q[nq_root:]
         vj = terms.v[self.n_root_v :]
