@@ -88,11 +88,15 @@ def gait_mode_config():
     With one leg pair in stance the planar trunk has three degrees of freedom (x, z, pitch) and the
     pair two: the trunk task cannot meet all three, and pitch errors (which the next flight turns into
     a late or early touch-down) matter more than a transient speed error. Pitch weighs 3, forward
-    speed 0.1 (the phase clock and the force reference carry the speed)."""
+    speed 0.1 (the phase clock and the force reference carry the speed).
+
+    The posture task (the gait's joint angles, rates and accelerations) weighs 0.3: at 1.0 it
+    overrode the trunk and swing tasks (the 3 m/s bound fell at 3.5 s; at 0.5 its speed decayed to
+    zero in 8 s), at 0.1 and below the speed crept up (4.3 m/s after 10 s at 0.1, a fall at 0.03)."""
     from wbc.qp import WbcConfig
     from wbc.tasks import TrunkGains
 
-    return WbcConfig(trunk=TrunkGains(weight=(0.1, 1.0, 1.0, 1.0, 3.0, 1.0)), force_weight=3.0, posture_weight=1.0)
+    return WbcConfig(trunk=TrunkGains(weight=(0.1, 1.0, 1.0, 1.0, 3.0, 1.0)), force_weight=3.0, posture_weight=0.3)
 
 
 def gait_source(robot, reference: str, profile):
@@ -112,7 +116,10 @@ def gait_source(robot, reference: str, profile):
     speed = profile.speed if len(tables) > 1 else None
     # a touch-down snaps the clock only when it is within 0.12 stride of the plan's (a foot that lands
     # later than that restarts its stance where it is, instead of rewinding the trunk reference)
-    source = GaitMode(robot, tables, speed, snap_window=0.12)
+    # a swinging leg's joints weigh 0.7 of a stance leg's in the posture task: at full weight the 3 m/s
+    # OCP gallop fell within 3 s; lower, the bound runs faster than its gait (20 s runs: 3.8 m/s at 0.1,
+    # 3.55 at 0.5, 3.32 at 0.7, against 3.0 at 1.0)
+    source = GaitMode(robot, tables, speed, snap_window=0.12, posture_swing_scale=0.7)
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
     return source, first.q[0].copy(), first.v[0].copy()
 
