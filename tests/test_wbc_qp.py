@@ -144,6 +144,8 @@ def test_compiled_assembly_equals_the_numpy_assembly(load_robot, name, root, sof
         q, v, ref = random_instance(robot, rng)
         if rng.random() < 0.5:
             ref.joint_positions = None  # posture task off
+        elif rng.random() < 0.5:
+            ref.joint_weight_scale = rng.uniform(0.0, 1.0, size=robot.nv - robot.state_map.n_root_v)
         ref.trunk_weight_scale = float(rng.uniform(0.0, 1.0))
         ref.trunk_rotation = pin.rpy.rpyToMatrix(*rng.normal(scale=0.3, size=3))
         fast.update(q, v, ref)

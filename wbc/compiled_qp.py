@@ -46,7 +46,8 @@ class SymbolicTick:
     Terms: arrays of :class:`~wbc.context.TickTerms` as matrices (``J_feet`` stacked to 3 nf x nv,
     per-foot vectors stacked to 3 nf), plus ``q``, ``v``, ``nv``. Reference: ``contact`` (0/1 per
     foot), ``forces``, feet targets stacked to 3 nf, trunk targets, joint targets with zeros for the
-    absent feed-forwards, ``posture_on`` and ``trunk_weight_scale``."""
+    absent feed-forwards (ones for an absent joint weight scale), ``posture_on`` and
+    ``trunk_weight_scale``."""
 
     def __init__(self, robot) -> None:
         import casadi as ca
@@ -83,6 +84,7 @@ class SymbolicTick:
             ("joint_positions", nj),
             ("joint_velocities", nj),
             ("joint_accelerations", nj),
+            ("joint_weight_scale", nj),
             ("posture_on", 1),
             ("trunk_weight_scale", 1),
         ]
@@ -114,6 +116,7 @@ class SymbolicTick:
         out[s["joint_positions"]] = ref.joint_positions if on else 0.0
         out[s["joint_velocities"]] = ref.joint_velocities if ref.joint_velocities is not None else 0.0
         out[s["joint_accelerations"]] = ref.joint_accelerations if ref.joint_accelerations is not None else 0.0
+        out[s["joint_weight_scale"]] = ref.joint_weight_scale if ref.joint_weight_scale is not None else 1.0
         out[s["posture_on"]] = 1.0 if on else 0.0
         out[s["trunk_weight_scale"]] = ref.trunk_weight_scale
 

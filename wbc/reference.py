@@ -50,6 +50,8 @@ class WbcReference:
             feet_velocity=self.feet_velocity.copy(),
             feet_acceleration=self.feet_acceleration.copy(),
             joint_positions=None if self.joint_positions is None else self.joint_positions.copy(),
+            joint_velocities=None if self.joint_velocities is None else self.joint_velocities.copy(),
+            joint_accelerations=None if self.joint_accelerations is None else self.joint_accelerations.copy(),
             trunk_weight_scale=self.trunk_weight_scale,
             joint_weight_scale=None if self.joint_weight_scale is None else self.joint_weight_scale.copy(),
         )

@@ -171,10 +171,11 @@ class PostureTask(Task):
             self.b += ref.joint_accelerations
 
     def symbolic(self, T, R):
-        """Absent feed-forwards are zeros in ``R``; no posture target turns the weight off."""
+        """Absent feed-forwards are zeros in ``R``, an absent weight scale ones; no posture target
+        turns the weight off."""
         qj, vj = T.q[T.q.shape[0] - (T.nv - self.n_root_v) :], T.v[self.n_root_v :]
         b = self.kp * (R.joint_positions - qj) - self.kd * vj + self.kd * R.joint_velocities + R.joint_accelerations
-        return None, b, R.posture_on * self.weight * ca_ones(b.shape[0])
+        return None, b, R.posture_on * self.weight * R.joint_weight_scale
 
 
 class RegularisationTask(Task):
@@ -217,9 +218,3 @@ def ca_repeat3(x):
     import casadi as ca
 
     return ca.vec(ca.repmat(x.T, 3, 1))
-
-
-def ca_ones(n: int):
-    import casadi as ca
-
-    return ca.DM.ones(n)
