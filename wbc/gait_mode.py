@@ -21,6 +21,22 @@ from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
 
+#: the per-node arrays of a :class:`GaitTable` that :meth:`GaitTable.sample` interpolates
+_SAMPLED = (
+    "trunk_p",
+    "trunk_rotvec",
+    "trunk_v",
+    "trunk_a",
+    "feet_rel",
+    "feet_v_rel",
+    "feet_z",
+    "feet_a",
+    "forces",
+    "joints",
+    "joint_v",
+    "joint_a",
+)
+
 
 class GaitTable:
     """Per-node references of one gait on one robot, sampled by stride phase (linear interpolation)."""
@@ -79,6 +95,17 @@ class GaitTable:
                     self.touchdown_phase[i] = k / N
                 if not c[k, i] and c[k - 1, i]:
                     self.liftoff_phase[i] = k / N
+        # every sampled array side by side, so that a sample is one interpolation of one row
+        self._fields = []
+        cols = []
+        r = 0
+        for key in _SAMPLED:
+            arr = getattr(self, key)
+            width = int(np.prod(arr.shape[1:]))
+            self._fields.append((key, slice(r, r + width), arr.shape[1:]))
+            cols.append(arr.reshape(N + 1, width))
+            r += width
+        self._packed = np.hstack(cols)
         #: feet the plan puts down together (same touch-down node), e.g. the left/right feet of a pair
         self.partners = [
             [j for j in range(c.shape[1]) if j != i and np.array_equal(c[:, i], c[:, j]) and c[:, i].any()]
@@ -91,27 +118,15 @@ class GaitTable:
         return k, s - k
 
     def sample(self, phase: float) -> dict:
+        """Every per-node array linearly interpolated at ``phase`` (fresh arrays), plus the contact
+        flags of the node's interval."""
         k, w = self._interp(phase)
-        k1 = k + 1
-
-        def lerp(a):
-            return (1.0 - w) * a[k] + w * a[k1]
-
-        return {
-            "trunk_p": lerp(self.trunk_p),
-            "trunk_rotvec": lerp(self.trunk_rotvec),
-            "trunk_v": lerp(self.trunk_v),
-            "trunk_a": lerp(self.trunk_a),
-            "feet_rel": lerp(self.feet_rel),
-            "feet_v_rel": lerp(self.feet_v_rel),
-            "feet_z": lerp(self.feet_z),
-            "feet_a": lerp(self.feet_a),
-            "forces": lerp(self.forces),
-            "joints": lerp(self.joints),
-            "joint_v": lerp(self.joint_v),
-            "joint_a": lerp(self.joint_a),
-            "contact": self.contact[min(k, self.N - 1)],
-        }
+        P = self._packed
+        row = P[k] * (1.0 - w)
+        row += P[k + 1] * w
+        out = {key: row[sl].reshape(shape) for key, sl, shape in self._fields}
+        out["contact"] = self.contact[min(k, self.N - 1)]
+        return out
 
 
 def blend(a: dict, b: dict, w: float) -> dict:
