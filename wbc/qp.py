@@ -49,6 +49,8 @@ class WbcConfig:
     #: weight per newton of force-reference error, relative to 1 m/s^2 of trunk error: w = c / (m g)
     force_weight: float = 10.0
     posture_weight: float = 0.1
+    #: posture weight on the joints of stance legs (None: ``posture_weight``)
+    posture_stance_weight: float | None = None
     stance_drift_kd: float = 50.0
     stroke_horizon_s: float = 0.02
     regularisation: float = 1e-3
@@ -117,7 +119,9 @@ class WholeBodyQP:
             trunk,
             SwingFootTask(L, cfg.swing_kp, cfg.swing_kd, cfg.swing_weight),
             ContactForceTask(L, cfg.force_weight / weight),
-            PostureTask(L, robot.state_map.n_root_v, weight=cfg.posture_weight),
+            PostureTask(
+                L, robot.state_map.n_root_v, weight=cfg.posture_weight, stance_weight=cfg.posture_stance_weight
+            ),
             RegularisationTask(L, cfg.regularisation / self.D),
         ]
         if cfg.soft_contacts:

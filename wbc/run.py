@@ -64,11 +64,16 @@ def parse_sim_profile(text: str):
 
 def template_mode_config():
     """QP weights for template mode: the template's forces drive the trunk; the trunk task only
-    holds what the planar template does not control (lateral position, roll, yaw)."""
+    holds what the planar template does not control (lateral position, roll, yaw). The posture task
+    only acts on swing legs: on a stance leg its joint damping resists the leg's sweep under the
+    trunk, which the QP can only give by bending the ground forces away from the template's (about
+    100 N of braking per stance at 3 m/s)."""
     from wbc.qp import WbcConfig
     from wbc.tasks import TrunkGains
 
-    return WbcConfig(trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01)
+    return WbcConfig(
+        trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01, posture_stance_weight=0.0
+    )
 
 
 def gait_mode_config():

@@ -115,17 +115,32 @@ class PostureTask(Task):
 
     """Joint accelerations toward a posture (weak; holds joints the other tasks leave free)."""
 
-    def __init__(self, layout: Layout, n_root_v: int, kp: float = 100.0, kd: float = 20.0, weight: float = 0.1):
+    def __init__(
+        self,
+        layout: Layout,
+        n_root_v: int,
+        kp: float = 100.0,
+        kd: float = 20.0,
+        weight: float = 0.1,
+        stance_weight: float | None = None,
+    ):
         nj = layout.nv - n_root_v
         super().__init__(layout, nj, slice(n_root_v, layout.nv))
         self.n_root_v = n_root_v
         self.kp, self.kd, self.weight = kp, kd, weight
+        #: weight on the joints of legs in stance (None: ``weight``). There the foot constraint and
+        #: the trunk motion already fix the joint accelerations, and a posture pull only bends the
+        #: ground forces away from their reference
+        self.stance_weight = weight if stance_weight is None else stance_weight
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
         if ref.joint_positions is None:
             self.w[:] = 0.0
             return
         self.w[:] = self.weight
+        if self.stance_weight != self.weight and ref.contact.any():
+            moves = np.abs(terms.J_feet[ref.contact][:, :, self.n_root_v :]).max(axis=(0, 1)) > 0.0
+            self.w[moves] = self.stance_weight
         nq_root = terms.model.nq - (terms.nv - self.n_root_v)
         qj = terms.q[nq_root:]
         vj = terms.v[self.n_root_v :]
