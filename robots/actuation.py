@@ -43,6 +43,8 @@ class ActuatorLimits:
 
 class JointTorqueActuation:
     kind = "joint_torque"
+    #: time constant of the actuator's force response (s); electric joints: taken as immediate
+    force_lag_s = 0.0
 
     def __init__(self, model, joint_names: tuple[str, ...], torque_limit_n_m: float, velocity_limit_rad_s: float):
         self.names = tuple(joint_names)
@@ -89,6 +91,8 @@ class CylinderActuation:
         trunk_frame: str,
     ):
         self.transmission = CylinderTransmission(model, units, spec, magnification, trunk_frame)
+        #: time constant of the cylinders' first-order force lag (s)
+        self.force_lag_s = float(spec.force_time_constant_s)
         self.names = tuple(u.name for u in units)
         self.nu = len(units)
         t = self.transmission

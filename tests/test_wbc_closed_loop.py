@@ -91,9 +91,10 @@ def test_short_planar_bound_in_template_mode():
     assert len(touchdowns) >= 8
     x = A["q"][:, 0]
     assert np.abs(x - x[0]).max() < 0.5, "set-point 0 m/s: the robot bounds in place"
-    # force tracking in mid-stance (away from impacts and lift-off): within 25 % of the weight
+    # force tracking in mid-stance (away from impacts and lift-off): the delivered (lagged) ground
+    # forces follow the template's within 25 % of the weight
     st = A["qp_contact"] & A["contact"]
-    ref, meas = A["ref_forces_n"][:, :, 2], A["foot_forces"][:, :, 2]
+    ref, meas = A["template_forces_n"][:, :, 2], A["foot_forces"][:, :, 2]
     mid = st & (ref > 0.3 * robot.mass_kg * 9.81 / 2)
     err = np.abs(meas - ref)[mid]
     assert mid.sum() > 100 and np.median(err) < 0.25 * robot.mass_kg * 9.81 / 2

@@ -145,6 +145,9 @@ class WholeBodyController:
             "qp_ok": bool(sol.ok) if sol is not None else False,
             "qp_iterations": int(sol.iterations) if sol is not None else 0,
             "qp_contact": self.last_reference.contact.copy() if self.last_reference is not None else np.zeros(4, bool),
+            "qp_forces_n": sol.f.copy() if sol is not None else np.zeros((len(self.robot.feet), 3)),
+            "strokes_m": self.qp.terms.strokes.copy(),
+            "rod_speed_m_s": self.qp.terms.actuator_rates.copy(),
         }
         extra = getattr(self.source, "tick_info", None)
         if extra is not None:

@@ -8,12 +8,22 @@ axial force is gone while the leg lengthens, or at its maximum length (the templ
 conditions). The controller's leg commands become the QP's reference: stance legs give ground forces
 ``F u + (tau / l) n`` shared by their feet, swing legs give foot targets from the desired leg angle
 and length.
+
+Two corrections make the massless template legs realisable by the robot's legs:
+
+* force lag: the cylinders deliver a force one lag (``actuation.force_lag_s``) late; a lagged spring
+  is a spring with negative damping ``-k T_lag`` that pumps energy into the bounce and the pitch
+  rocking, so the stance springs are commanded at the leg length one lag ahead;
+* swing speed: the template swings a leg in one stance time, which at speed asks the feet for more
+  than the actuators' speed limit (cylinder rods at 2 m/s lose all their force); the swing is
+  lengthened (within the flight) to keep the foot below ``swing_speed_fraction`` of that limit.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -41,14 +51,30 @@ class TemplateMode(ReferenceSource):
         min_swing_s: float = 0.04,
         min_stance_s: float = 0.02,
         start_memory=None,
+        lag_compensation: bool = True,
+        swing_speed_fraction: float | None = 0.5,
     ) -> None:
         self.robot = robot
+        limit = foot_speed_limit(robot)
+        ctl = template_model.control
+        if swing_speed_fraction is not None and limit is not None and ctl.max_swing_foot_speed_m_s is None:
+            # the template's massless legs swing in one stance time; the robot's feet only as fast as
+            # their actuators let them (a fraction of it, the rest is for tracking)
+            control = replace(template_model.control, max_swing_foot_speed_m_s=swing_speed_fraction * limit)
+            template_model = replace(template_model, control=control)
         self.model = template_model
         self.controller = TemplateController(template_model)
         self.speed_setpoint = speed_setpoint
         #: controller memory to start from (a periodic orbit's, times relative to its section)
         self.start_memory = start_memory
         self.min_swing_s, self.min_stance_s = min_swing_s, min_stance_s
+        #: the actuators deliver a force one lag late: the stance legs' springs are commanded at the
+        #: leg length one lag ahead, k (l0 - l - l_dot T_lag), so that the delivered force is the
+        #: template's spring and not a spring with negative damping -k T_lag
+        lag = float(getattr(robot.actuation, "force_lag_s", 0.0)) if lag_compensation else 0.0
+        self._lag_damping = [lag * leg.stiffness_n_per_m for leg in template_model.legs]
+        #: this tick's stance forces as the template asks for them (``ref.forces_n`` adds the lag lead)
+        self.template_forces = np.zeros((len(robot.feet), 3))
         feet = list(robot.feet)
         legs_of = template_model.robot_legs or {}
         order = ("FL", "FR", "HL", "HR")
@@ -173,12 +199,20 @@ class TemplateMode(ReferenceSource):
             "speed_setpoint_m_s": self.speed_setpoint(m.t),
             "com": [m.x, m.z, m.vx, m.vz],
             "ref_forces_n": self.ref.forces_n.copy(),
+            "template_forces_n": self.template_forces.copy(),
+            "cmd_angle_rad": [c.angle_body_rad for c in self.commands] if self.commands else [0.0] * self.n_legs,
+            "cmd_length_m": [c.length_m for c in self.commands] if self.commands else [0.0] * self.n_legs,
+            "cmd_touchdown_angle_rad": (
+                [c.touchdown_angle_world_rad for c in self.commands] if self.commands else [0.0] * self.n_legs
+            ),
+            "template_stance": list(self.in_stance),
         }
 
     # -- commands -> QP reference --
     def _to_reference(self, meas: MeasuredState, terms, contact: np.ndarray) -> WbcReference:
         ref = self.ref
         ref.forces_n[:] = 0.0
+        self.template_forces[:] = 0.0
         self._prev_targets[:] = ref.feet_position_m
         r_foot = self.robot.foot_radius_m
         for j, cmd in enumerate(self.commands):
@@ -189,13 +223,15 @@ class TemplateMode(ReferenceSource):
                 ux, uz = -math.sin(phi), math.cos(phi)  # foot -> hip
                 nx, nz = uz, -ux
                 tau_l = cmd.hip_torque_nm / max(lm.length_m, 1e-3)
+                lead = -self._lag_damping[j] * lm.length_rate_m_s
                 fx = cmd.axial_force_n * ux + tau_l * nx
                 fz = cmd.axial_force_n * uz + tau_l * nz
                 down = [i for i in group if contact[i]] or group
                 for i in group:
                     ref.contact[i] = i in down and bool(contact[i])
                     if ref.contact[i]:
-                        ref.forces_n[i] = (fx / len(down), 0.0, fz / len(down))
+                        self.template_forces[i] = (fx / len(down), 0.0, fz / len(down))
+                        ref.forces_n[i] = ((fx + lead * ux) / len(down), 0.0, (fz + lead * uz) / len(down))
                     else:  # the pair's other foot still landing: aim it at the ground below its hip
                         ref.feet_position_m[i] = (terms.p_feet[i][0], self._hip_p[i][1], r_foot)
             else:
@@ -214,6 +250,19 @@ class TemplateMode(ReferenceSource):
             ref.feet_velocity[:] = self._hip_v
         self._t_prev = meas.t
         return ref
+
+
+def foot_speed_limit(robot: Robot) -> float | None:
+    """Largest foot speed relative to the hip (m/s) the actuators allow along one axis: cylinders
+    move the foot ``n`` times as fast as their rods; joint motors about their speed limit times the
+    leg length. None when the robot states no speed limit."""
+    act = robot.actuation
+    lim = act.limits
+    if lim.rod_speed_max_m_s is not None and hasattr(act, "transmission"):
+        return float(np.min(lim.rod_speed_max_m_s)) * float(act.transmission.n)
+    if lim.velocity_max is not None:
+        return float(np.min(lim.velocity_max)) * float(robot.leg_rest_length_m)
+    return None
 
 
 def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> tuple[np.ndarray, np.ndarray]:

@@ -46,13 +46,16 @@ Laws (Section 3 of the paper; signs derived from the physics under the conventio
   ``2 pi sqrt(m/k)``, the full period, which is twice the stance of a spring-mass), then the last stance.
 * swing: ``a = a_keep + (a_td - a_keep)(3 s^2 - 2 s^3)``, ``s = T_tr / T_sw``,
   ``T_sw = min(T_s, swing_fraction * last air time)`` (the paper's ``T_sw = T_s``, bounded so a short
-  flight still lands at the target angle); length: retract by ``Delta l`` over the first ``T_f``, hold,
-  re-extend over ``T_f`` ending at ``extend_fraction * last air time`` (the paper ends at ``T_s + 2 T_f``,
-  the bound's air time).
+  flight still lands at the target angle), lengthened up to ``swing_fraction * air`` when the peak foot
+  speed ``1.5 |a_td - a_keep| l0 / T_sw`` would exceed ``max_swing_foot_speed_m_s``; length: retract
+  by ``Delta l`` over the first ``T_f``, hold, re-extend over ``T_f`` ending at ``extend_fraction * last
+  air time`` (the paper ends at ``T_s + 2 T_f``, the bound's air time).
 * integral terms advance once per stance of their group (speed), once per stride (height, at the
   first group's touch-down; pitch, at its lift-off); the speed integral integrates the error of the
   stride-averaged speed (distance between two touch-downs of the group over their time), so the mean
-  speed, not only the flight speed, reaches ``v_d``.
+  speed, not only the flight speed, reaches ``v_d``; ``max_speed_integral`` (None in the paper) bounds
+  the integral's share of the correction (anti-windup: a robot that cannot reach ``v_d`` does not put
+  its feet ever further back).
 
 Events: ``touchdown`` (the foot reaches the ground with the leg compressing), ``liftoff`` (axial
 force back to zero, or the leg at its maximum length), ``bottom`` (deepest compression: leg length
@@ -243,6 +246,7 @@ class TemplateController:
         self._speed_gains = (gn.speed_kp, gn.speed_ki, gn.speed_kd)
         self._pitch_gains = (gn.pitch_kp, gn.pitch_ki, gn.pitch_kd)
         self._foot_offset = ctl.speed_law == "foot_offset"
+        self._swing_speed = ctl.max_swing_foot_speed_m_s
         self._hip_torque = ctl.pitch_mode == "hip_torque"
         self._decompression = ctl.thrust_phase == "decompression"
         self._servo = not self._hip_torque and (ctl.hip_pitch_kp_nm_per_rad or ctl.hip_pitch_kd_nm_s_per_rad) != 0
@@ -400,6 +404,9 @@ class TemplateController:
                 g.ts = max(t - g.t_td, 0.02)
                 e_v = (g.v_avg if math.isfinite(g.v_avg) else meas.vx) - self.speed_setpoint_m_s
                 g.sum_v += e_v
+                ki, cap = gains.speed_ki, ctl.max_speed_integral
+                if cap is not None and ki > 0.0:
+                    g.sum_v = min(max(g.sum_v, -cap / ki), cap / ki)
                 g.e_v_prev = e_v
                 tau_err = meas.pitch - ctl.pitch_setpoint_rad
                 g.sum_tau += tau_err
@@ -533,9 +540,12 @@ class TemplateController:
                     continue
                 ttr = t - t_lo
                 air = lm.air_last
-                tsw = ctl.swing_fraction * air
-                if g.ts < tsw:
-                    tsw = g.ts
+                tsw_max = ctl.swing_fraction * air
+                tsw = g.ts if g.ts < tsw_max else tsw_max
+                if self._swing_speed is not None:
+                    t_speed = 1.5 * abs(a_td - lm.a_keep) * l0 / self._swing_speed
+                    if t_speed > tsw:
+                        tsw = t_speed if t_speed < tsw_max else tsw_max
                 s = ttr / tsw
                 if s >= 1.0:
                     c.angle_body_rad = a_td

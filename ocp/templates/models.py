@@ -69,6 +69,11 @@ TUNED_REASONS = {
         "and the 0-5 damping lets the pitch ring); bound/gallop differential thrust: 2000 N/rad and "
         "500 N/rad per stride (0.2-0.5 N/rad cannot move a 6 kg m^2 body)"
     ),
+    "max_speed_integral": (
+        "bound only: the speed integral's share of the foot offset is held within 8 cm (anti-windup; the "
+        "paper has none). The template never reaches it; on the full robot, whose speed saturates below "
+        "the set-point, it keeps the feet from landing ever further behind the hips"
+    ),
     "thrust_ff_n": (
         "F_cc 100/150/300/300 N instead of 140/300/500/500 N: the feed-forward only has to cover the leg "
         "dampers' loss, the integral supplies the rest"
@@ -148,7 +153,7 @@ def _dslip(g: Gains, thrust: str) -> TemplateModel:
     )
 
 
-def _bound(g: Gains, thrust: str) -> TemplateModel:
+def _bound(g: Gains, thrust: str, speed_integral: float | None = None) -> TemplateModel:
     return TemplateModel(
         name="bound",
         body=_body(75.0, 6.0),
@@ -167,6 +172,7 @@ def _bound(g: Gains, thrust: str) -> TemplateModel:
             pitch_mode="differential_thrust",
             apex_height_m=0.64,
             thrust_phase=thrust,
+            max_speed_integral=speed_integral,
         ),
         robot_legs={"front": ("FL", "FR"), "hind": ("HL", "HR")},
         initial_pitch_rad=0.05,
@@ -213,6 +219,10 @@ _BUILDERS = {"slip": _slip, "dslip": _dslip, "bound": _bound, "gallop": _gallop}
 _GAINS = {"paper": _PAPER_GAINS, "tuned": _TUNED_GAINS}
 #: the paper applies its thrust over the stance; the tuned preset only after the deepest compression
 _THRUST_PHASE = {"paper": "stance", "tuned": "stance"}
+#: further preset data per (template, preset). The tuned bound bounds its speed integral to 8 cm of
+#: foot offset: on the full robot the bound's speed saturates near 4.3 m/s (cylinder rod speed) and an
+#: unbounded integral then lands the feet behind the hips until the bound collapses
+_EXTRA: dict[tuple[str, str], dict] = {("bound", "tuned"): {"speed_integral": 0.08}}
 
 
 def build(name: str, preset: str = "tuned") -> TemplateModel:
@@ -221,7 +231,8 @@ def build(name: str, preset: str = "tuned") -> TemplateModel:
         raise OcpError(choices_message("template", name, TEMPLATES))
     if preset not in _GAINS:
         raise OcpError(choices_message("preset", preset, PRESETS))
-    model = _BUILDERS[name](_GAINS[preset][name], _THRUST_PHASE[preset])
+    extra = _EXTRA.get((name, preset), {})
+    model = _BUILDERS[name](_GAINS[preset][name], _THRUST_PHASE[preset], **extra)
     return replace(model, preset=preset)
 
 

@@ -144,6 +144,14 @@ class ControlParams:
     max_touchdown_angle_rad: float = 0.75
     #: swing angle reaches its target after min(T_s, swing_fraction * last air time)
     swing_fraction: float = 0.8
+    #: largest mean-to-peak foot speed of the swing (m/s, relative to the hip; None: no limit): the
+    #: swing then lasts at least ``1.5 |a_td - a_keep| l0 / max_swing_foot_speed_m_s`` (the peak
+    #: speed of the smooth-step angle profile), never beyond ``swing_fraction * last air time``.
+    #: Massless template legs need no limit; a robot's legs do (actuator speed limits)
+    max_swing_foot_speed_m_s: float | None = None
+    #: anti-windup of the speed integral: ``|ki sum(v - v_d)|`` held below this many metres of foot
+    #: offset (``foot_offset`` law) or radians (``neutral_angle``); None: unbounded (the paper)
+    max_speed_integral: float | None = None
     #: leg fully re-extended at extend_fraction * last air time
     extend_fraction: float = 0.75
     #: stance hip-torque pitch servo added to differential thrust (tuned quadruped presets; the
@@ -165,6 +173,10 @@ class ControlParams:
         if self.pitch_mode not in PITCH_MODES:
             raise OcpError(choices_message("pitch mode", self.pitch_mode, PITCH_MODES))
         _positive("apex_height_m", self.apex_height_m)
+        if self.max_swing_foot_speed_m_s is not None:
+            _positive("max_swing_foot_speed_m_s", self.max_swing_foot_speed_m_s)
+        if self.max_speed_integral is not None:
+            _positive("max_speed_integral", self.max_speed_integral)
         if self.thrust_phase not in THRUST_PHASES:
             raise OcpError(choices_message("thrust phase", self.thrust_phase, THRUST_PHASES))
 

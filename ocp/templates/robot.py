@@ -101,6 +101,8 @@ def scale_template(model, mass_kg: float, rest_length_m: float):
     pitch kd, ``differential_thrust``                           N s/rad       1      1/2
     pitch kp/ki, ``hip_torque``; ``hip_pitch_kp_nm_per_rad``    N m/rad       1      1
     pitch kd, ``hip_torque``; ``hip_pitch_kd_nm_s_per_rad``     N m s/rad     1      3/2
+    ``max_swing_foot_speed_m_s``                                m/s           0      1/2
+    ``max_speed_integral`` (as its speed law's kp)              m or rad      0      1 or 0
     ==========================================================  ============  =====  =====
 
     The integral and difference gains (ki, kd of the speed and height loops, ki of pitch) act per
@@ -164,6 +166,14 @@ def scale_template(model, mass_kg: float, rest_length_m: float):
         hip_pitch_kp_nm_per_rad=ctl.hip_pitch_kp_nm_per_rad * f("torque_pitch_kp"),
         hip_pitch_kd_nm_s_per_rad=ctl.hip_pitch_kd_nm_s_per_rad * f("torque_pitch_kd"),
         max_thrust_n=ctl.max_thrust_n * f("force"),
+        max_swing_foot_speed_m_s=(
+            None if ctl.max_swing_foot_speed_m_s is None else ctl.max_swing_foot_speed_m_s * f("speed")
+        ),
+        max_speed_integral=(
+            None
+            if ctl.max_speed_integral is None
+            else ctl.max_speed_integral * (f("length") if ctl.speed_law == "foot_offset" else 1.0)
+        ),
         min_thrust_n=ctl.min_thrust_n * f("force"),
     )
     body = replace(

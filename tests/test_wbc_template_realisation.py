@@ -1,0 +1,110 @@
+"""How template mode realises massless template legs on a robot with real legs and actuators."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ocp.templates.controller import LIFTOFF, LegMeasurement, MeasuredState, PhaseEvent, TemplateController
+from robots.hydraulics import lag_step
+
+
+@pytest.fixture(scope="module")
+def bound_mode(load_robot):
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import TemplateMode
+
+    robot = load_robot("pantograph", "planar")
+    template = template_for_robot("bound", robot, "tuned")
+    return robot, TemplateMode(robot, template, lambda t: 0.0)
+
+
+def test_lag_compensated_spring_is_delivered_through_the_force_lag(bound_mode):
+    """A stance leg compressing and extending like a spring-mass: the cylinders' first-order lag
+    delivers the command late. Commanding the spring one lag ahead (template mode's compensation)
+    delivers the template's spring; the raw command delivers a spring with negative damping, whose
+    work over the stance is positive (it pumps energy into the bounce)."""
+    robot, mode = bound_mode
+    tau = robot.actuation.force_lag_s
+    assert tau > 0.0
+    leg = mode.model.legs[0]
+    k, c_lag = leg.stiffness_n_per_m, mode._lag_damping[0]
+    assert c_lag == pytest.approx(k * tau)
+    dt, ts, amp = 2.5e-4, 0.08, 0.04
+    t = np.arange(0.0, ts, dt)
+    w = math.pi / ts
+    dl = -amp * np.sin(w * t)  # l - l0 (compression)
+    rate = -amp * w * np.cos(w * t)
+    want = -k * dl
+    delivered = {}
+    for name, cmd in (("raw", want), ("compensated", want - c_lag * rate)):
+        f = np.zeros_like(t)
+        for i in range(1, t.size):
+            f[i] = lag_step(f[i - 1], cmd[i - 1], dt, tau)
+        delivered[name] = f
+    err = {n: np.abs(f - want)[t > 3 * tau].max() for n, f in delivered.items()}
+    assert err["compensated"] < 0.25 * err["raw"], err
+    # work of the delivered force on the leg over the stance (the ideal spring does none)
+    work = {n: float(np.sum(f * rate) * dt) for n, f in delivered.items()}
+    assert work["raw"] > 0.5 * abs(work["compensated"]) and work["raw"] > 1.0, work
+
+
+def _swing_angles(model, t_lo=1.0, steps=400):
+    ctl = TemplateController(model)
+    legs = [LegMeasurement(contact=True, length_m=0.6, angle_body_rad=-0.35) for _ in model.legs]
+    meas = MeasuredState(t_lo - 0.08, 0.0, 0.64, 0.0, 4.0, 0.0, 0.0, legs=legs)
+    ctl.reset(meas)  # an 80 ms stance ends at t_lo
+    meas.t = t_lo
+    for lm in legs:
+        lm.contact = False
+    ctl.update(meas, [PhaseEvent(t_lo, 0, LIFTOFF), PhaseEvent(t_lo, 1, LIFTOFF)], 4.0)
+    out = []
+    air = ctl.mem.legs[0].air_last
+    for k in range(steps):
+        meas.t = t_lo + k * 1e-3
+        cmds = ctl.update(meas, [], 4.0)
+        out.append(cmds[0].angle_body_rad)
+    a_td = cmds[0].touchdown_angle_world_rad + meas.pitch
+    return np.array(out), a_td, air, ctl.mem.groups[0].ts
+
+
+def test_swing_speed_limit_lengthens_the_swing_within_the_flight(load_robot):
+    """With a foot-speed limit the swing angle's rate stays within it (l0 times the angle rate),
+    and the swing still ends at the touch-down angle, by ``swing_fraction`` of the air time."""
+    from ocp.templates.robot import template_for_robot
+
+    robot = load_robot("pantograph", "planar")
+    free = template_for_robot("bound", robot, "tuned")
+    limit = 3.0
+    slow = replace(free, control=replace(free.control, max_swing_foot_speed_m_s=limit))
+    a_free, a_td, air, ts = _swing_angles(free)
+    a_slow, a_td2, _, _ = _swing_angles(slow)
+    assert a_td == pytest.approx(a_td2)
+    l0 = free.legs[0].rest_length_m
+    peak_free = np.abs(np.diff(a_free)).max() / 1e-3 * l0
+    peak_slow = np.abs(np.diff(a_slow)).max() / 1e-3 * l0
+    assert peak_free > limit  # the template's own swing (one stance time) is faster than the limit
+    assert peak_slow <= limit * 1.01
+    t_end = free.control.swing_fraction * air
+    assert 1.5 * abs(a_td - (-0.35)) * l0 / limit < t_end  # the limit is reachable within the flight
+    assert a_slow[int(t_end / 1e-3) + 1] == pytest.approx(a_td, abs=1e-9)
+    assert a_free[int(ts / 1e-3) + 1] == pytest.approx(a_td, abs=1e-9)
+
+
+def test_posture_leaves_stance_legs_to_the_contact_and_forces(load_robot):
+    from wbc.context import TickTerms
+    from wbc.layout import Layout
+    from wbc.reference import WbcReference
+    from wbc.tasks import PostureTask
+
+    robot = load_robot("pantograph", "planar")
+    terms = TickTerms(robot).update(robot.q_standing, np.zeros(robot.nv))
+    nr = robot.state_map.n_root_v
+    task = PostureTask(Layout(robot.nv, 4, robot.nu), nr, weight=0.1, stance_weight=0.0)
+    ref = WbcReference(contact=np.array([True, True, False, False]))
+    ref.joint_positions = robot.q_standing[robot.state_map.n_root_q :].copy()
+    task.update(terms, ref)
+    J = terms.J_feet[:, :, nr:]
+    front = np.abs(J[:2]).max(axis=(0, 1)) > 0
+    assert front.sum() == 4 and np.all(task.w[front] == 0.0) and np.all(task.w[~front] == 0.1)
