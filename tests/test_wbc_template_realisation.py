@@ -108,3 +108,33 @@ def test_posture_leaves_stance_legs_to_the_contact_and_forces(load_robot):
     J = terms.J_feet[:, :, nr:]
     front = np.abs(J[:2]).max(axis=(0, 1)) > 0
     assert front.sum() == 4 and np.all(task.w[front] == 0.0) and np.all(task.w[~front] == 0.1)
+
+
+def test_flying_start_puts_the_legs_where_the_orbit_controller_commands_them(load_robot):
+    """A flying start from the template's periodic orbit: the trunk at the section state, each foot
+    at the commanded length and world angle from its hip (a front pair about to land at its
+    touch-down angle), and the centre of mass at the section height."""
+    import pinocchio as pin
+
+    from ocp.templates.periodic import find_orbit
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import flying_start
+
+    robot = load_robot("pantograph", "planar")
+    template = template_for_robot("bound", robot, "tuned")
+    orbit = find_orbit(template, 3.0)
+    q, v = flying_start(robot, template, 3.0, orbit)
+    z0, pitch0, vx0, _ = (float(c) for c in orbit.section_state)
+    ctl = TemplateController(template)
+    ctl.restore(orbit.memory)
+    legs = [LegMeasurement() for _ in template.legs]
+    cmds = ctl.update(MeasuredState(0.0, 0.0, z0, pitch0, vx0, 0.0, 0.0, legs=legs), [], 3.0)
+    model, data = robot.model, robot.model.createData()
+    com = pin.centerOfMass(model, data, q)
+    assert q[2] == pytest.approx(pitch0) and com[2] == pytest.approx(z0 + robot.foot_radius_m, abs=1e-9)
+    pin.framesForwardKinematics(model, data, q)
+    for i, (foot, hip) in enumerate(zip(robot.feet, robot.hip_frames, strict=True)):
+        d = data.oMf[model.getFrameId(foot)].translation - data.oMf[model.getFrameId(hip)].translation
+        c = cmds[0 if i < 2 else 1]
+        assert math.hypot(d[0], d[2]) == pytest.approx(c.length_m, abs=1e-5)
+        assert math.atan2(d[0], -d[2]) == pytest.approx(c.angle_body_rad - pitch0, abs=1e-5)

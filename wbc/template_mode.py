@@ -267,9 +267,10 @@ def foot_speed_limit(robot: Robot) -> float | None:
 
 def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> tuple[np.ndarray, np.ndarray]:
     """The templates' start on the full robot: an apex (the template's ground is the foot-sphere
-    centre plane, one foot radius above the floor) with legs in the standing pose. Without ``orbit``
-    the apex is level at the height set-point with forward speed ``speed_m_s`` (the templates' start
-    from rest); with a periodic ``orbit`` it is the orbit's Poincare-section state."""
+    centre plane, one foot radius above the floor). Without ``orbit`` the apex is level at the
+    height set-point with forward speed ``speed_m_s`` and the legs in the standing pose (the
+    templates' start from rest); with a periodic ``orbit`` it is the orbit's Poincare-section state
+    with the legs where the orbit's controller commands them there."""
     import pinocchio as pin
 
     from ocp.templates.scenario import initial_state
@@ -281,6 +282,10 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
     model, data = robot.model, robot.model.createData()
     q = robot.q_standing.copy()
     v = np.zeros(robot.nv)
+    if orbit is not None and getattr(orbit, "memory", None) is not None:
+        # legs where the orbit's controller has them at the section (the front legs about to land at
+        # their touch-down angle), not in the standing pose: a flying start lands within a few ticks
+        q = _legs_at_start_commands(robot, template_model, orbit, speed_m_s, pitch0, z0, vx0, w0)
     if robot.root == "planar":
         q[2] = pitch0
         com = pin.centerOfMass(model, data, q)
@@ -296,3 +301,47 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
         v[0:3] = R.T @ np.array([vx0, 0.0, vz0])  # local frame
         v[4] = w0
     return q, v
+
+
+def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitch, z, vx, pitch_rate) -> np.ndarray:
+    """``robot.q_standing`` with the trunk at ``pitch`` and each leg's joints solved (damped
+    Gauss-Newton on the foot positions) so that its foot is where the template controller, restored
+    from the orbit's memory, commands it at the section: ``hip + l (sin phi, -cos phi)`` in the
+    sagittal plane, ``phi`` the commanded world leg angle, ``l`` the commanded length."""
+    import pinocchio as pin
+
+    ctl = TemplateController(template_model)
+    ctl.restore(orbit.memory, t_ref=0.0)
+    meas = MeasuredState(0.0, 0.0, z, pitch, vx, 0.0, pitch_rate, legs=[LegMeasurement() for _ in template_model.legs])
+    cmds = ctl.update(meas, [], speed_m_s)
+    model, data = robot.model, robot.model.createData()
+    q = robot.q_standing.copy()
+    sm = robot.state_map
+    if robot.root == "planar":
+        q[2] = pitch
+    else:
+        q[3:7] = [0.0, math.sin(pitch / 2), 0.0, math.cos(pitch / 2)]
+    order = ("FL", "FR", "HL", "HR")
+    legs_of = template_model.robot_legs or {}
+    foot_ids = [model.getFrameId(f) for f in robot.feet]
+    hip_ids = [model.getFrameId(h) for h in robot.hip_frames]
+    pin.framesForwardKinematics(model, data, q)
+    target = np.array([data.oMf[f].translation for f in foot_ids])
+    for j, leg in enumerate(template_model.legs):
+        phi = cmds[j].angle_body_rad - pitch
+        for name in legs_of.get(leg.name, ()):
+            i = order.index(name)
+            hip = data.oMf[hip_ids[i]].translation
+            target[i] = hip + cmds[j].length_m * np.array([math.sin(phi), 0.0, -math.cos(phi)])
+    nq0, nv0 = sm.n_root_q, sm.n_root_v
+    lo, hi = model.lowerPositionLimit[nq0:], model.upperPositionLimit[nq0:]
+    for _ in range(30):
+        pin.computeJointJacobians(model, data, q)
+        pin.framesForwardKinematics(model, data, q)
+        err = np.concatenate([target[i] - data.oMf[f].translation for i, f in enumerate(foot_ids)])
+        if np.abs(err).max() < 1e-6:
+            break
+        J = np.concatenate([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3, nv0:] for f in foot_ids])
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(J.shape[0]), err)
+        q[nq0:] = np.clip(q[nq0:] + dq, lo, hi)
+    return q
