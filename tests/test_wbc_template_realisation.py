@@ -138,3 +138,38 @@ def test_flying_start_puts_the_legs_where_the_orbit_controller_commands_them(loa
         c = cmds[0 if i < 2 else 1]
         assert math.hypot(d[0], d[2]) == pytest.approx(c.length_m, abs=1e-5)
         assert math.atan2(d[0], -d[2]) == pytest.approx(c.angle_body_rad - pitch0, abs=1e-5)
+
+
+def test_speed_integral_anti_windup_bounds_the_foot_offset():
+    """A bound that cannot reach its set-point (the body does not advance): without a bound the
+    integral's share of the foot offset grows every stride; the tuned bound's ``max_speed_integral``
+    holds it at the bound, so the touch-down angle settles."""
+    from ocp.templates.controller import TOUCHDOWN
+    from ocp.templates.models import build
+
+    tuned = build("bound", "tuned")
+    cap = tuned.control.max_speed_integral
+    assert cap is not None
+    unbounded = replace(tuned, control=replace(tuned.control, max_speed_integral=None))
+    ki = tuned.control.gains.speed_ki
+    share = {}
+    for name, model in (("tuned", tuned), ("unbounded", unbounded)):
+        ctl = TemplateController(model)
+        legs = [LegMeasurement(contact=False, length_m=0.6) for _ in model.legs]
+        meas = MeasuredState(0.0, 0.0, 0.64, 0.0, 1.0, 0.0, 0.0, legs=legs)
+        ctl.reset(meas)
+        t, angles = 0.0, []
+        for _ in range(60):  # strides of 0.3 s in which the body stays at x = 0 (set-point 5 m/s)
+            for leg in (0, 1):
+                t += 0.075
+                meas.t = t
+                ctl.update(meas, [PhaseEvent(t, leg, TOUCHDOWN)], 5.0)
+                t += 0.075
+                meas.t = t
+                cmds = ctl.update(meas, [PhaseEvent(t, leg, LIFTOFF)], 5.0)
+            angles.append(cmds[0].touchdown_angle_world_rad)
+        share[name] = ki * ctl.mem.groups[0].sum_v
+        if name == "tuned":
+            assert angles[-1] == pytest.approx(angles[-10])
+    assert share["tuned"] == pytest.approx(-cap)
+    assert share["unbounded"] < -3 * cap
