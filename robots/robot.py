@@ -120,6 +120,20 @@ class Robot:
         pin.framesForwardKinematics(self.model, data, q)
         return np.array([data.oMf[self.model.getFrameId(f)].translation for f in self.feet])
 
+    def foot_joint_mask(self) -> np.ndarray:
+        """(feet, joints) bool: joint j (velocity index below the root) moves foot i, from the
+        structurally non-zero columns of the foot Jacobians at the standing pose."""
+        import pinocchio as pin
+
+        data = self.model.createData()
+        self.update_kinematics(self.q_standing, data)
+        nr = self.state_map.n_root_v
+        rows = []
+        for f in self.feet:
+            J = pin.getFrameJacobian(self.model, data, self.model.getFrameId(f), pin.LOCAL_WORLD_ALIGNED)[:3, nr:]
+            rows.append(np.abs(J).max(axis=0) > 1e-12)
+        return np.array(rows)
+
     # -- conventions --
     def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.state_map.to_mujoco(q, v)

@@ -152,3 +152,14 @@ def test_cylinder_force_torque_maps_invert(load_robot):
     J = t.stroke_jacobian(robot.model, robot.data)
     F = rng.uniform(-5000, 9000, size=robot.nu)
     assert np.allclose(t.forces(J, t.torques(J, F)), F, rtol=1e-9, atol=1e-6)
+
+
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_mujoco_force_lag_is_the_actuation_models(load_robot, name, root):
+    """One parameter source: the first-order force lag MuJoCo simulates (``dynprm[0]`` of filter
+    actuators) is the one the controllers compensate (``robot.actuation.force_lag_s``)."""
+    robot = load_robot(name, root)
+    m = robot.mj_model
+    lagged = np.isin(m.actuator_dyntype, (mujoco.mjtDyn.mjDYN_FILTER, mujoco.mjtDyn.mjDYN_FILTEREXACT))
+    simulated = float(m.actuator_dynprm[lagged, 0].max()) if lagged.any() else 0.0
+    assert simulated == pytest.approx(robot.actuation.force_lag_s, abs=1e-12)

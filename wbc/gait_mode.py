@@ -163,7 +163,7 @@ class GaitMode(ReferenceSource):
         #: foot's target fixes its joints, and the gait's joint angles disagree with it by the trunk's
         #: pitch error)
         self.posture_swing_scale = posture_swing_scale
-        self._leg_joints = self._joints_of_feet(robot)
+        self._leg_joints = [np.flatnonzero(row) for row in robot.foot_joint_mask()]
         self._joint_scale = np.ones(robot.nv - robot.state_map.n_root_v)
         self.phase = 0.0
         self.t_prev: float | None = None
@@ -275,20 +275,6 @@ class GaitMode(ReferenceSource):
         ref.trunk_weight_scale = 1.0 if ref.contact.any() else 0.0
         self._lengths = np.linalg.norm(terms.p_feet - terms.p_hips, axis=1).tolist()
         return ref
-
-    @staticmethod
-    def _joints_of_feet(robot: Robot) -> list[np.ndarray]:
-        """Per foot, the joint velocity indices (below the root) that move it (non-zero Jacobian columns)."""
-        import pinocchio as pin
-
-        model, data = robot.model, robot.model.createData()
-        robot.update_kinematics(robot.q_standing, data)
-        nr = robot.state_map.n_root_v
-        out = []
-        for f in robot.feet:
-            J = pin.getFrameJacobian(model, data, model.getFrameId(f), pin.LOCAL_WORLD_ALIGNED)[:3, nr:]
-            out.append(np.flatnonzero(np.abs(J).max(axis=0) > 1e-12))
-        return out
 
     def touchdown_times(self, foot: int) -> list[float]:
         return [t for t, i, kind in self.events_log if i == foot and kind == "touchdown"]

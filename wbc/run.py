@@ -64,22 +64,16 @@ def parse_sim_profile(text: str):
 
 def template_mode_config():
     """QP weights for template mode: the template's forces drive the trunk; the trunk task only
-    holds what the planar template does not control (lateral position, roll, yaw)."""
+    holds what the planar template does not control (lateral position, roll, yaw). The posture task
+    only acts on swing legs: on a stance leg its joint damping resists the leg's sweep under the
+    trunk, which the QP can only give by bending the ground forces away from the template's (about
+    100 N of braking per stance at 3 m/s)."""
     from wbc.qp import WbcConfig
     from wbc.tasks import TrunkGains
 
-    return WbcConfig(trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01)
-
-
-def actuator_force_lag_s(robot) -> float:
-    """The actuators' force time constant (s) in the robot's MuJoCo model: ``dynprm[0]`` of first-order
-    filter actuators (the hydraulic cylinders' force lag), the largest over the actuators; 0 for
-    actuators without force dynamics (motors)."""
-    import mujoco
-
-    m = robot.mj_model
-    lagged = np.isin(m.actuator_dyntype, (mujoco.mjtDyn.mjDYN_FILTER, mujoco.mjtDyn.mjDYN_FILTEREXACT))
-    return float(m.actuator_dynprm[lagged, 0].max()) if lagged.any() else 0.0
+    return WbcConfig(
+        trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01, posture_stance_weight=0.0
+    )
 
 
 def gait_mode_config():
@@ -154,11 +148,7 @@ def build(request: SimRequest):
     template = template_for_robot(request.gait, robot, request.preset)
     if request.reference == "template":
         orbit = periodic_start(template, profile)
-        # the force lag plus the control period: a command computed from the state at t acts from t + dt
-        lead = actuator_force_lag_s(robot) + SimConfig().control_dt_s
-        source = TemplateMode(
-            robot, template, profile.speed, start_memory=orbit.memory if orbit else None, force_lead_s=lead
-        )
+        source = TemplateMode(robot, template, profile.speed, start_memory=orbit.memory if orbit else None)
         config = template_mode_config()
         q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
     else:

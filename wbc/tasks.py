@@ -148,17 +148,35 @@ class PostureTask(Task):
 
     """Joint accelerations toward a posture (weak; holds joints the other tasks leave free)."""
 
-    def __init__(self, layout: Layout, n_root_v: int, kp: float = 100.0, kd: float = 20.0, weight: float = 0.1):
+    def __init__(
+        self,
+        layout: Layout,
+        n_root_v: int,
+        kp: float = 100.0,
+        kd: float = 20.0,
+        weight: float = 0.1,
+        stance_weight: float | None = None,
+        foot_joints: np.ndarray | None = None,
+    ):
         nj = layout.nv - n_root_v
         super().__init__(layout, nj, slice(n_root_v, layout.nv))
         self.n_root_v = n_root_v
         self.kp, self.kd, self.weight = kp, kd, weight
+        #: weight on the joints of legs in stance (None: ``weight``). There the foot constraint and
+        #: the trunk motion already fix the joint accelerations, and a posture pull only bends the
+        #: ground forces away from their reference
+        self.stance_weight = weight if stance_weight is None else stance_weight
+        #: (feet, joints) bool, which joints move which foot (:meth:`robots.robot.Robot.foot_joint_mask`);
+        #: needed when ``stance_weight`` differs from ``weight``
+        self.foot_joints = np.zeros((layout.nf, nj), dtype=bool) if foot_joints is None else foot_joints
 
     def update(self, terms: TickTerms, ref: WbcReference) -> None:
         if ref.joint_positions is None:
             self.w[:] = 0.0
             return
         self.w[:] = self.weight
+        if self.stance_weight != self.weight and ref.contact.any():
+            self.w[self.foot_joints[ref.contact].any(axis=0)] = self.stance_weight
         if ref.joint_weight_scale is not None:
             self.w *= ref.joint_weight_scale
         nq_root = terms.model.nq - (terms.nv - self.n_root_v)
@@ -175,7 +193,12 @@ class PostureTask(Task):
         turns the weight off."""
         qj, vj = T.q[T.q.shape[0] - (T.nv - self.n_root_v) :], T.v[self.n_root_v :]
         b = self.kp * (R.joint_positions - qj) - self.kd * vj + self.kd * R.joint_velocities + R.joint_accelerations
-        return None, b, R.posture_on * self.weight * R.joint_weight_scale
+        import casadi as ca
+
+        # 1 on a joint that moves a stance foot: min(1, sum over feet of contact_i * moves_ij)
+        on_stance = ca.fmin(1.0, ca.mtimes(ca.DM(self.foot_joints.T.astype(float)), R.contact))
+        w = self.weight + (self.stance_weight - self.weight) * on_stance
+        return None, b, R.posture_on * w * R.joint_weight_scale
 
 
 class RegularisationTask(Task):

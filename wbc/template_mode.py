@@ -7,16 +7,23 @@ feet: a template leg touches down when its first robot foot does; it lifts off w
 axial force is gone while the leg lengthens, or at its maximum length (the template's own lift-off
 conditions). The controller's leg commands become the QP's reference: stance legs give ground forces
 ``F u + (tau / l) n`` shared by their feet, swing legs give foot targets from the desired leg angle
-and length. The actuators' force lag (``force_lead_s``) is compensated by evaluating the stance legs'
-spring at the length predicted that far ahead (``l + dl/dt * lead``): a spring force that lags the leg
-length by ``d`` is a negative damper ``k d`` (with 10 kN/m legs and the pantograph's 5 ms cylinders,
-about 4 x 50 N s/m against the legs' 4 x 15 N s/m) and pumps energy into every hop.
+and length.
+
+Two corrections make the massless template legs realisable by the robot's legs:
+
+* force lag: the cylinders deliver a force one lag (``actuation.force_lag_s``) late; a lagged spring
+  is a spring with negative damping ``-k T_lag`` that pumps energy into the bounce and the pitch
+  rocking, so the stance springs are commanded at the leg length one lag ahead;
+* swing speed: the template swings a leg in one stance time, which at speed asks the feet for more
+  than the actuators' speed limit (cylinder rods at 2 m/s lose all their force); the swing is
+  lengthened (within the flight) to keep the foot below ``swing_speed_fraction`` of that limit.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -31,7 +38,6 @@ from ocp.templates.controller import (
 )
 from robots.conventions import skew
 from robots.robot import Robot
-from wbc import WbcError
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
 
@@ -45,17 +51,30 @@ class TemplateMode(ReferenceSource):
         min_swing_s: float = 0.04,
         min_stance_s: float = 0.02,
         start_memory=None,
-        force_lead_s: float = 0.0,
+        lag_compensation: bool = True,
+        swing_speed_fraction: float | None = 0.5,
     ) -> None:
-        if not (math.isfinite(force_lead_s) and force_lead_s >= 0.0):
-            raise WbcError(f"force_lead_s must be a non-negative number of seconds, got {force_lead_s!r}")
         self.robot = robot
+        limit = foot_speed_limit(robot)
+        ctl = template_model.control
+        if swing_speed_fraction is not None and limit is not None and ctl.max_swing_foot_speed_m_s is None:
+            # the template's massless legs swing in one stance time; the robot's feet only as fast as
+            # their actuators let them (a fraction of it, the rest is for tracking)
+            control = replace(template_model.control, max_swing_foot_speed_m_s=swing_speed_fraction * limit)
+            template_model = replace(template_model, control=control)
         self.model = template_model
         self.controller = TemplateController(template_model)
         self.speed_setpoint = speed_setpoint
         #: controller memory to start from (a periodic orbit's, times relative to its section)
         self.start_memory = start_memory
         self.min_swing_s, self.min_stance_s = min_swing_s, min_stance_s
+        #: the actuators deliver a force one lag late: the stance legs' springs are commanded at the
+        #: leg length one lag ahead, k (l0 - l - l_dot T_lag), so that the delivered force is the
+        #: template's spring and not a spring with negative damping -k T_lag
+        lag = float(getattr(robot.actuation, "force_lag_s", 0.0)) if lag_compensation else 0.0
+        self._lag_damping = [lag * leg.stiffness_n_per_m for leg in template_model.legs]
+        #: this tick's stance forces as the template asks for them (``ref.forces_n`` adds the lag lead)
+        self.template_forces = np.zeros((len(robot.feet), 3))
         feet = list(robot.feet)
         legs_of = template_model.robot_legs or {}
         order = ("FL", "FR", "HL", "HR")
@@ -80,8 +99,6 @@ class TemplateMode(ReferenceSource):
         self._prev_targets = np.zeros((4, 3))
         #: how far ahead (s) the stance legs' spring force is evaluated: the actuators' force lag (a
         #: spring force that lags the leg length by d acts as a negative damper k d and pumps energy)
-        self.force_lead_s = force_lead_s
-        self._stiffness = [leg.stiffness_n_per_m for leg in template_model.legs]
         # hip pivots in the trunk frame (constant) and the averaging matrix of the virtual legs
         data = robot.model.createData()
         robot.update_kinematics(robot.q_standing, data)
@@ -183,12 +200,20 @@ class TemplateMode(ReferenceSource):
             "speed_setpoint_m_s": self.speed_setpoint(m.t),
             "com": [m.x, m.z, m.vx, m.vz],
             "ref_forces_n": self.ref.forces_n.copy(),
+            "template_forces_n": self.template_forces.copy(),
+            "cmd_angle_rad": [c.angle_body_rad for c in self.commands] if self.commands else [0.0] * self.n_legs,
+            "cmd_length_m": [c.length_m for c in self.commands] if self.commands else [0.0] * self.n_legs,
+            "cmd_touchdown_angle_rad": (
+                [c.touchdown_angle_world_rad for c in self.commands] if self.commands else [0.0] * self.n_legs
+            ),
+            "template_stance": list(self.in_stance),
         }
 
     # -- commands -> QP reference --
     def _to_reference(self, meas: MeasuredState, terms, contact: np.ndarray) -> WbcReference:
         ref = self.ref
         ref.forces_n[:] = 0.0
+        self.template_forces[:] = 0.0
         self._prev_targets[:] = ref.feet_position_m
         r_foot = self.robot.foot_radius_m
         for j, cmd in enumerate(self.commands):
@@ -199,15 +224,15 @@ class TemplateMode(ReferenceSource):
                 ux, uz = -math.sin(phi), math.cos(phi)  # foot -> hip
                 nx, nz = uz, -ux
                 tau_l = cmd.hip_torque_nm / max(lm.length_m, 1e-3)
-                # the spring evaluated at the length the leg will have when the lagging force acts
-                axial = cmd.axial_force_n - self._stiffness[j] * lm.length_rate_m_s * self.force_lead_s
-                fx = axial * ux + tau_l * nx
-                fz = axial * uz + tau_l * nz
+                lead = -self._lag_damping[j] * lm.length_rate_m_s
+                fx = cmd.axial_force_n * ux + tau_l * nx
+                fz = cmd.axial_force_n * uz + tau_l * nz
                 down = [i for i in group if contact[i]] or group
                 for i in group:
                     ref.contact[i] = i in down and bool(contact[i])
                     if ref.contact[i]:
-                        ref.forces_n[i] = (fx / len(down), 0.0, fz / len(down))
+                        self.template_forces[i] = (fx / len(down), 0.0, fz / len(down))
+                        ref.forces_n[i] = ((fx + lead * ux) / len(down), 0.0, (fz + lead * uz) / len(down))
                         # the foot is its own target (the first swing tick's velocity starts from it)
                         ref.feet_position_m[i] = terms.p_feet[i]
                     else:  # the pair's other foot still landing: aim it at the ground below its hip
@@ -230,11 +255,25 @@ class TemplateMode(ReferenceSource):
         return ref
 
 
+def foot_speed_limit(robot: Robot) -> float | None:
+    """Largest foot speed relative to the hip (m/s) the actuators allow along one axis: cylinders
+    move the foot ``n`` times as fast as their rods; joint motors about their speed limit times the
+    leg length. None when the robot states no speed limit."""
+    act = robot.actuation
+    lim = act.limits
+    if lim.rod_speed_max_m_s is not None and hasattr(act, "transmission"):
+        return float(np.min(lim.rod_speed_max_m_s)) * float(act.transmission.n)
+    if lim.velocity_max is not None:
+        return float(np.min(lim.velocity_max)) * float(robot.leg_rest_length_m)
+    return None
+
+
 def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> tuple[np.ndarray, np.ndarray]:
     """The templates' start on the full robot: an apex (the template's ground is the foot-sphere
-    centre plane, one foot radius above the floor) with legs in the standing pose. Without ``orbit``
-    the apex is level at the height set-point with forward speed ``speed_m_s`` (the templates' start
-    from rest); with a periodic ``orbit`` it is the orbit's Poincare-section state."""
+    centre plane, one foot radius above the floor). Without ``orbit`` the apex is level at the
+    height set-point with forward speed ``speed_m_s`` and the legs in the standing pose (the
+    templates' start from rest); with a periodic ``orbit`` it is the orbit's Poincare-section state
+    with the legs where the orbit's controller commands them there."""
     import pinocchio as pin
 
     from ocp.templates.scenario import initial_state
@@ -246,6 +285,10 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
     model, data = robot.model, robot.model.createData()
     q = robot.q_standing.copy()
     v = np.zeros(robot.nv)
+    if orbit is not None and getattr(orbit, "memory", None) is not None:
+        # legs where the orbit's controller has them at the section (the front legs about to land at
+        # their touch-down angle), not in the standing pose: a flying start lands within a few ticks
+        q = _legs_at_start_commands(robot, template_model, orbit, speed_m_s, pitch0, z0, vx0, w0)
     if robot.root == "planar":
         q[2] = pitch0
         com = pin.centerOfMass(model, data, q)
@@ -261,3 +304,47 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
         v[0:3] = R.T @ np.array([vx0, 0.0, vz0])  # local frame
         v[4] = w0
     return q, v
+
+
+def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitch, z, vx, pitch_rate) -> np.ndarray:
+    """``robot.q_standing`` with the trunk at ``pitch`` and each leg's joints solved (damped
+    Gauss-Newton on the foot positions) so that its foot is where the template controller, restored
+    from the orbit's memory, commands it at the section: ``hip + l (sin phi, -cos phi)`` in the
+    sagittal plane, ``phi`` the commanded world leg angle, ``l`` the commanded length."""
+    import pinocchio as pin
+
+    ctl = TemplateController(template_model)
+    ctl.restore(orbit.memory, t_ref=0.0)
+    meas = MeasuredState(0.0, 0.0, z, pitch, vx, 0.0, pitch_rate, legs=[LegMeasurement() for _ in template_model.legs])
+    cmds = ctl.update(meas, [], speed_m_s)
+    model, data = robot.model, robot.model.createData()
+    q = robot.q_standing.copy()
+    sm = robot.state_map
+    if robot.root == "planar":
+        q[2] = pitch
+    else:
+        q[3:7] = [0.0, math.sin(pitch / 2), 0.0, math.cos(pitch / 2)]
+    order = ("FL", "FR", "HL", "HR")
+    legs_of = template_model.robot_legs or {}
+    foot_ids = [model.getFrameId(f) for f in robot.feet]
+    hip_ids = [model.getFrameId(h) for h in robot.hip_frames]
+    pin.framesForwardKinematics(model, data, q)
+    target = np.array([data.oMf[f].translation for f in foot_ids])
+    for j, leg in enumerate(template_model.legs):
+        phi = cmds[j].angle_body_rad - pitch
+        for name in legs_of.get(leg.name, ()):
+            i = order.index(name)
+            hip = data.oMf[hip_ids[i]].translation
+            target[i] = hip + cmds[j].length_m * np.array([math.sin(phi), 0.0, -math.cos(phi)])
+    nq0, nv0 = sm.n_root_q, sm.n_root_v
+    lo, hi = model.lowerPositionLimit[nq0:], model.upperPositionLimit[nq0:]
+    for _ in range(30):
+        pin.computeJointJacobians(model, data, q)
+        pin.framesForwardKinematics(model, data, q)
+        err = np.concatenate([target[i] - data.oMf[f].translation for i, f in enumerate(foot_ids)])
+        if np.abs(err).max() < 1e-6:
+            break
+        J = np.concatenate([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3, nv0:] for f in foot_ids])
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(J.shape[0]), err)
+        q[nq0:] = np.clip(q[nq0:] + dq, lo, hi)
+    return q

@@ -1,0 +1,176 @@
+"""How template mode realises massless template legs on a robot with real legs and actuators."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ocp.templates.controller import LIFTOFF, LegMeasurement, MeasuredState, PhaseEvent, TemplateController
+from robots.hydraulics import lag_step
+
+
+@pytest.fixture(scope="module")
+def bound_mode(load_robot):
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import TemplateMode
+
+    robot = load_robot("pantograph", "planar")
+    template = template_for_robot("bound", robot, "tuned")
+    return robot, TemplateMode(robot, template, lambda t: 0.0)
+
+
+def test_lag_compensated_spring_is_delivered_through_the_force_lag(bound_mode):
+    """A stance leg compressing and extending like a spring-mass: the cylinders' first-order lag
+    delivers the command late. Commanding the spring one lag ahead (template mode's compensation)
+    delivers the template's spring; the raw command delivers a spring with negative damping, whose
+    work over the stance is positive (it pumps energy into the bounce)."""
+    robot, mode = bound_mode
+    tau = robot.actuation.force_lag_s
+    assert tau > 0.0
+    leg = mode.model.legs[0]
+    k, c_lag = leg.stiffness_n_per_m, mode._lag_damping[0]
+    assert c_lag == pytest.approx(k * tau)
+    dt, ts, amp = 2.5e-4, 0.08, 0.04
+    t = np.arange(0.0, ts, dt)
+    w = math.pi / ts
+    dl = -amp * np.sin(w * t)  # l - l0 (compression)
+    rate = -amp * w * np.cos(w * t)
+    want = -k * dl
+    delivered = {}
+    for name, cmd in (("raw", want), ("compensated", want - c_lag * rate)):
+        f = np.zeros_like(t)
+        for i in range(1, t.size):
+            f[i] = lag_step(f[i - 1], cmd[i - 1], dt, tau)
+        delivered[name] = f
+    err = {n: np.abs(f - want)[t > 3 * tau].max() for n, f in delivered.items()}
+    assert err["compensated"] < 0.25 * err["raw"], err
+    # work of the delivered force on the leg over the stance (the ideal spring does none)
+    work = {n: float(np.sum(f * rate) * dt) for n, f in delivered.items()}
+    assert work["raw"] > 0.5 * abs(work["compensated"]) and work["raw"] > 1.0, work
+
+
+def _swing_angles(model, t_lo=1.0, steps=400):
+    ctl = TemplateController(model)
+    legs = [LegMeasurement(contact=True, length_m=0.6, angle_body_rad=-0.35) for _ in model.legs]
+    meas = MeasuredState(t_lo - 0.08, 0.0, 0.64, 0.0, 4.0, 0.0, 0.0, legs=legs)
+    ctl.reset(meas)  # an 80 ms stance ends at t_lo
+    meas.t = t_lo
+    for lm in legs:
+        lm.contact = False
+    ctl.update(meas, [PhaseEvent(t_lo, 0, LIFTOFF), PhaseEvent(t_lo, 1, LIFTOFF)], 4.0)
+    out = []
+    air = ctl.mem.legs[0].air_last
+    for k in range(steps):
+        meas.t = t_lo + k * 1e-3
+        cmds = ctl.update(meas, [], 4.0)
+        out.append(cmds[0].angle_body_rad)
+    a_td = cmds[0].touchdown_angle_world_rad + meas.pitch
+    return np.array(out), a_td, air, ctl.mem.groups[0].ts
+
+
+def test_swing_speed_limit_lengthens_the_swing_within_the_flight(load_robot):
+    """With a foot-speed limit the swing angle's rate stays within it (l0 times the angle rate),
+    and the swing still ends at the touch-down angle, by ``swing_fraction`` of the air time."""
+    from ocp.templates.robot import template_for_robot
+
+    robot = load_robot("pantograph", "planar")
+    free = template_for_robot("bound", robot, "tuned")
+    limit = 3.0
+    slow = replace(free, control=replace(free.control, max_swing_foot_speed_m_s=limit))
+    a_free, a_td, air, ts = _swing_angles(free)
+    a_slow, a_td2, _, _ = _swing_angles(slow)
+    assert a_td == pytest.approx(a_td2)
+    l0 = free.legs[0].rest_length_m
+    peak_free = np.abs(np.diff(a_free)).max() / 1e-3 * l0
+    peak_slow = np.abs(np.diff(a_slow)).max() / 1e-3 * l0
+    assert peak_free > limit  # the template's own swing (one stance time) is faster than the limit
+    assert peak_slow <= limit * 1.01
+    t_end = free.control.swing_fraction * air
+    assert 1.5 * abs(a_td - (-0.35)) * l0 / limit < t_end  # the limit is reachable within the flight
+    assert a_slow[int(t_end / 1e-3) + 1] == pytest.approx(a_td, abs=1e-9)
+    assert a_free[int(ts / 1e-3) + 1] == pytest.approx(a_td, abs=1e-9)
+
+
+def test_posture_leaves_stance_legs_to_the_contact_and_forces(load_robot):
+    from wbc.context import TickTerms
+    from wbc.layout import Layout
+    from wbc.reference import WbcReference
+    from wbc.tasks import PostureTask
+
+    robot = load_robot("pantograph", "planar")
+    terms = TickTerms(robot).update(robot.q_standing, np.zeros(robot.nv))
+    nr = robot.state_map.n_root_v
+    layout = Layout(robot.nv, 4, robot.nu)
+    task = PostureTask(layout, nr, weight=0.1, stance_weight=0.0, foot_joints=robot.foot_joint_mask())
+    ref = WbcReference(contact=np.array([True, True, False, False]))
+    ref.joint_positions = robot.q_standing[robot.state_map.n_root_q :].copy()
+    task.update(terms, ref)
+    J = terms.J_feet[:, :, nr:]
+    front = np.abs(J[:2]).max(axis=(0, 1)) > 0
+    assert front.sum() == 4 and np.all(task.w[front] == 0.0) and np.all(task.w[~front] == 0.1)
+
+
+def test_flying_start_puts_the_legs_where_the_orbit_controller_commands_them(load_robot):
+    """A flying start from the template's periodic orbit: the trunk at the section state, each foot
+    at the commanded length and world angle from its hip (a front pair about to land at its
+    touch-down angle), and the centre of mass at the section height."""
+    import pinocchio as pin
+
+    from ocp.templates.periodic import find_orbit
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import flying_start
+
+    robot = load_robot("pantograph", "planar")
+    template = template_for_robot("bound", robot, "tuned")
+    orbit = find_orbit(template, 3.0)
+    q, v = flying_start(robot, template, 3.0, orbit)
+    z0, pitch0, vx0, _ = (float(c) for c in orbit.section_state)
+    ctl = TemplateController(template)
+    ctl.restore(orbit.memory)
+    legs = [LegMeasurement() for _ in template.legs]
+    cmds = ctl.update(MeasuredState(0.0, 0.0, z0, pitch0, vx0, 0.0, 0.0, legs=legs), [], 3.0)
+    model, data = robot.model, robot.model.createData()
+    com = pin.centerOfMass(model, data, q)
+    assert q[2] == pytest.approx(pitch0) and com[2] == pytest.approx(z0 + robot.foot_radius_m, abs=1e-9)
+    pin.framesForwardKinematics(model, data, q)
+    for i, (foot, hip) in enumerate(zip(robot.feet, robot.hip_frames, strict=True)):
+        d = data.oMf[model.getFrameId(foot)].translation - data.oMf[model.getFrameId(hip)].translation
+        c = cmds[0 if i < 2 else 1]
+        assert math.hypot(d[0], d[2]) == pytest.approx(c.length_m, abs=1e-5)
+        assert math.atan2(d[0], -d[2]) == pytest.approx(c.angle_body_rad - pitch0, abs=1e-5)
+
+
+def test_speed_integral_anti_windup_bounds_the_foot_offset():
+    """A bound that cannot reach its set-point (the body does not advance): without a bound the
+    integral's share of the foot offset grows every stride; the tuned bound's ``max_speed_integral``
+    holds it at the bound, so the touch-down angle settles."""
+    from ocp.templates.controller import TOUCHDOWN
+    from ocp.templates.models import build
+
+    tuned = build("bound", "tuned")
+    cap = tuned.control.max_speed_integral
+    assert cap is not None
+    unbounded = replace(tuned, control=replace(tuned.control, max_speed_integral=None))
+    ki = tuned.control.gains.speed_ki
+    share = {}
+    for name, model in (("tuned", tuned), ("unbounded", unbounded)):
+        ctl = TemplateController(model)
+        legs = [LegMeasurement(contact=False, length_m=0.6) for _ in model.legs]
+        meas = MeasuredState(0.0, 0.0, 0.64, 0.0, 1.0, 0.0, 0.0, legs=legs)
+        ctl.reset(meas)
+        t, angles = 0.0, []
+        for _ in range(60):  # strides of 0.3 s in which the body stays at x = 0 (set-point 5 m/s)
+            for leg in (0, 1):
+                t += 0.075
+                meas.t = t
+                ctl.update(meas, [PhaseEvent(t, leg, TOUCHDOWN)], 5.0)
+                t += 0.075
+                meas.t = t
+                cmds = ctl.update(meas, [PhaseEvent(t, leg, LIFTOFF)], 5.0)
+            angles.append(cmds[0].touchdown_angle_world_rad)
+        share[name] = ki * ctl.mem.groups[0].sum_v
+        if name == "tuned":
+            assert angles[-1] == pytest.approx(angles[-10])
+    assert share["tuned"] == pytest.approx(-cap)
+    assert share["unbounded"] < -3 * cap
