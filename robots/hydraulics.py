@@ -63,15 +63,20 @@ class CylinderSpec:
 
 
 def force_envelope(
-    rod_speed_m_s: np.ndarray, push_n: np.ndarray, pull_n: np.ndarray, speed_max_m_s: np.ndarray
+    rod_speed_m_s: np.ndarray, push_n: np.ndarray, pull_n: np.ndarray, speed_max_m_s: np.ndarray, minimum=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Force bounds ``(lower, upper)`` at the given rod speeds (vectorised).
 
     Pushing (F > 0) while extending (s_dot > 0) loses force quadratically with speed, as does
     pulling while retracting; against the motion the full force is available.
+
+    ``minimum``: None for numpy arrays; ``casadi.fmin`` evaluates the same formula on CasADi
+    expressions (then pass the constants as ``casadi.DM``), as the generated controller tick does.
     """
-    r = np.asarray(rod_speed_m_s, dtype=float) / speed_max_m_s
-    lost = np.minimum(r * r, 1.0)  # fraction of the force lost to the flow
+    if minimum is None:
+        rod_speed_m_s, minimum = np.asarray(rod_speed_m_s, dtype=float), np.minimum
+    r = rod_speed_m_s / speed_max_m_s
+    lost = minimum(r * r, 1.0)  # fraction of the force lost to the flow
     upper = push_n * (1.0 - lost * (r > 0.0))
     lower = pull_n * (lost * (r < 0.0) - 1.0)
     return lower, upper

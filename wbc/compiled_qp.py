@@ -4,7 +4,7 @@
 numpy buffers and the QP sums them, about a hundred small numpy operations per tick. Here the
 same tasks and constraints give their ``symbolic(T, R)`` forms on SX stand-ins for the tick terms
 (``T``) and the reference (``R``); the QP composes them exactly as ``assemble`` does, including the
-variable scaling, and the result ``(q, v, terms, envelope, reference) -> (H, g, A, b, C, l, u)`` is
+variable scaling, and the result ``(q, v, terms, reference) -> (H, g, A, b, C, l, u)`` is
 compiled once (cached on disk like :mod:`wbc.compiled_terms`) and called through CasADi's buffer
 interface into fixed numpy arrays that ProxSuite reads. Tests check it against ``assemble``.
 
@@ -52,14 +52,13 @@ class SymbolicTick:
     def __init__(self, robot) -> None:
         import casadi as ca
 
-        nf, nu = len(robot.feet), robot.nu
+        nf = len(robot.feet)
         nj = robot.nv - robot.state_map.n_root_v
         self.q = ca.SX.sym("q", robot.nq)
         self.v = ca.SX.sym("v", robot.nv)
         layout = _layout(robot)
         self.n_terms = sum(int(np.prod(s)) for _, s in layout)
         self.terms = ca.SX.sym("terms", self.n_terms)
-        self.envelope = ca.SX.sym("envelope", 2 * nu)
         T = self.T = _Namespace()
         r = 0
         for name, shape in layout:
@@ -68,7 +67,6 @@ class SymbolicTick:
             setattr(T, name, seg if name in _STACKED else _rows(seg, shape))
             r += k
         T.B = T.stroke_jacobian.T
-        T.force_lo, T.force_hi = self.envelope[:nu], self.envelope[nu:]
         T.q, T.v, T.nv = self.q, self.v, robot.nv
         #: reference vector layout: (name, size); :meth:`pack` fills it from a WbcReference
         self.ref_layout = [
@@ -188,7 +186,7 @@ def _build(qp, sym: SymbolicTick):
     if qp.elimination is not None:
         parts = _eliminate(qp, T, parts)
     flat = ca.densify(ca.vertcat(*[ca.vec(ca.SX(p).T) for p in parts]))
-    return ca.Function("cursorial_qp_assembly", [sym.q, sym.v, sym.terms, sym.envelope, sym.ref], [flat], {"cse": True})
+    return ca.Function("cursorial_qp_assembly", [sym.q, sym.v, sym.terms, sym.ref], [flat], {"cse": True})
 
 
 def _eliminate(qp, T, parts):
@@ -266,10 +264,9 @@ class CompiledAssembly:
         #: x_hat = T z + t when the actuator commands are eliminated (None otherwise)
         self.T, self.t = (views[7], views[8]) if el is not None else (None, None)
         self._ref = np.zeros(self.sym.n_ref)
-        self._envelope = np.zeros(2 * qp.robot.nu)
         buf, self._eval = fn.buffer()
         q_buf, v_buf, t_buf = qp.terms.buffers
-        for i, arr in enumerate((q_buf, v_buf, t_buf, self._envelope, self._ref)):
+        for i, arr in enumerate((q_buf, v_buf, t_buf, self._ref)):
             buf.set_arg(i, memoryview(arr))
         buf.set_res(0, memoryview(self._out))
         self._buffer = buf  # keeps the bindings alive
@@ -279,8 +276,5 @@ class CompiledAssembly:
         return z if self.T is None else self.T @ z + self.t
 
     def assemble(self, ref) -> None:
-        terms, nu = self.qp.terms, self.qp.robot.nu
-        self._envelope[:nu] = terms.force_lo
-        self._envelope[nu:] = terms.force_hi
         self.sym.pack(ref, self._ref)
         self._eval()

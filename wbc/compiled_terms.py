@@ -32,7 +32,7 @@ from robots.robot import Robot
 log = logging.getLogger("cursorial.wbc")
 
 #: bump when the outputs or their order change (invalidates cached libraries)
-BUILDER_VERSION = "1"
+BUILDER_VERSION = "2"
 _FUNCTIONS: dict[str, object] = {}  # fingerprint -> casadi.Function (external or SX), per process
 
 
@@ -112,6 +112,8 @@ def _layout(robot: Robot) -> list[tuple[str, tuple[int, ...]]]:
         ("strokes", (nu,)),
         ("stroke_drift", (nu,)),
         ("actuator_rates", (nu,)),
+        ("force_lo", (nu,)),
+        ("force_hi", (nu,)),
     ]
 
 
@@ -145,14 +147,26 @@ def _build_sx(robot: Robot):
     dJv_trunk = ca.vertcat(e.frame_acceleration_drift(robot.trunk_frame, q, v), ca.mtimes(R, acc.angular))
     com = e.com(q)
     act = symbolic_actuation(robot, dyn)
+    limits = robot.actuation.limits
     if hasattr(act, "stroke_jacobian"):
+        from robots.hydraulics import force_envelope
+
         Js = act.stroke_jacobian(q)
         strokes = act.strokes(q)
         drift = along_v(lambda qq: ca.mtimes(act.stroke_jacobian(qq), v))
+        tr = robot.actuation.transmission
+        force_lo, force_hi = force_envelope(
+            ca.mtimes(Js, v),
+            ca.DM(tr.force_max_n),
+            ca.DM(-np.asarray(tr.force_min_n)),
+            ca.DM(tr.rod_speed_max_m_s),
+            minimum=ca.fmin,
+        )
     else:
         Js = ca.DM(np.asarray(act.B, dtype=float).T)
         strokes = ca.SX.zeros(robot.nu)
         drift = ca.SX.zeros(robot.nu)
+        force_lo, force_hi = ca.DM(np.asarray(limits.force_min, float)), ca.DM(np.asarray(limits.force_max, float))
     outs = {
         "M": rows(e.mass_matrix(q)),
         "h": e.nonlinear_effects(q, v),
@@ -172,6 +186,8 @@ def _build_sx(robot: Robot):
         "strokes": strokes,
         "stroke_drift": drift,
         "actuator_rates": ca.mtimes(ca.SX(Js), v),
+        "force_lo": force_lo,
+        "force_hi": force_hi,
     }
     flat = ca.densify(ca.vertcat(*[ca.SX(outs[name]) for name, _ in _layout(robot)]))
     return ca.Function("cursorial_tick_terms", [q, v], [flat], ["q", "v"], ["terms"], {"cse": True})
@@ -257,8 +273,6 @@ class CompiledTickTerms:
         self._buffer.set_res(0, memoryview(self._out))
         #: (q, v, outputs): the arrays a compiled consumer (:mod:`wbc.compiled_qp`) binds to
         self.buffers = (self._q, self._v, self._out)
-        self.force_lo = np.zeros(self.nu)
-        self.force_hi = np.zeros(self.nu)
         self.q = None
         self.v = None
 
@@ -267,7 +281,4 @@ class CompiledTickTerms:
         self._q[:] = q
         self._v[:] = v
         self._eval()
-        lo, hi = self.robot.actuation.bounds_at_rates(self.actuator_rates)
-        self.force_lo[:] = lo
-        self.force_hi[:] = hi
         return self
