@@ -55,12 +55,9 @@ def run(quick: bool = False) -> dict:
 
 
 def _median_us(fn, reps: int) -> float:
-    times = []
-    for _ in range(reps):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times) * 1e6)
+    from ocp.dynamics.benchmark import median_seconds
+
+    return median_seconds(fn, reps) * 1e6
 
 
 def _compiled_vs_reference(robot, controller, reps: int) -> dict:

@@ -15,7 +15,8 @@ import pinocchio as pin
 from ocp.dynamics.symbolic_dynamics import SymbolicDynamics
 
 
-def _median_seconds(fn, repeats: int) -> float:
+def median_seconds(fn, repeats: int) -> float:
+    """Median wall time of ``repeats`` calls of ``fn`` (s)."""
     samples = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -55,12 +56,12 @@ def benchmark(model: pin.Model, repeats: int = 2000, frame: str | None = None) -
             "frame_jacobian": jacobian.n_instructions(),
         },
         "median_call_s": {
-            "casadi_rnea": _median_seconds(lambda: dyn.rnea(q, v, a), repeats),
-            "pin_rnea": _median_seconds(lambda: pin.rnea(model, data, q, v, a), repeats),
-            "casadi_mass_matrix": _median_seconds(lambda: dyn.mass_matrix(q), repeats),
-            "pin_crba": _median_seconds(lambda: pin.crba(model, data, q), repeats),
-            "casadi_frame_jacobian": _median_seconds(lambda: jacobian(q), repeats),
-            "pin_frame_jacobian": _median_seconds(pin_jacobian, repeats),
+            "casadi_rnea": median_seconds(lambda: dyn.rnea(q, v, a), repeats),
+            "pin_rnea": median_seconds(lambda: pin.rnea(model, data, q, v, a), repeats),
+            "casadi_mass_matrix": median_seconds(lambda: dyn.mass_matrix(q), repeats),
+            "pin_crba": median_seconds(lambda: pin.crba(model, data, q), repeats),
+            "casadi_frame_jacobian": median_seconds(lambda: jacobian(q), repeats),
+            "pin_frame_jacobian": median_seconds(pin_jacobian, repeats),
         },
     }
 
