@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 
-from wbc.compiled_terms import _FUNCTIONS, _layout, cache_dir, compile_function, source_digest
+from wbc.compiled_terms import _FUNCTIONS, cache_dir, compile_function, source_digest, term_layout
 
 
 class _Namespace:
@@ -56,7 +56,7 @@ class SymbolicTick:
         nj = robot.nv - robot.state_map.n_root_v
         self.q = ca.SX.sym("q", robot.nq)
         self.v = ca.SX.sym("v", robot.nv)
-        layout = _layout(robot)
+        layout = term_layout(robot)
         self.n_terms = sum(int(np.prod(s)) for _, s in layout)
         self.terms = ca.SX.sym("terms", self.n_terms)
         T = self.T = _Namespace()

@@ -90,7 +90,7 @@ def _fingerprint(robot: Robot) -> str:
     return h.hexdigest()[:24]
 
 
-def _layout(robot: Robot) -> list[tuple[str, tuple[int, ...]]]:
+def term_layout(robot: Robot) -> list[tuple[str, tuple[int, ...]]]:
     """Output arrays in order, row-major shapes (the function writes each as vec of its transpose)."""
     nv, nu, nf, nh = robot.nv, robot.nu, len(robot.feet), len(robot.hip_frames)
     return [
@@ -118,7 +118,7 @@ def _layout(robot: Robot) -> list[tuple[str, tuple[int, ...]]]:
 
 
 def _build_sx(robot: Robot):
-    """The SX function (q, v) -> one dense column with every output of :func:`_layout`."""
+    """The SX function (q, v) -> one dense column with every output of :func:`term_layout`."""
     import casadi as ca
 
     from ocp.dynamics import SymbolicDynamics
@@ -189,7 +189,7 @@ def _build_sx(robot: Robot):
         "force_lo": force_lo,
         "force_hi": force_hi,
     }
-    flat = ca.densify(ca.vertcat(*[ca.SX(outs[name]) for name, _ in _layout(robot)]))
+    flat = ca.densify(ca.vertcat(*[ca.SX(outs[name]) for name, _ in term_layout(robot)]))
     return ca.Function("cursorial_tick_terms", [q, v], [flat], ["q", "v"], ["terms"], {"cse": True})
 
 
@@ -257,7 +257,7 @@ class CompiledTickTerms:
         self.fingerprint = f"{_fingerprint(robot)}-{'so' if compiled else 'sx'}"
         self._q = np.zeros(robot.nq)
         self._v = np.zeros(robot.nv)
-        layout = _layout(robot)
+        layout = term_layout(robot)
         self._out = np.zeros(sum(int(np.prod(s)) for _, s in layout))
         if self._out.size != fn.nnz_out(0):
             raise RuntimeError(f"tick terms function writes {fn.nnz_out(0)} values, expected {self._out.size}")
