@@ -88,3 +88,24 @@ def test_unknown_terms_backend_names_the_choices():
 
     with pytest.raises(WbcError, match="terms backend 'fast'; valid choices: compiled, pinocchio"):
         WbcConfig(terms_backend="fast")
+
+
+def test_without_a_working_c_compiler_the_terms_run_in_casadis_virtual_machine(load_robot, tmp_path, monkeypatch):
+    """A failed compile (here ``CC=false``) is logged, caches nothing and falls back to the same
+    function in CasADi's virtual machine, with the same numbers."""
+    from wbc import compiled_terms
+
+    monkeypatch.setenv("CURSORIAL_CACHE", str(tmp_path))
+    monkeypatch.setenv("CC", "false")
+    monkeypatch.setattr(compiled_terms, "_FUNCTIONS", {})
+    robot = load_robot("pantograph", "planar")
+    fast = compiled_terms.CompiledTickTerms(robot)
+    assert not fast.function.is_a("external"), "no library was built, so the function is the SX one"
+    assert not list(tmp_path.rglob("*.so"))
+    ref = TickTerms(robot)
+    q, v = random_state(robot, np.random.default_rng(10))
+    ref.update(q, v)
+    fast.update(q, v)
+    for key in TERM_NAMES:
+        a = getattr(ref, key)
+        assert np.abs(a - getattr(fast, key)).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
