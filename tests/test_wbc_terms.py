@@ -100,7 +100,7 @@ def test_without_a_working_c_compiler_the_terms_run_in_casadis_virtual_machine(l
     monkeypatch.setattr(compiled_terms, "_FUNCTIONS", {})
     robot = load_robot("pantograph", "planar")
     fast = compiled_terms.CompiledTickTerms(robot)
-    assert not fast.function.is_a("external"), "no library was built, so the function is the SX one"
+    assert fast.function.class_name() == "SXFunction", "no library was built, so the function is the SX one"
     assert not list(tmp_path.rglob("*.so"))
     ref = TickTerms(robot)
     q, v = random_state(robot, np.random.default_rng(10))
