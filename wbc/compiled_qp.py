@@ -170,10 +170,9 @@ def _build(qp, sym: SymbolicTick):
             g[c] -= ca.mtimes(WA.T, b)
     H = H * ca.DM(qp._DD)
     g = g * D
-    Dr = ca.repmat(D.T, 1, 1)
 
-    def scaled(M):
-        return M * ca.repmat(Dr, M.shape[0], 1)
+    def scaled(M):  # columns times D
+        return M * ca.repmat(D.T, M.shape[0], 1)
 
     eqs = [c.symbolic(T, R) for c in qp.equalities]
     A = ca.vertcat(*[scaled(ca.SX(a)) for a, _ in eqs])
@@ -204,7 +203,10 @@ def _eliminate(qp, T, parts):
     rhs = ca.horzcat(T.M[nrv:, :], -f_scale * Jt, T.h[nrv:])
     # B_j with its structural zeros (one leg's actuators move one leg's joints) or, for motors, its
     # constant value: the generated solve is then per leg instead of a dense nj x nj one
-    Bj = el.actuation_constant if el.actuation_constant is not None else T.B[nrv:, :] * ca.DM(el.actuation_pattern)
+    if el.actuation_constant is not None:
+        Bj = ca.DM(el.actuation_constant)
+    else:
+        Bj = T.B[nrv:, :] * ca.DM(el.actuation_pattern)
     X = ca.solve(Bj, rhs) / u_scale
     Tm = ca.SX.zeros(L.n, nz)
     Tm[: L.nv, : L.nv] = ca.DM.eye(L.nv)
