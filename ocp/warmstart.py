@@ -28,32 +28,6 @@ def _root_pose(problem, x: float, z: float, pitch: float, q_like: np.ndarray) ->
     return q
 
 
-def _inverse_kinematics(robot, q: np.ndarray, targets: np.ndarray, iterations: int = 30) -> np.ndarray:
-    """Joint coordinates putting the feet at ``targets`` (feet x 3, world) with the root of ``q`` fixed."""
-    import pinocchio as pin
-
-    model, data = robot.model, robot.model.createData()
-    nrv = robot.state_map.n_root_v
-    frames = [model.getFrameId(f) for f in robot.feet]
-    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-    q = q.copy()
-    for _ in range(iterations):
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        err = np.concatenate([targets[i] - data.oMf[fid].translation for i, fid in enumerate(frames)])
-        if np.max(np.abs(err)) < 1e-9:
-            break
-        jac = np.vstack([pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3] for fid in frames])
-        jj = jac[:, nrv:]
-        dq = np.zeros(model.nv)
-        dq[nrv:] = jj.T @ np.linalg.solve(jj @ jj.T + 1e-6 * np.eye(len(err)), err)
-        q = pin.integrate(model, q, dq)
-        q[robot.state_map.n_root_q :] = np.clip(
-            q[robot.state_map.n_root_q :], lo[robot.state_map.n_root_q :], hi[robot.state_map.n_root_q :]
-        )
-    return q
-
-
 def _foot_targets(problem) -> np.ndarray:
     """(N+1, feet, 3) world foot targets from the reference body path and the stance table: stance
     feet under their hip at mid-stance, swing feet on a smoothstep / sin^2 arc that reaches the next
@@ -271,7 +245,7 @@ def template_guess(problem, margin: float = 0.02) -> np.ndarray:
         x, z = body[k, 0], body[k, 1]
         for _ in range(3):
             qk = _root_pose(problem, x, z, body[k, 2], prev)
-            qk = _inverse_kinematics(robot, qk, feet[k])
+            qk = robot.feet_inverse_kinematics(qk, feet[k])
             com = pin.centerOfMass(robot.model, data, qk)
             x, z = x + target[0] - com[0], z + target[1] - com[2]
         prev = qk

@@ -120,6 +120,29 @@ class Robot:
         pin.framesForwardKinematics(self.model, data, q)
         return np.array([data.oMf[self.model.getFrameId(f)].translation for f in self.feet])
 
+    def feet_inverse_kinematics(self, q: np.ndarray, targets: np.ndarray, iterations: int = 30) -> np.ndarray:
+        """Joint coordinates putting the feet at ``targets`` (feet x 3, world), the root of ``q``
+        fixed: damped least squares on the feet's world-aligned Jacobians, within the joint limits."""
+        import pinocchio as pin
+
+        model, data = self.model, self.model.createData()
+        nrq, nrv = self.state_map.n_root_q, self.state_map.n_root_v
+        frames = [model.getFrameId(f) for f in self.feet]
+        lo, hi = model.lowerPositionLimit[nrq:], model.upperPositionLimit[nrq:]
+        q = q.copy()
+        for _ in range(iterations):
+            self.update_kinematics(q, data)
+            err = np.concatenate([targets[i] - data.oMf[fid].translation for i, fid in enumerate(frames)])
+            if np.max(np.abs(err)) < 1e-9:
+                break
+            lwa = pin.LOCAL_WORLD_ALIGNED
+            jac = np.vstack([pin.getFrameJacobian(model, data, fid, lwa)[:3, nrv:] for fid in frames])
+            dq = np.zeros(model.nv)
+            dq[nrv:] = jac.T @ np.linalg.solve(jac @ jac.T + 1e-6 * np.eye(len(err)), err)
+            q = pin.integrate(model, q, dq)
+            q[nrq:] = np.clip(q[nrq:], lo, hi)
+        return q
+
     def foot_joint_mask(self) -> np.ndarray:
         """(feet, joints) bool: joint j (velocity index below the root) moves foot i, from the
         structurally non-zero columns of the foot Jacobians at the standing pose."""

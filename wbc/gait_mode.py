@@ -171,7 +171,6 @@ class GaitMode(ReferenceSource):
         self.swing_since = np.zeros(len(robot.feet))
         self.events_log: list[tuple[float, int, str]] = []
         self.ref = WbcReference(contact=np.zeros(len(robot.feet), dtype=bool))
-        self._hips = [robot.model.getFrameId(h) for h in robot.hip_frames]
         self._lengths = [0.0] * len(robot.feet)
 
     # -- the gait at the current speed set-point --

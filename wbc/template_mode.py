@@ -97,8 +97,6 @@ class TemplateMode(ReferenceSource):
         self._hip_p = np.zeros((4, 3))
         self._hip_v = np.zeros((4, 3))
         self._prev_targets = np.zeros((4, 3))
-        #: how far ahead (s) the stance legs' spring force is evaluated: the actuators' force lag (a
-        #: spring force that lags the leg length by d acts as a negative damper k d and pumps energy)
         # hip pivots in the trunk frame (constant) and the averaging matrix of the virtual legs
         data = robot.model.createData()
         robot.update_kinematics(robot.q_standing, data)
@@ -307,10 +305,11 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
 
 
 def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitch, z, vx, pitch_rate) -> np.ndarray:
-    """``robot.q_standing`` with the trunk at ``pitch`` and each leg's joints solved (damped
-    Gauss-Newton on the foot positions) so that its foot is where the template controller, restored
-    from the orbit's memory, commands it at the section: ``hip + l (sin phi, -cos phi)`` in the
-    sagittal plane, ``phi`` the commanded world leg angle, ``l`` the commanded length."""
+    """``robot.q_standing`` with the trunk at ``pitch`` and each leg's joints solved
+    (:meth:`robots.robot.Robot.feet_inverse_kinematics`) so that its foot is where the template
+    controller, restored from the orbit's memory, commands it at the section:
+    ``hip + l (sin phi, -cos phi)`` in the sagittal plane, ``phi`` the commanded world leg angle,
+    ``l`` the commanded length."""
     import pinocchio as pin
 
     ctl = TemplateController(template_model)
@@ -319,7 +318,6 @@ def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitc
     cmds = ctl.update(meas, [], speed_m_s)
     model, data = robot.model, robot.model.createData()
     q = robot.q_standing.copy()
-    sm = robot.state_map
     if robot.root == "planar":
         q[2] = pitch
     else:
@@ -336,15 +334,4 @@ def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitc
             i = order.index(name)
             hip = data.oMf[hip_ids[i]].translation
             target[i] = hip + cmds[j].length_m * np.array([math.sin(phi), 0.0, -math.cos(phi)])
-    nq0, nv0 = sm.n_root_q, sm.n_root_v
-    lo, hi = model.lowerPositionLimit[nq0:], model.upperPositionLimit[nq0:]
-    for _ in range(30):
-        pin.computeJointJacobians(model, data, q)
-        pin.framesForwardKinematics(model, data, q)
-        err = np.concatenate([target[i] - data.oMf[f].translation for i, f in enumerate(foot_ids)])
-        if np.abs(err).max() < 1e-6:
-            break
-        J = np.concatenate([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3, nv0:] for f in foot_ids])
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(J.shape[0]), err)
-        q[nq0:] = np.clip(q[nq0:] + dq, lo, hi)
-    return q
+    return robot.feet_inverse_kinematics(q, target)
