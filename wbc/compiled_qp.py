@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 
-from wbc.compiled_terms import _FUNCTIONS, cache_dir, compile_function, source_digest, term_layout
+from wbc.compiled_terms import cached_function, flat_views, source_digest, term_layout
 
 
 class _Namespace:
@@ -237,18 +237,9 @@ class CompiledAssembly:
     ``problem``: the (H, g, A, b, C, l, u) views ProxSuite reads, shapes as in ``WholeBodyQP``."""
 
     def __init__(self, qp) -> None:
-        import casadi as ca
-
         self.qp = qp
         self.sym = SymbolicTick(qp.robot)
-        key = f"{_fingerprint(qp)}-qp"
-        fn = _FUNCTIONS.get(key)
-        if fn is None:
-            library = cache_dir() / "qp" / f"{key}.so"
-            if not library.exists():
-                compile_function(_build(qp, self.sym), library)
-            fn = ca.external("cursorial_qp_assembly", str(library)) if library.exists() else _build(qp, self.sym)
-            _FUNCTIONS[key] = fn
+        fn = cached_function(_fingerprint(qp), "qp", "cursorial_qp_assembly", lambda: _build(qp, self.sym))
         self.function = fn
         n, ne, ni = qp.n, qp.n_eq, qp.n_in
         el = qp.elimination
@@ -256,12 +247,7 @@ class CompiledAssembly:
         shapes = [(nz, nz), (nz,), (nze, nz), (nze,), (ni, nz), (ni,), (ni,)]
         if el is not None:
             shapes += [(n, nz), (n,)]
-        self._out = np.zeros(sum(int(np.prod(s)) for s in shapes))
-        views, r = [], 0
-        for s in shapes:
-            k = int(np.prod(s))
-            views.append(self._out[r : r + k].reshape(s))
-            r += k
+        self._out, views = flat_views(shapes)
         self.problem = tuple(views[:7])
         #: x_hat = T z + t when the actuator commands are eliminated (None otherwise)
         self.T, self.t = (views[7], views[8]) if el is not None else (None, None)

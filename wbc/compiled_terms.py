@@ -215,33 +215,47 @@ def compile_function(fn, library: Path) -> bool:
         cmd = [cc, "-O1", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"]
         run = subprocess.run(cmd, capture_output=True, text=True)
         if run.returncode != 0:
-            log.warning("compiling the tick terms failed (%s); using CasADi's virtual machine", run.stderr[-300:])
+            log.warning("compiling %s failed (%s); using CasADi's virtual machine", fn.name(), run.stderr[-300:])
             return False
         os.replace(out, library)
     return True
 
 
-def tick_function(robot: Robot, compiled: bool = True):
-    """The casadi.Function for ``robot``: a cached compiled library when possible, else SX."""
+def cached_function(key: str, kind: str, name: str, build, compiled: bool = True):
+    """The casadi.Function ``name`` keyed by ``key``: once per process, from the compiled library
+    ``cache_dir()/kind/key.so`` (built by ``build()`` and compiled when missing), or ``build()``'s SX
+    function itself when ``compiled`` is False or compiling is not possible."""
     import casadi as ca
 
-    key = f"{_fingerprint(robot)}-{'so' if compiled else 'sx'}"
-    if key in _FUNCTIONS:
-        return _FUNCTIONS[key]
+    memo = f"{key}-{'so' if compiled else 'sx'}"
+    if memo in _FUNCTIONS:
+        return _FUNCTIONS[memo]
     fn = None
     if compiled:
-        library = cache_dir() / "terms" / f"{key}.so"
+        library = cache_dir() / kind / f"{key}.so"
         if not library.exists():
             try:
-                compile_function(_build_sx(robot), library)
+                compile_function(build(), library)
             except OSError as exc:  # unwritable cache, no disk space: run in the virtual machine
-                log.warning("cannot cache compiled tick terms in %s (%s)", library.parent, exc)
+                log.warning("cannot cache compiled %s in %s (%s)", name, library.parent, exc)
         if library.exists():
-            fn = ca.external("cursorial_tick_terms", str(library))
+            fn = ca.external(name, str(library))
     if fn is None:
-        fn = _build_sx(robot)
-    _FUNCTIONS[key] = fn
+        fn = build()
+    _FUNCTIONS[memo] = fn
     return fn
+
+
+def flat_views(shapes) -> tuple[np.ndarray, list[np.ndarray]]:
+    """One zeroed float array and row-major views of ``shapes`` into it, in order (a generated
+    function writes the array; its consumers read the views)."""
+    sizes = [int(np.prod(s)) for s in shapes]
+    out = np.zeros(sum(sizes))
+    views, r = [], 0
+    for s, k in zip(shapes, sizes, strict=True):
+        views.append(out[r : r + k].reshape(s))
+        r += k
+    return out, views
 
 
 class CompiledTickTerms:
@@ -252,20 +266,19 @@ class CompiledTickTerms:
         self.model = robot.model
         self.nv, self.nu, self.nf = robot.nv, robot.nu, len(robot.feet)
         self.has_strokes = hasattr(robot.actuation, "transmission")
-        fn = tick_function(robot, compiled)
+        key = _fingerprint(robot)
+        #: identifies the generated function (the compiled assembly's key builds on it)
+        self.fingerprint = f"{key}-{'so' if compiled else 'sx'}"
+        fn = cached_function(key, "terms", "cursorial_tick_terms", lambda: _build_sx(robot), compiled)
         self.function = fn
-        self.fingerprint = f"{_fingerprint(robot)}-{'so' if compiled else 'sx'}"
         self._q = np.zeros(robot.nq)
         self._v = np.zeros(robot.nv)
         layout = term_layout(robot)
-        self._out = np.zeros(sum(int(np.prod(s)) for _, s in layout))
+        self._out, views = flat_views([shape for _, shape in layout])
         if self._out.size != fn.nnz_out(0):
             raise RuntimeError(f"tick terms function writes {fn.nnz_out(0)} values, expected {self._out.size}")
-        r = 0
-        for name, shape in layout:  # fixed views into the one output array
-            k = int(np.prod(shape))
-            setattr(self, name, self._out[r : r + k].reshape(shape))
-            r += k
+        for (name, _), view in zip(layout, views, strict=True):  # fixed views into the one output array
+            setattr(self, name, view)
         self.B = self.stroke_jacobian.T  # (nv, nu) view
         self._buffer, self._eval = fn.buffer()
         self._buffer.set_arg(0, memoryview(self._q))
