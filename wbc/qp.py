@@ -97,26 +97,29 @@ class Elimination:
     actuation_constant: np.ndarray | None
 
     @staticmethod
-    def pattern(robot: Robot, samples: int = 3) -> tuple[np.ndarray, np.ndarray | None]:
-        """(structural pattern of B_j over random states, B_j if it is the same at all of them)."""
+    def build(robot: Robot, layout: Layout, fixed: np.ndarray, soft_contacts: bool, n_eq: int, samples: int = 3):
+        """The elimination for ``robot`` (None when a joint has no actuator of its own): B_j must be
+        square and invertible at the standing pose; its structural pattern and, if it does not
+        change, its value come from the standing pose and ``samples`` perturbed ones."""
         nrv, nr = robot.state_map.n_root_v, robot.state_map.n_root_q
+        if robot.nv - nrv != robot.nu:
+            return None
+        mats = [robot.actuation_matrix(robot.q_standing)[nrv:]]
+        if not np.linalg.cond(mats[0]) < 1e8:
+            return None
         rng = np.random.default_rng(0)
-        mats = []
         for _ in range(samples):
             q = robot.q_standing.copy()
             q[nr:] += rng.normal(scale=0.1, size=robot.nq - nr)
             mats.append(robot.actuation_matrix(q)[nrv:])
         pattern = (np.max(np.abs(mats), axis=0) > 1e-12).astype(float)
         constant = mats[0] if all(np.array_equal(mats[0], m) for m in mats[1:]) else None
-        return pattern, constant
-
-    @staticmethod
-    def possible(robot: Robot) -> bool:
-        nrv = robot.state_map.n_root_v
-        if robot.nv - nrv != robot.nu:
-            return False
-        B = robot.actuation_matrix(robot.q_standing)
-        return bool(np.linalg.cond(B[nrv:]) < 1e8)
+        dropped = list(range(nrv, layout.nv))  # joint rows of the dynamics: they give u
+        if not soft_contacts:  # zero-force rows of the directions a foot cannot move in
+            dropped += [layout.nv + 3 * i + k for i, k in zip(*np.nonzero(fixed), strict=True)]
+        free = np.nonzero(~fixed.reshape(-1))[0]
+        kept = np.setdiff1d(np.arange(n_eq), dropped)
+        return Elimination(nrv, free, kept, layout.nv + free.size, pattern, constant)
 
 
 @dataclass
@@ -232,14 +235,8 @@ class WholeBodyQP:
             from wbc import compiled_qp
 
             if compiled_qp.supported(self):
-                if cfg.eliminate_actuators and Elimination.possible(robot):
-                    nrv = robot.state_map.n_root_v
-                    dropped = list(range(nrv, L.nv))  # joint rows of the dynamics: they give u
-                    if not cfg.soft_contacts:  # zero-force rows of the directions a foot cannot move in
-                        dropped += [L.nv + 3 * i + k for i, k in zip(*np.nonzero(fixed), strict=True)]
-                    free = np.nonzero(~fixed.reshape(-1))[0]
-                    kept = np.setdiff1d(np.arange(self.n_eq), dropped)
-                    self.elimination = Elimination(nrv, free, kept, L.nv + free.size, *Elimination.pattern(robot))
+                if cfg.eliminate_actuators:
+                    self.elimination = Elimination.build(robot, L, fixed, cfg.soft_contacts, self.n_eq)
                 self._assembly = compiled_qp.CompiledAssembly(self)
                 self._problem = self._assembly.problem
         self._qp = None
