@@ -2,7 +2,9 @@
 
 * :func:`template_guess` -- trunk path and forces from the reference stride; stance feet under the hip
   at mid-stance, swing feet on a smooth arc to the next foothold; joints by damped least-squares
-  inverse kinematics (Pinocchio); velocities and accelerations by differences along the integrator
+  inverse kinematics (Pinocchio); the swing legs' joints then re-planned for the least joint
+  acceleration (the OCP's dominant cost term) above the clearance (:func:`min_acceleration_swings`);
+  velocities and accelerations by differences along the integrator
   (so the integrator, stance and periodicity constraints hold exactly); actuator commands and stance
   forces per node by a small QP on the dynamics inside the friction pyramid and the actuator limits
   (strictly inside, by a margin).
@@ -225,6 +227,13 @@ def _node_commands(problem, limits, data, q, v, a, f_ref, stance, margin):
 
 def template_guess(problem, margin: float = 0.02) -> np.ndarray:
     """Initial guess from the reference stride (module docstring)."""
+    q = min_acceleration_swings(problem, _arc_configurations(problem))
+    return complete_guess(problem, q, problem.ref_force, margin)
+
+
+def _arc_configurations(problem) -> np.ndarray:
+    """(N+1, nq): the trunk on the reference and the feet on :func:`_foot_targets` (stance feet on
+    their footholds, swing feet on the foot-space arcs), by inverse kinematics."""
     import pinocchio as pin
 
     robot, n = problem.robot, problem.N
@@ -253,7 +262,97 @@ def template_guess(problem, margin: float = 0.02) -> np.ndarray:
     q[n] = q[0]
     q[n, 0] = q[0, 0] + problem.stride_length_m
     q[:, 0] -= q[0, 0]  # x_0 = 0 is a bound of the problem: meet it here, not by clipping one node
-    return complete_guess(problem, q, problem.ref_force, margin)
+    return q
+
+
+def min_acceleration_swings(problem, q: np.ndarray, clearance_margin: float = 0.1, rounds: int = 3) -> np.ndarray:
+    """``q`` (N+1, nq) with every swing leg's joints re-planned for the least joint acceleration.
+
+    Per foot, the joints that move it are free at the swing nodes and fixed (as given) at the
+    grounded nodes and, with ``soft_touchdown``, at the node before touch-down (the foot already on
+    its foothold, so the touch-down velocity is small). They minimise the sum over the stride of the
+    squared cyclic second differences ``q_k+1 - 2 q_k + q_k-1`` -- ``dt^2`` times the accelerations
+    the integrator gives (:func:`complete_guess`), so the OCP's joint-acceleration term up to its
+    weight -- subject to the OCP's ``foot_height`` lower bound raised by the fraction
+    ``clearance_margin`` (linearised about the current legs, ``rounds`` times, starting from the
+    foot-space arcs of :func:`_arc_configurations`) and the joint limits; a leg whose QP fails keeps
+    its last iterate. The root (placed for the arcs' centre of mass, not re-placed) and the stance
+    legs are untouched; the joints stay periodic.
+
+    Measured on the planar pantograph bound at 3 m/s: the guess's objective 1.63 -> 1.08 (the
+    optimum's 0.954, of which the joint-acceleration term is 0.914), IPOPT 12 -> 11 iterations from it."""
+    import pinocchio as pin
+    import proxsuite
+
+    robot, n = problem.robot, problem.N
+    model = robot.model
+    nrq, nrv = problem.n_root_q, robot.state_map.n_root_v
+    if problem.nq - nrq != problem.nv - nrv:  # joints with more coordinates than speeds: not planned here
+        return q
+    q = q.copy()
+    data = model.createData()
+    height_lo = _node_lower_bounds(problem, "foot_height")  # (N, feet): foot z - radius >= this
+    second = _cyclic_second_difference(n)
+    joint_mask = robot.foot_joint_mask()
+    for i, foot in enumerate(robot.feet):
+        col = problem.contact[:, i]
+        if col.all() or not col.any():
+            continue
+        fixed = col | np.roll(col, 1)  # grounded nodes: stance over interval k or k-1
+        if problem.options.soft_touchdown:
+            fixed |= np.roll(col & ~np.roll(col, 1), -1)  # the node before a touch-down
+        free, held = np.flatnonzero(~fixed), np.flatnonzero(fixed)
+        joints = nrq + np.flatnonzero(joint_mask[i])
+        speeds = nrv + np.flatnonzero(joint_mask[i])
+        nj, m = len(joints), len(free)
+        # unknowns node-major, x[a * nj + j] = joint j at free node a; cost |D_free x + D_held q_held|^2
+        d_free, d_held = second[:, free], second[:, held]
+        hessian = np.kron(d_free.T @ d_free, np.eye(nj))
+        gradient = (d_free.T @ (d_held @ q[held][:, joints])).ravel()
+        lo_q = np.tile(np.clip(model.lowerPositionLimit[joints], -1e20, 1e20), m)
+        hi_q = np.tile(np.clip(model.upperPositionLimit[joints], -1e20, 1e20), m)
+        frame = model.getFrameId(foot)
+        x = q[free][:, joints].ravel()
+        for _ in range(rounds):
+            rows, lower = np.zeros((m, m * nj)), np.zeros(m)
+            for a, k in enumerate(free):
+                qk = q[k].copy()
+                qk[joints] = x[a * nj : (a + 1) * nj]
+                pin.computeJointJacobians(model, data, qk)
+                pin.updateFramePlacements(model, data)
+                jz = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[2, speeds]
+                rows[a, a * nj : (a + 1) * nj] = jz
+                floor = max(height_lo[k, i], 0.0) * (1.0 + clearance_margin) + problem.foot_radius
+                lower[a] = floor - data.oMf[frame].translation[2] + jz @ x[a * nj : (a + 1) * nj]
+            res = proxsuite.proxqp.dense.solve(
+                hessian,
+                gradient,
+                None,
+                None,
+                np.vstack([rows, np.eye(m * nj)]),
+                np.concatenate([lower, lo_q]),
+                np.concatenate([np.full(m, 1e20), hi_q]),
+                eps_abs=1e-10,
+            )
+            if res.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or not np.isfinite(res.x).all():
+                break
+            x = np.asarray(res.x)
+        q[free[:, None], joints[None, :]] = x.reshape(m, nj)
+    q[n, nrq:] = q[0, nrq:]
+    return q
+
+
+def _cyclic_second_difference(n: int) -> np.ndarray:
+    """(n, n): row k takes ``x_k+1 - 2 x_k + x_k-1`` of a periodic sequence of n nodes."""
+    eye = np.eye(n)
+    return np.roll(eye, 1, axis=1) - 2 * eye + np.roll(eye, -1, axis=1)
+
+
+def _node_lower_bounds(problem, block: str) -> np.ndarray:
+    """(N, size) lower bounds of one per-node constraint block of the problem."""
+    return np.array(
+        [problem.lbg[start : start + size] for name, start, size in problem.constraint_blocks if name == block]
+    )
 
 
 def naive_guess(problem) -> np.ndarray:

@@ -100,6 +100,40 @@ def test_template_guess_is_kinematically_exact_and_strictly_inside(load_robot):
         assert not f[k, ~stance].any()  # swing feet carry nothing
 
 
+def test_min_acceleration_swings_lower_the_joint_acceleration_above_the_clearance(load_robot):
+    """The re-planned swing legs: grounded nodes and the node before touch-down as given, the joints'
+    squared second differences (the OCP's joint-acceleration term times dt^2) below the foot-space
+    arcs', every swing foot above the OCP's clearance bound, the joints periodic and within limits."""
+    robot = load_robot("pantograph", "planar")
+    problem = build_problem(robot, "bound", 3.0, reference="impulse")
+    arcs = warmstart._arc_configurations(problem)
+    planned = warmstart.min_acceleration_swings(problem, arcs)
+    n, nrq = problem.N, problem.n_root_q
+    second = warmstart._cyclic_second_difference(n)
+
+    def cost(q):
+        return float(np.sum((second @ q[:n, nrq:]) ** 2))
+
+    assert cost(planned) < 0.8 * cost(arcs)
+    np.testing.assert_array_equal(planned[:, :nrq], arcs[:, :nrq])  # the root is untouched
+    np.testing.assert_array_equal(planned[n, nrq:], planned[0, nrq:])
+    lo, hi = robot.model.lowerPositionLimit[nrq:], robot.model.upperPositionLimit[nrq:]
+    assert (planned[:, nrq:] >= lo - 1e-9).all() and (planned[:, nrq:] <= hi + 1e-9).all()
+    height_lo = warmstart._node_lower_bounds(problem, "foot_height")
+    col = problem.contact
+    touchdown_before = np.roll(col & ~np.roll(col, 1, axis=0), -1, axis=0)
+    held = col | np.roll(col, 1, axis=0) | touchdown_before
+    for k in range(n):
+        z = np.asarray(problem.feet_positions(planned[k]))[2] - problem.foot_radius
+        for i in range(problem.nf):
+            if held[k, i]:
+                np.testing.assert_array_equal(
+                    planned[k, nrq:][robot.foot_joint_mask()[i]], arcs[k, nrq:][robot.foot_joint_mask()[i]]
+                )
+            elif np.isfinite(height_lo[k, i]):
+                assert z[i] >= height_lo[k, i] - 1e-6, (k, i)
+
+
 def test_node_commands_fall_back_when_no_command_meets_the_limits(load_robot):
     """A node whose rods move far faster than the envelope allows has no admissible command: the
     guess falls back to clipped least squares (finite, within the force bounds), it does not fail."""
@@ -123,7 +157,8 @@ def test_template_start_needs_fewer_iterations_than_naive(bound3, load_robot):
     naive = generate(robot, "bound", 3.0, reference="impulse", start="naive")
     assert bound3.solution.iterations < naive.solution.iterations
     # both reach the same optimum
-    assert naive.solution.objective == pytest.approx(bound3.solution.objective, rel=1e-4)
+    assert naive.solution.objective == pytest.approx(bound3.solution.objective, rel=1e-6)
+    np.testing.assert_allclose(naive.gait.q, bound3.gait.q, atol=1e-4)  # the same stride, not another minimum
 
 
 def test_neighbour_primal_dual_warm_start(bound3, load_robot):
