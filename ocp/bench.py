@@ -12,7 +12,9 @@ three together for the first solve in a fresh process. ``guess_s`` builds the in
 the per-node QPs for the template start), ``guess_plus_solve_s`` adds it to ``solve_wall_s``;
 ``guess_objective`` and ``guess_violation`` (largest violation per constraint block, those above 1e-9) describe it.
 ``bound_3_optimum_as_primal_start_iterations``: IPOPT restarted at the bound's own optimum without
-multipliers, the floor of any primal start (template or naive) under those options.
+multipliers, the floor of any primal start (template or naive) under those options. ``template_start``
+says what the template start is made of: how its swing legs are planned and that it carries no
+multipliers (IPOPT initialises them itself).
 """
 
 from __future__ import annotations
@@ -115,6 +117,10 @@ def run(quick: bool = False) -> dict:
         "solve_wall_s": round(near.solution.wall_s, 3),
     }
     out["bound_3_optimum_as_primal_start_iterations"] = floor
+    out["template_start"] = {
+        "swing_legs": "least joint acceleration above the clearance (ocp.warmstart.min_acceleration_swings)",
+        "multipliers": "none: IPOPT's least-squares equality multipliers, bound multipliers mu / slack",
+    }
     out["bound_3_check"] = {k: float(f"{v:.3g}") for k, v in check.items()}
     out["repeats"] = repeats
     out["targets"] = {

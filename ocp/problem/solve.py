@@ -53,8 +53,12 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 
 #: IPOPT options for the template start (a primal guess inside the inequality constraints): bound
 #: multipliers from the barrier (``mu / slack``) instead of 1, and a lower initial barrier. Measured on
-#: the pantograph bound at 3 m/s: 14 -> 12 iterations from the template guess (the exact optimum as a
-#: primal start needs 10 with IPOPT's defaults, 11 with these).
+#: the pantograph bound at 3 m/s: 14 -> 12 iterations from the template guess, 11 since its swing legs
+#: are planned for the least joint acceleration (the exact optimum as a primal start needs 10 with
+#: IPOPT's defaults, 11 with these). Not adopted, measured on that bound: least-squares multipliers
+#: at the guess (stationarity, inequality multipliers penalised by their slack) with a primal-dual warm
+#: start, 9-14 iterations depending on the penalty; the optimum's own multipliers at the guess, 8;
+#: smaller pushes with the LOQO oracle, 9 there but 17-24 on the 5 m/s bound, the gallops and solo12.
 TEMPLATE_START_OPTIONS = {
     "bound_mult_init_method": "mu-based",
     "mu_init": 1e-2,
