@@ -174,3 +174,21 @@ def test_speed_integral_anti_windup_bounds_the_foot_offset():
             assert angles[-1] == pytest.approx(angles[-10])
     assert share["tuned"] == pytest.approx(-cap)
     assert share["unbounded"] < -3 * cap
+
+
+def test_stance_contacts_bridge_force_gaps_but_swing_contacts_do_not(load_robot):
+    """A stance foot whose contact force flickers keeps its contact through gaps up to
+    ``contact_hold_s``; a longer gap, or a foot of a swinging leg, shows as measured."""
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import TemplateMode
+
+    robot = load_robot("pantograph", "planar")
+    mode = TemplateMode(robot, template_for_robot("bound", robot, "tuned"), lambda t: 0.0, contact_hold_s=0.0035)
+    mode.in_stance = [True, False]  # front pair in stance, hind pair swinging
+    down = np.array([True, True, True, True])
+    gap = np.array([False, True, False, True])  # FL and HL lose their force
+    assert np.array_equal(mode._hold_contacts(0.0, down), down)
+    seen = [mode._hold_contacts(k * 1e-3, gap) for k in range(1, 6)]
+    assert [s[0] for s in seen] == [True, True, True, False, False]  # FL held 3 ms, then released
+    assert not any(s[2] for s in seen)  # HL swings: no hold
+    assert all(s[1] and s[3] for s in seen)

@@ -53,8 +53,12 @@ class TemplateMode(ReferenceSource):
         start_memory=None,
         lag_compensation: bool = True,
         swing_speed_fraction: float | None = 0.5,
+        contact_hold_s: float = 0.02,
     ) -> None:
         self.robot = robot
+        #: a stance foot keeps its contact this long without contact force (see ``_hold_contacts``)
+        self.contact_hold_s = contact_hold_s
+        self._contact_last = np.full(len(robot.feet), -math.inf)
         limit = foot_speed_limit(robot)
         ctl = template_model.control
         if swing_speed_fraction is not None and limit is not None and ctl.max_swing_foot_speed_m_s is None:
@@ -163,10 +167,26 @@ class TemplateMode(ReferenceSource):
         self.events_log.extend(events)
         return events
 
+    def _hold_contacts(self, t: float, contact: np.ndarray) -> np.ndarray:
+        """The contacts the QP and the state machine see: a foot of a template leg in stance that
+        touched the ground stays in contact through gaps of up to ``contact_hold_s`` in its measured
+        contact force. In a stance the force flickers around the contact threshold (on the paper
+        bound, about 1.3 one-tick gaps per foot and stance, most near lift-off); each gap dropped
+        the foot's force and stance constraint from the QP for that tick. Lift-off stays the
+        template's event; swing legs see the measured contacts."""
+        self._contact_last[contact] = t
+        held = contact.copy()
+        for j, group in enumerate(self.groups):
+            if self.in_stance[j]:
+                for i in group:
+                    held[i] = held[i] or t - self._contact_last[i] <= self.contact_hold_s
+        return held
+
     def reset(self, t, q, v) -> None:
         pass  # the first reference() call resets the controller on the measured state
 
     def reference(self, t: float, q, v, terms, contact: np.ndarray) -> WbcReference:
+        contact = self._hold_contacts(t, contact)
         meas = self._measure(t, terms, contact)
         if self.commands is None:
             if self.start_memory is not None:
