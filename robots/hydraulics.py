@@ -36,8 +36,9 @@ class CylinderSpec:
     supply_pressure_pa: float = 21.0e6
     rod_speed_max_m_s: float = 2.0
     force_time_constant_s: float = 0.005
-    #: kinematic stroke range of the horizontal unit, s_h = x_foot/n (m)
-    horizontal_range_m: tuple[float, float] = (-0.10, 0.10)
+    #: kinematic stroke range of the horizontal unit, s_h = x_foot/n (m): foot +-0.42 m fore-aft
+    #: (the model sheet's +-0.10 m gave +-0.30 m; see robots/pantograph/README.md for the reason)
+    horizontal_range_m: tuple[float, float] = (-0.14, 0.14)
     #: kinematic stroke range of the vertical unit, s_v = -z_foot/n (m): foot 0.38-0.68 m below the hip
     vertical_range_m: tuple[float, float] = (0.38 / 3.0, 0.68 / 3.0)
 
