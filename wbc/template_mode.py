@@ -36,7 +36,6 @@ from ocp.templates.controller import (
     PhaseEvent,
     TemplateController,
 )
-from robots.conventions import skew
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
@@ -117,24 +116,25 @@ class TemplateMode(ReferenceSource):
         R = terms.trunk_rotation
         pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
         w = terms.trunk_velocity[3:]
+        wx, wy, wz = w.tolist()
         m = self.meas
         m.t, m.x, m.z, m.pitch = t, float(com[0]), float(com[2]), pitch
-        m.vx, m.vz, m.pitch_rate = float(vcom[0]), float(vcom[2]), float(w[1])
-        # hips are fixed on the trunk: world positions and velocities of all four at once
+        m.vx, m.vz, m.pitch_rate = float(vcom[0]), float(vcom[2]), wy
+        # hips are fixed on the trunk: world positions and velocities (v + w x r) of all four at once
         r = self._hips_in_trunk @ R.T
-        self._hip_p[:] = terms.trunk_position + r
-        self._hip_v[:] = terms.trunk_velocity[:3] + r @ skew(w).T
+        np.add(terms.trunk_position, r, out=self._hip_p)
+        w_cross = np.array(((0.0, wz, -wy), (-wz, 0.0, wx), (wy, -wx, 0.0)))  # r @ this = w x r
+        np.add(terms.trunk_velocity[:3], r @ w_cross, out=self._hip_v)
         G = self._group_mean
-        hp, hv = G @ self._hip_p, G @ self._hip_v
-        fp, fv = G @ terms.p_feet, G @ terms.v_feet
-        d = (fp - hp).tolist()
-        dd = (fv - hv).tolist()
+        d = (G @ (terms.p_feet - self._hip_p)).tolist()
+        dd = (G @ (terms.v_feet - self._hip_v)).tolist()
+        down = contact.tolist()
         for j, lm in enumerate(m.legs):
             dx, dz = d[j][0], d[j][2]
             ddx, ddz = dd[j][0], dd[j][2]
             l2 = dx * dx + dz * dz
             l = math.sqrt(l2)
-            lm.contact = bool(contact[self.groups[j]].any())
+            lm.contact = any(down[i] for i in self.groups[j])
             lm.length_m = l
             lm.length_rate_m_s = (dx * ddx + dz * ddz) / l
             lm.angle_body_rad = math.atan2(dx, -dz) + pitch
