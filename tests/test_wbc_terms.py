@@ -109,3 +109,30 @@ def test_without_a_working_c_compiler_the_terms_run_in_casadis_virtual_machine(l
     for key in TERM_NAMES:
         a = getattr(ref, key)
         assert np.abs(a - getattr(fast, key)).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
+
+
+def test_generated_terms_follow_the_cylinders_rod_speed_limit(load_robot):
+    """The force-velocity envelope is generated with the cylinders' limits, so they key the cache:
+    another rod-speed limit gets another function (not a stale library), with its own envelope."""
+    import numpy as np
+
+    from robots.hydraulics import force_envelope
+    from wbc.compiled_terms import CompiledTickTerms
+
+    robot = load_robot("pantograph", "planar")
+    tr = robot.actuation.transmission
+    q = robot.q_standing.copy()
+    v = np.zeros(robot.nv)
+    v[0], v[3:] = 2.0, np.linspace(-6.0, 6.0, robot.nv - 3)
+    before = CompiledTickTerms(robot, compiled=False)
+    saved = tr.rod_speed_max_m_s.copy()
+    try:
+        tr.rod_speed_max_m_s[:] = 2.5
+        after = CompiledTickTerms(robot, compiled=False).update(q, v)
+        assert after.fingerprint != before.fingerprint
+        rates = after.stroke_jacobian @ v
+        assert np.abs(rates).max() > 1.0  # the envelope is active somewhere
+        lo, hi = force_envelope(rates, tr.force_max_n, -tr.force_min_n, tr.rod_speed_max_m_s)
+        assert np.allclose(after.force_hi, hi) and np.allclose(after.force_lo, lo)
+    finally:
+        tr.rod_speed_max_m_s[:] = saved
