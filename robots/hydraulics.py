@@ -34,7 +34,8 @@ class CylinderSpec:
     bore_m: float = 0.025
     rod_m: float = 0.014
     supply_pressure_pa: float = 21.0e6
-    rod_speed_max_m_s: float = 2.0
+    #: the model sheet's 2.0 m/s, raised for the 5 m/s bound (see robots/pantograph/README.md)
+    rod_speed_max_m_s: float = 2.5
     force_time_constant_s: float = 0.005
     #: kinematic stroke range of the horizontal unit, s_h = x_foot/n (m): foot +-0.42 m fore-aft
     #: (the model sheet's +-0.10 m gave +-0.30 m; see robots/pantograph/README.md for the reason)

@@ -10,7 +10,7 @@ from robots.hydraulics import CylinderSpec, force_envelope, lag_step
 def test_envelope_closed_form():
     spec = CylinderSpec()
     push, pull, vmax = spec.push_force_n, spec.pull_force_n, spec.rod_speed_max_m_s
-    speeds = np.array([-3.0, -1.0, 0.0, 1.0, 3.0])
+    speeds = vmax * np.array([-1.5, -0.5, 0.0, 0.5, 1.5])
     lo, hi = force_envelope(speeds, np.full(5, push), np.full(5, pull), np.full(5, vmax))
     # pushing while extending at half the speed limit keeps 3/4 of the force; beyond the limit none
     assert np.allclose(hi, [push, push, push, 0.75 * push, 0.0])

@@ -127,7 +127,7 @@ def test_generated_terms_follow_the_cylinders_rod_speed_limit(load_robot):
     before = CompiledTickTerms(robot, compiled=False)
     saved = tr.rod_speed_max_m_s.copy()
     try:
-        tr.rod_speed_max_m_s[:] = 2.5
+        tr.rod_speed_max_m_s[:] = 1.5 * saved
         after = CompiledTickTerms(robot, compiled=False).update(q, v)
         assert after.fingerprint != before.fingerprint
         rates = after.stroke_jacobian @ v

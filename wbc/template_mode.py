@@ -15,8 +15,9 @@ Two corrections make the massless template legs realisable by the robot's legs:
   is a spring with negative damping ``-k T_lag`` that pumps energy into the bounce and the pitch
   rocking, so the stance springs are commanded at the leg length one lag ahead;
 * swing speed: the template swings a leg in one stance time, which at speed asks the feet for more
-  than the actuators' speed limit (cylinder rods at 2 m/s lose all their force); the swing is
-  lengthened (within the flight) to keep the foot below ``swing_speed_fraction`` of that limit.
+  than the actuators' speed limit (cylinder rods at their limit lose all their force); the swing is
+  lengthened (within the flight) to keep the foot below ``swing_foot_speed_m_s`` (2 m/s relative to
+  the hip, at most half the actuators' limit): a fast-swinging real leg pushes back on the trunk.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ class TemplateMode(ReferenceSource):
         min_stance_s: float = 0.02,
         start_memory=None,
         lag_compensation: bool = True,
-        swing_speed_fraction: float | None = 0.5,
+        swing_foot_speed_m_s: float | None = 2.0,
         contact_hold_s: float = 0.02,
     ) -> None:
         self.robot = robot
@@ -60,10 +61,14 @@ class TemplateMode(ReferenceSource):
         self._contact_last = np.full(len(robot.feet), -math.inf)
         limit = foot_speed_limit(robot)
         ctl = template_model.control
-        if swing_speed_fraction is not None and limit is not None and ctl.max_swing_foot_speed_m_s is None:
-            # the template's massless legs swing in one stance time; the robot's feet only as fast as
-            # their actuators let them (a fraction of it, the rest is for tracking)
-            control = replace(template_model.control, max_swing_foot_speed_m_s=swing_speed_fraction * limit)
+        if swing_foot_speed_m_s is not None and ctl.max_swing_foot_speed_m_s is None:
+            # the template's massless legs swing in one stance time; the robot's swinging legs push
+            # back on the trunk the harder the faster they swing, and their feet only move as fast
+            # as the actuators let them (at most half of it: the rest is for tracking). Paper bound
+            # on the pantograph, 4-8 noisy runs per value: 1.6-2 m/s held 70 s, 2.4-3 m/s mostly fell
+            # at 51-58 s
+            cap = swing_foot_speed_m_s if limit is None else min(swing_foot_speed_m_s, 0.5 * limit)
+            control = replace(template_model.control, max_swing_foot_speed_m_s=cap)
             template_model = replace(template_model, control=control)
         self.model = template_model
         self.controller = TemplateController(template_model)

@@ -34,7 +34,7 @@ _PAPER_GAINS = {
 _TUNED_GAINS = {
     "slip": Gains(0.05, 0.01, 0.0, 1000.0, 300.0, 0.0, 200.0, 0.0, 20.0, 100.0),
     "dslip": Gains(0.05, 0.03, 0.0, 2000.0, 600.0, 0.0, 200.0, 0.0, 20.0, 150.0),
-    "bound": Gains(0.05, 0.005, 0.0, 3000.0, 1000.0, 0.0, 2000.0, 500.0, 0.0, 300.0),
+    "bound": Gains(0.025, 0.005, 0.0, 3000.0, 1000.0, 0.0, 2000.0, 500.0, 0.0, 300.0),
     "gallop": Gains(0.1, 0.02, 0.0, 3000.0, 1000.0, 0.0, 2000.0, 500.0, 0.0, 300.0),
 }
 
@@ -53,7 +53,11 @@ TUNED_REASONS = {
     "speed_kp": (
         "paper 1.1-4 m (or rad) per m/s asks for a foot offset of metres per m/s of error on a 0.6 m leg "
         "and saturates the touch-down angle at once; 0.05 m (rad) per m/s is a Raibert-size gain (gallop: 0.1 rad "
-        "per m/s, see speed_ki)"
+        "per m/s, see speed_ki). Bound: 0.025 m per m/s, with its speed integral held within 10 cm: on the full "
+        "robot in template mode (paper profile, runs with 0.002 m/s velocity noise) the bound then reaches "
+        "4.8-4.9 m/s at the 5 m/s set-point and holds it to 70 s in 10 of 12 runs, where 0.05 and 8 cm "
+        "saturated near 4.65 m/s (4 of 4 runs); the template alone tracks the paper profile with an RMS of "
+        "0.07 m/s instead of 0.05"
     ),
     "speed_ki, speed_kd": (
         "ki 0.01 (SLIP), 0.03 (D-SLIP), 0.005 (bound) per stride on the stride-averaged speed "
@@ -74,7 +78,7 @@ TUNED_REASONS = {
         "500 N/rad per stride (0.2-0.5 N/rad cannot move a 6 kg m^2 body)"
     ),
     "max_speed_integral": (
-        "bound only: the speed integral's share of the foot offset is held within 8 cm (anti-windup; the "
+        "bound only: the speed integral's share of the foot offset is held within 10 cm (anti-windup; the "
         "paper has none). The template never reaches it; on the full robot, whose speed saturates below "
         "the set-point, it keeps the feet from landing ever further behind the hips"
     ),
@@ -223,10 +227,11 @@ _BUILDERS = {"slip": _slip, "dslip": _dslip, "bound": _bound, "gallop": _gallop}
 _GAINS = {"paper": _PAPER_GAINS, "tuned": _TUNED_GAINS}
 #: the paper applies its thrust over the stance; the tuned preset only after the deepest compression
 _THRUST_PHASE = {"paper": "stance", "tuned": "stance"}
-#: further preset data per (template, preset). The tuned bound bounds its speed integral to 8 cm of
-#: foot offset: on the full robot the bound's speed saturates near 4.3 m/s (cylinder rod speed) and an
-#: unbounded integral then lands the feet behind the hips until the bound collapses
-_EXTRA: dict[tuple[str, str], dict] = {("bound", "tuned"): {"speed_integral": 0.08}}
+#: further preset data per (template, preset). The tuned bound bounds its speed integral to 10 cm of
+#: foot offset: on the full robot the bound's speed saturates below the set-point near 5 m/s (the
+#: cylinders' rod speed) and an unbounded integral then lands the feet behind the hips until the bound
+#: collapses (8 cm held the full robot near 4.65 m/s, 16 cm fell)
+_EXTRA: dict[tuple[str, str], dict] = {("bound", "tuned"): {"speed_integral": 0.10}}
 
 
 def build(name: str, preset: str = "tuned") -> TemplateModel:
