@@ -94,3 +94,33 @@ def test_leg_joints_are_the_joints_that_move_each_foot(bound_run):
         assert np.array_equal(moved, listed), (j, moved, listed)
     joints = np.sort(np.concatenate(source._leg_joints))
     assert np.array_equal(joints, np.arange(nj))
+
+
+def test_gait_mode_keeps_the_fore_aft_strokes_near_the_gaits_own(load_robot):
+    """The stroke range gait mode's QP enforces contains every stroke of the gait, is at most the
+    margin wider than the gait's fore-aft envelope, leaves the vertical units their own range, and
+    reaches the QP's stroke constraint."""
+    import pinocchio as pin
+
+    from ocp.gait import generate
+    from wbc.qp import WbcConfig, WholeBodyQP
+    from wbc.run import GAIT_STROKE_MARGIN_M, gait_stroke_range
+
+    robot = load_robot("pantograph", "planar")
+    gait = generate(robot, "bound", 3.0, reference="impulse").gait
+    lo, hi = gait_stroke_range(robot, [gait])
+    tr = robot.actuation.transmission
+    data = robot.model.createData()
+    strokes = []
+    for q in gait.q:
+        pin.framesForwardKinematics(robot.model, data, q)
+        strokes.append(tr.strokes(data))
+    strokes = np.array(strokes)
+    h = np.array([u.unit == "h" for u in tr.units])
+    assert np.allclose(lo[h], strokes.min(axis=0)[h] - GAIT_STROKE_MARGIN_M)
+    assert np.allclose(hi[h], strokes.max(axis=0)[h] + GAIT_STROKE_MARGIN_M)
+    assert np.all(np.isinf(lo[~h])) and np.all(np.isinf(hi[~h]))
+    assert np.all(hi[h] < tr.stroke_max_m[h])  # narrower than the hardware's here
+    qp = WholeBodyQP(robot, WbcConfig(stroke_range_m=(lo, hi)))
+    (limits,) = [c for c in qp.inequalities if type(c).__name__ == "StrokeLimits"]
+    assert np.allclose(limits.s_max[h], hi[h]) and np.allclose(limits.s_max[~h], tr.stroke_max_m[~h])

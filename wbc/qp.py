@@ -54,6 +54,9 @@ class WbcConfig:
     posture_stance_weight: float | None = None
     stance_drift_kd: float = 50.0
     stroke_horizon_s: float = 0.02
+    #: stroke range the QP keeps the cylinders in, (min, max) arrays of length nu (m); None: the
+    #: actuators' own. Gait mode narrows it to the gait's envelope (see ``wbc.run.gait_source``)
+    stroke_range_m: tuple | None = None
     regularisation: float = 1e-3
     #: ProxSuite's absolute tolerance on the solved (scaled, possibly reduced) problem; the reduced
     #: problem has directions of curvature ~regularisation^2, where 1e-6 leaves errors of ~1 m/s^2
@@ -206,7 +209,11 @@ class WholeBodyQP:
             ActuatorForces(L),
         ]
         if lim.stroke_min_m is not None:
-            self.inequalities.append(StrokeLimits(L, lim.stroke_min_m, lim.stroke_max_m, cfg.stroke_horizon_s))
+            s_min, s_max = lim.stroke_min_m, lim.stroke_max_m
+            if cfg.stroke_range_m is not None:
+                s_min = np.maximum(s_min, np.asarray(cfg.stroke_range_m[0], dtype=float))
+                s_max = np.minimum(s_max, np.asarray(cfg.stroke_range_m[1], dtype=float))
+            self.inequalities.append(StrokeLimits(L, s_min, s_max, cfg.stroke_horizon_s))
         self.n = L.n
         self.n_eq = sum(c.A.shape[0] for c in self.equalities)
         self.n_in = sum(c.C.shape[0] for c in self.inequalities)

@@ -7,7 +7,7 @@ import json
 import logging
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -95,7 +95,8 @@ def gait_mode_config():
 
 def gait_source(robot, reference: str, profile):
     """Gait-mode source from a gait file or a gait-library folder; the run starts on the gait's first
-    node (its state at phase 0), which a flying start at the gait's speed matches."""
+    node (its state at phase 0), which a flying start at the gait's speed matches; with the stroke
+    range its QP keeps the cylinders in (:func:`gait_stroke_range`)."""
     from ocp import gaitfile
     from ocp.library import load_library
     from wbc.gait_mode import GaitMode, GaitTable
@@ -115,7 +116,43 @@ def gait_source(robot, reference: str, profile):
     # 3.55 at 0.5, 3.32 at 0.7, against 3.0 at 1.0)
     source = GaitMode(robot, tables, speed, snap_window=0.12, posture_swing_scale=0.7)
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
-    return source, first.q[0].copy(), first.v[0].copy()
+    return source, first.q[0].copy(), first.v[0].copy(), gait_stroke_range(robot, gaits)
+
+
+#: how far gait mode lets a cylinder stroke beyond the gaits' own envelope (m)
+GAIT_STROKE_MARGIN_M = 0.01
+
+
+def gait_stroke_range(robot, gaits) -> tuple | None:
+    """The fore-aft strokes the gaits use (min, max per horizontal cylinder over every node), widened
+    by :data:`GAIT_STROKE_MARGIN_M`: gait mode's QP keeps those cylinders there (the vertical ones keep
+    their own range). Its swing tracking has no
+    speed feedback; a robot that falls behind its gait swings its feet ever further forward, lands
+    them ahead of the plan and brakes (3 m/s bound, horizontal strokes allowed to +-0.14 m: the hind
+    feet reached +0.135 m against the gait's +0.086 m and the run decayed to a stop in 7 s). A stroke
+    range near the gait's own holds the feet in the plan's workspace; with the old +-0.10 m strokes the
+    hardware did that by itself. The margin matters (3 m/s gaits, 20 s flying starts): 0.005 m let the
+    bound fall at 1.7 s; 0.015 m let the free-root bound fall at 20.0 s and the gallop slow to
+    2.3 m/s; 0.01 m holds all three (bound 2.56, gallop 2.86, free-root bound 2.61 m/s).
+    None for joint motors."""
+    tr = getattr(robot.actuation, "transmission", None)
+    if tr is None:
+        return None
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    lo = np.full(robot.nu, np.inf)
+    hi = np.full(robot.nu, -np.inf)
+    for gait in gaits:
+        for q in gait.q:
+            pin.framesForwardKinematics(robot.model, data, q)
+            s = tr.strokes(data)
+            np.minimum(lo, s, out=lo)
+            np.maximum(hi, s, out=hi)
+    fore_aft = np.array([u.unit == "h" for u in tr.units])
+    lo = np.where(fore_aft, lo - GAIT_STROKE_MARGIN_M, -np.inf)
+    hi = np.where(fore_aft, hi + GAIT_STROKE_MARGIN_M, np.inf)
+    return lo, hi
 
 
 def periodic_start(template, profile):
@@ -152,8 +189,8 @@ def build(request: SimRequest):
         config = template_mode_config()
         q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
     else:
-        source, q0, v0 = gait_source(robot, request.reference, profile)
-        config = gait_mode_config()
+        source, q0, v0, strokes = gait_source(robot, request.reference, profile)
+        config = replace(gait_mode_config(), stroke_range_m=strokes)
     if request.controller == "qp":
         from wbc.controller import WholeBodyController
 
