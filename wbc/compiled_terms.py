@@ -85,12 +85,9 @@ def _fingerprint(robot: Robot) -> str:
     t = getattr(act, "transmission", None)
     if t is not None:
         h.update(repr((t.units, float(t.n))).encode())
-        # the force-velocity envelope is generated with the cylinders' forces and rod-speed limit
-        for key in ("force_max_n", "force_min_n", "rod_speed_max_m_s"):
-            h.update(key.encode())
-            h.update(np.asarray(getattr(t, key, np.nan), dtype=float).tobytes())
     else:
         h.update(np.asarray(act.B, dtype=float).tobytes())
+    # the force-velocity envelope is generated with the actuators' forces and rod-speed limits
     h.update(repr(sorted(act.limits.as_dict().items())).encode())
     return h.hexdigest()[:24]
 
