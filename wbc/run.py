@@ -126,8 +126,8 @@ GAIT_STROKE_MARGIN_M = 0.01
 def gait_stroke_range(robot, gaits) -> tuple | None:
     """The fore-aft strokes the gaits use (min, max per horizontal cylinder over every node), widened
     by :data:`GAIT_STROKE_MARGIN_M`: gait mode's QP keeps those cylinders there (the vertical ones keep
-    their own range). Its swing tracking has no
-    speed feedback; a robot that falls behind its gait swings its feet ever further forward, lands
+    their own range). Its swing tracking has no speed feedback; a robot that falls behind its gait
+    swings its feet ever further forward, lands
     them ahead of the plan and brakes (3 m/s bound, horizontal strokes allowed to +-0.14 m: the hind
     feet reached +0.135 m against the gait's +0.086 m and the run decayed to a stop in 7 s). A stroke
     range near the gait's own holds the feet in the plan's workspace; with the old +-0.10 m strokes the
@@ -146,7 +146,7 @@ def gait_stroke_range(robot, gaits) -> tuple | None:
     for gait in gaits:
         for q in gait.q:
             pin.framesForwardKinematics(robot.model, data, q)
-            s = tr.strokes(data)
+            s = robot.actuation.strokes(data)
             np.minimum(lo, s, out=lo)
             np.maximum(hi, s, out=hi)
     fore_aft = np.array([u.unit == "h" for u in tr.units])
