@@ -20,6 +20,8 @@ Pitch is the right-handed rotation about +y (world y points left): positive pitc
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from robots.errors import RobotError, choices_message
@@ -125,14 +127,19 @@ class StateMap:
         return qpos, qvel
 
     def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        q = np.asarray(qpos, dtype=float)[self.q_idx].copy()
-        v = np.asarray(qvel, dtype=float)[self.v_idx].copy()
+        q = np.asarray(qpos, dtype=float)[self.q_idx]  # fancy indexing: new arrays
+        v = np.asarray(qvel, dtype=float)[self.v_idx]
         if self.root == "planar":
             return q, v
-        w, x, y, z = q[3:7]
-        q[3:7] = [x, y, z, w]
-        q[3:7] /= np.linalg.norm(q[3:7])
-        v[0:3] = self.base_rotation(q).T @ v[0:3]
+        # scalar code: this runs every control tick (numpy's small-array calls cost ~10x more)
+        w, x, y, z = q[3:7].tolist()
+        n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+        x, y, z, w = x * n, y * n, z * n, w * n
+        q[3:7] = (x, y, z, w)
+        vx, vy, vz = v[0:3].tolist()  # world -> local: R^T v, R of quat_to_matrix_xyzw
+        v[0] = (1 - 2 * (y * y + z * z)) * vx + 2 * (x * y + z * w) * vy + 2 * (x * z - y * w) * vz
+        v[1] = 2 * (x * y - z * w) * vx + (1 - 2 * (x * x + z * z)) * vy + 2 * (y * z + x * w) * vz
+        v[2] = 2 * (x * z + y * w) * vx + 2 * (y * z - x * w) * vy + (1 - 2 * (x * x + y * y)) * vz
         return q, v
 
     def velocity_matrix(self, q: np.ndarray) -> np.ndarray:

@@ -11,7 +11,8 @@ CasADi's virtual machine (slower, same numbers). The tests check the two classes
 states for every robot and root.
 
 Cache: ``$CURSORIAL_CACHE`` or ``$XDG_CACHE_HOME/cursorial`` (default ``~/.cache/cursorial``),
-keyed by a hash of the model, the actuation, the frames and :data:`BUILDER_VERSION`.
+keyed by a hash of the model, the actuation, the frames, :data:`BUILDER_VERSION` and the host
+CPU's instruction set (the code is compiled for it, see :data:`C_FLAGS`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,15 @@ log = logging.getLogger("cursorial.wbc")
 #: bump when the outputs or their order change (invalidates cached libraries)
 BUILDER_VERSION = "2"
 _FUNCTIONS: dict[str, object] = {}  # fingerprint -> casadi.Function (external or SX), per process
+#: C compiler flags of the generated functions. They are long straight-line code (the free root's
+#: QP assembly: ~35k scalar operations) called once per tick after MuJoCo and Python have evicted
+#: it from the caches. Measured in the closed loop, same run, against -O1: -O2 alone 0.85x,
+#: -O1 -march=native 0.96x, -O2 -march=native 0.51x (vector instructions); results agree to 1e-11.
+#: The libraries are keyed by the host's instruction set (:func:`host_isa`), so a cache shared by
+#: machines of other CPUs never loads code built for another one; a compiler that rejects
+#: -march=native gets ``PORTABLE_C_FLAGS``.
+C_FLAGS = ("-O2", "-march=native")
+PORTABLE_C_FLAGS = ("-O2",)
 
 
 def cache_dir() -> Path:
@@ -73,9 +83,26 @@ def _generator_modules():
     )
 
 
+def host_isa() -> str:
+    """The machine and the instruction-set extensions of this CPU (what -march=native compiles for)."""
+    import platform
+
+    flags = ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith(("flags", "Features")):  # x86, arm
+                    flags = " ".join(sorted(line.split(":", 1)[1].split()))
+                    break
+    except OSError:
+        flags = platform.processor()
+    return f"{platform.machine()}|{flags}"
+
+
 def _fingerprint(robot: Robot) -> str:
     h = hashlib.sha256()
     h.update(BUILDER_VERSION.encode())
+    h.update(host_isa().encode())
     h.update(source_digest(*_generator_modules()))
     h.update(robot.model.saveToString().encode())
     for part in (robot.feet, (robot.trunk_frame,), robot.hip_frames):
@@ -214,8 +241,11 @@ def compile_function(fn, library: Path) -> bool:
         gen = ca.CodeGenerator("terms.c")
         gen.add(fn)
         gen.generate(tmp + os.sep)
-        cmd = [cc, "-O1", "-fPIC", "-shared", str(src), "-o", str(out), "-lm"]
-        run = subprocess.run(cmd, capture_output=True, text=True)
+        for flags in (C_FLAGS, PORTABLE_C_FLAGS):
+            cmd = [cc, *flags, "-fPIC", "-shared", str(src), "-o", str(out), "-lm"]
+            run = subprocess.run(cmd, capture_output=True, text=True)
+            if run.returncode == 0:
+                break
         if run.returncode != 0:
             log.warning("compiling %s failed (%s); using CasADi's virtual machine", fn.name(), run.stderr[-300:])
             return False

@@ -39,7 +39,7 @@ class Plant:
         bounds evaluated at the current actuator rates (``Robot.actuation.bounds_at_rates``: the
         force-velocity envelope for cylinders)."""
         out = np.minimum(np.maximum(command, lo), hi)
-        if np.any(out != command):
+        if (out != command).any():
             self.saturated_ticks += 1
         return out
 

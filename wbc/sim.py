@@ -60,7 +60,7 @@ def trunk_tilt(robot: Robot, q: np.ndarray) -> tuple[float, float]:
     """(pitch, roll) of the trunk (rad)."""
     if robot.root == "planar":
         return float(q[2]), 0.0
-    x, y, z, w = (float(c) for c in q[3:7])
+    x, y, z, w = q[3:7].tolist()
     pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     return pitch, roll
@@ -152,6 +152,8 @@ class Simulation:
         return slog
 
     def _apply_pushes(self, t: float) -> None:
+        if not self.perturbations:
+            return
         self.d.xfrc_applied[:] = 0.0
         for t0, t1, body, f in self.perturbations:
             if t0 <= t < t1:
