@@ -136,3 +136,29 @@ def test_generated_terms_follow_the_cylinders_rod_speed_limit(load_robot):
         assert np.allclose(after.force_hi, hi) and np.allclose(after.force_lo, lo)
     finally:
         tr.rod_speed_max_m_s[:] = saved
+
+
+def test_compiled_libraries_are_keyed_by_the_host_instruction_set(load_robot, tmp_path, monkeypatch):
+    """Libraries are compiled for the host CPU (-march=native): a machine with other instruction-set
+    extensions, sharing the cache, gets its own library, and the one built here computes the same
+    numbers as CasADi's virtual machine."""
+    from wbc import compiled_terms
+
+    monkeypatch.setenv("CURSORIAL_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled_terms, "_FUNCTIONS", {})
+    robot = load_robot("pantograph", "planar")
+    isa = compiled_terms.host_isa()
+    assert isa.split("|")[0], "the machine is named"
+    here = compiled_terms.CompiledTickTerms(robot)
+    assert len(list(tmp_path.rglob("*.so"))) == 1
+    monkeypatch.setattr(compiled_terms, "host_isa", lambda: isa + " avx1024")
+    other = compiled_terms.CompiledTickTerms(robot)
+    assert other.fingerprint != here.fingerprint
+    assert len(list(tmp_path.rglob("*.so"))) == 2, "the other CPU compiled its own library"
+    vm = compiled_terms.CompiledTickTerms(robot, compiled=False)
+    q, v = random_state(robot, np.random.default_rng(11))
+    here.update(q, v)
+    vm.update(q, v)
+    for key in TERM_NAMES:
+        a = getattr(vm, key)
+        assert np.abs(a - getattr(here, key)).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
