@@ -124,3 +124,53 @@ def test_gait_mode_keeps_the_fore_aft_strokes_near_the_gaits_own(load_robot):
     qp = WholeBodyQP(robot, WbcConfig(stroke_range_m=(lo, hi)))
     (limits,) = [c for c in qp.inequalities if type(c).__name__ == "StrokeLimits"]
     assert np.allclose(limits.s_max[h], hi[h]) and np.allclose(limits.s_max[~h], tr.stroke_max_m[~h])
+
+
+def test_gait_mode_bound_holds_its_gaits_speed(bound_run):
+    """The foot-placement speed loop (``gait_mode_settings``: planar bound): over the last 1.5 s the
+    trunk runs at the gait's 3 m/s to within 0.1 m/s (without the loop it sagged to 2.6 m/s within
+    a second)."""
+    robot, source, slog, A = bound_run
+    assert source.speed_loop is not None
+    t, vx = A["t"], A["v"][:, 0]
+    mean = vx[t >= 0.5].mean()
+    assert abs(mean - SPEED) < 0.1, mean
+
+
+def test_speed_loop_moves_only_swing_feet_fore_aft_by_the_raibert_offset(load_robot):
+    """At the gait's first node with the trunk 0.5 m/s too fast, the loop moves each swing foot's
+    target forward by kp e times its swing progress (at most ``max_offset_m``), and leaves stance
+    feet and every other coordinate alone."""
+    from ocp.gait import generate
+    from wbc.context import make_terms
+    from wbc.gait_mode import GaitMode, GaitTable, SpeedLoop
+
+    robot = load_robot("pantograph", "planar")
+    gait = generate(robot, "bound", SPEED, reference="impulse").gait
+    table = GaitTable(robot, gait)
+    terms = make_terms(robot, "pinocchio")
+    q, v = gait.q[0].copy(), gait.v[0].copy()
+    v[0] += 0.5
+    terms.update(q, v)
+    loop = SpeedLoop(kp_s=0.4, ki=0.0)
+    refs = []
+    for speed_loop in (None, loop):
+        src = GaitMode(robot, [table], speed_loop=speed_loop)
+        contact = table.contact[0].copy()
+        src.reference(0.0, q, v, terms, contact)
+        ref = src.reference(0.01, q, v, terms, contact)  # one step into the stride
+        refs.append((src, ref.feet_position_m.copy(), ref.contact.copy()))
+    (plain, p0, c0), (looped, p1, c1) = refs
+    assert np.array_equal(c0, c1)
+    e = float(terms.vcom[0]) - SPEED
+    assert e > 0.4
+    d = p1 - p0
+    assert np.allclose(d[:, 1:], 0.0) and np.allclose(d[c1], 0.0)
+    swing = np.flatnonzero(~c1)
+    assert swing.size > 0
+    for i in swing:
+        span = (table.touchdown_phase[i] - looped.swing_since[i]) % 1.0
+        done = (looped.phase - looped.swing_since[i]) % 1.0
+        expected = min(loop.kp_s * e, loop.max_offset_m) * min(done / span, 1.0)
+        assert d[i, 0] == pytest.approx(expected, abs=1e-12), i
+    assert np.any(d[swing, 0] > 0.0), "fast: the swing feet land further forward"

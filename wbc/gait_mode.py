@@ -13,7 +13,9 @@ library, the two gaits around the speed set-point are blended at the same phase.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -136,6 +138,31 @@ def blend(a: dict, b: dict, w: float) -> dict:
     return out
 
 
+@dataclass(frozen=True)
+class SpeedLoop:
+    """Forward-speed feedback of gait mode: Raibert foot placement on the gait's swing targets.
+
+    Without it, nothing ties the stride to the speed set-point: a robot that falls behind its gait
+    lands its feet ahead of the plan's relative footholds, brakes and falls further behind (3 m/s
+    bound, 20 s: it slowed to 0.1 m/s with the actuators' full strokes). A swing foot lands
+    dx = k_p e + k_i integral(e) further forward, e = measured CoM speed - set-point (running fast:
+    forward, braking; slow: back, pushing), blended in over the swing so that lift-off is smooth."""
+
+    #: foot offset per m/s of speed error (s)
+    kp_s: float = 0.4
+    #: foot offset per metre of integrated speed error (removes the steady error)
+    ki: float = 0.0
+    #: bound on |dx| (m)
+    max_offset_m: float = 0.15
+
+    @classmethod
+    def for_leg(cls, leg_length_m: float) -> SpeedLoop:
+        """Gains in Froude units of a leg of length l: kp = 1.6 sqrt(l / g), |dx| <= l / 4, ki = 2
+        (the pantograph's 0.6 m leg: 0.40 s, 0.15 m; solo12's 0.24 m: 0.25 s, 0.06 m). The same
+        numbers unscaled made solo12's 1 m/s bound fall at 1.1 s; scaled, it holds 1.00 m/s."""
+        return cls(kp_s=1.6 * math.sqrt(leg_length_m / 9.81), ki=2.0, max_offset_m=0.25 * leg_length_m)
+
+
 class GaitMode(ReferenceSource):
     def __init__(
         self,
@@ -148,6 +175,7 @@ class GaitMode(ReferenceSource):
         reach_speed_m_s: float = 0.3,
         partner_gap_m: float = 0.005,
         posture_swing_scale: float = 1.0,
+        speed_loop: SpeedLoop | None = None,
     ) -> None:
         import pinocchio as pin
 
@@ -163,6 +191,9 @@ class GaitMode(ReferenceSource):
         #: foot's target fixes its joints, and the gait's joint angles disagree with it by the trunk's
         #: pitch error)
         self.posture_swing_scale = posture_swing_scale
+        self.speed_loop = speed_loop
+        self._speed_integral = 0.0  # integral of the speed error (m)
+        self.foot_offset_m = 0.0
         self._leg_joints = [np.flatnonzero(row) for row in robot.foot_joint_mask()]
         self._joint_scale = np.ones(robot.nv - robot.state_map.n_root_v)
         self.phase = 0.0
@@ -210,7 +241,8 @@ class GaitMode(ReferenceSource):
             # feet in swing at the start have swung since their planned lift-off
             lo = table.liftoff_phase
             self.swing_since[:] = np.where(np.isfinite(lo), lo, self.phase - 0.5) % 1.0
-        self.phase = (self.phase + (t - self.t_prev) / self.period_s(t)) % 1.0
+        dt = t - self.t_prev
+        self.phase = (self.phase + dt / self.period_s(t)) % 1.0
         self.t_prev = t
         s, table = self.sample(t)
         # a foot within a few mm of the floor whose partner (same planned touch-down) touches counts
@@ -262,6 +294,9 @@ class GaitMode(ReferenceSource):
         ref.feet_position_m[late, 2] = self.robot.foot_radius_m - self.reach_m
         ref.feet_velocity[late, 2] = -self.reach_speed_m_s
         ref.feet_acceleration[late] = 0.0
+        if self.speed_loop is not None:
+            self._table = table
+            self._speed_loop(t, dt, terms, ref)
         ref.joint_positions = s["joints"]
         if self.posture_swing_scale != 1.0:
             js = self._joint_scale
@@ -275,6 +310,23 @@ class GaitMode(ReferenceSource):
         self._lengths = np.linalg.norm(terms.p_feet - terms.p_hips, axis=1).tolist()
         return ref
 
+    def _speed_loop(self, t: float, dt: float, terms, ref: WbcReference) -> None:
+        loop = self.speed_loop
+        e = float(terms.vcom[0]) - float(self.speed_setpoint(t))
+        if loop.ki > 0.0:
+            cap = loop.max_offset_m / loop.ki
+            self._speed_integral = min(max(self._speed_integral + e * dt, -cap), cap)
+        dx = loop.kp_s * e + loop.ki * self._speed_integral
+        dx = min(max(dx, -loop.max_offset_m), loop.max_offset_m)
+        self.foot_offset_m = dx
+        for i in np.flatnonzero(~ref.contact):
+            td = self._table.touchdown_phase[i]
+            if not np.isfinite(td):
+                continue
+            swing = (td - self.swing_since[i]) % 1.0
+            done = (self.phase - self.swing_since[i]) % 1.0
+            ref.feet_position_m[i, 0] += dx * (min(done / swing, 1.0) if swing > 0.0 else 1.0)
+
     def touchdown_times(self, foot: int) -> list[float]:
         return [t for t, i, kind in self.events_log if i == foot and kind == "touchdown"]
 
@@ -283,4 +335,9 @@ class GaitMode(ReferenceSource):
         return ["FL", "FR", "HL", "HR"]
 
     def tick_info(self) -> dict:
-        return {"gait_phase": self.phase, "ref_forces_n": self.ref.forces_n.copy(), "leg_length_m": self._lengths}
+        return {
+            "gait_phase": self.phase,
+            "ref_forces_n": self.ref.forces_n.copy(),
+            "leg_length_m": self._lengths,
+            "foot_offset_m": self.foot_offset_m,
+        }

@@ -93,10 +93,44 @@ def gait_mode_config():
     return WbcConfig(trunk=TrunkGains(weight=(0.1, 1.0, 1.0, 1.0, 3.0, 1.0)), force_weight=3.0, posture_weight=0.3)
 
 
+@dataclass(frozen=True)
+class GaitModeSettings:
+    """How gait mode closes the speed loop for one kind of gait: Raibert foot placement
+    (:class:`wbc.gait_mode.SpeedLoop`), or a QP stroke range near the gait's own that keeps the feet
+    in the plan's workspace (``stroke_margin_m``, see :func:`gait_stroke_range`; None: the
+    actuators' full range)."""
+
+    speed_loop: object | None = None
+    stroke_margin_m: float | None = None
+
+
+def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
+    """Measured on the pantograph, 20 s flying starts at 3 m/s, ``velocity_noise`` 0.002 m/s, 4 seeds:
+
+    - planar bound: foot placement (:meth:`~wbc.gait_mode.SpeedLoop.for_leg`: kp 0.4 s, ki 2), full
+      strokes: 4 of 4 complete at 3.00 m/s
+      (stride RMS error 0.012-0.019 m/s, no QP failure); the stroke range without the loop: 4 of 4
+      at 2.48-2.53 m/s (RMS 0.47-0.53, 15-26 QP failures).
+    - free-root bound: foot placement falls in 4 of 4 noisy runs (4-10 s; it saturates at -0.15 m
+      while the speed sags to 1.5-2 m/s), with or without the stroke range; the stroke range alone
+      completes 3 of 4 (2.39-2.45 m/s).
+    - planar gallop: foot placement ran at 2.2-2.6 m/s with full strokes and fell or overshot
+      (3.3 m/s) with stroke ranges; the stroke range alone runs at 2.86 m/s.
+    The foot-placement loop works where the stance legs' sweep sets the speed (the planar bound);
+    the gallop's four staggered stances and the free root's lateral modes need more than a
+    fore-aft foothold shift. solo12's planar 1 m/s bound (6 s): 1.00 m/s with the loop, 0.80 without."""
+    from wbc.gait_mode import SpeedLoop
+
+    if gait == "bound" and robot.root == "planar":
+        return GaitModeSettings(speed_loop=SpeedLoop.for_leg(robot.leg_rest_length_m), stroke_margin_m=None)
+    return GaitModeSettings(speed_loop=None, stroke_margin_m=GAIT_STROKE_MARGIN_M)
+
+
 def gait_source(robot, reference: str, profile):
     """Gait-mode source from a gait file or a gait-library folder; the run starts on the gait's first
     node (its state at phase 0), which a flying start at the gait's speed matches; with the stroke
-    range its QP keeps the cylinders in (:func:`gait_stroke_range`)."""
+    range its QP keeps the cylinders in (:func:`gait_stroke_range`, None: their own) by
+    :func:`gait_mode_settings`."""
     from ocp import gaitfile
     from ocp.library import load_library
     from wbc.gait_mode import GaitMode, GaitTable
@@ -109,31 +143,33 @@ def gait_source(robot, reference: str, profile):
         gaits = [gaitfile.load(path, robot)]
     tables = [GaitTable(robot, g) for g in gaits]
     speed = profile.speed if len(tables) > 1 else None
+    settings = gait_mode_settings(str(gaits[0].meta["gait"]), robot)
     # a touch-down snaps the clock only when it is within 0.12 stride of the plan's (a foot that lands
     # later than that restarts its stance where it is, instead of rewinding the trunk reference)
     # a swinging leg's joints weigh 0.7 of a stance leg's in the posture task: at full weight the 3 m/s
     # OCP gallop fell within 3 s; lower, the bound runs faster than its gait (20 s runs: 3.8 m/s at 0.1,
     # 3.55 at 0.5, 3.32 at 0.7, against 3.0 at 1.0)
-    source = GaitMode(robot, tables, speed, snap_window=0.12, posture_swing_scale=0.7)
+    source = GaitMode(robot, tables, speed, snap_window=0.12, posture_swing_scale=0.7, speed_loop=settings.speed_loop)
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
-    return source, first.q[0].copy(), first.v[0].copy(), gait_stroke_range(robot, gaits)
+    strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, gaits, settings.stroke_margin_m)
+    return source, first.q[0].copy(), first.v[0].copy(), strokes
 
 
 #: how far gait mode lets a cylinder stroke beyond the gaits' own envelope (m)
 GAIT_STROKE_MARGIN_M = 0.01
 
 
-def gait_stroke_range(robot, gaits) -> tuple | None:
+def gait_stroke_range(robot, gaits, margin_m: float = GAIT_STROKE_MARGIN_M) -> tuple | None:
     """The fore-aft strokes the gaits use (min, max per horizontal cylinder over every node), widened
-    by :data:`GAIT_STROKE_MARGIN_M`: gait mode's QP keeps those cylinders there (the vertical ones keep
-    their own range). Its swing tracking has no speed feedback; a robot that falls behind its gait
-    swings its feet ever further forward, lands
-    them ahead of the plan and brakes (3 m/s bound, horizontal strokes allowed to +-0.14 m: the hind
-    feet reached +0.135 m against the gait's +0.086 m and the run decayed to a stop in 7 s). A stroke
-    range near the gait's own holds the feet in the plan's workspace; with the old +-0.10 m strokes the
-    hardware did that by itself. The margin matters (3 m/s gaits, 20 s flying starts): 0.005 m let the
-    bound fall at 1.7 s; 0.015 m let the free-root bound fall at 20.0 s and the gallop slow to
-    2.3 m/s; 0.01 m holds all three (bound 2.56, gallop 2.86, free-root bound 2.61 m/s).
+    by ``margin_m``: gait mode's QP keeps those cylinders there (the vertical ones keep their own
+    range). Without a speed loop (:func:`gait_mode_settings`) a robot that falls behind its gait
+    swings its feet ever further forward, lands them ahead of the plan and brakes (3 m/s bound,
+    horizontal strokes allowed to +-0.14 m: the hind feet reached +0.135 m against the gait's
+    +0.086 m and the run decayed to a stop in 7 s). A stroke range near the gait's own holds the feet
+    in the plan's workspace; with the old +-0.10 m strokes the hardware did that by itself. The
+    margin matters (3 m/s gaits, 20 s flying starts): 0.005 m let the bound fall at 1.7 s; 0.015 m
+    let the free-root bound fall at 20.0 s and the gallop slow to 2.3 m/s; 0.01 m holds all three
+    (bound 2.56, gallop 2.86, free-root bound 2.61 m/s).
     None for joint motors."""
     tr = getattr(robot.actuation, "transmission", None)
     if tr is None:
@@ -150,8 +186,8 @@ def gait_stroke_range(robot, gaits) -> tuple | None:
             np.minimum(lo, s, out=lo)
             np.maximum(hi, s, out=hi)
     fore_aft = np.array([u.unit == "h" for u in tr.units])
-    lo = np.where(fore_aft, lo - GAIT_STROKE_MARGIN_M, -np.inf)
-    hi = np.where(fore_aft, hi + GAIT_STROKE_MARGIN_M, np.inf)
+    lo = np.where(fore_aft, lo - margin_m, -np.inf)
+    hi = np.where(fore_aft, hi + margin_m, np.inf)
     return lo, hi
 
 
