@@ -278,11 +278,27 @@ def cached_function(key: str, kind: str, name: str, build, compiled: bool = True
     return fn
 
 
+#: alignment of the generated functions' buffers (a cache line, an AVX-512 vector)
+ALIGN_BYTES = 64
+
+
+def aligned_zeros(n: int) -> np.ndarray:
+    """``np.zeros(n)`` whose data starts on an ``ALIGN_BYTES`` boundary. Vectorised kernels
+    (ProxSuite's Eigen, BLAS) split a loop at the first aligned element, so the rounding of a
+    reduction depends on where the array happens to sit in memory; at a fixed alignment a run
+    repeats bit for bit."""
+    per = ALIGN_BYTES // 8
+    raw = np.zeros(n + per)
+    skip = (-raw.ctypes.data % ALIGN_BYTES) // 8
+    return raw[skip : skip + n]
+
+
 def flat_views(shapes) -> tuple[np.ndarray, list[np.ndarray]]:
     """One zeroed float array and row-major views of ``shapes`` into it, in order (a generated
-    function writes the array; its consumers read the views)."""
+    function writes the array; its consumers read the views). The array starts on an
+    ``ALIGN_BYTES`` boundary, so every view sits at the same alignment in every run."""
     sizes = [int(np.prod(s)) for s in shapes]
-    out = np.zeros(sum(sizes))
+    out = aligned_zeros(sum(sizes))
     views, r = [], 0
     for s, k in zip(shapes, sizes, strict=True):
         views.append(out[r : r + k].reshape(s))
