@@ -280,8 +280,9 @@ def min_acceleration_swings(problem, q: np.ndarray, clearance_margin: float = 0.
     legs are untouched; the joints stay periodic.
 
     Measured on the planar pantograph bound at 3 m/s: the guess's objective 1.63 -> 1.08 (the
-    optimum's 0.954, of which the joint-acceleration term is 0.914), IPOPT 12 -> 11 iterations from it (with the model sheet's cylinders; with the 2.5 m/s rods
-    and +-0.14 m strokes it takes 12, the naive start 18)."""
+    optimum's 0.954, of which the joint-acceleration term is 0.914), IPOPT 12 -> 11 iterations from
+    it (with the model sheet's cylinders; with the 2.5 m/s rods and +-0.14 m strokes it takes 12,
+    the naive start 18)."""
     import pinocchio as pin
     import proxsuite
 
