@@ -192,3 +192,44 @@ def test_stance_contacts_bridge_force_gaps_but_swing_contacts_do_not(load_robot)
     assert [s[0] for s in seen] == [True, True, True, False, False]  # FL held 3 ms, then released
     assert not any(s[2] for s in seen)  # HL swings: no hold
     assert all(s[1] and s[3] for s in seen)
+
+
+def test_without_rails_template_mode_works_in_the_trunks_heading_frame(load_robot):
+    """Without rails the template's sagittal plane is the vertical plane through the trunk's x axis
+    (the legs move their feet only in it): turning the whole robot by a yaw angle about the vertical
+    leaves every template measurement unchanged and turns the reference forces and the feet's
+    targets about their hips with it. In world axes instead, a yawed trunk's legs were asked for
+    forces and footholds out of their plane, and yaw ran away (falls at 5 s with 0.002 m/s noise)."""
+    import pinocchio as pin
+
+    from ocp.templates.robot import template_for_robot
+    from wbc.context import make_terms
+    from wbc.template_mode import TemplateMode
+
+    robot = load_robot("pantograph", "free")
+    template = template_for_robot("bound", robot, "tuned")
+    rng = np.random.default_rng(4)
+    q = robot.q_standing.copy()
+    q[7:] += rng.normal(scale=0.05, size=q.size - 7)
+    v = rng.normal(scale=0.3, size=robot.nv)  # trunk-frame velocities: a yaw of the world leaves them
+    contact = np.array([True, True, False, False])  # front pair down, hind pair swinging
+    runs = []
+    for yaw in (0.0, 0.7):
+        Rz = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
+        qy = q.copy()
+        qy[:3] = Rz @ q[:3]
+        qy[3:7] = pin.Quaternion(Rz @ pin.rpy.rpyToMatrix(0.0, 0.1, 0.0)).coeffs()
+        terms = make_terms(robot, "pinocchio")
+        terms.update(qy, v)
+        mode = TemplateMode(robot, template, lambda t: 2.0)
+        mode.reference(0.0, qy, v, terms, contact)
+        ref = mode.reference(0.05, qy, v, terms, contact)
+        m = mode.meas
+        state = [m.x, m.z, m.pitch, m.vx, m.vz, m.pitch_rate]
+        legs = [(lm.length_m, lm.length_rate_m_s, lm.angle_body_rad, lm.angle_rate_rad_s) for lm in m.legs]
+        runs.append((Rz, state, legs, ref.forces_n.copy(), ref.feet_position_m - mode._hip_p))
+    (_, s0, l0, f0, d0), (Rz, s1, l1, f1, d1) = runs
+    assert np.allclose(s0, s1, atol=1e-12) and np.allclose(l0, l1, atol=1e-12)
+    assert np.abs(f0[:2]).max() > 10.0, "the front pair carries template forces"
+    assert np.allclose(f1, f0 @ Rz.T, atol=1e-9)
+    assert np.allclose(d1, d0 @ Rz.T, atol=1e-12)

@@ -67,12 +67,17 @@ def template_mode_config():
     holds what the planar template does not control (lateral position, roll, yaw). The posture task
     only acts on swing legs: on a stance leg its joint damping resists the leg's sweep under the
     trunk, which the QP can only give by bending the ground forces away from the template's (about
-    100 N of braking per stance at 3 m/s)."""
+    100 N of braking per stance at 3 m/s).
+
+    Without rails the lateral axes weigh 10: at 1 the yaw of the bound in place grew about 3x per
+    half second (pitch, the trunk's intermediate principal axis, oscillates by 0.3-0.4 rad) and the
+    robot fell at 5 s with 0.002 m/s velocity noise; at 10 y, roll and yaw stay within 0.002 m and
+    rad, and the noise-free ``const:3`` run holds 3 m/s to 54 s."""
     from wbc.qp import WbcConfig
     from wbc.tasks import TrunkGains
 
     return WbcConfig(
-        trunk=TrunkGains(weight=(0.0, 1.0, 0.0, 1.0, 0.0, 1.0)), posture_weight=0.01, posture_stance_weight=0.0
+        trunk=TrunkGains(weight=(0.0, 10.0, 0.0, 10.0, 0.0, 10.0)), posture_weight=0.01, posture_stance_weight=0.0
     )
 
 

@@ -114,17 +114,25 @@ class TemplateMode(ReferenceSource):
         for j, group in enumerate(self.groups):
             self._group_mean[j, group] = 1.0 / len(group)
         self._t_prev = -1.0
+        self._heading = (1.0, 0.0)
 
     # -- measurement --
     def _measure(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
+        """The template's state on the full robot, in the trunk's heading frame: its sagittal plane
+        is the vertical plane through the trunk's x axis (the world's x-z plane on rails). The
+        legs only move their feet in that plane, and the QP's yaw task turns the heading back."""
         com, vcom = terms.com, terms.vcom
         R = terms.trunk_rotation
         pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
+        hx, hy = float(R[0, 0]), float(R[1, 0])
+        n = math.hypot(hx, hy)
+        c, s = hx / n, hy / n  # heading direction (c, s, 0); exactly (1, 0) on rails
+        self._heading = (c, s)
         w = terms.trunk_velocity[3:]
         wx, wy, wz = w.tolist()
         m = self.meas
-        m.t, m.x, m.z, m.pitch = t, float(com[0]), float(com[2]), pitch
-        m.vx, m.vz, m.pitch_rate = float(vcom[0]), float(vcom[2]), wy
+        m.t, m.x, m.z, m.pitch = t, c * float(com[0]) + s * float(com[1]), float(com[2]), pitch
+        m.vx, m.vz, m.pitch_rate = c * float(vcom[0]) + s * float(vcom[1]), float(vcom[2]), c * wy - s * wx
         # hips are fixed on the trunk: world positions and velocities (v + w x r) of all four at once
         r = self._hips_in_trunk @ R.T
         np.add(terms.trunk_position, r, out=self._hip_p)
@@ -135,8 +143,8 @@ class TemplateMode(ReferenceSource):
         dd = (G @ (terms.v_feet - self._hip_v)).tolist()
         down = contact.tolist()
         for j, lm in enumerate(m.legs):
-            dx, dz = d[j][0], d[j][2]
-            ddx, ddz = dd[j][0], dd[j][2]
+            (ax, ay, dz), (bx, by, ddz) = d[j], dd[j]
+            dx, ddx = c * ax + s * ay, c * bx + s * by
             l2 = dx * dx + dz * dz
             l = math.sqrt(l2)
             lm.contact = any(down[i] for i in self.groups[j])
@@ -234,11 +242,13 @@ class TemplateMode(ReferenceSource):
 
     # -- commands -> QP reference --
     def _to_reference(self, meas: MeasuredState, terms, contact: np.ndarray) -> WbcReference:
+        """Template forces and foot targets, from the heading frame (see :meth:`_measure`) to the world."""
         ref = self.ref
         ref.forces_n[:] = 0.0
         self.template_forces[:] = 0.0
         self._prev_targets[:] = ref.feet_position_m
         r_foot = self.robot.foot_radius_m
+        c, s = self._heading
         for j, cmd in enumerate(self.commands):
             group = self.groups[j]
             lm = meas.legs[j]
@@ -251,23 +261,28 @@ class TemplateMode(ReferenceSource):
                 fx = cmd.axial_force_n * ux + tau_l * nx
                 fz = cmd.axial_force_n * uz + tau_l * nz
                 down = [i for i in group if contact[i]] or group
+                k = 1.0 / len(down)
                 for i in group:
                     ref.contact[i] = i in down and bool(contact[i])
                     if ref.contact[i]:
-                        self.template_forces[i] = (fx / len(down), 0.0, fz / len(down))
-                        ref.forces_n[i] = ((fx + lead * ux) / len(down), 0.0, (fz + lead * uz) / len(down))
+                        self.template_forces[i] = (c * fx * k, s * fx * k, fz * k)
+                        gx = (fx + lead * ux) * k
+                        ref.forces_n[i] = (c * gx, s * gx, (fz + lead * uz) * k)
                         # the foot is its own target (the first swing tick's velocity starts from it)
                         ref.feet_position_m[i] = terms.p_feet[i]
                     else:  # the pair's other foot still landing: aim it at the ground below its hip
-                        ref.feet_position_m[i] = (terms.p_feet[i][0], self._hip_p[i][1], r_foot)
+                        hp, pf = self._hip_p[i], terms.p_feet[i]
+                        side = c * (hp[1] - pf[1]) - s * (hp[0] - pf[0])  # hip's offset across the heading
+                        ref.feet_position_m[i] = (pf[0] - s * side, pf[1] + c * side, r_foot)
             else:
                 phi = cmd.angle_body_rad - meas.pitch
+                reach = cmd.length_m * math.sin(phi)
                 for i in group:
                     ref.contact[i] = False
                     hp = self._hip_p[i]
                     # not clamped at the floor: a foot that arrives early presses on and touches down
                     z = hp[2] - cmd.length_m * math.cos(phi)
-                    ref.feet_position_m[i] = (hp[0] + cmd.length_m * math.sin(phi), hp[1], z)
+                    ref.feet_position_m[i] = (hp[0] + c * reach, hp[1] + s * reach, z)
         # target velocities: the targets move with the hips and the commanded leg angle and length
         dt = meas.t - self._t_prev
         if 0.0 < dt < 0.01:
