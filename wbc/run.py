@@ -91,11 +91,15 @@ def gait_mode_config():
 
     The posture task (the gait's joint angles, rates and accelerations) weighs 0.3: at 1.0 it
     overrode the trunk and swing tasks (the 3 m/s bound fell at 3.5 s; at 0.5 its speed decayed to
-    zero in 8 s), at 0.1 and below the speed crept up (4.3 m/s after 10 s at 0.1, a fall at 0.03)."""
+    zero in 8 s), at 0.1 and below the speed crept up (4.3 m/s after 10 s at 0.1, a fall at 0.03).
+
+    Without rails the lateral axes (y, roll, yaw) weigh 10, as in template mode: at 1 the free-root
+    3 m/s bound with 0.002 m/s velocity noise completed 20 s in 3 of 4 runs with 241-316 QP
+    failures; at 10, 4 of 4 with 74-92."""
     from wbc.qp import WbcConfig
     from wbc.tasks import TrunkGains
 
-    return WbcConfig(trunk=TrunkGains(weight=(0.1, 1.0, 1.0, 1.0, 3.0, 1.0)), force_weight=3.0, posture_weight=0.3)
+    return WbcConfig(trunk=TrunkGains(weight=(0.1, 10.0, 1.0, 10.0, 3.0, 10.0)), force_weight=3.0, posture_weight=0.3)
 
 
 @dataclass(frozen=True)
@@ -116,9 +120,10 @@ def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
       strokes: 4 of 4 complete at 3.00 m/s
       (stride RMS error 0.012-0.019 m/s, no QP failure); the stroke range without the loop: 4 of 4
       at 2.48-2.53 m/s (RMS 0.47-0.53, 15-26 QP failures).
-    - free-root bound: foot placement falls in 4 of 4 noisy runs (4-10 s; it saturates at -0.15 m
-      while the speed sags to 1.5-2 m/s), with or without the stroke range; the stroke range alone
-      completes 3 of 4 (2.39-2.45 m/s).
+    - free-root bound (lateral axes weighing 10, :func:`gait_mode_config`): foot placement with
+      full strokes completes 3 of 3 noisy runs at 2.45-2.62 m/s (49-77 QP failures; it saturates at
+      -0.15 m), the stroke range alone 4 of 4 at 2.50-2.57 m/s (74-92). With the lateral axes at 1
+      foot placement fell in 4 of 4 (4-10 s).
     - planar gallop: foot placement ran at 2.2-2.6 m/s with full strokes and fell or overshot
       (3.3 m/s) with stroke ranges; the stroke range alone runs at 2.86 m/s.
     The foot-placement loop works where the stance legs' sweep sets the speed (the planar bound);
