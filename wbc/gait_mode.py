@@ -295,8 +295,7 @@ class GaitMode(ReferenceSource):
         ref.feet_velocity[late, 2] = -self.reach_speed_m_s
         ref.feet_acceleration[late] = 0.0
         if self.speed_loop is not None:
-            self._table = table
-            self._speed_loop(t, dt, terms, ref)
+            self._speed_loop(t, dt, terms, table, ref)
         ref.joint_positions = s["joints"]
         if self.posture_swing_scale != 1.0:
             js = self._joint_scale
@@ -310,7 +309,7 @@ class GaitMode(ReferenceSource):
         self._lengths = np.linalg.norm(terms.p_feet - terms.p_hips, axis=1).tolist()
         return ref
 
-    def _speed_loop(self, t: float, dt: float, terms, ref: WbcReference) -> None:
+    def _speed_loop(self, t: float, dt: float, terms, table: GaitTable, ref: WbcReference) -> None:
         loop = self.speed_loop
         e = float(terms.vcom[0]) - float(self.speed_setpoint(t))
         if loop.ki > 0.0:
@@ -320,7 +319,7 @@ class GaitMode(ReferenceSource):
         dx = min(max(dx, -loop.max_offset_m), loop.max_offset_m)
         self.foot_offset_m = dx
         for i in np.flatnonzero(~ref.contact):
-            td = self._table.touchdown_phase[i]
+            td = table.touchdown_phase[i]
             if not np.isfinite(td):
                 continue
             swing = (td - self.swing_since[i]) % 1.0
