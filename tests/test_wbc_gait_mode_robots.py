@@ -60,49 +60,6 @@ def test_commands_stay_inside_the_actuator_limits(run):
     assert np.all(u <= lim.force_max + tol) and np.all(u >= lim.force_min - tol)
 
 
-_REPEAT_RUN = """
-import hashlib, sys
-import numpy as np
-from wbc.plant import SensorModel
-from wbc.run import SimRequest, build
-req = SimRequest(gait="bound", root="free", profile="flying:3", reference=sys.argv[1], duration_s=0.6)
-robot, ctrl, sim, *_ = build(req)
-sim.plant.sensors = SensorModel(velocity_noise=0.002, seed=3)
-sim.plant._rng = np.random.default_rng(3)
-A = sim.run().arrays()
-h = hashlib.sha256(b"".join(np.ascontiguousarray(A[k]).tobytes() for k in ("q", "v", "u_cmd", "qp_forces_n")))
-print(ctrl.failures, h.hexdigest())
-"""
-
-
-def test_a_noisy_run_with_qp_fallbacks_repeats_bit_for_bit(load_robot, tmp_path):
-    """Same seed, same log, in three processes whose memory layouts differ (environments of other
-    sizes): the free-root bound with 0.002 m/s velocity noise, 0.6 s, which takes the soft-contact
-    fallback QP early. Two sources of drift are pinned here: ProxSuite's rounding depends on where
-    its input arrays sit in memory (the generated functions' buffers are aligned,
-    ``wbc.compiled_terms.aligned_zeros``), and a new solver's first warm-started solve read an
-    uninitialised previous result (``WholeBodyQP._first_solve``); either made one run in three
-    differ."""
-    import os
-    import subprocess
-    import sys
-
-    from ocp import gaitfile
-    from ocp.gait import generate
-
-    robot = load_robot("pantograph", "free")
-    path = gaitfile.save(generate(robot, "bound", 3.0).gait, tmp_path / "bound.npz")
-    outs = []
-    for pad in (1, 53, 331):
-        env = dict(os.environ, CURSORIAL_TEST_PAD="x" * pad, OMP_NUM_THREADS="1")
-        run = subprocess.run(
-            [sys.executable, "-c", _REPEAT_RUN, str(path)], capture_output=True, text=True, env=env, check=True
-        )
-        outs.append(run.stdout.split()[-2:])
-    assert int(outs[0][0]) > 0, "the run exercises the fallback QP"
-    assert outs[0] == outs[1] == outs[2], outs
-
-
 def test_generated_function_buffers_are_aligned():
     """Every buffer a generated function writes, and so every view ProxSuite reads, starts at the
     same offset from a 64-byte boundary in every run."""

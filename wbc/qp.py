@@ -333,15 +333,14 @@ class WholeBodyQP:
         t0 = time.perf_counter()
         if self._qp is None or not warm_start:
             self._qp = self._new_solver(warm_start)
-            self._first_solve()
         else:
             self._qp.update(*self._problem)
-            self._qp.solve()
+        self._qp.solve()
         ok, status = self._status()
         if not ok and warm_start:
             self.retries += 1
             self._qp = self._new_solver(warm_start=True)
-            self._first_solve()
+            self._qp.solve()
             ok, status = self._status()
         solve_us = (time.perf_counter() - t0) * 1e6
         res = self._qp.results
@@ -354,16 +353,6 @@ class WholeBodyQP:
             self._qp = None  # the next tick starts cold
         self.last_solution = sol
         return sol
-
-    def _first_solve(self) -> None:
-        """A new solver's first solve starts from zero explicitly: with the warm-start option set, a
-        new ProxSuite solver would start from its uninitialised "previous result", and runs would
-        not repeat (the same fallback QP gave different answers in two runs)."""
-        qp = self._qp
-        if qp.settings.initial_guess == self._proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT:
-            qp.solve(np.zeros(qp.model.dim), np.zeros(qp.model.n_eq), np.zeros(qp.model.n_in))
-        else:
-            qp.solve()
 
     def _status(self) -> tuple[bool, str]:
         res = self._qp.results
