@@ -192,3 +192,40 @@ def test_stance_contacts_bridge_force_gaps_but_swing_contacts_do_not(load_robot)
     assert [s[0] for s in seen] == [True, True, True, False, False]  # FL held 3 ms, then released
     assert not any(s[2] for s in seen)  # HL swings: no hold
     assert all(s[1] and s[3] for s in seen)
+
+
+def _overrun(rate0, room, arrest, max_m_s2=400.0, kd=40.0, dt=1e-5):
+    """Largest extension beyond the lift-off length of a foot leaving at ``rate0`` along its leg,
+    braked by the swing task's damping ``kd * rate`` and (with ``arrest``) the extension arrest."""
+    from wbc.template_mode import extension_arrest
+
+    x, v, x_max = 0.0, rate0, 0.0
+    for _ in range(int(0.2 / dt)):  # 0.2 s: the damping alone leaves v ~ rate0 * exp(-8)
+        if v <= 0.0:
+            break
+        a = kd * v + (extension_arrest(v, room - x, max_m_s2, kd) if arrest else 0.0)
+        v -= a * dt
+        x += v * dt
+        x_max = max(x_max, x)
+    return x_max
+
+
+@pytest.mark.parametrize("rate0, room", [(2.5, 0.034), (3.0, 0.05), (1.5, 0.01)])
+def test_extension_arrest_stops_a_lengthening_swing_foot_at_the_leg_limit(rate0, room):
+    """A foot that lifts off lengthening at 1.5-3 m/s (a hind foot far behind its hip at speed)
+    overruns its leg's maximum length under the swing task's damping alone (the run-on is about
+    rate / kd); with the arrest's constant deceleration on top it stops within the room left."""
+    assert _overrun(rate0, room, arrest=False) > room
+    assert _overrun(rate0, room, arrest=True) <= room + 1e-4
+
+
+def test_extension_arrest_leaves_slow_feet_to_the_swing_task():
+    """When the damping alone stops the foot well within its room, the arrest asks for nothing;
+    a foot moving towards its hip is never braked by it."""
+    from wbc.template_mode import extension_arrest
+
+    assert extension_arrest(0.3, 0.08, 400.0, 40.0) == 0.0  # 0.3^2 / 0.16 < 40 * 0.3
+    assert _overrun(0.3, 0.08, arrest=True) == pytest.approx(_overrun(0.3, 0.08, arrest=False))
+    assert extension_arrest(-2.0, 0.0, 400.0, 40.0) == 0.0
+    assert extension_arrest(3.0, -0.01, 400.0, 40.0) == pytest.approx(400.0 - 120.0)  # past the limit: the cap
+

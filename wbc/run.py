@@ -185,8 +185,14 @@ def build(request: SimRequest):
     template = template_for_robot(request.gait, robot, request.preset)
     if request.reference == "template":
         orbit = periodic_start(template, profile)
-        source = TemplateMode(robot, template, profile.speed, start_memory=orbit.memory if orbit else None)
         config = template_mode_config()
+        source = TemplateMode(
+            robot,
+            template,
+            profile.speed,
+            start_memory=orbit.memory if orbit else None,
+            swing_kd_1_s=config.swing_kd,
+        )
         q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
     else:
         source, q0, v0, strokes = gait_source(robot, request.reference, profile)

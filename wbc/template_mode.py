@@ -18,6 +18,15 @@ Two corrections make the massless template legs realisable by the robot's legs:
   than the actuators' speed limit (cylinder rods at their limit lose all their force); the swing is
   lengthened (within the flight) to keep the foot below ``swing_foot_speed_m_s`` (2 m/s relative to
   the hip, at most half the actuators' limit): a fast-swinging real leg pushes back on the trunk.
+
+And one for the real legs' mass: a stance foot is still on the ground while its hip moves on, so a
+leg lifts off lengthening (about ``v sin|phi|``: 2.5-3 m/s for a hind foot far behind the hip at
+5 m/s). The template's massless leg stops at once; the robot's foot must be braked, and the swing
+task's damping alone (``swing_kd`` times the rate) lets it run on by several centimetres, onto the
+straight-knee singularity (the thigh and shank's 0.70 m), where no joint torque shortens the leg any
+more. With ``ControlParams.arrest_swing_extension`` (the tuned gallop), swing feet that lengthen
+are given the extra deceleration along the leg that stops them at the leg's ``max_length_m``
+(:func:`extension_arrest`).
 """
 
 from __future__ import annotations
@@ -54,6 +63,8 @@ class TemplateMode(ReferenceSource):
         lag_compensation: bool = True,
         swing_foot_speed_m_s: float | None = 2.0,
         contact_hold_s: float = 0.02,
+        arrest_max_m_s2: float | None = 400.0,
+        swing_kd_1_s: float = 40.0,
     ) -> None:
         self.robot = robot
         #: a stance foot keeps its contact this long without contact force (see ``_hold_contacts``)
@@ -71,6 +82,12 @@ class TemplateMode(ReferenceSource):
             control = replace(template_model.control, max_swing_foot_speed_m_s=cap)
             template_model = replace(template_model, control=control)
         self.model = template_model
+        #: extension arrest of lengthening swing feet (``ControlParams.arrest_swing_extension``; None:
+        #: off): the largest deceleration asked (m/s^2) and the QP swing task's damping (1/s,
+        #: ``WbcConfig.swing_kd``) it adds to
+        on = template_model.control.arrest_swing_extension
+        self.arrest_max_m_s2 = arrest_max_m_s2 if on else None
+        self.swing_kd_1_s = swing_kd_1_s
         self.controller = TemplateController(template_model)
         self.speed_setpoint = speed_setpoint
         #: controller memory to start from (a periodic orbit's, times relative to its section)
@@ -111,8 +128,12 @@ class TemplateMode(ReferenceSource):
         oMt = data.oMf[robot.model.getFrameId(robot.trunk_frame)]
         self._hips_in_trunk = np.array([(oMt.inverse() * data.oMf[h]).translation for h in self.hip_ids])
         self._group_mean = np.zeros((self.n_legs, 4))
+        #: per robot foot: the maximum length of its template leg, and whether that leg swings
+        self._foot_max_length = np.zeros(4)
+        self._foot_swing = np.zeros(4, dtype=bool)
         for j, group in enumerate(self.groups):
             self._group_mean[j, group] = 1.0 / len(group)
+            self._foot_max_length[group] = template_model.legs[j].max_length_m
         self._t_prev = -1.0
 
     # -- measurement --
@@ -275,7 +296,32 @@ class TemplateMode(ReferenceSource):
         else:
             ref.feet_velocity[:] = self._hip_v
         self._t_prev = meas.t
+        if self.arrest_max_m_s2 is not None:
+            self._arrest(terms, ref)
         return ref
+
+    def _arrest(self, terms, ref: WbcReference) -> None:
+        """Feet of swinging template legs that lengthen get the deceleration along the leg that
+        stops them at the leg's maximum length, beyond the swing task's own damping
+        (:func:`extension_arrest`), as their acceleration reference."""
+        ref.feet_acceleration[:] = 0.0
+        for j, group in enumerate(self.groups):
+            self._foot_swing[group] = not self.in_stance[j]
+        if not self._foot_swing.any():
+            return
+        d = terms.p_feet - self._hip_p
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
+        u = d / length[:, None]
+        rate = np.einsum("ij,ij->i", terms.v_feet - self._hip_v, u)
+        for i in np.nonzero(self._foot_swing & (rate > 0.0))[0]:
+            a = extension_arrest(
+                float(rate[i]),
+                float(self._foot_max_length[i] - length[i]),
+                self.arrest_max_m_s2,
+                self.swing_kd_1_s,
+            )
+            if a > 0.0:
+                ref.feet_acceleration[i] = -a * u[i]
 
 
 def foot_speed_limit(robot: Robot) -> float | None:
@@ -289,6 +335,18 @@ def foot_speed_limit(robot: Robot) -> float | None:
     if lim.velocity_max is not None:
         return float(np.min(lim.velocity_max)) * float(robot.leg_rest_length_m)
     return None
+
+
+def extension_arrest(rate_m_s: float, room_m: float, max_m_s2: float, damping_1_s: float) -> float:
+    """Deceleration (m/s^2, >= 0) to ask of a foot that moves away from its hip at ``rate_m_s`` with
+    ``room_m`` left to its leg's maximum length, on top of a tracking damping ``damping_1_s`` (which
+    already gives ``damping_1_s * rate``): the constant deceleration ``rate^2 / (2 room)`` that stops
+    it at the limit, at most ``max_m_s2`` (also once the room is gone), minus the damping's share."""
+    if rate_m_s <= 0.0:
+        return 0.0
+    v2 = rate_m_s * rate_m_s
+    needed = max_m_s2 if room_m * 2.0 * max_m_s2 <= v2 else v2 / (2.0 * room_m)
+    return max(needed - damping_1_s * rate_m_s, 0.0)
 
 
 def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> tuple[np.ndarray, np.ndarray]:

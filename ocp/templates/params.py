@@ -152,6 +152,9 @@ class ControlParams:
     #: anti-windup of the speed integral: ``|ki sum(v - v_d)|`` held below this many metres of foot
     #: offset (``foot_offset`` law) or radians (``neutral_angle``); None: unbounded (the paper)
     max_speed_integral: float | None = None
+    #: on a robot (template mode), brake swing feet that lift off lengthening so that they stop at
+    #: the leg's ``max_length_m`` (see :mod:`wbc.template_mode`); massless template legs stop at once
+    arrest_swing_extension: bool = False
     #: leg fully re-extended at extend_fraction * last air time
     extend_fraction: float = 0.75
     #: stance hip-torque pitch servo added to differential thrust (tuned quadruped presets; the
