@@ -229,3 +229,34 @@ def test_extension_arrest_leaves_slow_feet_to_the_swing_task():
     assert extension_arrest(-2.0, 0.0, 400.0, 40.0) == 0.0
     assert extension_arrest(3.0, -0.01, 400.0, 40.0) == pytest.approx(400.0 - 120.0)  # past the limit: the cap
 
+
+def test_template_mode_brakes_only_lengthening_swing_feet_along_their_legs(load_robot):
+    """The tuned gallop's template mode gives a swinging foot that moves away from its hip the
+    arrest deceleration along the leg, towards the hip; stance feet and feet moving in get none.
+    The tuned bound has no arrest."""
+    from types import SimpleNamespace
+
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import TemplateMode, extension_arrest
+
+    robot = load_robot("pantograph", "planar")
+    bound = TemplateMode(robot, template_for_robot("bound", robot, "tuned"), lambda t: 0.0)
+    assert bound.arrest_max_m_s2 is None
+    mode = TemplateMode(robot, template_for_robot("gallop", robot, "tuned"), lambda t: 0.0)
+    order = [mode.leg_names.index(n) for n in ("FL", "FR", "HL", "HR")]  # robot foot -> template leg
+    hl = order[2]
+    mode.in_stance = [j != hl and j != order[3] for j in range(4)]  # HL and HR swing
+    mode._hip_p[:] = 0.0
+    mode._hip_v[:] = 0.0
+    u = np.array([math.sin(-0.5), 0.0, -math.cos(-0.5)])  # a hind leg far behind its hip
+    l_max = mode.model.legs[hl].max_length_m
+    p = np.tile(0.6 * u, (4, 1))
+    p[2] = (l_max - 0.02) * u
+    v = np.tile(3.0 * u, (4, 1))
+    v[3] = -1.0 * u  # HR shortens
+    ref = SimpleNamespace(feet_acceleration=np.ones((4, 3)))
+    mode._arrest(SimpleNamespace(p_feet=p, v_feet=v), ref)
+    a = extension_arrest(3.0, 0.02, mode.arrest_max_m_s2, mode.swing_kd_1_s)
+    assert a > 0.0
+    assert ref.feet_acceleration[2] == pytest.approx(-a * u)
+    assert np.all(ref.feet_acceleration[[0, 1, 3]] == 0.0)  # FL, FR in stance; HR shortening

@@ -82,6 +82,26 @@ TUNED_REASONS = {
         "paper has none). The template never reaches it; on the full robot, whose speed saturates below "
         "the set-point, it keeps the feet from landing ever further behind the hips"
     ),
+    "gallop leg stiffness": (
+        "15 kN/m per leg instead of Table 4's 10 kN/m (the bound's real legs have Table 3's 15 kN/m). On the "
+        "full robot a stance foot sweeps back under its hip by about v T_s; at 4-5 m/s the 10 kN/m legs' "
+        "stance (0.085-0.1 s) took the leading hind foot to the rear end of its fore-aft stroke (-0.13 of "
+        "+-0.14 m) and had it lift off lengthening fast onto the straight-knee singularity, where the "
+        "gallop fell (44-47 s of the paper profile, 6 of 6 noisy runs). 15 kN/m shortens the stance to "
+        "0.06-0.07 s at 5 m/s: 49-51 s with 10 kN/m's template-mode settings (6 runs); 12.5 kN/m gave "
+        "47-48 s; 17.5-20 kN/m drifted to a pronk near 3 m/s (the front-hind phase lag decayed, 33-40 s)"
+    ),
+    "arrest_swing_extension": (
+        "gallop only: on the full robot a foot that lifts off far behind its hip lengthens at 2.5-3 m/s (at "
+        "4-5 m/s) and the swing task's damping let it run on to 0.70 m, the straight knee, where the leg "
+        "can no longer be shortened; braking it to stop at max_length_m (0.68 m) held the runs' largest "
+        "post-lift-off length at 0.68-0.69 m. Gallop, paper profile, noisy runs: 10 kN/m legs 47-49 s "
+        "instead of 44-47 s; 15 kN/m legs 49-70 s (one of six held 70 s) instead of 49-51 s. Asking "
+        "for the whole stopping deceleration instead of what the damping leaves drifted the 15 kN/m "
+        "gallop to a pronk (33-38 s). Off for the bound: with it 1 of 6 runs held 70 s instead of 6 of 6 "
+        "(2 of 6 stopping at 0.69 m); it ran on to 5.1-5.8 m/s past its 5 m/s set-point, its speed gains "
+        "and integral bound having been tuned on legs this run-on slowed"
+    ),
     "thrust_ff_n": (
         "F_cc 100/150/300/300 N instead of 140/300/500/500 N: the feed-forward only has to cover the leg "
         "dampers' loss, the integral supplies the rest"
@@ -91,7 +111,10 @@ TUNED_REASONS = {
 #: model readings that apply to both presets
 MODEL_NOTES = {
     "bound virtual legs": "a virtual leg is a pair of real legs in parallel: 2 x 15 kN/m and 2 x 30 N s/m",
-    "gallop legs": "each of the four legs has Table 4's 10 kN/m and 15 N s/m; a pair in stance adds up",
+    "gallop legs": (
+        "each of the four legs has Table 4's 10 kN/m (tuned: 15 kN/m, see TUNED_REASONS) and 15 N s/m; a "
+        "pair in stance adds up"
+    ),
     "pitch inertia": "6.0 kg m^2 for the 75 kg quadruped templates (pantograph trunk), 1.7 for SLIP/D-SLIP",
     "apex set-points": "0.70 m (SLIP, D-SLIP), 0.64 m (bound, gallop) for the 0.6 m leg",
     "stance time": "first estimate pi sqrt(m/k_group) (half the printed 2 pi sqrt(m/k)), then the last stance",
@@ -188,16 +211,17 @@ def _bound(g: Gains, thrust: str, speed_integral: float | None = None) -> Templa
     )
 
 
-def _gallop(g: Gains, thrust: str) -> TemplateModel:
+def _gallop(g: Gains, thrust: str, stiffness: float = 10000.0, arrest: bool = False) -> TemplateModel:
     h = THETA_G_RAD / 2
+    k = stiffness
     return TemplateModel(
         name="gallop",
         body=_body(75.0, 6.0),
         legs=(
-            _leg("FR", 0.35, 10000.0, 15.0, splay=-h),
-            _leg("FL", 0.35, 10000.0, 15.0, splay=+h),
-            _leg("HL", -0.35, 10000.0, 15.0, splay=-h),
-            _leg("HR", -0.35, 10000.0, 15.0, splay=+h),
+            _leg("FR", 0.35, k, 15.0, splay=-h),
+            _leg("FL", 0.35, k, 15.0, splay=+h),
+            _leg("HL", -0.35, k, 15.0, splay=-h),
+            _leg("HR", -0.35, k, 15.0, splay=+h),
         ),
         groups=(LegGroup("front", ("FR", "FL"), +1), LegGroup("hind", ("HL", "HR"), -1)),
         schedule=_phases(
@@ -216,6 +240,7 @@ def _gallop(g: Gains, thrust: str) -> TemplateModel:
             pitch_mode="differential_thrust",
             apex_height_m=0.64,
             thrust_phase=thrust,
+            arrest_swing_extension=arrest,
         ),
         robot_legs={"FR": ("FR",), "FL": ("FL",), "HL": ("HL",), "HR": ("HR",)},
         initial_pitch_rad=0.05,
@@ -231,7 +256,11 @@ _THRUST_PHASE = {"paper": "stance", "tuned": "stance"}
 #: foot offset: on the full robot the bound's speed saturates below the set-point near 5 m/s (the
 #: cylinders' rod speed) and an unbounded integral then lands the feet behind the hips until the bound
 #: collapses (8 cm held the full robot near 4.65 m/s, 16 cm fell)
-_EXTRA: dict[tuple[str, str], dict] = {("bound", "tuned"): {"speed_integral": 0.10}}
+_EXTRA: dict[tuple[str, str], dict] = {
+    ("bound", "tuned"): {"speed_integral": 0.10},
+    # see TUNED_REASONS["gallop leg stiffness"] and ["arrest_swing_extension"]
+    ("gallop", "tuned"): {"stiffness": 15000.0, "arrest": True},
+}
 
 
 def build(name: str, preset: str = "tuned") -> TemplateModel:
