@@ -249,7 +249,8 @@ def test_template_mode_brakes_only_lengthening_swing_feet_along_their_legs(load_
     mode._hip_p[:] = 0.0
     mode._hip_v[:] = 0.0
     u = np.array([math.sin(-0.5), 0.0, -math.cos(-0.5)])  # a hind leg far behind its hip
-    l_max = mode.model.legs[hl].max_length_m
+    l_max = mode._foot_max_length[2]  # where the arrest stops HL's foot
+    assert l_max > mode.model.legs[hl].max_length_m
     p = np.tile(0.6 * u, (4, 1))
     p[2] = (l_max - 0.02) * u
     v = np.tile(3.0 * u, (4, 1))

@@ -25,7 +25,7 @@ leg lifts off lengthening (about ``v sin|phi|``: 2.5-3 m/s for a hind foot far b
 task's damping alone (``swing_kd`` times the rate) lets it run on by several centimetres, onto the
 straight-knee singularity (the thigh and shank's 0.70 m), where no joint torque shortens the leg any
 more. With ``ControlParams.arrest_swing_extension`` (the tuned gallop), swing feet that lengthen
-are given the extra deceleration along the leg that stops them at the leg's ``max_length_m``
+are given the extra deceleration along the leg that stops them 1 cm beyond the leg's ``max_length_m``
 (:func:`extension_arrest`).
 """
 
@@ -65,6 +65,7 @@ class TemplateMode(ReferenceSource):
         contact_hold_s: float = 0.02,
         arrest_max_m_s2: float | None = 400.0,
         swing_kd_1_s: float = 40.0,
+        arrest_overrun_m: float = 0.01,
     ) -> None:
         self.robot = robot
         #: a stance foot keeps its contact this long without contact force (see ``_hold_contacts``)
@@ -128,12 +129,15 @@ class TemplateMode(ReferenceSource):
         oMt = data.oMf[robot.model.getFrameId(robot.trunk_frame)]
         self._hips_in_trunk = np.array([(oMt.inverse() * data.oMf[h]).translation for h in self.hip_ids])
         self._group_mean = np.zeros((self.n_legs, 4))
-        #: per robot foot: the maximum length of its template leg, and whether that leg swings
+        #: per robot foot: the length the arrest stops it at (its template leg's maximum length plus
+        #: ``arrest_overrun_m``), and whether that leg swings. The pantograph's straight knee is at
+        #: 0.70 m, 2 cm beyond the 0.68 m maximum; gallop, paper profile, 12 noisy runs each:
+        #: stopping at 0.69 m fell at 53.9-63.8 s (median 56.9), at 0.68 m at 49.0-63.4 s (median 51.5)
         self._foot_max_length = np.zeros(4)
         self._foot_swing = np.zeros(4, dtype=bool)
         for j, group in enumerate(self.groups):
             self._group_mean[j, group] = 1.0 / len(group)
-            self._foot_max_length[group] = template_model.legs[j].max_length_m
+            self._foot_max_length[group] = template_model.legs[j].max_length_m + arrest_overrun_m
         self._t_prev = -1.0
 
     # -- measurement --
@@ -302,7 +306,7 @@ class TemplateMode(ReferenceSource):
 
     def _arrest(self, terms, ref: WbcReference) -> None:
         """Feet of swinging template legs that lengthen get the deceleration along the leg that
-        stops them at the leg's maximum length, beyond the swing task's own damping
+        stops them at ``_foot_max_length``, beyond the swing task's own damping
         (:func:`extension_arrest`), as their acceleration reference."""
         ref.feet_acceleration[:] = 0.0
         for j, group in enumerate(self.groups):
