@@ -261,3 +261,33 @@ def test_template_mode_brakes_only_lengthening_swing_feet_along_their_legs(load_
     assert a > 0.0
     assert ref.feet_acceleration[2] == pytest.approx(-a * u)
     assert np.all(ref.feet_acceleration[[0, 1, 3]] == 0.0)  # FL, FR in stance; HR shortening
+
+
+def test_robot_pitch_damping_acts_in_template_mode_only(load_robot):
+    """The tuned gallop's ``robot_pitch_kd`` is added to the differential thrust's pitch-rate gain
+    in template mode, not in the template: on the robot a nose-down pitch rate in a front stance
+    raises the front legs' thrust by ``kd * rate / n`` (a nose-up couple, against the rate)."""
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import TemplateMode
+
+    robot = load_robot("pantograph", "planar")
+    template = template_for_robot("gallop", robot, "tuned")
+    extra = template.control.robot_pitch_kd
+    assert extra > 0.0
+    mode = TemplateMode(robot, template, lambda t: 0.0)
+    assert mode.model.control.gains.pitch_kd == pytest.approx(template.control.gains.pitch_kd + extra)
+    thrust = {}
+    for name, model in (("template", template), ("robot", mode.model)):
+        ctl = TemplateController(model)
+        legs = [LegMeasurement(contact=True, length_m=0.58) for _ in model.legs]
+        for rate in (0.0, 2.0):
+            meas = MeasuredState(0.0, 0.0, 0.6, 0.0, 3.0, 0.0, rate, legs=legs)
+            ctl.reset(meas)
+            thrust[name, rate] = ctl.update(meas, [], 3.0)[0].thrust_n  # FR, a front leg
+    n_front = 2
+    assert thrust["template", 2.0] - thrust["template", 0.0] == pytest.approx(
+        template.control.gains.pitch_kd * 2.0 / n_front
+    )
+    assert thrust["robot", 2.0] - thrust["robot", 0.0] == pytest.approx(
+        (template.control.gains.pitch_kd + extra) * 2.0 / n_front
+    )

@@ -82,6 +82,10 @@ class TemplateMode(ReferenceSource):
             cap = swing_foot_speed_m_s if limit is None else min(swing_foot_speed_m_s, 0.5 * limit)
             control = replace(template_model.control, max_swing_foot_speed_m_s=cap)
             template_model = replace(template_model, control=control)
+        if ctl.robot_pitch_kd:
+            # the robot's rocking grows from stride to stride at speed where the template's does not
+            gains = replace(ctl.gains, pitch_kd=ctl.gains.pitch_kd + ctl.robot_pitch_kd)
+            template_model = replace(template_model, control=replace(template_model.control, gains=gains))
         self.model = template_model
         #: extension arrest of lengthening swing feet (``ControlParams.arrest_swing_extension``; None:
         #: off): the largest deceleration asked (m/s^2) and the QP swing task's damping (1/s,

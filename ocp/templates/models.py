@@ -103,6 +103,14 @@ TUNED_REASONS = {
         "(2 of 6 stopping at 0.69 m); it ran on to 5.1-5.8 m/s past its 5 m/s set-point, its speed gains "
         "and integral bound having been tuned on legs this run-on slowed"
     ),
+    "robot_pitch_kd": (
+        "gallop only, on the robot only: 75 N s/rad of differential-thrust pitch-rate damping. With the "
+        "15 kN/m legs and the arrest the robot's gallop reached 5 m/s and then its pitch rocking grew from "
+        "stride to stride (0.27 -> 0.6 rad, stride 0.28 -> 0.42 s) until a hind pair missed its stance "
+        "(53-64 s, 0 of 15 noisy runs held 70 s). Paper profile, noisy runs held to 70 s: 25 N s/rad 1 of "
+        "3, 50 N s/rad 4 of 9, 75 N s/rad 9 of 9 (speed RMS 0.02-0.04 m/s over 55-70 s); 150 N s/rad fell "
+        "at 17-38 s. The template alone needs its rocking undamped: with 50 N s/rad it falls at 4.8 s"
+    ),
     "thrust_ff_n": (
         "F_cc 100/150/300/300 N instead of 140/300/500/500 N: the feed-forward only has to cover the leg "
         "dampers' loss, the integral supplies the rest"
@@ -212,7 +220,9 @@ def _bound(g: Gains, thrust: str, speed_integral: float | None = None) -> Templa
     )
 
 
-def _gallop(g: Gains, thrust: str, stiffness: float = 10000.0, arrest: bool = False) -> TemplateModel:
+def _gallop(
+    g: Gains, thrust: str, stiffness: float = 10000.0, arrest: bool = False, robot_pitch_kd: float = 0.0
+) -> TemplateModel:
     h = THETA_G_RAD / 2
     k = stiffness
     return TemplateModel(
@@ -242,6 +252,7 @@ def _gallop(g: Gains, thrust: str, stiffness: float = 10000.0, arrest: bool = Fa
             apex_height_m=0.64,
             thrust_phase=thrust,
             arrest_swing_extension=arrest,
+            robot_pitch_kd=robot_pitch_kd,
         ),
         robot_legs={"FR": ("FR",), "FL": ("FL",), "HL": ("HL",), "HR": ("HR",)},
         initial_pitch_rad=0.05,
@@ -259,8 +270,8 @@ _THRUST_PHASE = {"paper": "stance", "tuned": "stance"}
 #: collapses (8 cm held the full robot near 4.65 m/s, 16 cm fell)
 _EXTRA: dict[tuple[str, str], dict] = {
     ("bound", "tuned"): {"speed_integral": 0.10},
-    # see TUNED_REASONS["gallop leg stiffness"] and ["arrest_swing_extension"]
-    ("gallop", "tuned"): {"stiffness": 15000.0, "arrest": True},
+    # see TUNED_REASONS["gallop leg stiffness"], ["arrest_swing_extension"] and ["robot_pitch_kd"]
+    ("gallop", "tuned"): {"stiffness": 15000.0, "arrest": True, "robot_pitch_kd": 75.0},
 }
 
 

@@ -152,6 +152,9 @@ class ControlParams:
     #: anti-windup of the speed integral: ``|ki sum(v - v_d)|`` held below this many metres of foot
     #: offset (``foot_offset`` law) or radians (``neutral_angle``); None: unbounded (the paper)
     max_speed_integral: float | None = None
+    #: differential-thrust pitch-rate gain (N s/rad) added to ``gains.pitch_kd`` on a robot (template
+    #: mode) only: what the massless template's rocking needs none of (see ``TUNED_REASONS``)
+    robot_pitch_kd: float = 0.0
     #: on a robot (template mode), brake swing feet that lift off lengthening so that they stop at
     #: the leg's ``max_length_m`` (see :mod:`wbc.template_mode`); massless template legs stop at once
     arrest_swing_extension: bool = False

@@ -98,7 +98,7 @@ def scale_template(model, mass_kg: float, rest_length_m: float):
     speed kp/ki/kd, ``neutral_angle`` law                       rad per m/s   0      -1/2
     height kp/ki/kd                                             N/m           1      -1
     pitch kp/ki, ``differential_thrust``                        N/rad         1      0
-    pitch kd, ``differential_thrust``                           N s/rad       1      1/2
+    pitch kd, ``differential_thrust``; ``robot_pitch_kd``       N s/rad       1      1/2
     pitch kp/ki, ``hip_torque``; ``hip_pitch_kp_nm_per_rad``    N m/rad       1      1
     pitch kd, ``hip_torque``; ``hip_pitch_kd_nm_s_per_rad``     N m s/rad     1      3/2
     ``max_swing_foot_speed_m_s``                                m/s           0      1/2
@@ -165,6 +165,7 @@ def scale_template(model, mass_kg: float, rest_length_m: float):
         apex_height_m=ctl.apex_height_m * f("length"),
         hip_pitch_kp_nm_per_rad=ctl.hip_pitch_kp_nm_per_rad * f("torque_pitch_kp"),
         hip_pitch_kd_nm_s_per_rad=ctl.hip_pitch_kd_nm_s_per_rad * f("torque_pitch_kd"),
+        robot_pitch_kd=ctl.robot_pitch_kd * pitch_d,
         max_thrust_n=ctl.max_thrust_n * f("force"),
         max_swing_foot_speed_m_s=(
             None if ctl.max_swing_foot_speed_m_s is None else ctl.max_swing_foot_speed_m_s * f("speed")
