@@ -233,3 +233,102 @@ def test_without_rails_template_mode_works_in_the_trunks_heading_frame(load_robo
     assert np.abs(f0[:2]).max() > 10.0, "the front pair carries template forces"
     assert np.allclose(f1, f0 @ Rz.T, atol=1e-9)
     assert np.allclose(d1, d0 @ Rz.T, atol=1e-12)
+
+
+def _overrun(rate0, room, arrest, max_m_s2=400.0, kd=40.0, dt=1e-5):
+    """Largest extension beyond the lift-off length of a foot leaving at ``rate0`` along its leg,
+    braked by the swing task's damping ``kd * rate`` and (with ``arrest``) the extension arrest."""
+    from wbc.template_mode import extension_arrest
+
+    x, v, x_max = 0.0, rate0, 0.0
+    for _ in range(int(0.2 / dt)):  # 0.2 s: the damping alone leaves v ~ rate0 * exp(-8)
+        if v <= 0.0:
+            break
+        a = kd * v + (extension_arrest(v, room - x, max_m_s2, kd) if arrest else 0.0)
+        v -= a * dt
+        x += v * dt
+        x_max = max(x_max, x)
+    return x_max
+
+
+@pytest.mark.parametrize("rate0, room", [(2.5, 0.034), (3.0, 0.05), (1.5, 0.01)])
+def test_extension_arrest_stops_a_lengthening_swing_foot_at_the_leg_limit(rate0, room):
+    """A foot that lifts off lengthening at 1.5-3 m/s (a hind foot far behind its hip at speed)
+    overruns its leg's maximum length under the swing task's damping alone (the run-on is about
+    rate / kd); with the arrest's constant deceleration on top it stops within the room left."""
+    assert _overrun(rate0, room, arrest=False) > room
+    assert _overrun(rate0, room, arrest=True) <= room + 1e-4
+
+
+def test_extension_arrest_leaves_slow_feet_to_the_swing_task():
+    """When the damping alone stops the foot well within its room, the arrest asks for nothing;
+    a foot moving towards its hip is never braked by it."""
+    from wbc.template_mode import extension_arrest
+
+    assert extension_arrest(0.3, 0.08, 400.0, 40.0) == 0.0  # 0.3^2 / 0.16 < 40 * 0.3
+    assert _overrun(0.3, 0.08, arrest=True) == pytest.approx(_overrun(0.3, 0.08, arrest=False))
+    assert extension_arrest(-2.0, 0.0, 400.0, 40.0) == 0.0
+    assert extension_arrest(3.0, -0.01, 400.0, 40.0) == pytest.approx(400.0 - 120.0)  # past the limit: the cap
+
+
+def test_template_mode_brakes_only_lengthening_swing_feet_along_their_legs(load_robot):
+    """The tuned gallop's template mode gives a swinging foot that moves away from its hip the
+    arrest deceleration along the leg, towards the hip; stance feet and feet moving in get none.
+    The tuned bound has no arrest."""
+    from types import SimpleNamespace
+
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import TemplateMode, extension_arrest
+
+    robot = load_robot("pantograph", "planar")
+    bound = TemplateMode(robot, template_for_robot("bound", robot, "tuned"), lambda t: 0.0)
+    assert bound.arrest_max_m_s2 is None
+    mode = TemplateMode(robot, template_for_robot("gallop", robot, "tuned"), lambda t: 0.0)
+    order = [mode.leg_names.index(n) for n in ("FL", "FR", "HL", "HR")]  # robot foot -> template leg
+    hl = order[2]
+    mode.in_stance = [j != hl and j != order[3] for j in range(4)]  # HL and HR swing
+    mode._hip_p[:] = 0.0
+    mode._hip_v[:] = 0.0
+    u = np.array([math.sin(-0.5), 0.0, -math.cos(-0.5)])  # a hind leg far behind its hip
+    l_max = mode._foot_max_length[2]  # where the arrest stops HL's foot
+    assert l_max > mode.model.legs[hl].max_length_m
+    p = np.tile(0.6 * u, (4, 1))
+    p[2] = (l_max - 0.02) * u
+    v = np.tile(3.0 * u, (4, 1))
+    v[3] = -1.0 * u  # HR shortens
+    ref = SimpleNamespace(feet_acceleration=np.ones((4, 3)))
+    mode._arrest(SimpleNamespace(p_feet=p, v_feet=v), ref)
+    a = extension_arrest(3.0, 0.02, mode.arrest_max_m_s2, mode.swing_kd_1_s)
+    assert a > 0.0
+    assert ref.feet_acceleration[2] == pytest.approx(-a * u)
+    assert np.all(ref.feet_acceleration[[0, 1, 3]] == 0.0)  # FL, FR in stance; HR shortening
+
+
+def test_robot_pitch_damping_acts_in_template_mode_only(load_robot):
+    """The tuned gallop's ``robot_pitch_kd`` is added to the differential thrust's pitch-rate gain
+    in template mode, not in the template: on the robot a nose-down pitch rate in a front stance
+    raises the front legs' thrust by ``kd * rate / n`` (a nose-up couple, against the rate)."""
+    from ocp.templates.robot import template_for_robot
+    from wbc.template_mode import TemplateMode
+
+    robot = load_robot("pantograph", "planar")
+    template = template_for_robot("gallop", robot, "tuned")
+    extra = template.control.robot_pitch_kd
+    assert extra > 0.0
+    mode = TemplateMode(robot, template, lambda t: 0.0)
+    assert mode.model.control.gains.pitch_kd == pytest.approx(template.control.gains.pitch_kd + extra)
+    thrust = {}
+    for name, model in (("template", template), ("robot", mode.model)):
+        ctl = TemplateController(model)
+        legs = [LegMeasurement(contact=True, length_m=0.58) for _ in model.legs]
+        for rate in (0.0, 2.0):
+            meas = MeasuredState(0.0, 0.0, 0.6, 0.0, 3.0, 0.0, rate, legs=legs)
+            ctl.reset(meas)
+            thrust[name, rate] = ctl.update(meas, [], 3.0)[0].thrust_n  # FR, a front leg
+    n_front = 2
+    assert thrust["template", 2.0] - thrust["template", 0.0] == pytest.approx(
+        template.control.gains.pitch_kd * 2.0 / n_front
+    )
+    assert thrust["robot", 2.0] - thrust["robot", 0.0] == pytest.approx(
+        (template.control.gains.pitch_kd + extra) * 2.0 / n_front
+    )
