@@ -102,13 +102,7 @@ def test_without_a_working_c_compiler_the_terms_run_in_casadis_virtual_machine(l
     fast = compiled_terms.CompiledTickTerms(robot)
     assert fast.function.class_name() == "SXFunction", "no library was built, so the function is the SX one"
     assert not list(tmp_path.rglob("*.so"))
-    ref = TickTerms(robot)
-    q, v = random_state(robot, np.random.default_rng(10))
-    ref.update(q, v)
-    fast.update(q, v)
-    for key in TERM_NAMES:
-        a = getattr(ref, key)
-        assert np.abs(a - getattr(fast, key)).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
+    assert_terms_agree(TickTerms(robot), fast, *random_state(robot, np.random.default_rng(10)))
 
 
 def test_generated_terms_follow_the_cylinders_rod_speed_limit(load_robot):
@@ -156,9 +150,13 @@ def test_compiled_libraries_are_keyed_by_the_host_instruction_set(load_robot, tm
     assert other.fingerprint != here.fingerprint
     assert len(list(tmp_path.rglob("*.so"))) == 2, "the other CPU compiled its own library"
     vm = compiled_terms.CompiledTickTerms(robot, compiled=False)
-    q, v = random_state(robot, np.random.default_rng(11))
-    here.update(q, v)
-    vm.update(q, v)
+    assert_terms_agree(vm, here, *random_state(robot, np.random.default_rng(11)))
+
+
+def assert_terms_agree(ref, other, q, v) -> None:
+    """Every term of ``other`` equals ``ref``'s at (q, v) to 1e-10 relative."""
+    ref.update(q, v)
+    other.update(q, v)
     for key in TERM_NAMES:
-        a = getattr(vm, key)
-        assert np.abs(a - getattr(here, key)).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
+        a = getattr(ref, key)
+        assert np.abs(a - getattr(other, key)).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
