@@ -287,8 +287,6 @@ def test_template_mode_brakes_only_lengthening_swing_feet_along_their_legs(load_
     order = [mode.leg_names.index(n) for n in ("FL", "FR", "HL", "HR")]  # robot foot -> template leg
     hl = order[2]
     mode.in_stance = [j != hl and j != order[3] for j in range(4)]  # HL and HR swing
-    mode._hip_p[:] = 0.0
-    mode._hip_v[:] = 0.0
     u = np.array([math.sin(-0.5), 0.0, -math.cos(-0.5)])  # a hind leg far behind its hip
     l_max = mode._foot_max_length[2]  # where the arrest stops HL's foot
     assert l_max > mode.model.legs[hl].max_length_m
@@ -297,7 +295,8 @@ def test_template_mode_brakes_only_lengthening_swing_feet_along_their_legs(load_
     v = np.tile(3.0 * u, (4, 1))
     v[3] = -1.0 * u  # HR shortens
     ref = SimpleNamespace(feet_acceleration=np.ones((4, 3)))
-    mode._arrest(SimpleNamespace(p_feet=p, v_feet=v), ref)
+    mode._foot_rel_p[:], mode._foot_rel_v[:] = p, v  # feet relative to their hips, as _measure leaves them
+    mode._arrest(ref)
     a = extension_arrest(3.0, 0.02, mode.arrest_max_m_s2, mode.swing_kd_1_s)
     assert a > 0.0
     assert ref.feet_acceleration[2] == pytest.approx(-a * u)

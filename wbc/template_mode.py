@@ -64,7 +64,7 @@ class TemplateMode(ReferenceSource):
         swing_foot_speed_m_s: float | None = 2.0,
         contact_hold_s: float = 0.02,
         arrest_max_m_s2: float | None = 400.0,
-        swing_kd_1_s: float = 40.0,
+        swing_kd_1_s: float | None = None,
         arrest_overrun_m: float = 0.01,
     ) -> None:
         self.robot = robot
@@ -89,9 +89,13 @@ class TemplateMode(ReferenceSource):
         self.model = template_model
         #: extension arrest of lengthening swing feet (``ControlParams.arrest_swing_extension``; None:
         #: off): the largest deceleration asked (m/s^2) and the QP swing task's damping (1/s,
-        #: ``WbcConfig.swing_kd``) it adds to
+        #: ``WbcConfig.swing_kd``, its default when not given) it adds to
         on = template_model.control.arrest_swing_extension
         self.arrest_max_m_s2 = arrest_max_m_s2 if on else None
+        if swing_kd_1_s is None:
+            from wbc.qp import WbcConfig
+
+            swing_kd_1_s = WbcConfig().swing_kd
         self.swing_kd_1_s = swing_kd_1_s
         self.controller = TemplateController(template_model)
         self.speed_setpoint = speed_setpoint
@@ -126,6 +130,9 @@ class TemplateMode(ReferenceSource):
         self.commands = None
         self._hip_p = np.zeros((4, 3))
         self._hip_v = np.zeros((4, 3))
+        #: this tick's feet relative to their hips, positions and velocities (world axes)
+        self._foot_rel_p = np.zeros((4, 3))
+        self._foot_rel_v = np.zeros((4, 3))
         self._prev_targets = np.zeros((4, 3))
         # hip pivots in the trunk frame (constant) and the averaging matrix of the virtual legs
         data = robot.model.createData()
@@ -168,8 +175,10 @@ class TemplateMode(ReferenceSource):
         w_cross = np.array(((0.0, wz, -wy), (-wz, 0.0, wx), (wy, -wx, 0.0)))  # r @ this = w x r
         np.add(terms.trunk_velocity[:3], r @ w_cross, out=self._hip_v)
         G = self._group_mean
-        d = (G @ (terms.p_feet - self._hip_p)).tolist()
-        dd = (G @ (terms.v_feet - self._hip_v)).tolist()
+        np.subtract(terms.p_feet, self._hip_p, out=self._foot_rel_p)
+        np.subtract(terms.v_feet, self._hip_v, out=self._foot_rel_v)
+        d = (G @ self._foot_rel_p).tolist()
+        dd = (G @ self._foot_rel_v).tolist()
         down = contact.tolist()
         for j, lm in enumerate(m.legs):
             (ax, ay, dz), (bx, by, ddz) = d[j], dd[j]
@@ -320,22 +329,23 @@ class TemplateMode(ReferenceSource):
             ref.feet_velocity[:] = self._hip_v
         self._t_prev = meas.t
         if self.arrest_max_m_s2 is not None:
-            self._arrest(terms, ref)
+            self._arrest(ref)
         return ref
 
-    def _arrest(self, terms, ref: WbcReference) -> None:
+    def _arrest(self, ref: WbcReference) -> None:
         """Feet of swinging template legs that lengthen get the deceleration along the leg that
         stops them at ``_foot_max_length``, beyond the swing task's own damping
-        (:func:`extension_arrest`), as their acceleration reference."""
+        (:func:`extension_arrest`), as their acceleration reference. Reads the feet relative to
+        their hips as :meth:`_measure` left them this tick."""
         ref.feet_acceleration[:] = 0.0
         for j, group in enumerate(self.groups):
             self._foot_swing[group] = not self.in_stance[j]
         if not self._foot_swing.any():
             return
-        d = terms.p_feet - self._hip_p
+        d = self._foot_rel_p
         length = np.sqrt(np.einsum("ij,ij->i", d, d))
         u = d / length[:, None]
-        rate = np.einsum("ij,ij->i", terms.v_feet - self._hip_v, u)
+        rate = np.einsum("ij,ij->i", self._foot_rel_v, u)
         for i in np.nonzero(self._foot_swing & (rate > 0.0))[0]:
             a = extension_arrest(
                 float(rate[i]),
