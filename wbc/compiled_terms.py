@@ -17,6 +17,7 @@ CPU's instruction set (the code is compiled for it, see :data:`C_FLAGS`).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -83,6 +84,7 @@ def _generator_modules():
     )
 
 
+@functools.cache
 def host_isa() -> str:
     """The machine and the instruction-set extensions of this CPU (what -march=native compiles for)."""
     import platform

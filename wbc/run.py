@@ -9,11 +9,15 @@ import os
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from robots.errors import choices_message
 from wbc import WbcError
+
+if TYPE_CHECKING:
+    from wbc.gait_mode import SpeedLoop
 
 log = logging.getLogger("cursorial.sim")
 
@@ -102,6 +106,10 @@ def gait_mode_config():
     return WbcConfig(trunk=TrunkGains(weight=(0.1, 10.0, 1.0, 10.0, 3.0, 10.0)), force_weight=3.0, posture_weight=0.3)
 
 
+#: how far gait mode lets a cylinder stroke beyond the gaits' own envelope (m)
+GAIT_STROKE_MARGIN_M = 0.01
+
+
 @dataclass(frozen=True)
 class GaitModeSettings:
     """How gait mode closes the speed loop for one kind of gait: Raibert foot placement
@@ -109,7 +117,7 @@ class GaitModeSettings:
     in the plan's workspace (``stroke_margin_m``, see :func:`gait_stroke_range`; None: the
     actuators' full range)."""
 
-    speed_loop: object | None = None
+    speed_loop: SpeedLoop | None = None
     stroke_margin_m: float | None = None
 
 
@@ -117,9 +125,8 @@ def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
     """Measured on the pantograph, 20 s flying starts at 3 m/s, ``velocity_noise`` 0.002 m/s, 4 seeds:
 
     - planar bound: foot placement (:meth:`~wbc.gait_mode.SpeedLoop.for_leg`: kp 0.4 s, ki 2), full
-      strokes: 4 of 4 complete at 3.00 m/s
-      (stride RMS error 0.012-0.019 m/s, no QP failure); the stroke range without the loop: 4 of 4
-      at 2.48-2.53 m/s (RMS 0.47-0.53, 15-26 QP failures).
+      strokes: 4 of 4 complete at 3.00 m/s (stride RMS error 0.012-0.019 m/s, no QP failure); the
+      stroke range without the loop: 4 of 4 at 2.48-2.53 m/s (RMS 0.47-0.53, 15-26 QP failures).
     - free-root bound (lateral axes weighing 10, :func:`gait_mode_config`): foot placement with
       full strokes completes 3 of 3 noisy runs at 2.45-2.62 m/s (49-77 QP failures; it saturates at
       -0.15 m), the stroke range alone 4 of 4 at 2.50-2.57 m/s (74-92). With the lateral axes at 1
@@ -163,10 +170,6 @@ def gait_source(robot, reference: str, profile):
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
     strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, gaits, settings.stroke_margin_m)
     return source, first.q[0].copy(), first.v[0].copy(), strokes
-
-
-#: how far gait mode lets a cylinder stroke beyond the gaits' own envelope (m)
-GAIT_STROKE_MARGIN_M = 0.01
 
 
 def gait_stroke_range(robot, gaits, margin_m: float = GAIT_STROKE_MARGIN_M) -> tuple | None:
