@@ -64,3 +64,10 @@ def test_unknown_benchmark():
     proc = cursorial("bench", "nope")
     assert_one_line_error(proc, "nope", "all", "template", "ocp", "wbc")
     assert proc.stdout == ""
+
+
+def test_sim_rejects_negative_velocity_noise(tmp_path):
+    out = tmp_path / "run"
+    proc = cursorial("sim", "bound", "--velocity-noise", "-0.1", "--out", str(out))
+    assert_one_line_error(proc, "-0.1", "velocity noise")
+    assert not out.exists()

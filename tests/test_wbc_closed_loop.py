@@ -98,3 +98,19 @@ def test_short_planar_bound_in_template_mode():
     mid = st & (ref > 0.3 * robot.mass_kg * 9.81 / 2)
     err = np.abs(meas - ref)[mid]
     assert mid.sum() > 100 and np.median(err) < 0.25 * robot.mass_kg * 9.81 / 2
+
+
+def test_sim_request_noise_reaches_the_plant_and_is_seeded():
+    """``cursorial sim --velocity-noise S --seed N``: the plant measures v plus white noise of std S
+    from seed N (same seed, same noise; the sample std matches S)."""
+    from wbc.run import SimRequest, build
+
+    req = SimRequest(gait="bound", profile="paper", duration_s=0.01, velocity_noise=0.05, seed=7)
+    draws = []
+    for _ in range(2):
+        robot, ctrl, sim, *_ = build(req)
+        assert sim.plant.sensors.velocity_noise == 0.05 and sim.plant.sensors.seed == 7
+        v = np.zeros(robot.nv)
+        draws.append(np.array([sim.plant.measure(robot.q_standing, v)[1] for _ in range(400)]))
+    assert np.array_equal(draws[0], draws[1])
+    assert abs(draws[0].std() - 0.05) < 0.005

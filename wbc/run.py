@@ -36,6 +36,10 @@ class SimRequest:
     duration_s: float | None = None
     video: str | None = None
     preset: str = "tuned"
+    #: white noise on the measured velocities (std, m/s or rad/s) and its seed: runs are chaotic,
+    #: so controllers are compared over several seeds
+    velocity_noise: float = 0.0
+    seed: int = 0
 
     def validate(self) -> None:
         if self.gait not in GAITS:
@@ -44,6 +48,8 @@ class SimRequest:
             raise WbcError(choices_message("controller", self.controller, CONTROLLERS))
         if self.duration_s is not None and not (self.duration_s > 0 and np.isfinite(self.duration_s)):
             raise WbcError(f"duration must be a positive number of seconds, got {self.duration_s!r}")
+        if not (self.velocity_noise >= 0.0 and np.isfinite(self.velocity_noise)):
+            raise WbcError(f"velocity noise must be a standard deviation >= 0, got {self.velocity_noise!r}")
         if self.video is not None and Path(self.video).suffix.lower() not in (".mp4", ".gif"):
             raise WbcError(f"video file {self.video!r} must end in .mp4 or .gif")
 
@@ -254,7 +260,10 @@ def build(request: SimRequest):
         from wbc.baseline import BaselineController
 
         controller = BaselineController(robot, source)
-    sim = Simulation(robot, controller, SimConfig(duration_s=duration))
+    from wbc.plant import SensorModel
+
+    sensors = SensorModel(velocity_noise=request.velocity_noise, seed=request.seed)
+    sim = Simulation(robot, controller, SimConfig(duration_s=duration, sensors=sensors))
     sim.set_state(q0, v0, np.zeros(robot.nu))
     return robot, controller, sim, profile, duration, source
 
@@ -278,6 +287,8 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
             "reference": request.reference,
             "controller": request.controller,
             "template_preset": request.preset,
+            "velocity_noise": request.velocity_noise,
+            "seed": request.seed,
             "actuator_saturated_ticks": sim.plant.saturated_ticks,
         }
     )

@@ -23,6 +23,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="tuned", choices=("paper", "tuned"), help="template gains")
     p.add_argument("--duration", type=float, default=None, help="seconds (default: 70 for paper, 20 otherwise)")
     p.add_argument("--video", default=None, help="write an MP4 or GIF rendered offscreen")
+    p.add_argument(
+        "--velocity-noise", type=float, default=0.0, help="std of white noise on the measured velocities (m/s, rad/s)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_run)
 
@@ -42,6 +46,8 @@ def _run(args: argparse.Namespace) -> int:
         duration_s=args.duration,
         video=args.video,
         preset=args.preset,
+        velocity_noise=args.velocity_noise,
+        seed=args.seed,
     )
     req.validate()
     out = prepare_out(Path(args.out))
