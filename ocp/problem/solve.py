@@ -52,13 +52,26 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 
 
 #: IPOPT options for the template start (a primal guess inside the inequality constraints): bound
-#: multipliers from the barrier (``mu / slack``) instead of 1, and a lower initial barrier. Measured on
-#: the pantograph bound at 3 m/s: 14 -> 12 iterations from the template guess, 11 since its swing legs
-#: are planned for the least joint acceleration (the exact optimum as a primal start needs 10 with
-#: IPOPT's defaults, 11 with these). Not adopted, measured on that bound: least-squares multipliers
-#: at the guess (stationarity, inequality multipliers penalised by their slack) with a primal-dual warm
-#: start, 9-14 iterations depending on the penalty; the optimum's own multipliers at the guess, 8;
-#: smaller pushes with the LOQO oracle, 9 there but 17-24 on the 5 m/s bound, the gallops and solo12.
+#: multipliers from the barrier (``mu / slack``) instead of 1, and a lower initial barrier. Measured on the
+#: pantograph bound at 3 m/s: 14 -> 12 iterations from the template guess, 11 since its swing legs are
+#: planned for the least joint acceleration (12 with the 2.5 m/s rods and +-0.14 m strokes, the naive start
+#: 18; the exact optimum as a primal start needs 10 with IPOPT's defaults, 12 with these). Not adopted,
+#: measured on that bound: least-squares multipliers at the guess (stationarity, inequality multipliers
+#: penalised by their slack) with a primal-dual warm start, 9-14 iterations depending on the penalty; the
+#: optimum's own multipliers at the guess, 8; smaller pushes with the LOQO oracle, 9 there but 17-24 on the
+#: 5 m/s bound, the gallops and solo12.
+#: Also measured there and not adopted: other barrier options from the guess alone (adaptive or monotone,
+#: mu_init 1e-2 to 1e-4, the probing and LOQO oracles, never-monotone mode, smaller bound pushes), 12-16;
+#: the guess made feasible by three least-norm Gauss-Newton steps onto the equality constraints (0.12 s,
+#: every violation below 1e-6 but objective 1.08 -> 1.15), 12; the root re-placed under the re-planned swing
+#: legs' centre of mass, 15; least-squares multipliers at the guess restricted to the clearance rows
+#: (sign-bounded, slack-penalised) with a primal-dual warm start, 11-13; the optimum's own multipliers at
+#: the guess, 9 at best (adaptive mu), 11-12 with the primal-dual warm start's options -- the guess's primal
+#: distance, not its multipliers, is what is left. Newton steps on the KKT system of the optimum's own
+#: active set (an oracle) give 8 after two steps, 7 after three, but each step costs about three IPOPT
+#: iterations (0.06 s against 0.02 s), so that moves the solve into the guess. Every start ends in the same 4-5 iterations of step
+#: halving: a clearance row next to touch-down (node 19) is weakly active at the optimum (slack 1.3e-6,
+#: multiplier 7.8e-6), so the iterates converge like sqrt(mu).
 TEMPLATE_START_OPTIONS = {
     "bound_mult_init_method": "mu-based",
     "mu_init": 1e-2,
