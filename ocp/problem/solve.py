@@ -69,9 +69,9 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 #: the guess, 9 at best (adaptive mu), 11-12 with the primal-dual warm start's options -- the guess's primal
 #: distance, not its multipliers, is what is left. Newton steps on the KKT system of the optimum's own
 #: active set (an oracle) give 8 after two steps, 7 after three, but each step costs about three IPOPT
-#: iterations (0.06 s against 0.02 s), so that moves the solve into the guess. Every start ends in the same 4-5 iterations of step
-#: halving: a clearance row next to touch-down (node 19) is weakly active at the optimum (slack 1.3e-6,
-#: multiplier 7.8e-6), so the iterates converge like sqrt(mu).
+#: iterations (0.06 s against 0.02 s), so that moves the solve into the guess. Every start ends in the same
+#: 4-5 iterations of step halving: a clearance row next to touch-down (node 19) is weakly active at the
+#: optimum (slack 1.3e-6, multiplier 7.8e-6), so the iterates converge like sqrt(mu).
 TEMPLATE_START_OPTIONS = {
     "bound_mult_init_method": "mu-based",
     "mu_init": 1e-2,
