@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ocp.templates import models
-from ocp.templates.controller import LIFTOFF, TOUCHDOWN, LegMeasurement, MeasuredState, TemplateController
+from ocp.templates.controller import LIFTOFF, TOUCHDOWN, LegMeasurement, MeasuredState, PhaseEvent, TemplateController
 from ocp.templates.engine import TemplateEngine
 from ocp.templates.params import Gains
 
@@ -113,3 +113,36 @@ def test_differential_thrust_sign():
         lm.bottomed = True
     cmds = ctl.update(meas, (), 1.0)
     assert cmds[0].thrust_n > cmds[1].thrust_n
+
+
+@pytest.mark.parametrize("commanded", [0.57, 0.6])
+def test_stance_spring_rests_at_the_commanded_touchdown_length(commanded):
+    """A template leg that touches down before it has re-extended to its rest length l0 starts its
+    stance spring there, as in the template engine: no force (and no energy) from a pre-loaded spring.
+    The rest length is the commanded one (the massless template leg's), not the robot's measured one.
+    The bound's 0.60 m command is its rest length: that stance is the paper's spring."""
+    model = models.build("bound")
+    leg = model.legs[0]
+    ctl = TemplateController(model)
+    flying = MeasuredState(
+        1.0, 0.0, 0.65, 0.0, 1.0, -0.5, 0.0, legs=[LegMeasurement(False, 0.58, -0.5), LegMeasurement(False, 0.6, 0.0)]
+    )
+    ctl.reset(flying)
+    ctl.update(flying, (), 1.0)
+    ctl.commands[0].length_m = commanded  # the swing command at the touch-down tick
+    measured = 0.56  # the real leg lags its command by 1-3 cm
+    down = MeasuredState(
+        1.01,
+        0.01,
+        0.64,
+        0.0,
+        1.0,
+        -0.5,
+        0.0,
+        legs=[LegMeasurement(True, measured, -0.5), LegMeasurement(False, 0.6, 0.0)],
+    )
+    cmds = ctl.update(down, (PhaseEvent(1.01, 0, TOUCHDOWN),), 1.0)
+    assert cmds[0].stance
+    rest = min(commanded, leg.rest_length_m)
+    spring = cmds[0].axial_force_n - cmds[0].thrust_n - leg.damping_n_s_per_m * 0.5
+    assert spring == pytest.approx(leg.stiffness_n_per_m * (rest - measured), rel=1e-12)

@@ -27,6 +27,16 @@ straight-knee singularity (the thigh and shank's 0.70 m), where no joint torque 
 more. With ``ControlParams.arrest_swing_extension`` (the tuned gallop), swing feet that lengthen
 are given the extra deceleration along the leg that stops them 1 cm beyond the leg's ``max_length_m``
 (:func:`extension_arrest`).
+
+A stance spring rests where its template leg touched down: at ``min(l0, commanded length)``, as in
+the template engine (:class:`ocp.templates.controller.TemplateController`). With ``l0`` instead, the
+legs that land before they have re-extended (in place, 0.54-0.58 m of 0.60 m) started their stance
+pre-loaded: the robot then hopped 5-11 cm above the apex set-point for the first seconds of the
+``paper`` profile and pitched to 0.42-0.43 rad at 1.4 s, against 0.31-0.33 now (the bound's steady
+thrust in place was -100 N where the template needs +550 N). At speed the command has reached ``l0``
+when the feet land, so nothing changes there. (The *measured* length at touch-down instead, which lags
+the command by 1-3 cm, took the energy the fast gaits had been tuned with: 3 of 8 noisy gallop runs
+held 70 s.)
 """
 
 from __future__ import annotations

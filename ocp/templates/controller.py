@@ -14,10 +14,11 @@ Interface (shared by the template engine and the 1 kHz whole-body controller)::
   harness detects them from contacts. The state machine advances only on events, never on a clock.
 * The result is one :class:`LegCommand` per leg, in ``model.legs`` order. Angles are **relative to the
   body** (``angle_body_rad``, ``a = phi + pitch``), except ``touchdown_angle_world_rad``. In stance,
-  ``axial_force_n`` is the total commanded axial force ``k (l0 - l) - c dl + thrust_n`` at the measured
-  leg state (what the whole-body controller asks of the leg); ``thrust_n`` alone is the feed-forward
-  part (height thrust share + differential-thrust pitch share) and ``hip_torque_nm`` the hip torque
-  (body on leg, about +y). In swing, ``angle_body_rad`` and ``length_m`` are the desired leg pose.
+  ``axial_force_n`` is the total commanded axial force ``k (r - l) - c dl + thrust_n`` at the measured
+  leg state (what the whole-body controller asks of the leg), with the template engine's rest length
+  ``r = min(l0, commanded length at touch-down)``; ``thrust_n`` alone is the feed-forward part
+  (height thrust share + differential-thrust pitch share) and ``hip_torque_nm`` the hip torque (body
+  on leg, about +y). In swing, ``angle_body_rad`` and ``length_m`` are the desired leg pose.
 * The returned objects are reused between calls: copy what you keep.
 
 Laws (Section 3 of the paper; signs derived from the physics under the conventions above):
@@ -154,6 +155,8 @@ class _LegMem:
     armed: bool = True
     t_arm: float = -math.inf
     bottomed: bool = False
+    #: the stance spring's rest length: min(l0, commanded length at touch-down) (see ``_touchdown``)
+    rest_m: float = math.nan
 
 
 @dataclass
@@ -342,6 +345,10 @@ class TemplateController:
         gains = ctl.gains
         lm.contact = True
         lm.bottomed = meas.legs[i].length_rate_m_s >= 0.0  # touching down while extending
+        # the template leg touches down at its commanded swing length; shorter than the rest length
+        # (not yet re-extended), that length is its spring's rest length for the stance, as in the
+        # template engine: a spring pre-loaded at touch-down would give the stance free energy
+        lm.rest_m = min(self._lc[i][2], self.commands[i].length_m)
         if self.adapt and math.isfinite(lm.t_lo):
             lm.air_last = t - lm.t_lo
         lm.t_td = t
@@ -523,7 +530,8 @@ class TemplateController:
                         c.thrust_n = thr
                         c.hip_torque_nm = tau
                         self.version += 1
-                    c.axial_force_n = k * (l0 - ms.length_m) - cdamp * ms.length_rate_m_s + thr
+                    rest = lm.rest_m if lm.rest_m == lm.rest_m else l0  # nan: in stance from the start
+                    c.axial_force_n = k * (rest - ms.length_m) - cdamp * ms.length_rate_m_s + thr
                     continue
                 c.stance = False
                 if c.thrust_n != 0.0 or c.hip_torque_nm != 0.0:
