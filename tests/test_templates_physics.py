@@ -128,6 +128,7 @@ def test_stance_spring_rests_at_the_commanded_touchdown_length(commanded):
         1.0, 0.0, 0.65, 0.0, 1.0, -0.5, 0.0, legs=[LegMeasurement(False, 0.58, -0.5), LegMeasurement(False, 0.6, 0.0)]
     )
     ctl.reset(flying)
+    ctl.mem.legs[0].t_lo = 0.8  # lifted off 0.2 s ago: swinging, re-extending
     ctl.update(flying, (), 1.0)
     ctl.commands[0].length_m = commanded  # the swing command at the touch-down tick
     measured = 0.56  # the real leg lags its command by 1-3 cm

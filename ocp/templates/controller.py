@@ -347,8 +347,10 @@ class TemplateController:
         lm.bottomed = meas.legs[i].length_rate_m_s >= 0.0  # touching down while extending
         # the template leg touches down at its commanded swing length; shorter than the rest length
         # (not yet re-extended), that length is its spring's rest length for the stance, as in the
-        # template engine: a spring pre-loaded at touch-down would give the stance free energy
-        lm.rest_m = min(self._lc[i][2], self.commands[i].length_m)
+        # template engine: a spring pre-loaded at touch-down would give the stance free energy. A leg
+        # that never lifted off has had no swing command: it lands at l0
+        l0 = self._lc[i][2]
+        lm.rest_m = l0 if lm.t_lo == -math.inf else min(l0, self.commands[i].length_m)
         if self.adapt and math.isfinite(lm.t_lo):
             lm.air_last = t - lm.t_lo
         lm.t_td = t
