@@ -45,7 +45,11 @@ PRESET_NOTES = {
         "rad), with the physically derived signs of the controller module. Under these units every "
         "template falls within seconds: the gains were tuned for the paper's (unstated) units."
     ),
-    "tuned": "the paper's laws and structure, retuned gains; see TUNED_REASONS",
+    "tuned": (
+        "the paper's laws and structure, retuned gains; see TUNED_REASONS (its full-robot run counts were "
+        "measured before the robot's stance springs rested at the commanded touch-down length; the counts "
+        "since are in wbc.template_mode and the README)"
+    ),
 }
 
 #: why each tuned gain differs from Tables 1-4 (same laws, same thrust timing)
