@@ -49,8 +49,9 @@ def test_bad_state_falls_back_and_counts(load_robot):
     assert ctrl.failures == 1 and np.allclose(u, u_good), "the safe command is the last good one"
 
 
-def test_diverging_simulation_stops_with_a_message_and_keeps_the_log(load_robot):
+def test_diverging_simulation_stops_with_a_message_and_keeps_the_log(load_robot, tmp_path, monkeypatch, caplog):
     robot = load_robot("pantograph", "planar")
+    monkeypatch.chdir(tmp_path)
 
     class Wild:
         terms = WholeBodyController(robot, StandingReference(robot)).terms
@@ -71,6 +72,9 @@ def test_diverging_simulation_stops_with_a_message_and_keeps_the_log(load_robot)
     sim.m.actuator_ctrllimited[:] = 1
     assert slog.status.startswith(("diverged", "fell")), slog.status
     assert len(slog.t) >= 1
+    # MuJoCo's own warning (huge controls) goes to the log, not to a MUJOCO_LOG.TXT in the working directory
+    assert any(r.name == "cursorial.sim" and "MuJoCo:" in r.getMessage() for r in caplog.records)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
 def test_short_planar_bound_in_template_mode():

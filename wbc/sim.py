@@ -20,6 +20,17 @@ from wbc.plant import Plant, SensorModel
 log = logging.getLogger("cursorial.sim")
 
 
+def _mujoco_warning(message: str) -> None:
+    log.warning("MuJoCo: %s", message.strip())
+
+
+def route_mujoco_warnings(mujoco) -> None:
+    """Send MuJoCo's warnings (NaN controls, instabilities) to this module's log instead of letting
+    MuJoCo append them to a ``MUJOCO_LOG.TXT`` in the working directory. Process-wide, idempotent."""
+    if mujoco.get_mju_user_warning() is not _mujoco_warning:
+        mujoco.set_mju_user_warning(_mujoco_warning)
+
+
 @dataclass(frozen=True)
 class SimConfig:
     duration_s: float = 10.0
@@ -73,6 +84,7 @@ class Simulation:
     def __init__(self, robot: Robot, controller, config: SimConfig | None = None, observers=()) -> None:
         import mujoco
 
+        route_mujoco_warnings(mujoco)
         self._mujoco = mujoco
         self.robot = robot
         self.controller = controller
