@@ -71,7 +71,12 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 #: active set (an oracle) give 8 after two steps, 7 after three, but each step costs about three IPOPT
 #: iterations (0.06 s against 0.02 s), so that moves the solve into the guess. Every start ends in the same
 #: 4-5 iterations of step halving: a clearance row next to touch-down (node 19) is weakly active at the
-#: optimum (slack 1.3e-6, multiplier 7.8e-6), so the iterates converge like sqrt(mu).
+#: optimum (slack 1.3e-6, multiplier 7.8e-6), so the iterates converge like sqrt(mu). The clearance
+#: profile imposed only where it is at least 25 % (50 %) of its apex: 11 (10) from the template, 17 (15)
+#: from the naive start. A ground bound (foot height >= 0) at the swing nodes the profile leaves free
+#: keeps the optimum (its feet stay 0.07-0.9 mm above the ground there on the bound, gallop, free-root and
+#: solo12 cases) and slows only the naive start (22; ratio 0.55, 0.48 with the 50 % profile): a ratio
+#: won by the naive start's loss, so not adopted.
 TEMPLATE_START_OPTIONS = {
     "bound_mult_init_method": "mu-based",
     "mu_init": 1e-2,
