@@ -33,8 +33,8 @@ the template engine (:class:`ocp.templates.controller.TemplateController`). With
 legs that land before they have re-extended (in place, 0.54-0.58 m of 0.60 m) started their stance
 pre-loaded: the robot then hopped 5-11 cm above the apex set-point for the first seconds of the
 ``paper`` profile and pitched to 0.42-0.43 rad at 1.4 s, against 0.31-0.33 now (the bound's steady
-thrust in place was -100 N where the template needs +550 N). At speed the command has reached ``l0``
-when the feet land, so nothing changes there. (The *measured* length at touch-down instead, which lags
+thrust in place was -100 N where the template needs +550 N). On the 5 m/s bound the command has
+reached ``l0`` when the feet land, so nothing changes there. (The *measured* length at touch-down instead, which lags
 the command by 1-3 cm, took the energy the fast gaits had been tuned with: 3 of 8 noisy gallop runs
 held 70 s.)
 """
