@@ -155,7 +155,8 @@ class _LegMem:
     armed: bool = True
     t_arm: float = -math.inf
     bottomed: bool = False
-    #: the stance spring's rest length: min(l0, commanded length at touch-down) (see ``_touchdown``)
+    #: the stance spring's rest length: l0 until a touch-down sets min(l0, commanded length) (see
+    #: ``_touchdown``)
     rest_m: float = math.nan
 
 
@@ -278,7 +279,10 @@ class TemplateController:
         for idx in self._group_legs:
             k = sum(self._legs[i].stiffness_n_per_m for i in idx)
             groups.append(_GroupMem(ts=math.pi * math.sqrt(m / k)))
-        legs = [_LegMem(air_last=2.5 * groups[self._group_of[i]].ts) for i in range(len(self._legs))]
+        legs = [
+            _LegMem(air_last=2.5 * groups[self._group_of[i]].ts, rest_m=leg.rest_length_m)
+            for i, leg in enumerate(self._legs)
+        ]
         for g in groups:
             g.thrust_n = self.model.control.gains.thrust_ff_n
         return _Mem(legs=legs, groups=groups)
@@ -532,8 +536,7 @@ class TemplateController:
                         c.thrust_n = thr
                         c.hip_torque_nm = tau
                         self.version += 1
-                    rest = lm.rest_m if lm.rest_m == lm.rest_m else l0  # nan: in stance from the start
-                    c.axial_force_n = k * (rest - ms.length_m) - cdamp * ms.length_rate_m_s + thr
+                    c.axial_force_n = k * (lm.rest_m - ms.length_m) - cdamp * ms.length_rate_m_s + thr
                     continue
                 c.stance = False
                 if c.thrust_n != 0.0 or c.hip_torque_nm != 0.0:
