@@ -34,9 +34,9 @@ legs that land before they have re-extended (in place, 0.54-0.58 m of 0.60 m) st
 pre-loaded: the robot then hopped 5-11 cm above the apex set-point for the first seconds of the
 ``paper`` profile and pitched to 0.42-0.43 rad at 1.4 s, against 0.31-0.33 now (the bound's steady
 thrust in place was -100 N where the template needs +550 N). On the 5 m/s bound the command has
-reached ``l0`` when the feet land, so nothing changes there. (The *measured* length at touch-down instead, which lags
-the command by 1-3 cm, took the energy the fast gaits had been tuned with: 3 of 8 noisy gallop runs
-held 70 s.)
+reached ``l0`` when the feet land, so nothing changes there. (The *measured* length at touch-down
+instead, which lags the command by 1-3 cm, took the energy the fast gaits had been tuned with: 3 of 8
+noisy gallop runs held 70 s.)
 """
 
 from __future__ import annotations
@@ -143,6 +143,10 @@ class TemplateMode(ReferenceSource):
         #: this tick's feet relative to their hips, positions and velocities (world axes)
         self._foot_rel_p = np.zeros((4, 3))
         self._foot_rel_v = np.zeros((4, 3))
+        # the arrest's per-foot leg lengths, leg directions and lengthening rates
+        self._foot_len = np.zeros(4)
+        self._foot_dir = np.zeros((4, 3))
+        self._foot_rate = np.zeros(4)
         self._prev_targets = np.zeros((4, 3))
         # hip pivots in the trunk frame (constant) and the averaging matrix of the virtual legs
         data = robot.model.createData()
@@ -352,11 +356,12 @@ class TemplateMode(ReferenceSource):
             self._foot_swing[group] = not self.in_stance[j]
         if not self._foot_swing.any():
             return
-        d = self._foot_rel_p
-        length = np.sqrt(np.einsum("ij,ij->i", d, d))
-        u = d / length[:, None]
-        rate = np.einsum("ij,ij->i", self._foot_rel_v, u)
-        for i in np.nonzero(self._foot_swing & (rate > 0.0))[0]:
+        d, length, u, rate = self._foot_rel_p, self._foot_len, self._foot_dir, self._foot_rate
+        np.einsum("ij,ij->i", d, d, out=length)
+        np.sqrt(length, out=length)
+        np.divide(d, length[:, None], out=u)
+        np.einsum("ij,ij->i", self._foot_rel_v, u, out=rate)
+        for i in np.flatnonzero(self._foot_swing & (rate > 0.0)):
             a = extension_arrest(
                 float(rate[i]),
                 float(self._foot_max_length[i] - length[i]),
