@@ -287,8 +287,8 @@ ALIGN_BYTES = 64
 def aligned_zeros(n: int) -> np.ndarray:
     """``np.zeros(n)`` whose data starts on an ``ALIGN_BYTES`` boundary. Vectorised kernels
     (ProxSuite's Eigen, BLAS) split a loop at the first aligned element, so the rounding of a
-    reduction depends on where the array happens to sit in memory; at a fixed alignment a run
-    repeats bit for bit."""
+    reduction depends on where the array happens to sit in memory; at a fixed alignment that source
+    of run-to-run difference is gone (a newly created ProxSuite solver still differs, see README)."""
     per = ALIGN_BYTES // 8
     raw = np.zeros(n + per)
     skip = (-raw.ctypes.data % ALIGN_BYTES) // 8
