@@ -162,7 +162,10 @@ class _CommandLimits:
 
 def _node_commands(problem, limits, data, q, v, a, f_ref, stance, margin):
     """Commands ``u`` and forces ``f`` (feet x 3) of one node: the least-squares dynamics residual
-    ``rnea - B u - sum J^T f`` (in m g) plus a small pull of the forces to the reference, subject to the
+    ``rnea - B u - sum J^T f`` (in m g) plus a pull of the forces to the reference (weight 0.1: where two
+    feet share a stance the residual hardly depends on how they split the load, and a weaker pull let
+    the QP pile it on one foot; measured on the planar gallops at 1, 3, 5 m/s, IPOPT 20, 17, 15 -> 14,
+    13, 13 iterations from the template start with the pull at 1e-4 -> 0.1, the bounds within one), subject to the
     friction pyramid, the actuator force bounds and the affine path constraints, all shrunk by
     ``margin`` so the guess is strictly inside them (ProxSuite, dense: a few tens of unknowns)."""
     import pinocchio as pin
@@ -186,7 +189,7 @@ def _node_commands(problem, limits, data, q, v, a, f_ref, stance, margin):
     # unknowns z = [u / u_scale, f_stance / (m g)]; residual M z - tau / (m g)
     M = np.hstack(cols)
     nz = M.shape[1]
-    force_weight = 1e-4
+    force_weight = 0.1
     weights = np.concatenate([np.full(nu, 1e-8), np.full(nz - nu, force_weight)])
     z_ref = np.concatenate([np.zeros(nu), [f_ref[i, c] / mg for i, c in idx]])
     hessian = M.T @ M + np.diag(weights)

@@ -100,6 +100,29 @@ def test_template_guess_is_kinematically_exact_and_strictly_inside(load_robot):
         assert not f[k, ~stance].any()  # swing feet carry nothing
 
 
+def test_template_guess_keeps_the_reference_load_split_in_two_foot_stances(load_robot):
+    """Where two feet of the gallop share a stance, the root rows of the dynamics fix only their sum:
+    the per-node command QP must keep each foot near the template's own share, not pile the load on
+    one foot (it put 0.02 m g on one hind foot and 2.2 m g on the other against 1.3 and 0.9 when the
+    pull to the reference was 1e-4 of the residual), and the joint rows stay exact."""
+    robot = load_robot("pantograph", "planar")
+    problem = build_problem(robot, "gallop", 3.0, reference="impulse")
+    arrays = problem.unpack(warmstart.template_guess(problem))
+    mg = problem.mass_kg * problem.gravity
+    shared = problem.contact.sum(axis=1) == 2
+    assert shared.sum() >= 8
+    for k in np.flatnonzero(shared):
+        feet = problem.contact[k]
+        deviation = np.abs(arrays["f"][k, feet, 2] - problem.ref_force[k, feet, 2]) / mg
+        assert deviation.max() < 0.2, (k, deviation)
+        r = np.asarray(
+            problem.dynamics_residual(
+                arrays["q"][k], arrays["v"][k], arrays["a"][k], arrays["u"][k], arrays["f"][k].ravel()
+            )
+        ).ravel()
+        assert np.abs(r[robot.state_map.n_root_v :]).max() < 1e-6 * mg, k
+
+
 def test_min_acceleration_swings_lower_the_joint_acceleration_above_the_clearance(load_robot):
     """The re-planned swing legs: grounded nodes and the node before touch-down as given, the joints'
     squared second differences (the OCP's joint-acceleration term times dt^2) below the foot-space
