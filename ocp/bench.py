@@ -3,7 +3,7 @@
 Cases (pantograph, planar root, impulse reference so the numbers do not depend on the template
 engine): bound at 3 m/s from the template start and from the naive start (standing pose, zero
 forces), their iteration ratio and objectives; the template start uses its own IPOPT options
-(``ipopt_options``, :data:`ocp.problem.solve.TEMPLATE_START_OPTIONS`), the naive start IPOPT's
+(``ipopt_options``, :data:`ocp.problem.solve.PRIMAL_WARM_START_OPTIONS`), the naive start IPOPT's
 defaults; gallop at 3 m/s from the template start; a primal-dual neighbour
 warm start (bound 3.25 m/s from the solved 3 m/s). ``solve_wall_s`` is IPOPT's run (median over
 repeats); ``problem_build_s`` and ``solver_build_s`` the one-time construction (the IPOPT solver is
@@ -12,7 +12,9 @@ three together for the first solve in a fresh process. ``guess_s`` builds the in
 the per-node QPs for the template start), ``guess_plus_solve_s`` adds it to ``solve_wall_s``;
 ``guess_objective`` and ``guess_violation`` (largest violation per constraint block, those above 1e-9) describe it.
 ``bound_3_optimum_as_primal_start_iterations``: IPOPT restarted at the bound's own optimum without
-multipliers, the floor of any primal start (template or naive) under those options. ``template_start``
+multipliers, the floor of any primal start (template or naive) under those options;
+``bound_3_naive_under_template_options_iterations``: the naive start under the template start's options
+(the ratio under one set of options). ``template_start``
 says what the template start is made of: how its swing legs are planned and that it carries no
 multipliers (IPOPT initialises them itself).
 """
@@ -77,6 +79,16 @@ def _optimum_as_primal_start(solution) -> dict:
     return out
 
 
+def _naive_under_template_options(problem) -> int:
+    """IPOPT's iterations from the naive start under the template start's options: the two starts
+    compared under one set of options (the warm-start options suit only a start near the optimum)."""
+    from ocp import warmstart
+    from ocp.problem import SolverSettings, solve
+
+    settings = SolverSettings.for_start("template")
+    return solve(problem, warmstart.naive_guess(problem), settings, start="naive").iterations
+
+
 def run(quick: bool = False) -> dict:
     import robots
     from ocp import gaitfile
@@ -117,6 +129,7 @@ def run(quick: bool = False) -> dict:
         "solve_wall_s": round(near.solution.wall_s, 3),
     }
     out["bound_3_optimum_as_primal_start_iterations"] = floor
+    out["bound_3_naive_under_template_options_iterations"] = _naive_under_template_options(seed.problem)
     out["template_start"] = {
         "swing_legs": "least joint acceleration above the clearance (ocp.warmstart.min_acceleration_swings)",
         "multipliers": "none: IPOPT's least-squares equality multipliers, bound multipliers mu / slack",

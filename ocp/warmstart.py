@@ -165,8 +165,9 @@ def _node_commands(problem, limits, data, q, v, a, f_ref, stance, margin):
     ``rnea - B u - sum J^T f`` (in m g) plus a pull of the forces to the reference (weight 0.1: where two
     feet share a stance the residual hardly depends on how they split the load, and a weaker pull let
     the QP pile it on one foot; measured on the planar gallops at 1, 3, 5 m/s, IPOPT 20, 17, 15 -> 14,
-    13, 13 iterations from the template start with the pull at 1e-4 -> 0.1, the bounds within one), subject to the
-    friction pyramid, the actuator force bounds and the affine path constraints, all shrunk by
+    13, 13 iterations from the template start with the pull at 1e-4 -> 0.1, the bounds within one;
+    both before the predictor-corrector of :data:`ocp.problem.solve.PRIMAL_WARM_START_OPTIONS`),
+    subject to the friction pyramid, the actuator force bounds and the affine path constraints, all shrunk by
     ``margin`` so the guess is strictly inside them (ProxSuite, dense: a few tens of unknowns)."""
     import pinocchio as pin
     import proxsuite

@@ -193,6 +193,10 @@ def test_neighbour_primal_dual_warm_start(bound3, load_robot):
     )
     assert near.solution.start == "neighbour+multipliers"
     assert near.solution.iterations < bound3.solution.iterations
+    primal = generate(robot, "bound", 3.25, reference="impulse", neighbour=bound3.gait)
+    assert primal.solution.start == "neighbour"
+    assert near.solution.iterations < primal.solution.iterations  # the multipliers are worth carrying
+    assert near.solution.objective == pytest.approx(primal.solution.objective, rel=1e-6)
     assert gaitfile.failures(gaitfile.check(near.gait, robot)) == {}
 
 
@@ -285,4 +289,23 @@ def test_assembled_derivatives_equal_casadi_autodiff(load_robot, robot_name, roo
     np.testing.assert_allclose(np.array(ca.densify(jac)), np.array(ca.densify(ref_jac)), atol=1e-9, rtol=1e-9)
     np.testing.assert_allclose(
         np.array(ca.densify(hess)), np.triu(np.array(ca.densify(ref_hess))), atol=1e-8, rtol=1e-8
+    )
+
+
+def test_bench_ocp_starts_reach_one_optimum():
+    """``cursorial bench ocp --quick``: every case solves, both starts of the bound reach the same
+    optimum, the solved stride passes the independent check, and the iteration counts it reports are
+    the solver's (the template start's count is the floor the optimum itself gives as a primal start)."""
+    from ocp import bench
+
+    out = bench.run(quick=True)
+    for case in ("bound_3_template", "bound_3_naive", "gallop_3_template"):
+        assert out[case]["status"] == "Solve_Succeeded", case
+    assert out["template_naive_objective_rel_diff"] < 1e-6
+    assert max(v for k, v in out["bound_3_check"].items() if k == "dynamics_rel") <= 1e-6
+    ratio = out["bound_3_template"]["iterations"] / out["bound_3_naive"]["iterations"]
+    assert out["template_over_naive_iterations"] == pytest.approx(ratio, abs=1e-3)
+    assert (
+        out["bound_3_template"]["iterations"]
+        >= out["bound_3_optimum_as_primal_start_iterations"]["template_options"] - 1
     )

@@ -40,10 +40,13 @@ class SolveError(OcpError):
         self.solution = solution
 
 
-#: IPOPT options for a primal-dual warm start (a solved neighbour's point and multipliers)
+#: IPOPT options for a primal-dual warm start (a solved neighbour's point and multipliers): the barrier
+#: starts where the neighbour's own solve ended. Measured from the 3 m/s bound to 3.25 and 3.5 m/s, from 1
+#: to 1.25 and from 5 to 4.75 m/s: 8, 7, 6, 6 iterations with mu_init 1e-6, 4, 6, 6, 5 with 1e-8 (the
+#: primal neighbour start 8, 7, 8, 7; the template start 8).
 PRIMAL_DUAL_WARM_START_OPTIONS = {
     "mu_strategy": "monotone",
-    "mu_init": 1e-6,
+    "mu_init": 1e-8,
     "warm_start_init_point": "yes",
     "warm_start_bound_push": 1e-9,
     "warm_start_slack_bound_push": 1e-9,
@@ -51,35 +54,39 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 }
 
 
-#: IPOPT options for the template start (a primal guess inside the inequality constraints): bound
-#: multipliers from the barrier (``mu / slack``) instead of 1, and a lower initial barrier. Measured on the
-#: pantograph bound at 3 m/s: 14 -> 12 iterations from the template guess, 11 since its swing legs are
-#: planned for the least joint acceleration (12 with the 2.5 m/s rods and +-0.14 m strokes, the naive start
-#: 18; the exact optimum as a primal start needs 10 with IPOPT's defaults, 12 with these). Not adopted,
-#: measured on that bound: least-squares multipliers at the guess (stationarity, inequality multipliers
-#: penalised by their slack) with a primal-dual warm start, 9-14 iterations depending on the penalty; the
-#: optimum's own multipliers at the guess, 8; smaller pushes with the LOQO oracle, 9 there but 17-24 on the
-#: 5 m/s bound, the gallops and solo12.
-#: Also measured there and not adopted: other barrier options from the guess alone (adaptive or monotone,
-#: mu_init 1e-2 to 1e-4, the probing and LOQO oracles, never-monotone mode, smaller bound pushes), 12-16;
-#: the guess made feasible by three least-norm Gauss-Newton steps onto the equality constraints (0.12 s,
-#: every violation below 1e-6 but objective 1.08 -> 1.15), 12; the root re-placed under the re-planned swing
-#: legs' centre of mass, 15; least-squares multipliers at the guess restricted to the clearance rows
-#: (sign-bounded, slack-penalised) with a primal-dual warm start, 11-13; the optimum's own multipliers at
-#: the guess, 9 at best (adaptive mu), 11-12 with the primal-dual warm start's options -- the guess's primal
-#: distance, not its multipliers, is what is left. Newton steps on the KKT system of the optimum's own
-#: active set (an oracle) give 8 after two steps, 7 after three, but each step costs about three IPOPT
-#: iterations (0.06 s against 0.02 s), so that moves the solve into the guess. Every start ends in the same
-#: 4-5 iterations of step halving: a clearance row next to touch-down (node 19) is weakly active at the
-#: optimum (slack 1.3e-6, multiplier 7.8e-6), so the iterates converge like sqrt(mu). The clearance
-#: profile imposed only where it is at least 25 % (50 %) of its apex: 11 (10) from the template, 17 (15)
-#: from the naive start. A ground bound (foot height >= 0) at the swing nodes the profile leaves free
-#: keeps the optimum (its feet stay 0.07-0.9 mm above the ground there on the bound, gallop, free-root and
-#: solo12 cases) and slows only the naive start (22; ratio 0.55, 0.48 with the 50 % profile): a ratio
-#: won by the naive start's loss, so not adopted.
-TEMPLATE_START_OPTIONS = {
+#: IPOPT options for a primal warm start (the template guess, or a solved neighbour speed's point when
+#: its multipliers do not fit the problem; a guess inside the inequality constraints): bound
+#: multipliers from the barrier (``mu / slack``) instead of 1, a lower initial barrier, and Mehrotra's
+#: predictor-corrector (the LOQO barrier oracle with the affine corrector step), which pays off from a
+#: start already near the optimum. Where the iterations went before the corrector: the feet ride the
+#: clearance profile along arcs of active rows, and IPOPT's default oracle then spent 6-8 iterations of
+#: linear convergence (the step halving each time, fraction-to-boundary steps of 0.87-0.99); without the
+#: clearance rows the same start takes 6 iterations. Dropping the single weakly active row at the arc's
+#: entry (slack 1.3e-6, multiplier 7.8e-6) saves only one.
+#: Measured from the template start (impulse reference; before -> with the corrector and oracle):
+#: planar bound 1, 3, 5 m/s 11, 12, 10 -> 8, 8, 8; gallop 1, 3, 5 m/s 14, 13, 13 -> 10, 10, 11; free-root
+#: bound 3 m/s 11 -> 7; solo12 bound 1 m/s 13 -> 11. On the default (template orbit) reference over
+#: 1-5 m/s in 0.5 m/s steps, bound 9-14 -> 7-9, gallop 12-19 -> 8-12, free-root bound and gallop 10-15
+#: -> 7-12; same optima. As the primal start of a library step whose contact schedule changed (so the
+#: neighbour's multipliers do not fit), bound 21, 13, 12, 13 -> 9, 8, 8, 8 and gallop 23, 18, 15, 24 ->
+#: 10, 13, 9, 14. Each iteration costs more (the corrector's extra solve), so wall time falls less: the
+#: 3 m/s bound 0.23 -> about 0.2 s. The pantograph's counts do not move when the guess is perturbed by
+#: 1e-10; solo12's do under either option set, and the corrector makes their tail heavier (16 perturbed
+#: guesses, median and worst, before -> after: 1 m/s 13, 58 -> 10, 61; 1.5 m/s 14, 24 -> 12, 98; 2 m/s
+#: 15, 34 -> 16.5, 74), the price of the faster median.
+#: Measured on the 3 m/s bound and not adopted: the corrector alone (10), the probing oracle with it (8,
+#: but solo12 33); the exact optimum as a primal start needs 10 with IPOPT's defaults, so the plain
+#: options sat on that floor; least-squares multipliers at the guess (9-14), the optimum's own
+#: multipliers at the guess (8-12), Gauss-Newton projection of the guess onto the equalities (12),
+#: Newton-KKT steps on the optimum's own active set (7-8, an oracle, three IPOPT iterations' cost each);
+#: the clearance profile imposed only near mid-swing (8-11, but the feet then skim the ground, under
+#: 1 mm, for four nodes after lift-off); a ground bound at the swing nodes the profile leaves free
+#: (keeps the optimum, slows only the naive start).
+PRIMAL_WARM_START_OPTIONS = {
     "bound_mult_init_method": "mu-based",
     "mu_init": 1e-2,
+    "mu_oracle": "loqo",
+    "corrector_type": "affine",
 }
 
 
@@ -97,14 +104,14 @@ class SolverSettings:
 
     @classmethod
     def for_start(cls, start: str, **kwargs) -> SolverSettings:
-        """Settings for a start. The naive and neighbour (primal) starts keep IPOPT's defaults; the
-        template start adds :data:`TEMPLATE_START_OPTIONS`; a primal-dual start
-        (``"neighbour+multipliers"``) starts the barrier at 1e-6 with small pushes."""
+        """Settings for a start. The naive start keeps IPOPT's defaults; the template and the primal
+        neighbour start add :data:`PRIMAL_WARM_START_OPTIONS`; a primal-dual start
+        (``"neighbour+multipliers"``) starts the barrier at 1e-8 with small pushes."""
         settings = cls(**kwargs)
         if start == "neighbour+multipliers":
             settings.extra = {**PRIMAL_DUAL_WARM_START_OPTIONS, **settings.extra}
-        elif start == "template":
-            settings.extra = {**TEMPLATE_START_OPTIONS, **settings.extra}
+        elif start in ("template", "neighbour"):
+            settings.extra = {**PRIMAL_WARM_START_OPTIONS, **settings.extra}
         return settings
 
     def ipopt_options(self) -> dict:
