@@ -244,6 +244,24 @@ def test_solo12_planar_bound_joint_torques(load_robot):
     assert np.abs(result.gait.u).max() <= robot.limits.force_max[0] + 1e-6
 
 
+def test_solo12_solve_is_insensitive_to_rounding_of_the_guess(load_robot):
+    """Guesses 1e-10 apart (the size of the differences between two template guesses built in one
+    process) take the same number of iterations, within one: the scaled NLP is well conditioned. With
+    the joint accelerations scaled by g instead of g / l0, solo12's 1.5 m/s bound took 10 to 98."""
+    robot = load_robot("solo12", "planar")
+    problem = build_problem(robot, "bound", 1.5, reference="impulse")
+    x0 = warmstart.template_guess(problem)
+    rng = np.random.default_rng(0)
+    counts, objectives = [], []
+    for k in range(4):
+        x = x0 + (1e-10 * rng.normal(size=x0.size) if k else 0.0)
+        solution = solve(problem, x, SolverSettings.for_start("template"), start="template")
+        counts.append(solution.iterations)
+        objectives.append(solution.objective)
+    assert max(counts) - min(counts) <= 1, counts
+    np.testing.assert_allclose(objectives, objectives[0], rtol=1e-8)
+
+
 def test_unknown_gait_names_the_choices(load_robot):
     with pytest.raises(OcpError, match="valid choices: bound, gallop"):
         build_problem(load_robot("pantograph", "planar"), "trot", 1.0)

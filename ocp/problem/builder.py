@@ -28,8 +28,9 @@ Cost (mean over the nodes): actuator effort (hydraulic-power proxy for cylinders
 of the reference's trunk x, z, pitch and foot forces + a small joint-acceleration term; free roots
 also penalise lateral position, roll and yaw.
 
-Decision variables are scaled (forces by ``m g``, cylinder forces by their push force, accelerations
-by ``g``) so IPOPT sees numbers of order one; :meth:`PeriodicGaitProblem.unpack` returns SI units.
+Decision variables are scaled (forces by ``m g``, cylinder forces by their push force, root
+accelerations by ``g``, joint accelerations by ``g / l0``) so IPOPT sees numbers of order one;
+:meth:`PeriodicGaitProblem.unpack` returns SI units.
 """
 
 from __future__ import annotations
@@ -135,7 +136,12 @@ class PeriodicGaitProblem:
         lo_u, hi_u = self.act.force_bounds()
         u_scale = np.maximum(np.abs(lo_u), np.abs(hi_u))
         scale = np.ones(self.nw)
-        scale[self._sl("a")] = self.gravity
+        # root accelerations by g, joint accelerations by the Froude acceleration g / l0 (the cost's
+        # scale): with g for both, solo12's stance-knee modes left the KKT system so ill-conditioned
+        # that guesses 1e-10 apart took 10 to 98 iterations
+        a_scale = np.full(nv, self.gravity)
+        a_scale[self.robot.state_map.n_root_v :] = self.gravity / self.leg_length
+        scale[self._sl("a")] = np.tile(a_scale, n)
         scale[self._sl("u")] = np.tile(u_scale, n)
         scale[self._sl("f")] = self.mass_kg * self.gravity
         self.scale = scale

@@ -65,15 +65,15 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 #: entry (slack 1.3e-6, multiplier 7.8e-6) saves only one.
 #: Measured from the template start (impulse reference; before -> with the corrector and oracle):
 #: planar bound 1, 3, 5 m/s 11, 12, 10 -> 8, 8, 8; gallop 1, 3, 5 m/s 14, 13, 13 -> 10, 10, 11; free-root
-#: bound 3 m/s 11 -> 7; solo12 bound 1 m/s 13 -> 11. On the default (template orbit) reference over
+#: bound 3 m/s 11 -> 7; solo12 bound 1 m/s 13 -> 10. On the default (template orbit) reference over
 #: 1-5 m/s in 0.5 m/s steps, bound 9-14 -> 7-9, gallop 12-19 -> 8-12, free-root bound and gallop 10-15
 #: -> 7-12; same optima. As the primal start of a library step whose contact schedule changed (so the
 #: neighbour's multipliers do not fit), bound 21, 13, 12, 13 -> 9, 8, 8, 8 and gallop 23, 18, 15, 24 ->
 #: 10, 13, 9, 14. Each iteration costs more (the corrector's extra solve), so wall time falls less: the
-#: 3 m/s bound 0.23 -> about 0.2 s. The pantograph's counts do not move when the guess is perturbed by
-#: 1e-10; solo12's do under either option set, and the corrector makes their tail heavier (16 perturbed
-#: guesses, median and worst, before -> after: 1 m/s 13, 58 -> 10, 61; 1.5 m/s 14, 24 -> 12, 98; 2 m/s
-#: 15, 34 -> 16.5, 74), the price of the faster median.
+#: 3 m/s bound 0.23 -> about 0.2 s. The counts do not move when the guess is perturbed by 1e-10 (12
+#: perturbed guesses per case); solo12's did, from 10 to 98 with these options and 12 to 58 without,
+#: until the joint accelerations were scaled by g / l0 (:class:`~ocp.problem.builder.PeriodicGaitProblem`),
+#: since when its bound takes 11, 10, 10, 13 iterations at 0.5, 1, 1.5, 2 m/s whatever the perturbation.
 #: Measured on the 3 m/s bound and not adopted: the corrector alone (10), the probing oracle with it (8,
 #: but solo12 33); the exact optimum as a primal start needs 10 with IPOPT's defaults, so the plain
 #: options sat on that floor; least-squares multipliers at the guess (9-14), the optimum's own
