@@ -289,7 +289,8 @@ def check(gait: Gait, robot) -> dict[str, float]:
     ``dynamics_rel`` (max |rnea - B u - sum J^T f| / max |rnea|), ``integrator_v``, ``integrator_q``,
     ``periodic_q``, ``periodic_v`` (after removing the stride shift), ``mean_speed_error_m_s``,
     ``friction`` (max of sqrt(fx^2 + fy^2) - mu fz), ``unilateral`` (max of -fz), ``stance_height``
-    (max |z - r|), ``stance_slip`` (xy motion of a stance foot per interval), ``force_bounds``,
+    (max |z - r|), ``ground_penetration`` (max of r - z over every foot and node: a foot's sphere
+    below the ground), ``stance_slip`` (xy motion of a stance foot per interval), ``force_bounds``,
     ``stroke``, ``rod_speed``, ``force_velocity`` (violations of ``robot.force_bounds``),
     ``joint_position``, ``joint_velocity`` (violations of the model's limits).
     """
@@ -346,15 +347,17 @@ def check(gait: Gait, robot) -> dict[str, float]:
     out["friction"] = float(np.max(np.where(stance, tangential - mu * fz, 0.0), initial=0.0))
     out["unilateral"] = float(np.max(np.where(stance, -fz, 0.0), initial=0.0))
     out["swing_force"] = float(np.abs(gait.f[~stance]).max(initial=0.0))
-    height = slip = 0.0
+    height = slip = below = 0.0
     for k in range(n):
         p0 = robot.foot_positions(gait.q[k], data)
         p1 = robot.foot_positions(gait.q[k + 1], data)
+        below = max(below, float(np.max(r - p0[:, 2])))
         for i in range(len(frames)):
             if stance[k, i]:
                 height = max(height, abs(p0[i, 2] - r), abs(p1[i, 2] - r))
                 slip = max(slip, float(np.linalg.norm(p1[i, :2] - p0[i, :2])))
     out["stance_height"] = height
+    out["ground_penetration"] = max(below, 0.0)
     out["stance_slip"] = slip
     out["force_bounds"] = fb
     out["force_velocity"] = fv
@@ -382,6 +385,7 @@ TOLERANCES = {
     "unilateral": 1e-6,
     "swing_force": 0.0,
     "stance_height": 1e-6,
+    "ground_penetration": 1e-6,
     "stance_slip": 1e-6,
     "force_bounds": 1e-6,
     "force_velocity": 1e-3,

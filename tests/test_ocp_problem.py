@@ -57,6 +57,11 @@ def test_checker_is_independent_and_catches_errors(bound3, load_robot):
     q = g.q.copy()
     q[-1, 2] += 0.01
     assert gaitfile.check(gaitfile.Gait(g.meta, g.t, q, g.v, g.a, g.u, g.f, g.contact), robot)["periodic_q"] > 1e-3
+    assert gaitfile.check(g, robot)["ground_penetration"] <= 1e-6  # every foot on or above the ground
+    q = g.q.copy()
+    q[:, 1] -= 0.05  # the whole stride 5 cm lower: the stance feet 5 cm into the ground
+    sunk = gaitfile.check(gaitfile.Gait(g.meta, g.t, q, g.v, g.a, g.u, g.f, g.contact), robot)
+    assert sunk["ground_penetration"] == pytest.approx(0.05, abs=1e-9)
 
 
 def test_problem_is_inspectable_before_solving(load_robot):

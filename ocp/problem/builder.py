@@ -16,8 +16,9 @@ Transcription (multiple shooting, inverse-dynamics form), nodes ``k = 0..N`` wit
   ``k`` and ``k+1`` and does not move in x, y between them; its force lies in the friction pyramid
   ``|f_x|, |f_y| <= mu' f_z`` (``mu' = mu`` when ``f_y`` is fixed at zero by a planar root, ``mu/sqrt 2``
   otherwise, inside the cone); a swing foot carries no force and clears ``r + h sin^2(pi s)`` at
-  swing progress ``s`` (``s = 1`` one node before touch-down); with ``soft_touchdown`` a foot's
-  velocity ``J v`` is zero at its touch-down node (the model has no impacts);
+  swing progress ``s`` (``s = 1`` one node before touch-down, where it only stays above the ground:
+  semi-implicit Euler and the soft touch-down hold it within a millimetre of it); with
+  ``soft_touchdown`` a foot's velocity ``J v`` is zero at its touch-down node (no impacts in the model);
 * actuator force bounds, the actuation kind's path constraints (strokes, rod speeds, force-velocity
   envelope; joint speeds), joint position and speed limits of the model;
 * periodicity: ``q_N = q_0`` shifted by the stride length along x (the free root's quaternion by its
@@ -377,7 +378,7 @@ class PeriodicGaitProblem:
                 off = layout["foot_height"][0] + i
                 if grounded:
                     lo[k, off] = hi[k, off] = 0.0
-                elif clear[k, i] > 0.0:
+                else:  # every swing node: on or above the ground, and above the clearance profile
                     lo[k, off] = clear[k, i]
                 touchdown = self.contact[k, i] and not self.contact[(k - 1) % n, i]
                 if touchdown and self.options.soft_touchdown:
@@ -397,7 +398,8 @@ class PeriodicGaitProblem:
         return lo, hi
 
     def _clearance_table(self) -> np.ndarray:
-        """(N, feet) minimum height above the foot radius at swing nodes (0: no constraint)."""
+        """(N, feet) minimum height above the foot radius at swing nodes (0 at the node before touch-down:
+        the foot only stays above the ground there)."""
         n, out = self.N, np.zeros((self.N, self.nf))
         for i in range(self.nf):
             col = self.contact[:, i]
