@@ -13,8 +13,9 @@ the per-node QPs for the template start), ``guess_plus_solve_s`` adds it to ``so
 ``guess_objective`` and ``guess_violation`` (largest violation per constraint block, those above 1e-9) describe it.
 ``bound_3_optimum_as_primal_start_iterations``: IPOPT restarted at the bound's own optimum without
 multipliers, the floor of any primal start (template or naive) under those options;
-``bound_3_naive_under_template_options_iterations``: the naive start under the template start's options
-(the ratio under one set of options). ``template_start``
+``bound_3_naive_under_template_options_iterations``: the naive start under the template start's options,
+and ``template_over_naive_iterations_same_options`` the ratio with both starts on those options (the
+naive start gains from them too). ``template_start``
 says what the template start is made of: how its swing legs are planned and that it carries no
 multipliers (IPOPT initialises them itself).
 """
@@ -129,7 +130,9 @@ def run(quick: bool = False) -> dict:
         "solve_wall_s": round(near.solution.wall_s, 3),
     }
     out["bound_3_optimum_as_primal_start_iterations"] = floor
-    out["bound_3_naive_under_template_options_iterations"] = _naive_under_template_options(seed.problem)
+    naive_same = _naive_under_template_options(seed.problem)
+    out["bound_3_naive_under_template_options_iterations"] = naive_same
+    out["template_over_naive_iterations_same_options"] = round(bound_t["iterations"] / max(naive_same, 1), 3)
     out["template_start"] = {
         "swing_legs": "least joint acceleration above the clearance (ocp.warmstart.min_acceleration_swings)",
         "multipliers": "none: IPOPT's least-squares equality multipliers, bound multipliers mu / slack",

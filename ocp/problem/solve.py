@@ -74,6 +74,9 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 #: perturbed guesses per case); solo12's did, from 10 to 98 with these options and 12 to 58 without,
 #: until the joint accelerations were scaled by g / l0 (:class:`~ocp.problem.builder.PeriodicGaitProblem`),
 #: since when its bound takes 11, 10, 10, 13 iterations at 0.5, 1, 1.5, 2 m/s whatever the perturbation.
+#: The naive start (standing pose) gains from these options too -- 3 m/s bound 18 -> 16, gallop 25 -> 16,
+#: free-root bound 16 -> 18, solo12 bound 34 -> 19 -- but stays on IPOPT's usual barrier as the baseline;
+#: ``cursorial bench ocp`` reports the ratio both ways.
 #: Measured on the 3 m/s bound and not adopted: the corrector alone (10), the probing oracle with it (8,
 #: but solo12 33); the exact optimum as a primal start needs 10 with IPOPT's defaults, so the plain
 #: options sat on that floor; least-squares multipliers at the guess (9-14), the optimum's own
