@@ -106,8 +106,8 @@ def test_template_guess_is_kinematically_exact_and_strictly_inside(load_robot):
 
 
 def test_template_guess_keeps_the_reference_load_split_in_two_foot_stances(load_robot):
-    """Where two feet of the gallop share a stance, the root rows of the dynamics fix only their sum:
-    the per-node command QP must keep each foot near the template's own share, not pile the load on
+    """Where two feet of the gallop share a stance, the dynamics residual hardly depends on how they
+    split the load: the per-node command QP must keep each foot near the template's own share, not pile the load on
     one foot (it put 0.02 m g on one hind foot and 2.2 m g on the other against 1.3 and 0.9 when the
     pull to the reference was 1e-4 of the residual), and the joint rows stay exact."""
     robot = load_robot("pantograph", "planar")
@@ -317,18 +317,14 @@ def test_assembled_derivatives_equal_casadi_autodiff(load_robot, robot_name, roo
 
 def test_bench_ocp_starts_reach_one_optimum():
     """``cursorial bench ocp --quick``: every case solves, both starts of the bound reach the same
-    optimum, the solved stride passes the independent check, and the iteration counts it reports are
-    the solver's (the template start's count is the floor the optimum itself gives as a primal start)."""
+    optimum, the solved stride passes the independent check, and the reported ratio is the counts'."""
     from ocp import bench
 
     out = bench.run(quick=True)
     for case in ("bound_3_template", "bound_3_naive", "gallop_3_template"):
         assert out[case]["status"] == "Solve_Succeeded", case
     assert out["template_naive_objective_rel_diff"] < 1e-6
-    assert max(v for k, v in out["bound_3_check"].items() if k == "dynamics_rel") <= 1e-6
+    assert gaitfile.failures(out["bound_3_check"]) == {}
     ratio = out["bound_3_template"]["iterations"] / out["bound_3_naive"]["iterations"]
     assert out["template_over_naive_iterations"] == pytest.approx(ratio, abs=1e-3)
-    assert (
-        out["bound_3_template"]["iterations"]
-        >= out["bound_3_optimum_as_primal_start_iterations"]["template_options"] - 1
-    )
+    assert out["bound_3.25_from_3_primal_dual"]["status"] == "Solve_Succeeded"

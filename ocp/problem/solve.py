@@ -65,12 +65,13 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 #: entry (slack 1.3e-6, multiplier 7.8e-6) saves only one.
 #: Measured from the template start (impulse reference; before -> with the corrector and oracle):
 #: planar bound 1, 3, 5 m/s 11, 12, 10 -> 8, 8, 8; gallop 1, 3, 5 m/s 14, 13, 13 -> 10, 10, 11; free-root
-#: bound 3 m/s 11 -> 7; solo12 bound 1 m/s 13 -> 10. On the default (template orbit) reference over
-#: 1-5 m/s in 0.5 m/s steps, bound 9-14 -> 7-9, gallop 12-19 -> 8-12, free-root bound and gallop 10-15
-#: -> 7-12; same optima. As the primal start of a library step whose contact schedule changed (so the
-#: neighbour's multipliers do not fit), bound 21, 13, 12, 13 -> 9, 8, 8, 8 and gallop 23, 18, 15, 24 ->
-#: 10, 13, 9, 14. Each iteration costs more (the corrector's extra solve), so wall time falls less: the
-#: 3 m/s bound 0.23 -> about 0.2 s. The counts do not move when the guess is perturbed by 1e-10 (12
+#: bound 3 m/s 11 -> 7; solo12 bound 1 m/s 13 -> 10. On the default (template orbit) reference, planar
+#: bound and gallop over 1-5 m/s in 0.5 m/s steps 9-13 -> 7-9 and 12-19 -> 8-12, free-root bound (1, 3,
+#: 5 m/s) and gallop (3 m/s) 10-16 -> 7-11, solo12 bound 0.5-2 m/s 13-15 -> 10-13; same optima. As the
+#: primal start of a library step whose contact schedule changed (so the neighbour's multipliers do not
+#: fit), bound 21, 13, 12, 13 -> 9, 8, 7, 8 and gallop 23, 18, 15, 24 -> 10, 13, 9, 14. Each iteration
+#: costs more (the corrector's extra solve), so wall time falls less: the 3 m/s bound 0.23 -> about
+#: 0.2 s. The counts do not move when the guess is perturbed by 1e-10 (12
 #: perturbed guesses per case); solo12's did, from 10 to 98 with these options and 12 to 58 without,
 #: until the joint accelerations were scaled by g / l0 (:class:`~ocp.problem.builder.PeriodicGaitProblem`),
 #: since when its bound takes 11, 10, 10, 13 iterations at 0.5, 1, 1.5, 2 m/s whatever the perturbation.
