@@ -82,7 +82,7 @@ def _optimum_as_primal_start(solution) -> dict:
 
 def _naive_under_template_options(problem) -> int:
     """IPOPT's iterations from the naive start under the template start's options: the two starts
-    compared under one set of options (the warm-start options suit only a start near the optimum)."""
+    compared under one set of options (the naive start itself keeps IPOPT's usual barrier)."""
     from ocp import warmstart
     from ocp.problem import SolverSettings, solve
 

@@ -137,11 +137,12 @@ class PeriodicGaitProblem:
         lo_u, hi_u = self.act.force_bounds()
         u_scale = np.maximum(np.abs(lo_u), np.abs(hi_u))
         scale = np.ones(self.nw)
-        # root accelerations by g, joint accelerations by the Froude acceleration g / l0 (the cost's
-        # scale): with g for both, solo12's stance-knee modes left the KKT system so ill-conditioned
-        # that guesses 1e-10 apart took 10 to 98 iterations
+        # root accelerations by g, joint accelerations by the Froude acceleration g / l0 (also the
+        # cost's unit of joint acceleration): with g for both, solo12's stance-knee modes left the KKT
+        # system so ill-conditioned that guesses 1e-10 apart took 10 to 98 iterations
+        self.joint_acceleration_unit = self.gravity / self.leg_length
         a_scale = np.full(nv, self.gravity)
-        a_scale[self.robot.state_map.n_root_v :] = self.gravity / self.leg_length
+        a_scale[self.robot.state_map.n_root_v :] = self.joint_acceleration_unit
         scale[self._sl("a")] = np.tile(a_scale, n)
         scale[self._sl("u")] = np.tile(u_scale, n)
         scale[self._sl("f")] = self.mass_kg * self.gravity
@@ -230,7 +231,7 @@ class PeriodicGaitProblem:
         pitch = ca.atan2(rot[0, 2], rot[2, 2])
         self.trunk_pose = ca.Function("trunk_pose", [q], [ca.vertcat(pos[0], pos[2], pitch)])
         joint_v = list(range(self.robot.state_map.n_root_v, nv))
-        acc_scale = self.gravity / self.leg_length
+        acc_scale = self.joint_acceleration_unit
         term = self.act.effort(q, v, u, wts.effort_power, wts.effort_force)
         term += wts.body_x * ((pos[0] - ref[0]) / 0.05) ** 2
         term += wts.body_z * ((pos[2] - ref[1]) / 0.05) ** 2

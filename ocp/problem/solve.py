@@ -57,8 +57,8 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 #: IPOPT options for a primal warm start (the template guess, or a solved neighbour speed's point when
 #: its multipliers do not fit the problem; a guess inside the inequality constraints): bound
 #: multipliers from the barrier (``mu / slack``) instead of 1, a lower initial barrier, and Mehrotra's
-#: predictor-corrector (the LOQO barrier oracle with the affine corrector step), which pays off from a
-#: start already near the optimum. Where the iterations went before the corrector: the feet ride the
+#: predictor-corrector (the LOQO barrier oracle with the affine corrector step), which pays off most
+#: from a start already near the optimum. Where the iterations went before the corrector: the feet ride the
 #: clearance profile along arcs of active rows, and IPOPT's default oracle then spent 6-8 iterations of
 #: linear convergence (the step halving each time, fraction-to-boundary steps of 0.87-0.99); without the
 #: clearance rows the same start takes 6 iterations. Dropping the single weakly active row at the arc's
