@@ -219,8 +219,10 @@ def test_cli_writes_a_valid_gait_file(tmp_path, load_robot, capsys):
 
 
 def test_unreachable_speed_reports_infeasibility_and_writes_nothing(tmp_path, capsys):
-    """12 m/s needs rod speeds of 4 m/s in stance (limit 2 m/s): IPOPT's verdict is printed plainly
-    (measured: Infeasible_Problem_Detected), exit code 2, and no file appears."""
+    """12 m/s needs rod speeds of 4 m/s in stance (limit 2 m/s): IPOPT's verdict is printed plainly,
+    exit code 2, and no file appears. The template start's warm-start options never conclude there;
+    after their iteration budget the solve falls back to IPOPT's defaults, which detect the
+    infeasibility."""
     from cursorial.cli import main
 
     out = tmp_path / "fast.npz"
@@ -229,6 +231,7 @@ def test_unreachable_speed_reports_infeasibility_and_writes_nothing(tmp_path, ca
     assert err.count("\n") == 1 and "no gait written" in err
     statuses = ("Infeasible_Problem_Detected", "Restoration_Failed", "Maximum_Iterations_Exceeded")
     assert any(f"status {s}" in err for s in statuses)
+    assert "status Infeasible_Problem_Detected" in err and "with IPOPT's defaults" in err
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 

@@ -93,6 +93,13 @@ PRIMAL_WARM_START_OPTIONS = {
     "corrector_type": "affine",
 }
 
+#: iterations a primal warm start gets under :data:`PRIMAL_WARM_START_OPTIONS` before the solve is
+#: repeated from the same start with IPOPT's defaults. Successful warm solves took 7-13 iterations in
+#: every case measured above. The budget matters at a speed the robot cannot reach: there the LOQO
+#: oracle never concludes (the planar bound at 12 m/s ran into the 300-iteration limit), while IPOPT's
+#: defaults then report the infeasibility (Infeasible_Problem_Detected after 212 more iterations)
+WARM_START_MAX_ITER = 60
+
 
 @dataclass
 class SolverSettings:
@@ -105,17 +112,22 @@ class SolverSettings:
     #: "assembled" (node derivatives mapped and scattered, fast to build) or "expand" (whole NLP in SX)
     derivatives: str = "assembled"
     extra: dict = field(default_factory=dict)
+    #: settings to solve again with, from the same start, when this solve does not succeed
+    fallback: SolverSettings | None = None
 
     @classmethod
     def for_start(cls, start: str, **kwargs) -> SolverSettings:
         """Settings for a start. The naive start keeps IPOPT's defaults; the template and the primal
-        neighbour start add :data:`PRIMAL_WARM_START_OPTIONS`; a primal-dual start
-        (``"neighbour+multipliers"``) starts the barrier at 1e-8 with small pushes."""
+        neighbour start add :data:`PRIMAL_WARM_START_OPTIONS` for at most
+        :data:`WARM_START_MAX_ITER` iterations, then fall back to IPOPT's defaults; a primal-dual
+        start (``"neighbour+multipliers"``) starts the barrier at 1e-8 with small pushes."""
         settings = cls(**kwargs)
         if start == "neighbour+multipliers":
             settings.extra = {**PRIMAL_DUAL_WARM_START_OPTIONS, **settings.extra}
         elif start in ("template", "neighbour"):
+            settings.fallback = cls(**kwargs)
             settings.extra = {**PRIMAL_WARM_START_OPTIONS, **settings.extra}
+            settings.max_iter = min(settings.max_iter, WARM_START_MAX_ITER)
         return settings
 
     def ipopt_options(self) -> dict:
@@ -151,6 +163,8 @@ class GaitSolution:
     start: str
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
+    #: the first settings did not succeed and this is the fallback's result (counts and times are the sum)
+    fell_back: bool = False
 
     def arrays(self) -> dict[str, np.ndarray]:
         return self.problem.unpack(self.x)
@@ -165,6 +179,7 @@ class GaitSolution:
             "build_s": round(float(self.build_s), 4),
             "objective": float(self.objective),
             "start": self.start,
+            "fell_back": self.fell_back,
         }
 
 
@@ -248,8 +263,33 @@ def solve(
     start: str = "given",
     multipliers: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> GaitSolution:
-    """Solve ``problem`` from the scaled point ``x0``; raise :class:`SolveError` unless IPOPT succeeds."""
+    """Solve ``problem`` from the scaled point ``x0``; raise :class:`SolveError` unless IPOPT succeeds
+    (with ``settings.fallback``, after solving again with it from ``x0``)."""
     settings = settings or SolverSettings.for_start(start)
+    solution = _attempt(problem, x0, settings, progress, start, multipliers)
+    retried = ""
+    if not solution.success and settings.fallback is not None:
+        first = solution
+        shifted = None if progress is None else (lambda i, f, v: progress(first.iterations + 1 + i, f, v))
+        solution = _attempt(problem, x0, settings.fallback, shifted, start, multipliers)
+        retried = f", the last {solution.iterations} with IPOPT's defaults"
+        solution.iterations += first.iterations
+        solution.wall_s += first.wall_s
+        solution.build_s += first.build_s
+        solution.fell_back = True
+    if not solution.success:
+        raise SolveError(
+            f"IPOPT did not solve the {problem.reference.gait} of {problem.robot.name} ({problem.robot.root} root) at "
+            f"{problem.speed_m_s:g} m/s: status {solution.status} after {solution.iterations} iterations{retried} "
+            f"({solution.wall_s:.1f} s); no gait written",
+            solution.status,
+            solution,
+        )
+    return solution
+
+
+def _attempt(problem, x0, settings: SolverSettings, progress, start: str, multipliers) -> GaitSolution:
+    """One IPOPT run with ``settings`` (its result, successful or not)."""
     t0 = time.perf_counter()
     solver = _solver(problem, settings, progress)
     build_s = time.perf_counter() - t0
@@ -264,7 +304,7 @@ def solve(
     wall = time.perf_counter() - t1
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))
-    solution = GaitSolution(
+    return GaitSolution(
         problem=problem,
         x=np.array(res["x"]).ravel(),
         status=status,
@@ -277,12 +317,3 @@ def solve(
         lam_x=np.array(res["lam_x"]).ravel(),
         lam_g=np.array(res["lam_g"]).ravel(),
     )
-    if not solution.success:
-        raise SolveError(
-            f"IPOPT did not solve the {problem.reference.gait} of {problem.robot.name} ({problem.robot.root} root) at "
-            f"{problem.speed_m_s:g} m/s: status {status} after {solution.iterations} iterations "
-            f"({wall:.1f} s); no gait written",
-            status,
-            solution,
-        )
-    return solution
