@@ -12,8 +12,13 @@ At every node ``rnea(q_k, v_k, a_k) = B(q_k) u_k + sum_i J_i(q_k)^T f_k,i`` (Pin
 ``J_i`` the foot's translational Jacobian in world-aligned axes), and ``v_{k+1} = v_k + dt a_k``,
 ``q_{k+1} = integrate(q_k, dt v_{k+1})``. Node N is node 0 shifted by one stride along x.
 
-* :func:`save` writes atomically (temporary file in the same directory, then rename);
-* :func:`load` validates (schema, robot, shapes, finiteness) and raises :class:`GaitFileError`;
+``speed_m_s`` is >= 0: a gait in place (0 m/s) is a gait; a solver's |mean speed| up to
+:data:`SPEED_TOLERANCE_M_S` (e.g. -9.6e-13 m/s) is written and read as 0.
+
+* :func:`save` validates as :func:`load` does, then writes atomically (temporary file in the same
+  directory, then rename); :func:`check_output_path` tells before a long solve whether it can;
+* :func:`load` validates (schema, readable members, shapes, finiteness; with a robot its name,
+  root, sizes and joint limits; optionally the gait kind) and raises :class:`GaitFileError`;
 * :func:`check` is an independent numerical check with Pinocchio (no CasADi) of a gait on a robot.
 """
 
@@ -22,7 +27,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import struct
 import tempfile
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +53,24 @@ META_KEYS = (
     "solver",
 )
 ARRAYS = ("t", "q", "v", "a", "u", "f", "contact")
+SUFFIX = ".npz"
+#: |mean speed| (m/s) at or below which a gait is in place: written and read as 0 m/s
+SPEED_TOLERANCE_M_S = 1e-6
+#: how far (rad, or m for a prismatic joint) a joint may lie outside the model's position limits in
+#: a loaded gait (the independent check's ``joint_position`` tolerance)
+JOINT_LIMIT_TOLERANCE = 1e-6
+#: what reading a damaged or truncated ``.npz`` raises (``np.load`` decompresses members lazily)
+_READ_ERRORS = (
+    OSError,
+    ValueError,
+    EOFError,
+    KeyError,
+    zipfile.BadZipFile,
+    zlib.error,
+    struct.error,
+    NotImplementedError,  # a compression method zipfile does not support
+    RuntimeError,  # an encrypted member
+)
 
 
 class GaitFileError(OcpError):
@@ -166,45 +192,100 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
     }
     f = arr["f"].copy()
     f[~p.contact] = 0.0
-    return Gait(meta, p.t.copy(), arr["q"], arr["v"], arr["a"], arr["u"], f, p.contact.copy())
+    return Gait(_snap_in_place(meta), p.t.copy(), arr["q"], arr["v"], arr["a"], arr["u"], f, p.contact.copy())
+
+
+def check_output_path(path: str | os.PathLike) -> Path:
+    """Whether :func:`save` can write ``path``, checked before any work: it ends in ``.npz``, is not
+    a folder, and its folder exists and is writable or can be created in the nearest existing
+    folder (probed with a temporary file, removed at once). Raises :class:`GaitFileError`;
+    creates nothing."""
+    path = Path(path)
+    if path.is_dir():
+        raise GaitFileError(f"gait file {str(path)!r} is a folder; give a file name ending in {SUFFIX}")
+    if path.suffix != SUFFIX:
+        raise GaitFileError(f"gait file {str(path)!r} must end in {SUFFIX}")
+    anchor = path.parent
+    while not anchor.exists() and anchor != anchor.parent:
+        anchor = anchor.parent
+    if not anchor.is_dir():
+        raise GaitFileError(f"cannot write gait file {str(path)!r}: {str(anchor)!r} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=anchor)
+    except OSError as exc:
+        raise GaitFileError(
+            f"cannot write gait file {str(path)!r}: folder {str(anchor)!r} is not writable ({exc.strerror})"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
+    return path
 
 
 def save(gait: Gait, path: str | os.PathLike) -> Path:
-    """Write ``gait`` to ``path`` atomically (``.npz``, no pickles). Returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    """Write ``gait`` to ``path`` atomically (``.npz``, no pickles); returns the path.
+
+    The gait is validated first as :func:`load` validates it (what this writes, ``load`` reads),
+    and a |speed| <= :data:`SPEED_TOLERANCE_M_S` is written as 0. Missing parent folders are
+    created, and removed again if the write fails. Any failure raises :class:`GaitFileError` and
+    leaves nothing behind."""
+    path = check_output_path(path)
+    arrays = {name: np.asarray(getattr(gait, name)) for name in ARRAYS}
+    arrays["contact"] = arrays["contact"].astype(bool)
+    meta = _checked_meta(path, gait.meta, arrays, writing=True)
+    created = []
+    parent = path.parent
+    while not parent.exists():
+        created.append(parent)
+        parent = parent.parent
+    tmp = None
     try:
+        for folder in reversed(created):
+            folder.mkdir()
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         with os.fdopen(fd, "wb") as fh:
-            np.savez(
-                fh,
-                meta=np.array(json.dumps(gait.meta, sort_keys=True)),
-                t=gait.t,
-                q=gait.q,
-                v=gait.v,
-                a=gait.a,
-                u=gait.u,
-                f=gait.f,
-                contact=gait.contact.astype(bool),
-            )
+            np.savez(fh, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would make it unreadable to anyone else
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+    except BaseException as exc:
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
+        for folder in created:  # innermost first
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        if isinstance(exc, OSError):
+            raise GaitFileError(f"cannot write gait file {str(path)!r}: {exc.strerror or exc}") from None
         raise
     return path
 
 
-def load(path: str | os.PathLike, robot=None) -> Gait:
-    """Read and validate a gait file; with ``robot`` also check it is that robot's (name, root, sizes)."""
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def load(path: str | os.PathLike, robot=None, gait: str | None = None) -> Gait:
+    """Read and validate a gait file; every problem raises :class:`GaitFileError` naming the file.
+
+    With ``robot``, also check it is that robot's (name, root, sizes, feet, actuators) and that
+    every joint stays within the model's position limits (to :data:`JOINT_LIMIT_TOLERANCE`); with
+    ``gait`` (e.g. ``"bound"``), that the file holds that gait."""
     path = Path(path)
     if not path.is_file():
         raise GaitFileError(f"{path}: no such gait file")
     try:
+        # np.load is lazy: a member is decompressed, and its CRC checked, when it is accessed, so
+        # every member is read here, inside the guard
         with np.load(path, allow_pickle=False) as data:
-            contents = {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise GaitFileError(f"{path}: not a readable .npz gait file ({exc})") from None
+            contents = {k: np.asarray(data[k]) for k in data.files}
+    except _READ_ERRORS as exc:
+        kind = (
+            type(exc).__name__ if type(exc).__module__ == "builtins" else f"{type(exc).__module__}.{type(exc).__name__}"
+        )
+        reason = " ".join(f"{kind}: {exc}".split())
+        raise GaitFileError(f"{path}: not a readable .npz gait file, damaged or truncated ({reason})") from None
     if "meta" not in contents:
         raise GaitFileError(f"{path}: missing array 'meta'; a gait file holds meta, {', '.join(ARRAYS)}")
     try:
@@ -213,29 +294,69 @@ def load(path: str | os.PathLike, robot=None) -> Gait:
         raise GaitFileError(f"{path}: meta is not JSON ({exc})") from None
     if not isinstance(meta, dict):
         raise GaitFileError(f"{path}: meta must be a JSON object")
-    if meta.get("schema") != SCHEMA:
-        raise GaitFileError(f"{path}: schema {meta.get('schema')!r} is not supported; valid choices: {SCHEMA}")
-    missing = [k for k in META_KEYS if k not in meta]
-    if missing:
-        raise GaitFileError(f"{path}: meta lacks {', '.join(missing)}")
     for name in ARRAYS:
         if name not in contents:
             raise GaitFileError(f"{path}: missing array {name!r}; a gait file holds meta, {', '.join(ARRAYS)}")
     arrays = {k: contents[k] for k in ARRAYS}
-    _validate(path, meta, arrays)
-    gait = Gait(
+    meta = _checked_meta(path, meta, arrays)
+    loaded = Gait(
         meta=meta, **{k: (arrays[k].astype(bool) if k == "contact" else arrays[k].astype(float)) for k in ARRAYS}
     )
+    if gait is not None and meta["gait"] != gait:
+        raise GaitFileError(f"gait file {path} holds a {meta['gait']}, not a {gait}")
     if robot is not None:
-        _check_robot(path, gait, robot)
-    return gait
+        _check_robot(path, loaded, robot)
+    return loaded
+
+
+def _checked_meta(path: Path, meta: dict, arrays: dict, writing: bool = False) -> dict:
+    """A copy of ``meta``, validated with ``arrays`` (:func:`_validate`), with a |speed| within
+    :data:`SPEED_TOLERANCE_M_S` (and its stride length) set to 0."""
+    try:
+        if not isinstance(meta, dict):
+            raise GaitFileError(f"{path}: meta must be a dict, got {type(meta).__name__}")
+        if meta.get("schema") != SCHEMA:
+            raise GaitFileError(f"{path}: schema {meta.get('schema')!r} is not supported; valid choices: {SCHEMA}")
+        missing = [k for k in META_KEYS if k not in meta]
+        if missing:
+            raise GaitFileError(f"{path}: meta lacks {', '.join(missing)}")
+        _validate(path, meta, arrays)
+    except GaitFileError as exc:
+        if writing:
+            raise GaitFileError(f"not writing an invalid gait: {exc}") from None
+        raise
+    return _snap_in_place(meta)
+
+
+def _snap_in_place(meta: dict) -> dict:
+    """A copy of ``meta`` with a |speed| <= :data:`SPEED_TOLERANCE_M_S` (and its stride) set to 0."""
+    meta = dict(meta)
+    if abs(meta["speed_m_s"]) <= SPEED_TOLERANCE_M_S:
+        meta["speed_m_s"] = 0.0
+    if abs(meta["stride_length_m"]) <= SPEED_TOLERANCE_M_S * meta["period_s"]:
+        meta["stride_length_m"] = 0.0
+    return meta
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def _validate(path: Path, meta: dict, arr: dict) -> None:
-    for key in ("speed_m_s", "period_s", "stride_length_m"):
-        value = meta[key]
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise GaitFileError(f"{path}: meta {key} must be a positive number, got {value!r}")
+    period = meta["period_s"]
+    if not (_number(period) and period > 0):
+        raise GaitFileError(f"{path}: meta period_s must be a positive number of seconds, got {period!r}")
+    tol = SPEED_TOLERANCE_M_S
+    speed, stride = meta["speed_m_s"], meta["stride_length_m"]
+    if not (_number(speed) and speed >= -tol):
+        raise GaitFileError(f"{path}: meta speed_m_s must be a number >= 0 m/s (0 in place, to {tol:g}), got {speed!r}")
+    if not (_number(stride) and stride >= -tol * period):
+        raise GaitFileError(
+            f"{path}: meta stride_length_m must be a number >= 0 m (0 in place, to {tol:g} m/s x period_s), "
+            f"got {stride!r}"
+        )
+    if not (isinstance(meta["gait"], str) and meta["gait"]):
+        raise GaitFileError(f"{path}: meta gait must name the gait (e.g. 'bound'), got {meta['gait']!r}")
     feet, actuators = meta["feet"], meta["actuators"]
     if not (isinstance(feet, list) and feet and isinstance(actuators, list) and actuators):
         raise GaitFileError(f"{path}: meta feet and actuators must be non-empty lists")
@@ -280,6 +401,32 @@ def _check_robot(path: Path, gait: Gait, robot) -> None:
         )
     if tuple(gait.meta["feet"]) != tuple(robot.feet) or tuple(gait.meta["actuators"]) != tuple(robot.actuator_names):
         raise GaitFileError(f"{path}: feet or actuators differ from robot {robot.name!r}")
+    _check_joint_limits(path, gait, robot)
+
+
+def _check_joint_limits(path: Path, gait: Gait, robot) -> None:
+    """The joint (past the root) and node furthest outside the model's position limits, if any is
+    more than :data:`JOINT_LIMIT_TOLERANCE` outside."""
+    model = robot.model
+    nr = robot.state_map.n_root_q
+    lo, hi = model.lowerPositionLimit[nr:], model.upperPositionLimit[nr:]
+    qj = gait.q[:, nr:]
+    excess = np.maximum(lo - qj, 0.0) + np.maximum(qj - hi, 0.0)
+    if not excess.size or excess.max() <= JOINT_LIMIT_TOLERANCE:
+        return
+    k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
+    iq = nr + int(i)
+    joint = next(
+        j for j in range(1, model.njoints) if model.joints[j].idx_q <= iq < model.joints[j].idx_q + model.joints[j].nq
+    )
+    name = model.names[joint]
+    unit = " rad" if model.joints[joint].shortname().startswith("JointModelR") else ""
+    count = int((excess > JOINT_LIMIT_TOLERANCE).sum())
+    raise GaitFileError(
+        f"{path}: joint {name} at node {int(k)} is {qj[k, i]:.6g}{unit}, outside {robot.name}'s limits "
+        f"[{lo[i]:.6g}, {hi[i]:.6g}]{unit} by {excess[k, i]:.3g} (tolerance {JOINT_LIMIT_TOLERANCE:g}; "
+        f"{count} joint value{'s' if count > 1 else ''} outside in all)"
+    )
 
 
 # ---------------------------------------------------------------------------------------------- check

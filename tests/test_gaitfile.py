@@ -1,6 +1,7 @@
 """Gait files: round trip, and the loader rejects every kind of bad file with a clear message."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -138,3 +139,77 @@ def test_loader_rejects_pickles_garbage_and_absence(tmp_path):
     with pytest.raises(GaitFileError, match="no such gait file"):
         gaitfile.load(tmp_path / "absent.npz")
     assert issubclass(GaitFileError, OcpError)
+
+
+def test_loader_rejects_joints_outside_the_limits(load_robot, tmp_path):
+    """A joint 2 rad past its limit is named with its node, value and limits; within the tolerance
+    (what the independent check allows) the file loads. Without a robot there are no limits."""
+    robot = load_robot("pantograph", "planar")
+    gait = _synthetic(robot)
+    model = robot.model
+    j = model.getJointId("HL_knee")
+    iq = model.joints[j].idx_q
+    lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+    assert np.isfinite(hi) and lo < gait.q[0, iq] < hi
+    q = gait.q.copy()
+    q[5, iq] = hi + 2.0
+    path = _write_raw(tmp_path / "past.npz", gait, q=q)
+    with pytest.raises(
+        GaitFileError, match=rf"joint HL_knee at node 5 is {hi + 2.0:.6g} rad, outside .*\[{lo:g}, {hi:g}\]"
+    ):
+        gaitfile.load(path, robot)
+    assert gaitfile.load(path).q[5, iq] == hi + 2.0
+    q[5, iq] = lo - 0.5 * gaitfile.JOINT_LIMIT_TOLERANCE
+    gaitfile.load(_write_raw(tmp_path / "edge.npz", gait, q=q), robot)
+    q[5, iq] = lo - 1e-4
+    with pytest.raises(GaitFileError, match="joint HL_knee at node 5"):
+        gaitfile.load(_write_raw(tmp_path / "below.npz", gait, q=q), robot)
+
+
+def test_loader_checks_the_gait_kind(load_robot, tmp_path):
+    robot = load_robot("pantograph", "planar")
+    path = gaitfile.save(_synthetic(robot), tmp_path / "g.npz")
+    assert gaitfile.load(path, robot, gait="bound").meta["gait"] == "bound"
+    with pytest.raises(GaitFileError, match=rf"gait file {path} holds a bound, not a gallop"):
+        gaitfile.load(path, robot, gait="gallop")
+
+
+def test_speed_zero_and_solver_noise_around_it(load_robot, tmp_path):
+    """0 m/s (in place) is a gait; |speed| within the tolerance is written and read as 0; a backward
+    speed is not (the loader rejects it, and the writer refuses to write it)."""
+    robot = load_robot("pantograph", "planar")
+    base = _synthetic(robot)
+    noise = gaitfile.SPEED_TOLERANCE_M_S / 10
+    for speed in (0.0, -noise, noise):
+        meta = {**base.meta, "speed_m_s": speed, "stride_length_m": speed * base.period_s}
+        path = _write_raw(tmp_path / "raw.npz", base, meta=np.array(json.dumps(meta)))
+        assert gaitfile.load(path, robot).speed_m_s == 0.0 and gaitfile.load(path).stride_length_m == 0.0
+        g = Gait(meta, base.t, base.q, base.v, base.a, base.u, base.f, base.contact)
+        with np.load(gaitfile.save(g, tmp_path / "saved.npz")) as data:
+            assert json.loads(str(data["meta"]))["speed_m_s"] == 0.0
+    backward = {**base.meta, "speed_m_s": -0.5, "stride_length_m": -0.15}
+    path = _write_raw(tmp_path / "back.npz", base, meta=np.array(json.dumps(backward)))
+    with pytest.raises(GaitFileError, match=r"speed_m_s must be a number >= 0 m/s.*-0\.5"):
+        gaitfile.load(path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    with pytest.raises(GaitFileError, match="not writing an invalid gait"):
+        gaitfile.save(Gait(backward, *[getattr(base, k) for k in gaitfile.ARRAYS]), tmp_path / "new" / "b.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no file, no folder
+
+
+def test_save_checks_the_path_first(load_robot, tmp_path):
+    robot = load_robot("pantograph", "planar")
+    gait = _synthetic(robot)
+    (tmp_path / "file.txt").write_text("")
+    for path, message in (
+        (tmp_path, "is a folder"),
+        (tmp_path / "g.txt", "must end in .npz"),
+        (tmp_path / "file.txt" / "g.npz", "is not a folder"),
+    ):
+        with pytest.raises(GaitFileError, match=message):
+            gaitfile.save(gait, path)
+    assert [p.name for p in tmp_path.iterdir()] == ["file.txt"]
+    # the file is as readable as the umask allows, not mkstemp's 0600
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert os.stat(gaitfile.save(gait, tmp_path / "g.npz")).st_mode & 0o777 == 0o666 & ~mask
