@@ -8,6 +8,7 @@ initial guess (:mod:`ocp.warmstart`: ``template``, ``naive`` or a neighbour gait
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -15,6 +16,35 @@ from ocp import OcpError
 from robots.errors import choices_message
 
 STARTS = ("template", "naive")
+
+#: mean forward speeds (m/s, both ends included) a stride can be asked for: 0 is a bound or gallop
+#: in place; the upper end is the templates' ``const:V`` profile's. Whether the robot can run that
+#: fast is IPOPT's answer (the pantograph's 12 m/s bound is infeasible), not an input error.
+SPEED_RANGE_M_S = (0.0, 20.0)
+
+
+def check_speed(speed_m_s: float, what: str = "speed") -> float:
+    """``speed_m_s`` as a float if it is a number in :data:`SPEED_RANGE_M_S`, else :class:`OcpError`
+    naming the value and the range (NaN and infinities included)."""
+    lo, hi = SPEED_RANGE_M_S
+    try:
+        value = float(speed_m_s)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise OcpError(f"{what} {speed_m_s!r} m/s out of range; valid: {lo:g} to {hi:g} m/s")
+    return value
+
+
+def problem_options(gait: str, nodes: int | None = None):
+    """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
+    the gait's own, :attr:`ocp.schedule.GaitPattern.nodes`); a bad count raises :class:`OcpError`
+    (the minimum is :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
+    from ocp.problem import ProblemOptions
+    from ocp.schedule import gait_pattern
+
+    pattern = gait_pattern(gait)
+    return ProblemOptions(nodes=pattern.nodes if nodes is None else nodes)
 
 
 @dataclass
@@ -25,13 +55,28 @@ class GaitResult:
 
 
 def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", nodes: int | None = None):
-    """The :class:`~ocp.problem.PeriodicGaitProblem` of ``gait`` at ``speed_m_s`` for ``robot``."""
-    from ocp.problem import PeriodicGaitProblem, ProblemOptions, template_reference
-    from ocp.schedule import gait_pattern
+    """The :class:`~ocp.problem.PeriodicGaitProblem` of ``gait`` at ``speed_m_s`` for ``robot``
+    (speed and node count are checked first: :func:`check_speed`, :func:`problem_options`)."""
+    from ocp.problem import PeriodicGaitProblem, template_reference
 
-    pattern = gait_pattern(gait)
-    ref = template_reference(robot, gait, speed_m_s, source=reference)
-    return PeriodicGaitProblem(robot, ref, ProblemOptions(nodes=nodes or pattern.nodes))
+    speed_m_s = check_speed(speed_m_s)
+    options = problem_options(gait, nodes)
+    if speed_m_s == 0.0 and reference in ("auto", "impulse"):
+        # in place only the template orbit can give the stride: the impulse reference needs a speed > 0
+        if reference == "impulse":
+            raise OcpError(
+                f"the impulse reference needs a speed > 0 m/s; a {gait} in place (0 m/s) takes reference "
+                "'template' or 'auto'"
+            )
+        try:
+            ref = template_reference(robot, gait, speed_m_s, source="template")
+        except OcpError as exc:
+            raise OcpError(
+                f"no {gait} in place (0 m/s) for {robot.name}: the impulse reference needs a speed > 0 m/s, and {exc}"
+            ) from None
+    else:
+        ref = template_reference(robot, gait, speed_m_s, source=reference)
+    return PeriodicGaitProblem(robot, ref, options)
 
 
 def generate(

@@ -1,4 +1,10 @@
-"""``cursorial gait {bound,gallop} --speed V --out FILE``: one periodic full-body stride (IPOPT).
+"""``cursorial gait {bound,gallop} --speed V --out FILE.npz``: one periodic full-body stride (IPOPT).
+
+Every argument is checked before the solve: the speed (0 to 20 m/s, :data:`ocp.gait.SPEED_RANGE_M_S`;
+0 is a gait in place), the node count (an integer, at least :class:`ocp.problem.ProblemOptions`'s
+minimum), the robot and root, and the output (a ``.npz`` name, not a folder, in a folder that exists
+or can be created and is writable: :func:`ocp.gaitfile.check_output_path`). A missing folder is
+created only when the gait is written.
 
 A live progress line (IPOPT iteration, objective, constraint violation) on a terminal, nothing on
 a pipe; then a summary. A failed solve (e.g. a speed the robot cannot reach) is one error line with
@@ -11,18 +17,20 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from ocp.gait import SPEED_RANGE_M_S
     from ocp.problem import REFERENCE_SOURCES
     from ocp.schedule import GAIT_PATTERNS
 
+    lo, hi = SPEED_RANGE_M_S
     p = sub.add_parser("gait", help="periodic full-body gait by multiple-shooting OCP -> gait file (.npz)")
     p.add_argument("gait", choices=sorted(GAIT_PATTERNS))
-    p.add_argument("--speed", type=float, required=True, help="mean forward speed, m/s")
+    p.add_argument("--speed", type=float, required=True, help=f"mean forward speed, m/s ({lo:g} to {hi:g})")
     p.add_argument("--robot", default="pantograph")
     p.add_argument("--root", default="planar", help="planar | free")
     p.add_argument("--out", required=True, help="gait file to write (.npz)")
     p.add_argument("--reference", default="auto", choices=REFERENCE_SOURCES, help="template stride source")
     p.add_argument("--start", default="template", choices=("template", "naive"), help="initial guess")
-    p.add_argument("--nodes", type=int, default=None, help="shooting intervals per stride")
+    p.add_argument("--nodes", type=int, default=None, help="shooting intervals per stride (default: the gait's)")
     p.set_defaults(func=_run)
 
 
@@ -30,14 +38,17 @@ def _run(args: argparse.Namespace) -> int:
     import robots
     from cursorial.progress import ipopt_callback, progress_bar
     from ocp import OcpError, gaitfile
-    from ocp.gait import generate
+    from ocp.gait import check_speed, generate, problem_options
 
+    speed = check_speed(args.speed)
+    problem_options(args.gait, args.nodes)
+    out = gaitfile.check_output_path(args.out)
     robot = robots.load(args.robot, args.root)
-    with progress_bar(f"{args.gait} {args.speed:g} m/s (IPOPT)") as bar:
+    with progress_bar(f"{args.gait} {speed:g} m/s (IPOPT)") as bar:
         result = generate(
             robot,
             args.gait,
-            args.speed,
+            speed,
             reference=args.reference,
             start=args.start,
             nodes=args.nodes,
@@ -47,7 +58,7 @@ def _run(args: argparse.Namespace) -> int:
     bad = gaitfile.failures(residuals)
     if bad:
         raise OcpError(f"the solved {args.gait} fails the independent check ({bad}); no gait written")
-    path = gaitfile.save(result.gait, args.out)
+    path = gaitfile.save(result.gait, out)
     s = result.solution
     meta = result.gait.meta
     print(
