@@ -3,7 +3,12 @@
 Scenario: ``--preset paper|tuned --profile paper|const:V --duration S --out DIR`` writes
 ``DIR/log.npz`` (1 kHz arrays), ``DIR/summary.json`` and ``DIR/<template>.png`` (speed, height,
 pitch with set-points; leg forces). Periodic orbit: ``--periodic --speed V --out DIR`` writes
-``DIR/orbit.json`` and ``DIR/orbit.npz`` (see :mod:`ocp.templates.periodic`). Files are written to a
+``DIR/orbit.json`` and ``DIR/orbit.npz`` (see :mod:`ocp.templates.periodic`); ``V`` from 0 to 20
+m/s (:data:`ocp.gait.SPEED_RANGE_M_S`, the ``const:V`` profile's range).
+
+Every argument (template, preset, robot, profile, duration, speed) and the output folder's
+writability are checked before any work, and ``DIR`` is created only once there is something to
+write in it: a bad argument or a failed run leaves no folder behind. Files are written to a
 temporary name and renamed, so an error leaves no half-written file.
 """
 
@@ -11,9 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import shutil
 import sys
 import tempfile
+from contextlib import contextmanager
+from pathlib import Path
 
 from robots.errors import CursorialError
 
@@ -27,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--profile", default="paper", help="speed profile: paper | const:V (default paper)")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: profile's)")
     p.add_argument("--periodic", action="store_true", help="find the periodic stride instead of a run")
-    p.add_argument("--speed", type=float, default=3.0, help="target speed of --periodic (m/s)")
+    p.add_argument("--speed", type=float, default=3.0, help="target speed of --periodic (m/s, 0 to 20)")
     p.add_argument(
         "--robot", default=None, help="take mass, pitch inertia, hips and leg length from this robot (planar)"
     )
@@ -35,14 +44,43 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def _out_dir(path: str) -> str:
+def _check_out_dir(path: str) -> Path:
+    """``path`` as a folder this command can write, checked without creating anything: an
+    existing folder, or a new one under the nearest existing folder (probed with a temporary file)."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise CursorialError(f"output folder {path!r} is a file")
+    anchor = out
+    while not anchor.exists() and anchor != anchor.parent:
+        anchor = anchor.parent
+    if not anchor.is_dir():
+        raise CursorialError(f"output folder {path!r} is not writable ({str(anchor)!r} is not a folder)")
     try:
-        os.makedirs(path, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=anchor)
     except OSError as exc:
-        raise CursorialError(f"cannot create output folder {path!r}: {exc.strerror}") from None
-    if not os.access(path, os.W_OK):
-        raise CursorialError(f"output folder {path!r} is not writable")
-    return path
+        raise CursorialError(f"output folder {path!r} is not writable ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+    return out
+
+
+@contextmanager
+def _writing(out: Path):
+    """Create ``out`` (and missing parents) for writing; if writing fails, remove what was created."""
+    created = None
+    for folder in (out, *out.parents):
+        if folder.exists():
+            break
+        created = folder
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        yield out
+    except BaseException as exc:
+        if created is not None:
+            shutil.rmtree(created, ignore_errors=True)
+        if isinstance(exc, OSError):
+            raise CursorialError(f"cannot write to output folder {str(out)!r}: {exc.strerror or exc}") from None
+        raise
 
 
 def _atomic(path: str, write) -> None:
@@ -92,9 +130,10 @@ def _progress(total: float):
 
 
 def _run(args: argparse.Namespace) -> int:
+    from ocp.gait import check_speed
     from ocp.templates import models, periodic, scenario
 
-    out = _out_dir(args.out)
+    # every argument first, then the folder's writability; the folder itself only once there is output
     if args.robot:
         import robots
         from ocp.templates.robot import template_for_robot
@@ -103,10 +142,19 @@ def _run(args: argparse.Namespace) -> int:
     else:
         model = models.build(args.name, args.preset)
     if args.periodic:
-        orbit = periodic.find_orbit(model, args.speed)
+        speed = check_speed(args.speed, "periodic speed")
+    else:
+        prof = scenario.parse_profile(args.profile)
+        duration = prof.default_duration_s if args.duration is None else args.duration
+        if not (math.isfinite(duration) and duration > 0):
+            raise CursorialError(f"duration {args.duration!r} s must be a positive number of seconds")
+    out = _check_out_dir(args.out)
+    if args.periodic:
+        orbit = periodic.find_orbit(model, speed)
         info, arrays = periodic.export(orbit)
-        _save_npz(os.path.join(out, "orbit.npz"), arrays)
-        _save_json(os.path.join(out, "orbit.json"), info)
+        with _writing(out):
+            _save_npz(os.path.join(out, "orbit.npz"), arrays)
+            _save_json(os.path.join(out, "orbit.json"), info)
         print(
             json.dumps(
                 {
@@ -116,8 +164,6 @@ def _run(args: argparse.Namespace) -> int:
             )
         )
         return 0
-    prof = scenario.parse_profile(args.profile)
-    duration = prof.default_duration_s if args.duration is None else args.duration
     update, bar = _progress(duration)
     try:
         res, summary = scenario.run(model, profile=prof, duration_s=duration, progress=update)
@@ -127,11 +173,12 @@ def _run(args: argparse.Namespace) -> int:
     log = res.log or {}
     arrays = dict(log)
     arrays["leg_names"] = [leg.name for leg in model.legs]
-    _save_npz(os.path.join(out, "log.npz"), arrays)
-    if log:
-        png = os.path.join(out, f"{model.name}.png")
-        _atomic(png, lambda tmp: scenario.plot(model, log, tmp, f"{model.name} ({model.preset}, {prof.name})"))
-    _save_json(os.path.join(out, "summary.json"), summary)
+    with _writing(out):
+        _save_npz(os.path.join(out, "log.npz"), arrays)
+        if log:
+            png = os.path.join(out, f"{model.name}.png")
+            _atomic(png, lambda tmp: scenario.plot(model, log, tmp, f"{model.name} ({model.preset}, {prof.name})"))
+        _save_json(os.path.join(out, "summary.json"), summary)
     keys = ("fell", "speed_rms_error_m_s", "apex_height_range_m", "pitch_range_rad", "strides", "wall_s")
     print(json.dumps({k: summary.get(k) for k in keys}))
     return 0
