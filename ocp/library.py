@@ -38,24 +38,64 @@ INDEX_SCHEMA = "cursorial.gait-library/1"
 INDEX_FILE = "index.json"
 
 
+#: most speeds one library may hold (a step far too small for the range is an input error)
+MAX_SPEEDS = 1000
+
+
 def parse_speeds(text: str) -> list[float]:
-    """``"1:5:0.5"`` -> [1.0, 1.5, ..., 5.0] (start:stop:step, stop included); ``"1,3,5"`` a list."""
+    """``"1:5:0.5"`` -> [1.0, 1.5, ..., 5.0] (start:stop:step, stop included); ``"1,3,5"`` a list.
+
+    Every speed must lie in :data:`ocp.gait.SPEED_RANGE_M_S` (0, a gait in place, to 20 m/s), and
+    there are at most :data:`MAX_SPEEDS`; anything else raises :class:`OcpError` naming the text."""
+    from ocp.gait import SPEED_RANGE_M_S
+
+    lo, hi = SPEED_RANGE_M_S
+
+    def out_of_range(values) -> None:
+        bad = [v for v in values if not (math.isfinite(v) and lo <= v <= hi)]
+        if bad:
+            raise OcpError(f"speeds {text!r}: {bad[0]:g} m/s out of range; valid: {lo:g} to {hi:g} m/s")
+
     try:
         if ":" in text:
             start, stop, step = (float(x) for x in text.split(":"))
-            if not step > 0 or stop < start:
+            out_of_range((start, stop))
+            if not (math.isfinite(step) and step > 0) or stop < start:
                 raise ValueError
             count = int(math.floor((stop - start) / step + 1e-9)) + 1
-            speeds = [round(start + i * step, 9) for i in range(count)]
+            speeds = [round(start + i * step, 9) for i in range(min(count, MAX_SPEEDS + 1))]
         else:
             speeds = [float(x) for x in text.split(",")]
     except ValueError:
         raise OcpError(
             f"speeds {text!r}: expected start:stop:step with step > 0 (e.g. 1:5:0.5) or a list 1,3,5"
         ) from None
-    if not speeds or any(not (math.isfinite(s) and s > 0) for s in speeds):
-        raise OcpError(f"speeds {text!r}: every speed must be a positive number of m/s")
-    return sorted(set(speeds))
+    out_of_range(speeds)
+    speeds = sorted({s + 0.0 for s in speeds})  # + 0.0: -0.0 is 0
+    if len(speeds) > MAX_SPEEDS:
+        raise OcpError(f"speeds {text!r}: more than {MAX_SPEEDS} speeds; take a larger step")
+    return speeds
+
+
+def check_out_dir(out_dir: str | os.PathLike) -> Path:
+    """``out_dir`` as a folder a library can be written to, checked without creating anything: an
+    existing folder, or a new one under the nearest existing folder (probed with a temporary file).
+    Raises :class:`OcpError`."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise OcpError(f"library folder {str(out)!r} is a file")
+    anchor = out
+    while not anchor.exists() and anchor != anchor.parent:
+        anchor = anchor.parent
+    if not anchor.is_dir():
+        raise OcpError(f"library folder {str(out)!r} is not writable ({str(anchor)!r} is not a folder)")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=anchor)
+    except OSError as exc:
+        raise OcpError(f"library folder {str(out)!r} is not writable ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+    return out
 
 
 # ---------------------------------------------------------------------------------- worker side
@@ -182,12 +222,17 @@ def build_library(
     on_entry: Callable[[dict], None] | None = None,
 ) -> dict:
     """Solve ``speeds`` through ``executor`` and write the library to ``out_dir`` (module docstring)."""
+    from ocp.gait import check_speed
     from ocp.schedule import gait_pattern
 
     gait_pattern(gait)  # validates the name
     _robot(robot_name, root)  # validates robot and root on the client
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    speeds = [check_speed(s) for s in speeds]
+    out = check_out_dir(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OcpError(f"cannot create library folder {str(out)!r}: {exc.strerror}") from None
     waiting: dict[float, _Chain] = {}  # seed speed -> the downward chain that waits for it
     plan = _plan(list(speeds), workers)
     for up, down in plan:
@@ -317,6 +362,7 @@ __all__ = [
     "INDEX_SCHEMA",
     "Library",
     "build_library",
+    "check_out_dir",
     "load_library",
     "make_executor",
     "parse_speeds",

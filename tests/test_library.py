@@ -77,3 +77,25 @@ def test_library_cli_with_local_processes(tmp_path, load_robot, capsys):
 def test_unreachable_scheduler_is_a_clear_error():
     with pytest.raises(OcpError, match="Dask scheduler"):
         make_executor(1, "tcp://127.0.0.1:1", timeout_s=2.0)
+
+
+def test_parse_speeds_in_range():
+    assert parse_speeds("0:2:1") == [0.0, 1.0, 2.0]  # 0: a gait in place
+    assert parse_speeds("-0,20") == [0.0, 20.0]
+    for bad, words in (("1:inf:1", "inf m/s"), ("nan", "nan m/s"), ("0:21:1", "21 m/s"), ("0:20:1e-6", "1000")):
+        with pytest.raises(OcpError, match=words):
+            parse_speeds(bad)
+
+
+def test_library_with_a_speed_in_place(tmp_path, load_robot):
+    """0 m/s in a library: 1 m/s from the template, 0 m/s warm-started from it; both written,
+    read back through the library and passing the independent check."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as executor:
+        index = build_library("pantograph", "planar", "bound", [0.0, 1.0], tmp_path / "lib", executor, 1)
+    assert [e["status"] for e in index["entries"]] == ["Solve_Succeeded"] * 2
+    starts = _check_library(tmp_path / "lib", [0.0, 1.0], load_robot)
+    assert starts[0.0][1] == 1.0
+    gait = load_library(tmp_path / "lib").gait(0.0, load_robot("pantograph", "planar"))
+    assert gait.speed_m_s == 0.0 and gait.stride_length_m == 0.0

@@ -3,6 +3,8 @@
 Sweeps speeds through a ``concurrent.futures`` executor (local processes, or a Dask distributed
 cluster with ``--scheduler``; needs ``cursorial[dask]``), each speed warm-started from its solved
 neighbour; writes one gait file per solved speed and ``index.json``. One line per finished speed.
+Speeds (0 to 20 m/s; 0 is a gait in place), robot, root and the folder's writability are checked
+before any process starts or the folder is created.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("library", help="gait library over speeds (gait files + index.json)")
     p.add_argument("--gait", required=True, choices=sorted(GAIT_PATTERNS))
-    p.add_argument("--speeds", required=True, help="start:stop:step (stop included) or a list 1,3,5 (m/s)")
+    p.add_argument("--speeds", required=True, help="start:stop:step (stop included) or a list 1,3,5 (m/s, 0 to 20)")
     p.add_argument("--out", required=True, help="library directory")
     p.add_argument("--robot", default="pantograph")
     p.add_argument("--root", default="planar", help="planar | free")
@@ -29,9 +31,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     import time
 
-    from ocp.library import build_library, make_executor, parse_speeds
+    import robots
+    from ocp.library import build_library, check_out_dir, make_executor, parse_speeds
 
+    # arguments and the output folder first: no process pool, no cluster connection, no folder before
     speeds = parse_speeds(args.speeds)
+    robots.load(args.robot, args.root)
+    check_out_dir(args.out)
     executor, close = make_executor(args.workers, args.scheduler)
     t0 = time.perf_counter()
 
