@@ -309,15 +309,16 @@ class Library:
     def speeds(self) -> list[float]:
         return [e["speed_m_s"] for e in self.index["entries"] if e.get("file")]
 
-    def gait(self, speed_m_s: float, robot=None):
-        """The gait file of the solved speed nearest to ``speed_m_s`` (validated on load)."""
+    def gait(self, speed_m_s: float, robot=None, gait: str | None = None):
+        """The gait file of the solved speed nearest to ``speed_m_s`` (validated on load, with
+        ``robot`` and ``gait`` as :func:`ocp.gaitfile.load` takes them)."""
         from ocp import gaitfile
 
         solved = [e for e in self.index["entries"] if e.get("file")]
         if not solved:
             raise OcpError(f"{self.directory}: the library holds no solved gait")
         entry = min(solved, key=lambda e: abs(e["speed_m_s"] - speed_m_s))
-        return gaitfile.load(self.directory / entry["file"], robot)
+        return gaitfile.load(self.directory / entry["file"], robot, gait)
 
 
 def load_library(directory: str | os.PathLike) -> Library:

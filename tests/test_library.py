@@ -97,5 +97,8 @@ def test_library_with_a_speed_in_place(tmp_path, load_robot):
     assert [e["status"] for e in index["entries"]] == ["Solve_Succeeded"] * 2
     starts = _check_library(tmp_path / "lib", [0.0, 1.0], load_robot)
     assert starts[0.0][1] == 1.0
-    gait = load_library(tmp_path / "lib").gait(0.0, load_robot("pantograph", "planar"))
+    lib = load_library(tmp_path / "lib")
+    gait = lib.gait(0.0, load_robot("pantograph", "planar"), gait="bound")
     assert gait.speed_m_s == 0.0 and gait.stride_length_m == 0.0
+    with pytest.raises(gaitfile.GaitFileError, match="holds a bound, not a gallop"):
+        lib.gait(1.0, gait="gallop")
