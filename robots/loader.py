@@ -69,6 +69,24 @@ def pin_model(urdf: Path, root: str):
 
 def mj_model_for(desc: RobotDescription, root: str):
     """Compiled MuJoCo model (scene with floor) with the requested root joints."""
+    return compile_spec(mj_spec_for(desc, root), desc)
+
+
+def compile_spec(spec, desc: RobotDescription):
+    """Compile a scene spec of ``desc`` (:func:`mj_spec_for`, possibly edited: terrain, payloads)."""
+    import mujoco
+
+    try:
+        return spec.compile()
+    except (ValueError, mujoco.FatalError) as exc:
+        source = desc.mjcf_scene() if desc.mjcf_scene is not None else desc.urdf()
+        raise RobotError(f"{source}: MuJoCo cannot compile the model ({exc})") from None
+
+
+def mj_spec_for(desc: RobotDescription, root: str):
+    """The MuJoCo scene of ``desc`` as an editable ``mujoco.MjSpec`` (not compiled), root joints set:
+    what :func:`mj_model_for` compiles, and what the harness edits for a plant that differs from the
+    controller's model (terrain, payloads)."""
     import mujoco
 
     if desc.mjcf_scene is not None:
@@ -78,15 +96,10 @@ def mj_model_for(desc: RobotDescription, root: str):
             spec = mujoco.MjSpec.from_file(str(path))
         except (ET.ParseError, ValueError, mujoco.FatalError) as exc:
             raise RobotError(f"{path}: malformed MJCF ({exc})") from None
-        source = path
     else:
-        source = _check_file(desc.urdf())
-        spec = _spec_from_urdf(desc, source)
+        spec = _spec_from_urdf(desc, _check_file(desc.urdf()))
     _set_root(spec, desc.trunk, root)
-    try:
-        return spec.compile()
-    except (ValueError, mujoco.FatalError) as exc:
-        raise RobotError(f"{source}: MuJoCo cannot compile the model ({exc})") from None
+    return spec
 
 
 def _check_mjcf_tree(path: Path) -> None:

@@ -157,6 +157,13 @@ class Robot:
             rows.append(np.abs(J).max(axis=0) > 1e-12)
         return np.array(rows)
 
+    def plant_spec(self):
+        """A fresh, editable ``mujoco.MjSpec`` of this robot's scene (what ``mj_model`` was compiled
+        from); ``robots.loader.compile_spec(spec, robot.description)`` compiles it."""
+        from robots.loader import mj_spec_for
+
+        return mj_spec_for(self.description, self.root)
+
     # -- conventions --
     def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.state_map.to_mujoco(q, v)
