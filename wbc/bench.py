@@ -20,7 +20,7 @@ def run(quick: bool = False) -> dict:
         slog = sim.run()
         wall = time.perf_counter() - t0
         times = controller.times.summary()
-        sim_time = float(slog.t[-1]) if slog.t else 0.0
+        sim_time = float(slog.t[-1]) if len(slog.t) else 0.0
         step = times.get("total_us", {})
         out[f"pantograph_{root}_bound_in_place"] = {
             "status": slog.status,

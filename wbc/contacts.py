@@ -8,11 +8,12 @@ from robots.robot import Robot
 
 
 class FootContacts:
-    def __init__(self, robot: Robot, threshold_n: float | None = None) -> None:
+    def __init__(self, robot: Robot, threshold_n: float | None = None, model=None) -> None:
+        """``model``: the plant's MuJoCo model (default the robot's own; terrain adds geoms)."""
         import mujoco
 
         self._mujoco = mujoco
-        m = robot.mj_model
+        m = robot.mj_model if model is None else model
         self.robot = robot
         self.foot_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f) for f in robot.feet])
         if np.any(self.foot_geoms < 0):

@@ -158,3 +158,18 @@ class WholeBodyController:
     def _log(self, t: float, why: str, action: str) -> None:
         if self.failures <= 5 or self.failures % 100 == 0:
             log.warning("QP failed at t=%.3f s (%s); %s (%d failures so far)", t, why, action, self.failures)
+
+
+class ConstantCommand:
+    """The controller switched off: the same actuator command every tick (zero by default). The
+    harness clips it to the plant's own envelope. For tests of the plant and its disturbances."""
+
+    def __init__(self, robot: Robot, command: np.ndarray | None = None) -> None:
+        self.command = np.zeros(robot.nu) if command is None else np.asarray(command, dtype=float)
+        self.failures = 0
+
+    def reset(self, t: float, q: np.ndarray, v: np.ndarray, u0: np.ndarray | None = None) -> None:
+        pass
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray, contact: np.ndarray) -> np.ndarray:
+        return self.command

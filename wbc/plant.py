@@ -1,15 +1,16 @@
-"""The actuator plant between a controller's command and MuJoCo's ``ctrl``.
+"""The actuator plant and the sensor channel between MuJoCo and the controller.
 
-Hydraulic cylinders: the force-velocity envelope at the measured rod speed clips the command, then
-MuJoCo's first-order actuator dynamics (``filterexact``, 5 ms) is the force lag. Joint motors: the
-command is clipped to the torque limits. Optional sensor noise and latency live here too, so that
-controllers see what a real robot would measure.
+Hydraulic cylinders: the force-velocity envelope at the rod speed clips the command, then MuJoCo's
+first-order actuator dynamics (``filterexact``, 5 ms) is the force lag. Joint motors: the command is
+clipped to the torque limits. The sensor channel adds what a real robot's sensing does to the state
+the controller sees: white noise (joint encoders, velocities, IMU orientation and angular velocity),
+a latency of whole control ticks on every measurement, and a further delay of the contact flags.
 """
 
 from __future__ import annotations
 
-from collections import deque
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,42 +19,167 @@ from robots.robot import Robot
 
 @dataclass(frozen=True)
 class SensorModel:
-    """White noise on the measured state and a latency in control ticks."""
+    """What the controller's sensing adds to the true state (standard deviations; delays in ticks)."""
 
-    position_noise: float = 0.0  # rad or m (std)
-    velocity_noise: float = 0.0  # rad/s or m/s (std)
-    latency_ticks: int = 0
+    position_noise: float = 0.0  # joint angles: rad or m (encoders)
+    velocity_noise: float = 0.0  # every velocity: rad/s or m/s
+    orientation_noise_rad: float = 0.0  # trunk orientation (IMU), per axis
+    gyro_noise_rad_s: float = 0.0  # trunk angular velocity (IMU), per axis
+    latency_ticks: int = 0  # every measurement
+    contact_delay_ticks: int = 0  # contact flags, on top of the latency
     seed: int = 0
+
+    @property
+    def ideal(self) -> bool:
+        return not (
+            self.position_noise
+            or self.velocity_noise
+            or self.orientation_noise_rad
+            or self.gyro_noise_rad_s
+            or self.latency_ticks
+            or self.contact_delay_ticks
+        )
+
+
+def _quat_mul_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+def _quat_exp_xyzw(w: np.ndarray) -> np.ndarray:
+    angle = float(np.linalg.norm(w))
+    if angle < 1e-12:
+        return np.array([0.5 * w[0], 0.5 * w[1], 0.5 * w[2], 1.0])
+    s = math.sin(0.5 * angle) / angle
+    return np.array([s * w[0], s * w[1], s * w[2], math.cos(0.5 * angle)])
+
+
+class SensorChannel:
+    """The measured state and contacts the controller gets each tick.
+
+    ``model`` may change during a run (:meth:`update`, at a disturbance's onset). Noise is drawn from
+    one generator seeded by ``model.seed``; velocity noise is drawn first and joint noise second, so
+    runs with only those two repeat the draws of earlier versions. The history of true measurements
+    (``max_delay_ticks`` deep) is kept from the start, so a latency that begins mid-run delivers
+    the measurement of ``latency`` ticks before, and the first ticks of a run get the first sample.
+    """
+
+    def __init__(self, robot: Robot, model: SensorModel | None = None, max_delay_ticks: int = 0) -> None:
+        self.robot = robot
+        self.model = model or SensorModel()
+        self._rng = np.random.default_rng(self.model.seed)
+        sm = robot.state_map
+        self._nrq, self._nrv = sm.n_root_q, sm.n_root_v
+        self._planar = robot.root == "planar"
+        depth = max(int(max_delay_ticks), self.model.latency_ticks + self.model.contact_delay_ticks) + 1
+        self._depth = depth
+        self._q = np.zeros((depth, robot.nq))
+        self._v = np.zeros((depth, robot.nv))
+        self._c = np.zeros((depth, len(robot.feet)), dtype=bool)
+        self._k = 0
+
+    @property
+    def sensors(self) -> SensorModel:
+        return self.model
+
+    def update(self, **changes) -> None:
+        """Change the sensing from now on (``SensorModel`` field names)."""
+        new = replace(self.model, **changes)
+        need = new.latency_ticks + new.contact_delay_ticks + 1
+        if need > self._depth:
+            raise ValueError(f"sensor delay of {need - 1} ticks exceeds the channel's history ({self._depth - 1})")
+        self.model = new
+
+    def noisy(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The state with this tick's white noise (the inputs are not modified)."""
+        s, rng = self.model, self._rng
+        if s.position_noise or s.velocity_noise:
+            q = q.copy()
+            v = v + rng.normal(scale=s.velocity_noise, size=v.shape)
+            q[self._nrq :] += rng.normal(scale=s.position_noise, size=q.size - self._nrq)
+        if s.orientation_noise_rad or s.gyro_noise_rad_s:
+            q = q.copy()
+            v = v.copy()
+            if self._planar:  # root (x, z, pitch): pitch and its rate
+                q[2] += rng.normal(scale=s.orientation_noise_rad)
+                v[2] += rng.normal(scale=s.gyro_noise_rad_s)
+            else:  # quaternion (x, y, z, w) times a small rotation in the trunk frame; body rates
+                dq = _quat_exp_xyzw(rng.normal(scale=s.orientation_noise_rad, size=3))
+                quat = _quat_mul_xyzw(q[3:7], dq)
+                q[3:7] = quat / np.linalg.norm(quat)
+                v[3:6] += rng.normal(scale=s.gyro_noise_rad_s, size=3)
+        return q, v
+
+    def measure(self, q: np.ndarray, v: np.ndarray, contact: np.ndarray | None = None):
+        """What the controller sees this tick: ``(q, v)``, or ``(q, v, contact)`` when ``contact``
+        is given (exactly the inputs when the sensing is ideal)."""
+        s = self.model
+        if s.ideal and self._depth == 1:
+            return (q, v) if contact is None else (q, v, contact)
+        q, v = self.noisy(q, v)
+        k, depth = self._k, self._depth
+        i = k % depth
+        self._q[i] = q
+        self._v[i] = v
+        if contact is not None:
+            self._c[i] = contact
+        self._k += 1
+        j = (max(0, k - s.latency_ticks)) % depth
+        qm, vm = self._q[j].copy(), self._v[j].copy()
+        if contact is None:
+            return qm, vm
+        jc = (max(0, k - s.latency_ticks - s.contact_delay_ticks)) % depth
+        return qm, vm, self._c[jc].copy()
 
 
 class Plant:
-    def __init__(self, robot: Robot, sensors: SensorModel | None = None) -> None:
+    """Clips commands to what the actuators can deliver and holds the sensor channel."""
+
+    def __init__(self, robot: Robot, sensors: SensorModel | None = None, max_delay_ticks: int = 0) -> None:
         self.robot = robot
-        self.sensors = sensors or SensorModel()
-        self._rng = np.random.default_rng(self.sensors.seed)
-        self._queue: deque = deque()
+        self.channel = SensorChannel(robot, sensors, max_delay_ticks)
         self.saturated_ticks = 0
+        #: supply pressure relative to nominal (``supply`` disturbance): stall forces scale with it,
+        #: the no-load rod speed with its square root
+        self.supply_factor = 1.0
+        #: ticks on which the reduced supply clipped a command the nominal one would have passed
+        self.supply_clipped_ticks = 0
+
+    @property
+    def sensors(self) -> SensorModel:
+        return self.channel.model
+
+    def measure(self, q: np.ndarray, v: np.ndarray, contact: np.ndarray | None = None):
+        return self.channel.measure(q, v, contact)
+
+    @property
+    def own_envelope(self) -> bool:
+        """True when the controller's envelope (computed from what it measures, with its own model)
+        is not the plant's: sensing that is not ideal, or a changed supply."""
+        return self.supply_factor != 1.0 or not self.channel.model.ideal or self.channel._depth > 1
+
+    def envelope(self, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's force bounds at the true actuator rates (rod speeds for cylinders)."""
+        act = self.robot.actuation
+        tr = getattr(act, "transmission", None)
+        if tr is None:
+            return act.limits.force_min, act.limits.force_max
+        from robots.hydraulics import force_envelope
+
+        f = self.supply_factor
+        return force_envelope(rates, f * tr.force_max_n, -f * tr.force_min_n, math.sqrt(f) * tr.rod_speed_max_m_s)
 
     def clip(self, command: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """The command MuJoCo receives: clipped to what the actuators can deliver right now, the
-        bounds evaluated at the current actuator rates (``Robot.actuation.bounds_at_rates``: the
-        force-velocity envelope for cylinders)."""
+        """The command MuJoCo receives: clipped to what the actuators can deliver right now."""
         out = np.minimum(np.maximum(command, lo), hi)
         if (out != command).any():
             self.saturated_ticks += 1
         return out
-
-    def measure(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """What the controller sees: noisy and/or delayed state (exact when the model is ideal)."""
-        s = self.sensors
-        if s.position_noise or s.velocity_noise:
-            q = q.copy()
-            v = v + self._rng.normal(scale=s.velocity_noise, size=v.shape)
-            nr = self.robot.state_map.n_root_q
-            q[nr:] += self._rng.normal(scale=s.position_noise, size=q.size - nr)
-        if s.latency_ticks <= 0:
-            return q, v
-        self._queue.append((q.copy(), v.copy()))
-        if len(self._queue) <= s.latency_ticks:
-            return self._queue[0]
-        return self._queue.popleft()

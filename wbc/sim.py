@@ -1,20 +1,27 @@
 """The MuJoCo simulation harness: 0.5 ms physics, 1 kHz control, the actuator plant in between.
 
 A run never dies on a bad controller tick (the controller falls back); a diverging simulation
-(NaN state, MuJoCo instability) stops with a clear message, and the log up to that point is kept.
+(NaN state, MuJoCo instability) stops with a clear message, and the log up to that point is kept;
+Ctrl-C stops the run and keeps the log too (status ``interrupted``).
+
+The plant may differ from the controller's model (:mod:`wbc.disturbances`): terrain edits the
+scene before it is compiled, and payloads, friction and actuator changes edit the plant's own copy
+of the MuJoCo model at their onset; the controller keeps the robot's models throughout.
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from robots.robot import Robot
 from wbc.contacts import FootContacts
+from wbc.disturbances import FLAT, TOUCHDOWN_MIN_AIR_S, Push, check_robot, check_together, terrain_of
 from wbc.plant import Plant, SensorModel
 
 log = logging.getLogger("cursorial.sim")
@@ -35,36 +42,60 @@ def route_mujoco_warnings(mujoco) -> None:
 class SimConfig:
     duration_s: float = 10.0
     control_dt_s: float = 0.001
-    sensors: SensorModel = field(default_factory=SensorModel)
-    #: the run counts as a fall when the trunk gets this low (fraction of standing height) ...
+    sensors: SensorModel = SensorModel()
+    #: the run counts as a fall when the trunk gets this low above the ground under it (fraction of
+    #: standing height) ...
     fall_height_fraction: float = 0.5
     #: ... or tilts this far (rad, pitch or roll)
     fall_tilt_rad: float = 1.2
     log_every_ticks: int = 1
+    #: :mod:`wbc.disturbances` applied to the plant
+    disturbances: tuple = ()
+    #: terrain is built up to this x (m); None: 200 m
+    track_length_m: float | None = None
 
 
-@dataclass
 class SimLog:
-    """Arrays per logged tick (world frame, SI units); ``status`` says how the run ended."""
+    """Arrays per logged tick (world frame, SI units), preallocated for the whole run; ``status``
+    says how the run ended. ``arrays()`` gives the logged ticks."""
 
-    t: list = field(default_factory=list)
-    q: list = field(default_factory=list)
-    v: list = field(default_factory=list)
-    u_cmd: list = field(default_factory=list)
-    u: list = field(default_factory=list)
-    contact: list = field(default_factory=list)
-    foot_forces: list = field(default_factory=list)
-    extra: dict = field(default_factory=dict)
-    status: str = "running"
-    fell: bool = False
-    fall_time_s: float | None = None
-    wall_s: float = 0.0
+    BASE = ("t", "q", "v", "u_cmd", "u", "contact", "foot_forces")
+
+    def __init__(self, capacity: int = 0) -> None:
+        self.capacity = int(capacity)
+        self.n = 0
+        self._data: dict[str, np.ndarray] = {}
+        self.status = "running"
+        self.fell = False
+        self.fall_time_s: float | None = None
+        self.wall_s = 0.0
+        self.interrupted = False
+        #: what each disturbance did to the plant (``report`` of :mod:`wbc.disturbances`)
+        self.disturbances: list[dict] = []
+
+    def put(self, name: str, value) -> None:
+        """Value of channel ``name`` at the current tick (allocated on the first value)."""
+        arr = self._data.get(name)
+        if arr is None:
+            val = np.asarray(value)
+            arr = self._data[name] = np.zeros((max(self.capacity, 1), *val.shape), dtype=val.dtype)
+        arr[self.n] = value
+
+    def advance(self) -> None:
+        self.n += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
-        out = {k: np.asarray(getattr(self, k)) for k in ("t", "q", "v", "u_cmd", "u", "contact", "foot_forces")}
-        for k, val in self.extra.items():
-            out[k] = np.asarray(val)
+        out = {k: self._data[k][: self.n] for k in self.BASE if k in self._data}
+        for k, val in self._data.items():
+            if k not in out:
+                out[k] = val[: self.n]
         return out
+
+    def __getattr__(self, name: str):  # log.t, log.q, ... as arrays of the logged ticks
+        data = self.__dict__.get("_data")
+        if data is not None and name in data:
+            return data[name][: self.n]
+        raise AttributeError(name)
 
 
 def trunk_tilt(robot: Robot, q: np.ndarray) -> tuple[float, float]:
@@ -78,8 +109,10 @@ def trunk_tilt(robot: Robot, q: np.ndarray) -> tuple[float, float]:
 
 
 class Simulation:
-    """``controller`` offers ``reset(t, q, v, u0)``, ``step(t, q, v, contact) -> u`` and ``terms`` (its
-    :class:`~wbc.context.TickTerms` of the tick, whose actuator envelope the plant applies)."""
+    """``controller`` offers ``reset(t, q, v, u0)``, ``step(t, q, v, contact) -> u`` and optionally
+    ``terms`` (its :class:`~wbc.context.TickTerms` of the tick, whose actuator envelope the plant
+    applies while the controller measures the true state and the plant's actuators are nominal;
+    otherwise the plant computes the envelope at the true rod speeds)."""
 
     def __init__(self, robot: Robot, controller, config: SimConfig | None = None, observers=()) -> None:
         import mujoco
@@ -88,14 +121,75 @@ class Simulation:
         self._mujoco = mujoco
         self.robot = robot
         self.controller = controller
-        self.config = config or SimConfig()
-        self.m = robot.mj_model
+        self.config = cfg = config or SimConfig()
+        self.disturbances = tuple(cfg.disturbances)
+        check_together(self.disturbances)
+        check_robot(self.disturbances, robot)
+        self.terrain = terrain_of(self.disturbances)
+        self.m = self._plant_model()
         self.d = mujoco.MjData(self.m)
-        self.plant = Plant(robot, self.config.sensors)
-        self.contacts = FootContacts(robot)
+        self._scratch = mujoco.MjData(self.m)
+        delay = sum(getattr(x, "ticks", 0) for x in self.disturbances) + cfg.sensors.latency_ticks
+        self.plant = Plant(robot, cfg.sensors, max_delay_ticks=delay + cfg.sensors.contact_delay_ticks)
+        self.contacts = FootContacts(robot, model=self.m)
         self.observers = list(observers)  # callables (sim, t) run every tick, e.g. a video recorder
-        self.substeps = max(1, round(self.config.control_dt_s / self.m.opt.timestep))
+        self.substeps = max(1, round(cfg.control_dt_s / self.m.opt.timestep))
         self.perturbations: list = []  # (t_start, t_end, body, world force (3,)) pushes
+        self.trunk_body = self.m.body(robot.trunk_frame).id
+        self.foot_geoms = self.contacts.foot_geoms
+        self.ground_geoms = np.flatnonzero(self.m.geom_bodyid == 0)
+        self._pushes = [PushDriver(p, self) for p in self.disturbances if isinstance(p, Push)]
+        self._onsets = sorted((x for x in self.disturbances if x.KIND in ("plant", "sensor")), key=lambda x: x.onset_s)
+        self._log_measured = not cfg.sensors.ideal or any(x.KIND == "sensor" for x in self.disturbances)
+        self._log_activation = any(x.FAMILY == "force-gain" for x in self.disturbances)
+        self.onset_times: dict[str, float] = {}
+        self.plant_mass_kg = self.total_mass_kg()
+        self._state: dict[int, dict] = {}
+
+    def state_of(self, disturbance) -> dict:
+        """A disturbance's own memory for this run (the disturbances themselves are frozen values)."""
+        return self._state.setdefault(id(disturbance), {})
+
+    # -- the plant's model --
+    def _plant_model(self):
+        robot, cfg = self.robot, self.config
+        if self.terrain is not FLAT:
+            from robots.loader import compile_spec
+
+            spec = robot.plant_spec()
+            y_half = 0.5 if robot.root == "planar" else 2.0
+            self.terrain.edit(spec, cfg.track_length_m or 200.0, y_half)
+            return compile_spec(spec, robot.description)
+        if any(x.KIND == "plant" for x in self.disturbances):
+            return copy.copy(robot.mj_model)  # the plant's own copy: onsets edit it
+        return robot.mj_model
+
+    def refresh_constants(self) -> None:
+        """After an edit of masses or inertias: MuJoCo's derived constants (subtree masses, the
+        constraint solver's inverse weights), computed on scratch data so the run's state stays."""
+        self._mujoco.mj_setConst(self.m, self._scratch)
+
+    def total_mass_kg(self) -> float:
+        return float(self.m.body_subtreemass[0])
+
+    def momentum(self) -> np.ndarray:
+        """Linear momentum of the whole robot now (N s, world), from the current state."""
+        mujoco, s = self._mujoco, self._scratch
+        mujoco.mj_copyData(s, self.m, self.d)
+        mujoco.mj_forward(self.m, s)
+        mujoco.mj_subtreeVel(self.m, s)
+        return self.m.body_subtreemass[0] * s.subtree_linvel[0].copy()
+
+    def actuator_rates(self) -> np.ndarray:
+        """True actuator rates (cylinder rod speeds, joint speeds) at the current velocity, with the
+        moment arms of the last physics step (``actuator_moment``, (ds/dq)^T for the cylinders)."""
+        m, d = self.m, self.d
+        if not hasattr(self, "_moment"):
+            self._moment = np.zeros((m.nu, m.nv))
+        self._mujoco.mju_sparse2dense(
+            self._moment, d.actuator_moment, d.moment_rownnz, d.moment_rowadr, d.moment_colind
+        )
+        return self._moment @ d.qvel
 
     def set_state(self, q: np.ndarray, v: np.ndarray, u0: np.ndarray | None = None) -> None:
         mujoco = self._mujoco
@@ -108,66 +202,222 @@ class Simulation:
     def push(self, t_start: float, duration_s: float, force_n, body: str | None = None) -> None:
         self.perturbations.append((t_start, t_start + duration_s, body or self.robot.trunk_frame, np.asarray(force_n)))
 
+    def height_above_ground(self, q: np.ndarray) -> float:
+        robot = self.robot
+        zi = 1 if robot.root == "planar" else 2
+        if self.terrain is FLAT:
+            return float(q[zi])
+        y = 0.0 if robot.root == "planar" else float(q[1])
+        return float(q[zi]) - float(self.terrain.height(float(q[0]), y))
+
     def run(self, progress=None) -> SimLog:
         mujoco, m, d, robot, cfg = self._mujoco, self.m, self.d, self.robot, self.config
-        slog = SimLog()
         n_ticks = int(round(cfg.duration_s / cfg.control_dt_s))
+        slog = SimLog(capacity=-(-n_ticks // cfg.log_every_ticks))
         z_stand = robot.q_standing[1 if robot.root == "planar" else 2]
-        zi = 1 if robot.root == "planar" else 2
+        plant, pushes, onsets = self.plant, self._pushes, list(self._onsets)
         q, v = robot.from_mujoco(d.qpos, d.qvel)
         self.controller.reset(d.time, q, v, u0=d.act.copy() if m.na else None)
         t_wall = time.perf_counter()
-        for k in range(n_ticks):
-            t = d.time
-            q, v = robot.from_mujoco(d.qpos, d.qvel)
-            if not math.isfinite(float(q.sum() + v.sum())):  # a NaN or inf anywhere shows in the sum
-                slog.status = f"diverged: non-finite state at t={t:.4f} s"
-                log.error("simulation %s; keeping the log so far", slog.status)
-                break
-            contact, forces = self.contacts.measure(m, d)
-            qm, vm = self.plant.measure(q, v)
-            u_cmd = self.controller.step(t, qm, vm, contact)
-            terms = self.controller.terms  # the actuator envelope at this state, computed by the controller
-            u = self.plant.clip(u_cmd, terms.force_lo, terms.force_hi)
-            d.ctrl[:] = u
-            self._apply_pushes(t)
-            if k % cfg.log_every_ticks == 0:
-                slog.t.append(t)
-                slog.q.append(q)
-                slog.v.append(v)
-                slog.u_cmd.append(np.array(u_cmd))
-                slog.u.append(d.actuator_force.copy())
-                slog.contact.append(contact.copy())
-                slog.foot_forces.append(forces.copy())
-                info = getattr(self.controller, "tick_info", None)
-                if info is not None:
-                    for key, val in info().items():
-                        slog.extra.setdefault(key, []).append(val)
-            for obs in self.observers:
-                obs(self, t)
-            mujoco.mj_step(m, d, nstep=self.substeps)
-            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
-                slog.status = f"diverged: MuJoCo reported bad accelerations at t={d.time:.4f} s"
-                log.error("simulation %s; keeping the log so far", slog.status)
-                break
-            pitch, roll = trunk_tilt(robot, q)
-            if q[zi] < cfg.fall_height_fraction * z_stand or max(abs(pitch), abs(roll)) > cfg.fall_tilt_rad:
-                slog.fell = True
-                slog.fall_time_s = float(t)
-                slog.status = f"fell at t={t:.3f} s"
-                break
-            if progress is not None:
-                progress(k, n_ticks, t)
-        else:
-            slog.status = "completed"
+        try:
+            for k in range(n_ticks):
+                t = d.time
+                q, v = robot.from_mujoco(d.qpos, d.qvel)
+                if not math.isfinite(float(q.sum() + v.sum())):  # a NaN or inf anywhere shows in the sum
+                    slog.status = f"diverged: non-finite state at t={t:.4f} s"
+                    log.error("simulation %s; keeping the log so far", slog.status)
+                    break
+                contact, forces = self.contacts.measure(m, d)
+                while onsets and t >= onsets[0].onset_s - 1e-9:
+                    x = onsets.pop(0)
+                    x.apply(self)
+                    self.onset_times[x.spec()] = float(t)
+                    log.info("disturbance %s from t=%.3f s", x.spec(), t)
+                qm, vm, cm = plant.measure(q, v, contact)
+                u_cmd = self.controller.step(t, qm, vm, cm)
+                terms = getattr(self.controller, "terms", None)
+                if plant.own_envelope or terms is None:
+                    rates = self.actuator_rates()
+                    lo, hi = plant.envelope(rates)
+                    if plant.supply_factor != 1.0:
+                        nominal = np.clip(u_cmd, *robot.actuation.bounds_at_rates(rates))
+                        plant.supply_clipped_ticks += bool((np.clip(nominal, lo, hi) != nominal).any())
+                else:  # the controller measured the true state: its envelope is the plant's
+                    lo, hi = terms.force_lo, terms.force_hi
+                u = plant.clip(u_cmd, lo, hi)
+                d.ctrl[:] = u
+                self._apply_pushes(t)
+                if pushes:
+                    for p in pushes:
+                        p.tick(k, t, contact, forces)
+                if k % cfg.log_every_ticks == 0:
+                    self._log_tick(slog, t, q, v, u_cmd, contact, forces, qm, vm, cm)
+                for obs in self.observers:
+                    obs(self, t)
+                mujoco.mj_step(m, d, nstep=self.substeps)
+                if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+                    slog.status = f"diverged: MuJoCo reported bad accelerations at t={d.time:.4f} s"
+                    log.error("simulation %s; keeping the log so far", slog.status)
+                    break
+                pitch, roll = trunk_tilt(robot, q)
+                low = self.height_above_ground(q) < cfg.fall_height_fraction * z_stand
+                if low or max(abs(pitch), abs(roll)) > cfg.fall_tilt_rad:
+                    slog.fell = True
+                    slog.fall_time_s = float(t)
+                    slog.status = f"fell at t={t:.3f} s"
+                    break
+                if progress is not None:
+                    progress(k, n_ticks, t)
+            else:
+                slog.status = "completed"
+        except KeyboardInterrupt:
+            slog.status = f"interrupted at t={d.time:.3f} s"
+            slog.interrupted = True
+            log.warning("simulation %s; keeping the log so far", slog.status)
         slog.wall_s = time.perf_counter() - t_wall
+        arrays = slog.arrays()
+        slog.disturbances = [x.report(self, arrays) for x in self.disturbances]
         return slog
 
+    def _log_tick(self, slog: SimLog, t, q, v, u_cmd, contact, forces, qm, vm, cm) -> None:
+        put = slog.put
+        put("t", t)
+        put("q", q)
+        put("v", v)
+        put("u_cmd", u_cmd)
+        put("u", self.d.actuator_force)
+        put("contact", contact)
+        put("foot_forces", forces)
+        if self._log_measured:
+            put("q_measured", qm)
+            put("v_measured", vm)
+            put("contact_measured", cm)
+        if self._log_activation:  # the actuators' state and the force MuJoCo delivers from it, both now
+            mujoco, sc = self._mujoco, self._scratch
+            mujoco.mj_copyData(sc, self.m, self.d)
+            mujoco.mj_forward(self.m, sc)
+            put("actuator_activation", sc.act if self.m.na else sc.ctrl)
+            put("actuator_force_now", sc.actuator_force)
+        info = getattr(self.controller, "tick_info", None)
+        if info is not None:
+            for key, val in info().items():
+                put(key, val)
+        slog.advance()
+
     def _apply_pushes(self, t: float) -> None:
-        if not self.perturbations:
+        if not self.perturbations and not self._pushes:
             return
         self.d.xfrc_applied[:] = 0.0
         for t0, t1, body, f in self.perturbations:
             if t0 <= t < t1:
                 bid = self.m.body(body).id
                 self.d.xfrc_applied[bid, :3] += f
+
+
+class PushDriver:
+    """Runs one :class:`~wbc.disturbances.Push`: finds its start (time, or stride phase from the
+    first foot's touch-downs), applies its force on the trunk's centre of mass for a whole number of
+    ticks, and measures the momentum change of the whole robot over the window."""
+
+    def __init__(self, push: Push, sim: Simulation) -> None:
+        self.push, self.sim = push, sim
+        dt = sim.config.control_dt_s
+        self.n_ticks = max(1, int(round(push.duration_s / dt)))
+        self.dt = dt
+        self.force_n = np.asarray(push.impulse_n_s) / (self.n_ticks * dt)
+        self.start_k: int | None = None
+        self.start_t: float | None = None
+        self.phase_at_start: float | None = None
+        self._k_end: int | None = None
+        self._fl_last: float | None = None
+        self._fl_period: float | None = None
+        self._prev_contact = True  # a foot in contact at the start has not touched down
+        self._air_since: float | None = None
+        self._prev_phase = -1.0
+        self.p0 = self.p1 = None
+        self.ground = np.zeros(3)
+        self.done = False
+
+    def _stride_phase(self, t: float) -> float | None:
+        if self._fl_last is None or not self._fl_period:
+            return None
+        return (t - self._fl_last) / self._fl_period
+
+    def tick(self, k: int, t: float, contact: np.ndarray, forces: np.ndarray) -> None:
+        if self.done:
+            return
+        sim, push = self.sim, self.push
+        c = bool(contact[0])
+        if not c and self._prev_contact:
+            self._air_since = t
+        touchdown = c and not self._prev_contact and self._air_since is not None
+        touchdown = touchdown and t - self._air_since >= TOUCHDOWN_MIN_AIR_S - 1e-9  # not the impact's chatter
+        self._prev_contact = c
+        if touchdown:
+            if self._fl_last is not None:
+                self._fl_period = t - self._fl_last
+            self._fl_last = t
+        phase = self._stride_phase(t)
+        if self.start_k is None and t >= push.t_s - 1e-9:
+            if push.phase is None:
+                start = True
+            elif phase is None:
+                start = False
+            elif push.phase == 0.0:
+                start = touchdown
+            else:
+                start = phase >= push.phase and (self._prev_phase < push.phase or touchdown)
+            if start:
+                self.start_k, self.start_t, self.phase_at_start = k, float(t), phase
+                self._k_end = k + self.n_ticks
+                self.p0 = sim.momentum()
+                log.info("push %s starts at t=%.3f s", push.spec(), t)
+        if phase is not None:
+            self._prev_phase = phase
+        if self.start_k is not None:
+            if k < self._k_end:
+                sim.d.xfrc_applied[sim.trunk_body, :3] += self.force_n
+                self.ground += forces.sum(axis=0) * self.dt
+            else:
+                self.p1 = sim.momentum()
+                self.done = True
+
+    def report(self) -> dict:
+        push = self.push
+        out = {"commanded_impulse_n_s": list(push.impulse_n_s)}
+        if self.start_k is None:
+            out["applied"] = False
+            out["why"] = (
+                "the run ended before the push's start"
+                if push.phase is None
+                else "no stride phase measured after T (fewer than two touch-downs of the first foot)"
+            )
+            return out
+        window = self.n_ticks * self.dt
+        out.update(
+            {
+                "applied": True,
+                "start_s": self.start_t,
+                "stride_phase_at_start": self.phase_at_start,
+                "window_s": window,
+                "applied_impulse_n_s": (self.force_n * window).tolist(),
+            }
+        )
+        if self.p1 is None:
+            out["why_not_measured"] = "the run ended during the push"
+            return out
+        mass = self.sim.plant_mass_kg
+        gravity = np.array([0.0, 0.0, -mass * 9.81 * window])
+        dp = self.p1 - self.p0
+        felt = dp - gravity - self.ground
+        J = np.asarray(push.impulse_n_s)
+        out.update(
+            {
+                "momentum_change_n_s": dp.tolist(),
+                "gravity_impulse_n_s": gravity.tolist(),
+                "ground_impulse_n_s": self.ground.tolist(),
+                "felt_impulse_n_s": felt.tolist(),
+                "felt_along_commanded_ratio": float(felt @ J / (J @ J)) if J @ J > 0 else None,
+            }
+        )
+        return out
