@@ -71,3 +71,32 @@ def test_sim_rejects_negative_velocity_noise(tmp_path):
     proc = cursorial("sim", "bound", "--velocity-noise", "-0.1", "--out", str(out))
     assert_one_line_error(proc, "-0.1", "velocity noise")
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--seed", "-1"], ["seed", "-1"]),
+        (["--duration", "1e9"], ["duration", "1000000000", "600"]),
+        (["--duration", "-2"], ["duration", "-2"]),
+        (["--profile", "flying:abc"], ["flying:abc", "accepted forms"]),
+        (["--robot", "nope"], ["nope", "pantograph"]),
+        (["--video", "run.avi"], ["run.avi", ".mp4"]),
+    ],
+)
+def test_sim_bad_arguments_write_nothing(tmp_path, args, words):
+    out = tmp_path / "run"
+    assert_one_line_error(cursorial("sim", "bound", *args, "--out", str(out)), *words)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sim_rejects_a_gait_file_of_another_gait(tmp_path, load_robot):
+    """`sim bound --reference` a gallop gait file: one line, nothing written (the positional gait and
+    the file's are compared before anything runs)."""
+    from ocp import gaitfile
+    from ocp.gait import generate
+
+    path = gaitfile.save(generate(load_robot("pantograph", "planar"), "gallop", 3.0).gait, tmp_path / "g.npz")
+    out = tmp_path / "run"
+    assert_one_line_error(cursorial("sim", "bound", "--reference", str(path), "--out", str(out)), "gallop", "bound")
+    assert not out.exists()

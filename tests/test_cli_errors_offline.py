@@ -146,7 +146,7 @@ def test_sim_rejects_damaged_reference(zero_bound, tmp_path, how):
     out = tmp_path / "run"
     proc = cursorial("sim", "bound", "--reference", str(bad), "--out", str(out), "--duration", "0.5")
     assert_one_line_error(proc, bad.name, "damaged or truncated")
-    # whether sim creates --out before it reads the reference is sim's own business (not checked here)
+    assert not out.exists(), "sim validates its reference before it creates --out"
 
 
 # -------------------------------------------------------------------- gait --out (item 2)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,34 @@ def hold_window(profile, duration_s: float) -> tuple[float, float]:
     return profile.hold_window(duration_s)
 
 
+#: a run whose mean forward speed over its last ``SPEED_WINDOW_S`` is further than ``SPEED_TOLERANCE``
+#: of the set-point from it has "lost speed" (and at least ``SPEED_FLOOR_FROUDE`` sqrt(g l0): in place)
+SPEED_WINDOW_S = 3.0
+SPEED_TOLERANCE = 0.10
+SPEED_FLOOR_FROUDE = 0.05
+
+
+def speed_verdict(robot: Robot, t: np.ndarray, vx: np.ndarray, speed_fn, window_s: float = SPEED_WINDOW_S) -> dict:
+    """Mean forward speed over the last ``window_s`` of a run against the set-point's mean there."""
+    if not t.size:
+        return {"lost_speed": False}
+    w = t >= t[-1] - window_s
+    mean = float(vx[w].mean())
+    setpoint = float(np.mean([speed_fn(s) for s in t[w][:: max(1, int(w.sum()) // 100)]]))
+    tol = max(SPEED_TOLERANCE * abs(setpoint), SPEED_FLOOR_FROUDE * math.sqrt(9.81 * robot.leg_rest_length_m))
+    return {
+        "lost_speed": abs(mean - setpoint) > tol,
+        "final_mean_speed_m_s": mean,
+        "final_setpoint_m_s": setpoint,
+        "final_window_s": [float(t[w][0]), float(t[-1])],
+        "speed_tolerance_m_s": tol,
+    }
+
+
 def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float, touchdown_times: list[float]) -> dict:
+    """The run's numbers. ``status`` is the harness's (``completed``, ``fell at ...``, ``diverged ...``,
+    ``interrupted ...``), except that a completed run that ends more than 10 % off its set-point (mean
+    over the last 3 s; :func:`speed_verdict`) is ``lost speed: ...``."""
     A = slog.arrays()
     t = A["t"]
     out: dict = {
@@ -63,6 +91,13 @@ def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float
             [robot.state_map.to_mujoco(q, v)[1][robot.state_map.v_idx[0]] for q, v in zip(A["q"], A["v"], strict=True)]
         )
         out["mean_speed_hold_m_s"] = float(vx_world[w].mean()) if w.any() else None
+        verdict = speed_verdict(robot, t, vx_world, speed_fn)
+        out.update(verdict)
+        if slog.status == "completed" and verdict["lost_speed"]:
+            out["status"] = (
+                f"lost speed: {verdict['final_mean_speed_m_s']:.2f} m/s over the last {SPEED_WINDOW_S:g} s "
+                f"against {verdict['final_setpoint_m_s']:.2f} m/s"
+            )
     out["qp_failures"] = int(getattr(controller, "failures", 0))
     out["qp_soft_fallbacks"] = int(getattr(controller, "soft_fallbacks", 0))
     out["qp_iterate_fallbacks"] = int(getattr(controller, "iterate_fallbacks", 0))
@@ -125,18 +160,41 @@ def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_
     plt.close(fig)
 
 
+def check_video_writer(path: Path) -> None:
+    """Before a run: the video's format is known and its encoder is installed (one line otherwise)."""
+    from wbc import WbcError
+
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".mp4", ".gif"):
+        raise WbcError(f"video file {str(path)!r} must end in .mp4 or .gif")
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg
+
+            imageio_ffmpeg.get_ffmpeg_exe()
+        except (ImportError, RuntimeError) as exc:
+            raise WbcError(
+                f"cannot write {Path(path).name}: MP4 needs imageio-ffmpeg and its ffmpeg ({exc}); or give a .gif file"
+            ) from None
+    folder = Path(path).parent
+    if folder.exists() and not (folder.is_dir() and os.access(folder, os.W_OK)):
+        raise WbcError(f"cannot write video {str(path)!r}: {str(folder)!r} is not a writable folder")
+
+
 class VideoRecorder:
-    """Observer for :class:`wbc.sim.Simulation` that renders offscreen (``MUJOCO_GL=egl``) at ``fps``."""
+    """Observer for :class:`wbc.sim.Simulation` that renders offscreen (``MUJOCO_GL=egl``) at ``fps``;
+    it renders the simulation's own model (the plant: terrain included)."""
 
     def __init__(self, robot: Robot, fps: int = 30, width: int = 640, height: int = 360) -> None:
         import mujoco
 
         self._mujoco = mujoco
+        self.robot = robot
         self.fps = fps
-        self.renderer = mujoco.Renderer(robot.mj_model, height, width)
+        self.size = (height, width)
+        self.renderer = None
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-        self.camera.trackbodyid = robot.mj_model.body(robot.trunk_frame).id
         self.camera.distance = 3.5 * robot.leg_rest_length_m / 0.6
         self.camera.azimuth = 90.0
         self.camera.elevation = -12.0
@@ -144,6 +202,9 @@ class VideoRecorder:
         self._next = 0.0
 
     def __call__(self, sim, t: float) -> None:
+        if self.renderer is None:
+            self.renderer = self._mujoco.Renderer(sim.m, *self.size)
+            self.camera.trackbodyid = sim.m.body(self.robot.trunk_frame).id
         if t + 1e-9 >= self._next:
             self.renderer.update_scene(sim.d, self.camera)
             self.frames.append(self.renderer.render().copy())

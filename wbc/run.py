@@ -1,15 +1,22 @@
-"""One closed-loop run: robot + reference (template or gait file) + controller (QP or baseline) in
-the MuJoCo harness; writes ``log.npz``, ``summary.json``, ``plots.png`` and optionally a video."""
+"""One closed-loop run: robot + reference (template or gait file) + controller (QP or baseline) +
+disturbances in the MuJoCo harness; writes ``log.npz``, ``summary.json``, ``plots.png`` and
+optionally a video.
+
+Everything a run needs is checked before anything runs or is written (:meth:`SimRequest.validate`
+and :func:`build`): the gait, controller, profile, robot, reference file, disturbances, and the
+video writer. The output folder is created only when the run has produced its results.
+"""
 
 from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -23,6 +30,8 @@ log = logging.getLogger("cursorial.sim")
 
 GAITS = ("bound", "gallop")
 CONTROLLERS = ("qp", "baseline")
+#: the longest run ``sim`` accepts (simulated s): the log is preallocated for the whole run
+MAX_DURATION_S = 600.0
 
 
 @dataclass(frozen=True)
@@ -40,18 +49,32 @@ class SimRequest:
     #: so controllers are compared over several seeds
     velocity_noise: float = 0.0
     seed: int = 0
+    #: :mod:`wbc.disturbances` SPECs (``push:t=10,impulse=400``, ``latency:2``, ...) or their values
+    disturbances: tuple = ()
 
     def validate(self) -> None:
+        """Everything that can be checked without loading the robot; raises one-line errors."""
         if self.gait not in GAITS:
             raise WbcError(choices_message("gait", self.gait, GAITS))
         if self.controller not in CONTROLLERS:
             raise WbcError(choices_message("controller", self.controller, CONTROLLERS))
-        if self.duration_s is not None and not (self.duration_s > 0 and np.isfinite(self.duration_s)):
-            raise WbcError(f"duration must be a positive number of seconds, got {self.duration_s!r}")
+        if self.duration_s is not None and not (0 < self.duration_s <= MAX_DURATION_S):
+            raise WbcError(f"duration must be a number of seconds in (0, {MAX_DURATION_S:g}], got {self.duration_s!r}")
         if not (self.velocity_noise >= 0.0 and np.isfinite(self.velocity_noise)):
             raise WbcError(f"velocity noise must be a standard deviation >= 0, got {self.velocity_noise!r}")
-        if self.video is not None and Path(self.video).suffix.lower() not in (".mp4", ".gif"):
-            raise WbcError(f"video file {self.video!r} must end in .mp4 or .gif")
+        if not (isinstance(self.seed, int | np.integer) and 0 <= self.seed < 2**63):
+            raise WbcError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        if self.video is not None:
+            from wbc.report import check_video_writer
+
+            check_video_writer(Path(self.video))
+        parse_sim_profile(self.profile)
+        self.parsed_disturbances()
+
+    def parsed_disturbances(self) -> tuple:
+        from wbc.disturbances import parse_all
+
+        return parse_all(self.disturbances)
 
 
 def parse_sim_profile(text: str):
@@ -149,7 +172,7 @@ def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
     return GaitModeSettings(speed_loop=None, stroke_margin_m=GAIT_STROKE_MARGIN_M)
 
 
-def gait_source(robot, reference: str, profile):
+def gait_source(robot, reference: str, profile, gait: str | None = None):
     """Gait-mode source from a gait file or a gait-library folder; the run starts on the gait's first
     node (its state at phase 0), which a flying start at the gait's speed matches; with the stroke
     range its QP keeps the cylinders in (:func:`gait_stroke_range`, None: their own) by
@@ -161,9 +184,9 @@ def gait_source(robot, reference: str, profile):
     path = Path(reference)
     if path.is_dir():
         lib = load_library(path)
-        gaits = [lib.gait(s, robot) for s in lib.speeds]
+        gaits = [lib.gait(s, robot, gait=gait) for s in lib.speeds]
     else:
-        gaits = [gaitfile.load(path, robot)]
+        gaits = [gaitfile.load(path, robot, gait=gait)]
     tables = [GaitTable(robot, g) for g in gaits]
     speed = profile.speed if len(tables) > 1 else None
     settings = gait_mode_settings(str(gaits[0].meta["gait"]), robot)
@@ -226,19 +249,40 @@ def periodic_start(template, profile):
         return None
 
 
-def build(request: SimRequest):
-    """(robot, controller, simulation, speed function, profile name, duration, touchdown log source)."""
+class SimSetup(NamedTuple):
+    """What :func:`build` makes (unpacks like the tuple it used to be)."""
+
+    robot: object
+    controller: object
+    sim: object
+    profile: object
+    duration_s: float
+    source: object
+
+
+def track_length_m(profile, duration_s: float) -> float:
+    """How far a run on ``profile`` can get (m): the terrain is built that far."""
+    ts = np.linspace(0.0, duration_s, 201)
+    v_max = max(abs(float(profile.speed(t))) for t in ts)
+    return 1.3 * v_max * duration_s + 20.0
+
+
+def build(request: SimRequest) -> SimSetup:
+    """The robot, controller and simulation of a request, every input checked first."""
     import robots
     from ocp.templates.robot import template_for_robot
+    from wbc.disturbances import check_robot
     from wbc.sim import SimConfig, Simulation
     from wbc.template_mode import TemplateMode, flying_start
 
     request.validate()
+    disturbances = request.parsed_disturbances()
     robot = robots.load(request.robot, request.root)
+    check_robot(disturbances, robot)
     profile = parse_sim_profile(request.profile)
     duration = request.duration_s or (70.0 if profile.name == "paper" else 20.0)
-    template = template_for_robot(request.gait, robot, request.preset)
     if request.reference == "template":
+        template = template_for_robot(request.gait, robot, request.preset)
         orbit = periodic_start(template, profile)
         config = template_mode_config()
         source = TemplateMode(
@@ -250,7 +294,7 @@ def build(request: SimRequest):
         )
         q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
     else:
-        source, q0, v0, strokes = gait_source(robot, request.reference, profile)
+        source, q0, v0, strokes = gait_source(robot, request.reference, profile, request.gait)
         config = replace(gait_mode_config(), stroke_range_m=strokes)
     if request.controller == "qp":
         from wbc.controller import WholeBodyController
@@ -262,13 +306,20 @@ def build(request: SimRequest):
         controller = BaselineController(robot, source)
     from wbc.plant import SensorModel
 
-    sensors = SensorModel(velocity_noise=request.velocity_noise, seed=request.seed)
-    sim = Simulation(robot, controller, SimConfig(duration_s=duration, sensors=sensors))
+    sensors = SensorModel(velocity_noise=request.velocity_noise, seed=int(request.seed))
+    sim_config = SimConfig(
+        duration_s=duration,
+        sensors=sensors,
+        disturbances=disturbances,
+        track_length_m=track_length_m(profile, duration),
+    )
+    sim = Simulation(robot, controller, sim_config)
     sim.set_state(q0, v0, np.zeros(robot.nu))
-    return robot, controller, sim, profile, duration, source
+    return SimSetup(robot, controller, sim, profile, duration, source)
 
 
 def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
+    """Run ``request`` and write its outputs into ``out_dir`` (created here, after the run)."""
     from wbc.report import VideoRecorder, plot, summarize
 
     out_dir = Path(out_dir)
@@ -288,10 +339,13 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
             "controller": request.controller,
             "template_preset": request.preset,
             "velocity_noise": request.velocity_noise,
-            "seed": request.seed,
+            "seed": int(request.seed),
             "actuator_saturated_ticks": sim.plant.saturated_ticks,
+            "disturbances": slog.disturbances,
         }
     )
+    for d in slog.disturbances:
+        log.info("disturbance %s: %s", d["spec"], json.dumps(d.get("felt", {}))[:400])
     out_dir.mkdir(parents=True, exist_ok=True)
     arrays = slog.arrays()
     _atomic_npz(out_dir / "log.npz", arrays)
@@ -322,5 +376,15 @@ def _atomic_npz(path: Path, arrays: dict) -> None:
 
 def _atomic_json(path: Path, data: dict) -> None:
     tmp = path.with_suffix(".json.part")
-    tmp.write_text(json.dumps(data, indent=2))
+    tmp.write_text(json.dumps(data, indent=2, default=_json_default))
     tmp.replace(path)
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")
