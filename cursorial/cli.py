@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "gait",
     "library",
     "sim",
+    "stress",
     "compare",
     "demo",
     "bench",
