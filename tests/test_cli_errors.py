@@ -100,3 +100,45 @@ def test_sim_rejects_a_gait_file_of_another_gait(tmp_path, load_robot):
     out = tmp_path / "run"
     assert_one_line_error(cursorial("sim", "bound", "--reference", str(path), "--out", str(out)), "gallop", "bound")
     assert not out.exists()
+
+
+def test_sim_interrupted_keeps_its_log(tmp_path):
+    """Ctrl-C during a long run: exit 130, and log.npz and summary.json hold the run so far."""
+    import json
+    import signal
+    import time
+
+    import numpy as np
+    import psutil
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cursorial.cli",
+            "sim",
+            "bound",
+            "--profile",
+            "flying:3",
+            "--duration",
+            "300",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    p = psutil.Process(proc.pid)
+    deadline = time.monotonic() + 120
+    while p.cpu_times().user < 6.0 and time.monotonic() < deadline:  # past the build, in the loop
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"].startswith("interrupted at t=")
+    t = np.load(out / "log.npz")["t"]
+    assert 0.5 < t[-1] < 300 and t[-1] == pytest.approx(summary["sim_time_s"])
