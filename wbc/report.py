@@ -110,8 +110,24 @@ def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float
     return out
 
 
+def disturbance_onsets(reports: list[dict]) -> list[tuple[float, str]]:
+    """(time, spec) of every disturbance that acted: a push's start, a timed change's onset, the
+    first touch-down on terrain."""
+    out = []
+    for d in reports:
+        felt = d.get("felt") or {}
+        t = felt.get("start_s") if d["family"] == "push" else d.get("applied_at_s")
+        if d["family"] in ("step", "slope", "rough"):
+            x0 = d.get("x_m", 0.0)
+            t = min((td["t_s"] for td in felt.get("touchdowns", []) if td["x_m"] >= x0), default=None)
+        if t is not None:
+            out.append((float(t), d["spec"]))
+    return out
+
+
 def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_names=None) -> None:
-    """Speed (with set-point), trunk height, pitch, leg lengths, ground forces and phases against time."""
+    """Speed (with set-point), trunk height, pitch, leg lengths, ground forces and phases against time;
+    dotted lines where disturbances began."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -152,8 +168,22 @@ def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_
     ax[5].set_yticks([0.5, 1.5, 2.5, 3.5], ["FL", "FR", "HL", "HR"])
     ax[5].set_ylabel("stance")
     ax[5].set_xlabel("time [s]")
+    onsets = disturbance_onsets(slog.disturbances)
     for a in ax:
         a.grid(alpha=0.3)
+        for t_on, _ in onsets:
+            a.axvline(t_on, color="tab:red", ls=":", lw=1.0)
+    for t_on, spec in onsets:
+        ax[0].annotate(
+            spec,
+            (t_on, 1.0),
+            xycoords=("data", "axes fraction"),
+            fontsize=7,
+            color="tab:red",
+            rotation=90,
+            va="top",
+            ha="right",
+        )
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)

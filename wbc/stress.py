@@ -325,7 +325,7 @@ def moving_mean(t: np.ndarray, x: np.ndarray, window_s: float = 1.0) -> np.ndarr
 
 def run_case(case: dict) -> dict:
     """One closed-loop run of a campaign (module docstring); returns its measurements."""
-    from wbc.report import speed_verdict, summarize
+    from wbc.report import disturbance_onsets, speed_verdict, summarize
     from wbc.run import SimRequest, build
     from wbc.sim import trunk_tilt
 
@@ -378,8 +378,7 @@ def run_case(case: dict) -> dict:
         if spec.startswith("push"):
             t_on = (felt.get("felt") or {}).get("start_s")
         elif spec.split(":")[0] in ("step", "slope", "rough"):  # the first touch-down on the terrain
-            beyond = [td["t_s"] for td in felt["felt"]["touchdowns"] if td["x_m"] >= case["x_onset_m"]]
-            t_on = min(beyond) if beyond else None
+            t_on = next((t for t, _ in disturbance_onsets([felt])), None)
         onset = t_on if t_on is not None else onset
         out["felt"] = _felt_brief(felt)
     out["onset_s"] = onset
