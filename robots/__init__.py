@@ -5,14 +5,16 @@
 ['pantograph', 'solo12']
 >>> robot = robots.load("pantograph", root="planar")
 
-A :class:`~robots.robot.Robot` holds the Pinocchio model, the MuJoCo scene, the feet (FL, FR, HL,
-HR), the actuation (tau = B(q) u) with its limits, a standing pose and the state map between the two
-engines (:mod:`robots.conventions`).
+A :class:`~robots.robot.Robot` holds the Pinocchio model, the MuJoCo scene, the feet (in
+:data:`LEG_ORDER`: FL, FR, HL, HR), the actuation (tau = B(q) u, :class:`robots.actuation.Actuation`)
+with its limits, the root kind (:mod:`robots.roots`), a standing pose and the state map between the
+two engines (:mod:`robots.conventions`).
 """
 
+from robots.description import LEG_ORDER
 from robots.errors import CursorialError, RobotError
 from robots.loader import load
 from robots.registry import available, register
 from robots.robot import Robot
 
-__all__ = ["CursorialError", "Robot", "RobotError", "available", "load", "register"]
+__all__ = ["LEG_ORDER", "CursorialError", "Robot", "RobotError", "available", "load", "register"]

@@ -1,10 +1,12 @@
 """Actuation models: tau = B(q) u for the actuator command u.
 
-Two kinds share one interface (``names``, ``matrix``, ``force_bounds``, ``limits``):
+Two kinds share one interface, :class:`Actuation` (``names``, ``matrix``, ``force_bounds``,
+``limits``), whose constants say what a kind supports, so that no caller asks which kind it has:
 
 * :class:`JointTorqueActuation` -- electric joints, B is a constant selection matrix, u in N m;
 * :class:`CylinderActuation` -- the pantograph's hydraulic cylinders, B = (ds/dq)^T, u in N, with
-  stroke and rod-speed limits and the force-velocity envelope (see :mod:`robots.hydraulics`).
+  stroke and rod-speed limits, the force-velocity envelope and a force lag (see
+  :mod:`robots.hydraulics`).
 
 ``matrix``/``force_bounds`` take a Pinocchio ``data`` on which ``computeJointJacobians(q)`` and
 ``updateFramePlacements`` have run, so that a 1 kHz controller pays for kinematics once per tick.
@@ -12,12 +14,29 @@ Two kinds share one interface (``names``, ``matrix``, ``force_bounds``, ``limits
 
 from __future__ import annotations
 
+import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from enum import Enum
+from typing import ClassVar
 
 import numpy as np
 
 from robots.errors import RobotError
-from robots.hydraulics import CylinderSpec, CylinderTransmission, CylinderUnit
+from robots.hydraulics import CylinderSpec, CylinderTransmission, CylinderUnit, force_envelope
+
+
+class ActuationKind(str, Enum):
+    """The actuation kinds (their values go into gait files and summaries)."""
+
+    JOINT_TORQUE = "joint_torque"
+    HYDRAULIC_CYLINDER = "hydraulic_cylinder"
+
+    def __str__(self) -> str:
+        return self.value
+
+    def __format__(self, spec: str) -> str:
+        return format(self.value, spec)
 
 
 @dataclass(frozen=True)
@@ -41,12 +60,64 @@ class ActuatorLimits:
         return out
 
 
-class JointTorqueActuation:
-    kind = "joint_torque"
-    #: time constant of the actuator's force response (s); electric joints: taken as immediate
-    force_lag_s = 0.0
+class Actuation(ABC):
+    """What every actuation offers (arrays of length ``nu``, in the order of ``names``)."""
+
+    kind: ClassVar[ActuationKind]
+    #: stroke-limited actuators: ``strokes``, the limits' stroke range and a ``transmission``
+    #: (:class:`robots.hydraulics.CylinderTransmission`) with ds/dq and its drift
+    has_strokes: ClassVar[bool]
+    #: the actuators' forces and speeds follow a supply pressure (``bounds_at_rates(supply_factor=)``)
+    supports_supply_pressure: ClassVar[bool]
+    #: time constant of the actuators' first-order force lag (s); 0: the force is immediate
+    force_lag_s: float
+    names: tuple[str, ...]
+    nu: int
+    limits: ActuatorLimits
+
+    @abstractmethod
+    def matrix(self, model, data, q: np.ndarray) -> np.ndarray:
+        """B(q) with tau = B u (nv x nu)."""
+
+    @abstractmethod
+    def rates(self, model, data, v: np.ndarray) -> np.ndarray:
+        """Actuator rates B^T v (rod speeds, m/s, or joint speeds, rad/s)."""
+
+    def force_bounds(self, model, data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Force bounds at the state (``data`` at q, ``v``)."""
+        return self.bounds_at_rates(self.rates(model, data, v))
+
+    @abstractmethod
+    def bounds_at_rates(self, rates: np.ndarray, supply_factor: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """Force bounds at the given actuator rates, with the supply pressure at ``supply_factor``
+        times nominal (only where :attr:`supports_supply_pressure`)."""
+
+    def strokes(self, data) -> np.ndarray:
+        """Kinematic strokes (m) from ``data`` after ``framesForwardKinematics`` (:attr:`has_strokes`)."""
+        raise RobotError(f"{self.kind} actuators have no strokes")
+
+    @abstractmethod
+    def fore_aft_units(self) -> np.ndarray:
+        """(nu,) bool: the stroke actuators that move their foot fore-aft (along the trunk's x)."""
+
+    @abstractmethod
+    def foot_speed_limit_m_s(self, leg_length_m: float) -> float | None:
+        """Largest foot speed relative to the hip (m/s) the actuators allow along one axis; None
+        when they state no speed limit."""
+
+    @abstractmethod
+    def signature(self) -> str:
+        """What code generated for this actuation depends on besides ``limits`` (its kinematics)."""
+
+
+class JointTorqueActuation(Actuation):
+    kind = ActuationKind.JOINT_TORQUE
+    has_strokes = False
+    supports_supply_pressure = False
 
     def __init__(self, model, joint_names: tuple[str, ...], torque_limit_n_m: float, velocity_limit_rad_s: float):
+        #: electric joints: the torque is taken as immediate
+        self.force_lag_s = 0.0
         self.names = tuple(joint_names)
         self.nu = len(self.names)
         self.B = np.zeros((model.nv, self.nu))
@@ -74,13 +145,29 @@ class JointTorqueActuation:
     def force_bounds(self, model, data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.limits.force_min, self.limits.force_max
 
-    def bounds_at_rates(self, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def bounds_at_rates(self, rates: np.ndarray, supply_factor: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Force bounds at the given actuator rates (constant for joint motors)."""
+        if supply_factor != 1.0:
+            raise RobotError(f"{self.kind} actuators have no supply pressure (factor {supply_factor!r})")
         return self.limits.force_min, self.limits.force_max
 
+    def fore_aft_units(self) -> np.ndarray:
+        return np.zeros(self.nu, dtype=bool)
 
-class CylinderActuation:
-    kind = "hydraulic_cylinder"
+    def foot_speed_limit_m_s(self, leg_length_m: float) -> float | None:
+        """About the joint speed limit times the leg length."""
+        if self.limits.velocity_max is None:
+            return None
+        return float(np.min(self.limits.velocity_max)) * float(leg_length_m)
+
+    def signature(self) -> str:
+        return repr((self.names, self.v_index.tolist()))
+
+
+class CylinderActuation(Actuation):
+    kind = ActuationKind.HYDRAULIC_CYLINDER
+    has_strokes = True
+    supports_supply_pressure = True
 
     def __init__(
         self,
@@ -115,9 +202,26 @@ class CylinderActuation:
     def force_bounds(self, model, data, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.transmission.force_bounds(self.rates(model, data, v))
 
-    def bounds_at_rates(self, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Force-velocity envelope at the given rod speeds (actuator rates are B^T v)."""
-        return self.transmission.force_bounds(rates)
+    def bounds_at_rates(self, rates: np.ndarray, supply_factor: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """Force-velocity envelope at the given rod speeds (actuator rates are B^T v). At
+        ``supply_factor`` times the nominal supply pressure the stall forces scale with it and the
+        no-load rod speed with its square root (orifice flow)."""
+        t = self.transmission
+        if supply_factor == 1.0:
+            return t.force_bounds(rates)
+        f = float(supply_factor)
+        return force_envelope(rates, f * t.force_max_n, -f * t.force_min_n, math.sqrt(f) * t.rod_speed_max_m_s)
 
     def strokes(self, data) -> np.ndarray:
         return self.transmission.strokes(data)
+
+    def fore_aft_units(self) -> np.ndarray:
+        return np.array([u.fore_aft for u in self.transmission.units])
+
+    def foot_speed_limit_m_s(self, leg_length_m: float) -> float | None:
+        """The pantograph moves the foot ``n`` times as fast as the rods."""
+        return float(np.min(self.limits.rod_speed_max_m_s)) * float(self.transmission.n)
+
+    def signature(self) -> str:
+        t = self.transmission
+        return repr((t.units, float(t.n)))

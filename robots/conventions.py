@@ -6,6 +6,7 @@ Pinocchio (what the OCP and the WBC compute in):
                v = [linear velocity in the trunk frame, angular velocity in the trunk frame, rates].
 MuJoCo (what the simulator integrates):
   planar root: slide x, slide z, hinge y on the trunk body -> same numbers as Pinocchio;
+               (the root kinds, their coordinates and joint names: :mod:`robots.roots`)
   free root:   qpos = [p_world, quaternion (w, x, y, z), joints],
                qvel = [linear velocity in the world frame, angular velocity in the trunk frame, rates].
 Joint order may differ between the two; joints are matched by name.
@@ -24,19 +25,8 @@ import math
 
 import numpy as np
 
-from robots.errors import RobotError, choices_message
-
-ROOTS = ("planar", "free")
-
-#: MuJoCo joint names of the planar root (slide x, slide z, hinge about y), in this order
-PLANAR_ROOT_JOINTS = ("root_x", "root_z", "root_pitch")
-FREE_ROOT_JOINT = "root"
-
-
-def check_root(root: str) -> str:
-    if root not in ROOTS:
-        raise RobotError(choices_message("root", root, ROOTS))
-    return root
+from robots.errors import RobotError
+from robots.roots import Root
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -44,49 +34,41 @@ def skew(w: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
-def quat_to_matrix_xyzw(qx: float, qy: float, qz: float, qw: float) -> np.ndarray:
-    """Rotation matrix of a unit quaternion given as (x, y, z, w)."""
-    return np.array(
-        [
-            [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)],
-            [2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)],
-            [2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)],
-        ]
-    )
-
-
 class StateMap:
     """Maps configurations, velocities, accelerations and generalised forces between the
     Pinocchio model and the MuJoCo model of one robot (see the module docstring)."""
 
-    def __init__(self, model, mj_model, root: str) -> None:
+    def __init__(self, model, mj_model, root: Root) -> None:
         import mujoco
 
-        self.root = check_root(root)
+        #: the root kind (:mod:`robots.roots`)
+        self.root = root
         self.nq, self.nv = model.nq, model.nv
         if (mj_model.nq, mj_model.nv) != (model.nq, model.nv):
             raise RobotError(
                 f"Pinocchio model (nq={model.nq}, nv={model.nv}) and MuJoCo model "
                 f"(nq={mj_model.nq}, nv={mj_model.nv}) differ in size"
             )
-        nroot_q, nroot_v = (3, 3) if root == "planar" else (7, 6)
-        self.n_root_q, self.n_root_v = nroot_q, nroot_v
-        # root joints in MuJoCo
-        if root == "planar":
-            adr_q, adr_v = [], []
-            for name in PLANAR_ROOT_JOINTS:
-                jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
-                if jid < 0:
-                    raise RobotError(f"MuJoCo model has no planar root joint {name!r}")
-                adr_q.append(mj_model.jnt_qposadr[jid])
-                adr_v.append(mj_model.jnt_dofadr[jid])
-            root_q, root_v = adr_q, adr_v
-        else:
-            jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, FREE_ROOT_JOINT)
+        self.n_root_q, self.n_root_v = root.nq, root.nv
+        # root joints in MuJoCo, in the root's coordinate order
+        J = mujoco.mjtJoint
+        sizes = {int(J.mjJNT_FREE): (7, 6), int(J.mjJNT_BALL): (4, 3), int(J.mjJNT_SLIDE): (1, 1)}
+        sizes[int(J.mjJNT_HINGE)] = (1, 1)
+        root_q, root_v, free = [], [], False
+        for name in root.mujoco_joints:
+            jid = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
             if jid < 0:
-                raise RobotError(f"MuJoCo model has no free root joint {FREE_ROOT_JOINT!r}")
-            q0, v0 = mj_model.jnt_qposadr[jid], mj_model.jnt_dofadr[jid]
-            root_q, root_v = list(range(q0, q0 + 7)), list(range(v0, v0 + 6))
+                raise RobotError(f"MuJoCo model has no {root.name} root joint {name!r}")
+            kind = int(mj_model.jnt_type[jid])
+            nq_j, nv_j = sizes[kind]
+            free |= kind == int(J.mjJNT_FREE)
+            root_q += range(mj_model.jnt_qposadr[jid], mj_model.jnt_qposadr[jid] + nq_j)
+            root_v += range(mj_model.jnt_dofadr[jid], mj_model.jnt_dofadr[jid] + nv_j)
+        if (len(root_q), len(root_v)) != (root.nq, root.nv) or free != (root.quaternion is not None):
+            raise RobotError(f"MuJoCo root joints {root.mujoco_joints} do not make a {root.name} root")
+        #: MuJoCo's free joint: quaternion (w, x, y, z) and world-frame linear velocity; other root
+        #: joints hold the same numbers as Pinocchio's
+        self._free = free
         # the other joints, matched by name (1-dof joints)
         q_idx, v_idx = list(root_q), list(root_v)
         for jid in range(2, model.njoints):
@@ -106,15 +88,12 @@ class StateMap:
     # -- configurations and velocities --
     def base_rotation(self, q: np.ndarray) -> np.ndarray:
         """Rotation of the trunk in the world (3x3) from a Pinocchio configuration."""
-        if self.root == "planar":
-            c, s = np.cos(q[2]), np.sin(q[2])
-            return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-        return quat_to_matrix_xyzw(*q[3:7])
+        return self.root.rotation(q)
 
     def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         qpos = np.empty(self.nq)
         qvel = np.empty(self.nv)
-        if self.root == "planar":
+        if not self._free:
             qpos[self.q_idx] = q
             qvel[self.v_idx] = v
             return qpos, qvel
@@ -129,7 +108,7 @@ class StateMap:
     def from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q = np.asarray(qpos, dtype=float)[self.q_idx]  # fancy indexing: new arrays
         v = np.asarray(qvel, dtype=float)[self.v_idx]
-        if self.root == "planar":
+        if not self._free:
             return q, v
         # scalar code: this runs every control tick (numpy's small-array calls cost ~10x more)
         w, x, y, z = q[3:7].tolist()
@@ -146,7 +125,7 @@ class StateMap:
         """T(q) with qvel = T v (mujoco dof order from pinocchio tangent order)."""
         T = np.zeros((self.nv, self.nv))
         T[self.v_idx, np.arange(self.nv)] = 1.0
-        if self.root == "free":
+        if self._free:
             r = self.v_idx[0:3]
             T[np.ix_(r, [0, 1, 2])] = self.base_rotation(q)
         return T
@@ -154,7 +133,7 @@ class StateMap:
     def tdot_v(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Tdot(q, v) v in the mujoco dof order (zero for a planar root)."""
         out = np.zeros(self.nv)
-        if self.root == "free":
+        if self._free:
             out[self.v_idx[0:3]] = self.base_rotation(q) @ np.cross(v[3:6], v[0:3])
         return out
 

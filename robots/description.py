@@ -11,7 +11,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+if TYPE_CHECKING:
+    from robots.actuation import Actuation
+
+#: the legs (front/hind, left/right) in the order of every per-foot array: feet, hips, forces, contacts
 LEG_ORDER = ("FL", "FR", "HL", "HR")
 
 
@@ -32,8 +37,8 @@ class RobotDescription:
     leg_rest_length_m: float
     #: model -> {joint name: angle (rad)} of the standing pose (the loader puts the feet on the floor)
     standing_joints: Callable[[object], dict[str, float]]
-    #: model -> actuation object (JointTorqueActuation or CylinderActuation)
-    actuation: Callable[[object], object]
+    #: model -> actuation (a ``robots.actuation.Actuation``: JointTorqueActuation or CylinderActuation)
+    actuation: Callable[[object], Actuation]
     #: MJCF scene with floor (robot body tree with a free joint on the trunk); None: built from the URDF
     mjcf_scene: Callable[[], Path] | None = None
     #: for MJCF built from the URDF: trunk collision box (full sizes, m)

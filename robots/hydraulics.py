@@ -90,6 +90,11 @@ def lag_step(force_n: np.ndarray, command_n: np.ndarray, dt_s: float, tau_s: flo
     return force_n + alpha * (command_n - force_n)
 
 
+#: the cylinder units of a leg and the trunk-frame axis each strokes along (with its sign):
+#: ``h`` (horizontal) +x, ``v`` (vertical) -z, the vertical unit pushing the foot down
+UNIT_AXES: dict[str, tuple[float, float, float]] = {"h": (1.0, 0.0, 0.0), "v": (0.0, 0.0, -1.0)}
+
+
 @dataclass(frozen=True)
 class CylinderUnit:
     """One actuator: which leg, which unit (``h`` or ``v``), its stroke limits."""
@@ -99,6 +104,20 @@ class CylinderUnit:
     unit: str
     hip_frame: str
     foot_frame: str
+
+    def __post_init__(self) -> None:
+        if self.unit not in UNIT_AXES:
+            raise RobotError(f"cylinder {self.name!r}: unknown unit {self.unit!r}; valid choices: h, v")
+
+    @property
+    def axis(self) -> tuple[float, float, float]:
+        """Trunk-frame direction of the kinematic stroke: s = axis . R^T (p_F - p_O) / n."""
+        return UNIT_AXES[self.unit]
+
+    @property
+    def fore_aft(self) -> bool:
+        """True for the unit that moves the foot along the trunk's x."""
+        return self.axis[0] != 0.0
 
 
 class CylinderTransmission:
@@ -126,7 +145,7 @@ class CylinderTransmission:
         self._hip = [_frame_id(model, u.hip_frame) for u in units]
         self._foot = [_frame_id(model, u.foot_frame) for u in units]
         # axis in the trunk frame and sign: h -> +x, v -> -z
-        self._axis = np.array([[1.0, 0.0, 0.0] if u.unit == "h" else [0.0, 0.0, -1.0] for u in units])
+        self._axis = np.array([u.axis for u in units])
         self.nu = len(units)
         self.nv = model.nv
         ranges = np.array([spec.stroke_range(u.unit) for u in units])

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from robots.conventions import FREE_ROOT_JOINT, PLANAR_ROOT_JOINTS, StateMap, check_root
+from robots import roots
+from robots.conventions import StateMap
 from robots.description import RobotDescription
 from robots.errors import RobotError
 from robots.registry import get
@@ -17,12 +18,12 @@ from robots.robot import Robot
 
 def load(name: str, root: str = "planar") -> Robot:
     """Load robot ``name`` (see :func:`robots.available`) with ``root`` "planar" or "free"."""
-    check_root(root)
+    kind = roots.get(root)
     desc = get(name)
 
     model = pin_model(desc.urdf(), root)
     mj_model = mj_model_for(desc, root)
-    state_map = StateMap(model, mj_model, root)
+    state_map = StateMap(model, mj_model, kind)
     actuation = desc.actuation(model)
     _check_actuators(desc, actuation, mj_model)
     for frame in (*desc.feet, *desc.hips, desc.trunk):
@@ -49,17 +50,11 @@ def _check_file(path: Path) -> Path:
 
 
 def pin_model(urdf: Path, root: str):
-    """Pinocchio model of ``urdf`` with a planar (PX, PZ, RY) or free-flyer root joint."""
+    """Pinocchio model of ``urdf`` with the root joint of ``root`` (:mod:`robots.roots`)."""
     import pinocchio as pin
 
+    joint = roots.get(root).pinocchio_joint()
     urdf = _check_file(urdf)
-    if root == "planar":
-        joint = pin.JointModelComposite()
-        joint.addJoint(pin.JointModelPX())
-        joint.addJoint(pin.JointModelPZ())
-        joint.addJoint(pin.JointModelRY())
-    else:
-        joint = pin.JointModelFreeFlyer()
     try:
         ET.parse(urdf)
         return pin.buildModelFromUrdf(str(urdf), joint)
@@ -116,8 +111,7 @@ def _check_mjcf_tree(path: Path) -> None:
 
 
 def _set_root(spec, trunk: str, root: str) -> None:
-    import mujoco
-
+    kind = roots.get(root)
     body = spec.body(trunk)
     if body is None:
         raise RobotError(f"MuJoCo model has no trunk body {trunk!r}")
@@ -128,13 +122,7 @@ def _set_root(spec, trunk: str, root: str) -> None:
     body.quat = [1.0, 0.0, 0.0, 0.0]
     for key in list(spec.keys):  # keyframes are for the file's own root; rebuilt by the loader's user
         spec.delete(key)
-    if root == "free":
-        body.add_freejoint(name=FREE_ROOT_JOINT)
-        return
-    axes = ((1, 0, 0), (0, 0, 1), (0, 1, 0))
-    kinds = (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE)
-    for name, axis, kind in zip(PLANAR_ROOT_JOINTS, axes, kinds, strict=True):
-        body.add_joint(name=name, type=kind, axis=list(axis))
+    kind.add_mujoco_joints(body)
 
 
 def _spec_from_urdf(desc: RobotDescription, urdf: Path):
@@ -236,5 +224,5 @@ def standing_configuration(robot: Robot) -> np.ndarray:
         q[model.idx_qs[model.getJointId(name)]] = value
     feet = robot.foot_positions(q)
     lift = robot.foot_radius_m - feet[:, 2].min()
-    q[1 if robot.root == "planar" else 2] += lift
+    q[robot.root_kind.height_index] += lift
     return q

@@ -9,14 +9,16 @@ import numpy as np
 from robots.actuation import ActuatorLimits
 from robots.conventions import StateMap
 from robots.description import RobotDescription
+from robots.roots import Root
 
 
 @dataclass
 class Robot:
     """One robot with one root mode (``planar``: trunk on rails x, z, pitch; ``free``: floating base).
 
-    ``model``/``data`` are Pinocchio's, ``mj_model`` MuJoCo's (scene with floor). Everything that
-    crosses between the two goes through ``state_map`` (:mod:`robots.conventions`).
+    ``root`` is the root's name (what files and messages carry), :attr:`root_kind` its
+    :mod:`robots.roots` object. ``model``/``data`` are Pinocchio's, ``mj_model`` MuJoCo's (scene with
+    floor). Everything that crosses between the two goes through ``state_map`` (:mod:`robots.conventions`).
     """
 
     description: RobotDescription
@@ -32,6 +34,11 @@ class Robot:
     @property
     def name(self) -> str:
         return self.description.name
+
+    @property
+    def root_kind(self) -> Root:
+        """The root (:class:`~robots.roots.PlanarRoot` or :class:`~robots.roots.FreeRoot`)."""
+        return self.state_map.root
 
     @property
     def feet(self) -> tuple[str, ...]:
@@ -179,6 +186,6 @@ class Robot:
             "nq": self.nq,
             "nv": self.nv,
             "actuators": len(self.actuator_names),
-            "actuation": self.actuation.kind,
+            "actuation": str(self.actuation.kind),
             "description": self.description.summary,
         }

@@ -6,13 +6,12 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from robots.actuation import JointTorqueActuation
-from robots.description import RobotDescription
+from robots.description import LEG_ORDER, RobotDescription
 from robots.erd import erd_file
 from robots.errors import RobotError
 from robots.registry import register
 
-LEGS = ("FL", "FR", "HL", "HR")
-JOINTS = tuple(f"{leg}_{j}" for leg in LEGS for j in ("HAA", "HFE", "KFE"))
+JOINTS = tuple(f"{leg}_{j}" for leg in LEG_ORDER for j in ("HAA", "HFE", "KFE"))
 
 #: Solo12's real joint torque limit: motor constant 0.025 N m/A x 9:1 belt gear x 12 A = 2.7 N m
 #: (the URDF's effort="1000" is a placeholder).
@@ -53,8 +52,8 @@ SOLO12 = register(
         summary="2.5 kg electric quadruped from example-robot-data, 12 torque-controlled joints",
         urdf=_urdf,
         trunk="base_link",
-        feet=tuple(f"{leg}_FOOT" for leg in LEGS),
-        hips=tuple(f"{leg}_HFE" for leg in LEGS),
+        feet=tuple(f"{leg}_FOOT" for leg in LEG_ORDER),
+        hips=tuple(f"{leg}_HFE" for leg in LEG_ORDER),
         foot_radius_m=0.016,
         leg_rest_length_m=0.24,
         standing_joints=_standing,

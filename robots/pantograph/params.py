@@ -16,9 +16,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from robots.description import LEG_ORDER
 from robots.hydraulics import CylinderSpec
 
-LEGS = ("FL", "FR", "HL", "HR")
+LEGS = LEG_ORDER
 
 
 @dataclass(frozen=True)
