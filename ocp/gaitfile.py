@@ -182,7 +182,7 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         "stride_length_m": float(p.stride_length_m),
         "feet": list(robot.feet),
         "actuators": list(robot.actuator_names),
-        "actuation": robot.actuation.kind,
+        "actuation": str(robot.actuation.kind),
         "integrator": INTEGRATOR,
         "solver": solution.solver_meta(),
         "reference": reference_source or p.reference.source,
@@ -470,7 +470,7 @@ def check(gait: Gait, robot) -> dict[str, float]:
         fb = max(fb, float(np.max(np.maximum(lim.force_min - u, 0.0) + np.maximum(u - lim.force_max, 0.0))))
         lo, hi = robot.force_bounds(q, v, data)
         fv = max(fv, float(np.max(np.maximum(lo - u, 0.0) + np.maximum(u - hi, 0.0))))
-        if lim.rod_speed_max_m_s is not None:
+        if robot.actuation.has_strokes:
             sd = robot.actuator_rates(q, v, data)
             rods = max(rods, float(np.max(np.abs(sd) - lim.rod_speed_max_m_s)))
             pin.framesForwardKinematics(model, data, q)

@@ -22,11 +22,7 @@ from ocp import OcpError
 
 def _root_pose(problem, x: float, z: float, pitch: float, q_like: np.ndarray) -> np.ndarray:
     q = q_like.copy()
-    if problem.n_root_q == 3:
-        q[0:3] = [x, z, pitch]
-    else:  # free flyer: position, quaternion (x, y, z, w) of a rotation about +y
-        q[0:3] = [x, 0.0, z]
-        q[3:7] = [0.0, np.sin(pitch / 2), 0.0, np.cos(pitch / 2)]
+    problem.robot.root_kind.set_sagittal_pose(q, x, z, pitch)
     return q
 
 
@@ -384,8 +380,7 @@ def neighbour_guess(problem, gait) -> np.ndarray:
     stretch = problem.stride_length_m / gait.stride_length_m
     q[:, 0] = gait.q[0, 0] + (q[:, 0] - gait.q[0, 0]) * stretch
     q[:, 0] -= q[0, 0]
-    if problem.n_root_q == 7:
-        q[:, 3:7] /= np.linalg.norm(q[:, 3:7], axis=1, keepdims=True)
+    problem.robot.root_kind.normalize(q)
     f_old = np.concatenate([gait.f, gait.f[:1]])
     f = np.empty((problem.N, problem.nf, 3))
     mid = (np.arange(problem.N) + 0.5) / problem.N

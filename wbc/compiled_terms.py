@@ -110,12 +110,7 @@ def _fingerprint(robot: Robot) -> str:
     for part in (robot.feet, (robot.trunk_frame,), robot.hip_frames):
         h.update(repr(tuple(part)).encode())
     act = robot.actuation
-    h.update(repr(getattr(act, "kind", type(act).__name__)).encode())
-    t = getattr(act, "transmission", None)
-    if t is not None:
-        h.update(repr((t.units, float(t.n))).encode())
-    else:
-        h.update(np.asarray(act.B, dtype=float).tobytes())
+    h.update(repr((str(act.kind), act.signature())).encode())
     # the force-velocity envelope is generated with the actuators' forces and rod-speed limits
     h.update(repr(sorted(act.limits.as_dict().items())).encode())
     return h.hexdigest()[:24]
@@ -179,18 +174,17 @@ def _build_sx(robot: Robot):
     com = e.com(q)
     act = symbolic_actuation(robot, dyn)
     limits = robot.actuation.limits
-    if hasattr(act, "stroke_jacobian"):
+    if robot.actuation.has_strokes:
         from robots.hydraulics import force_envelope
 
         Js = act.stroke_jacobian(q)
         strokes = act.strokes(q)
         drift = along_v(lambda qq: ca.mtimes(act.stroke_jacobian(qq), v))
-        tr = robot.actuation.transmission
         force_lo, force_hi = force_envelope(
             ca.mtimes(Js, v),
-            ca.DM(tr.force_max_n),
-            ca.DM(-np.asarray(tr.force_min_n)),
-            ca.DM(tr.rod_speed_max_m_s),
+            ca.DM(limits.force_max),
+            ca.DM(-np.asarray(limits.force_min)),
+            ca.DM(limits.rod_speed_max_m_s),
             minimum=ca.fmin,
         )
     else:
@@ -315,7 +309,7 @@ class CompiledTickTerms:
         self.robot = robot
         self.model = robot.model
         self.nv, self.nu, self.nf = robot.nv, robot.nu, len(robot.feet)
-        self.has_strokes = hasattr(robot.actuation, "transmission")
+        self.has_strokes = robot.actuation.has_strokes
         key = _fingerprint(robot)
         #: identifies the generated function (the compiled assembly's key builds on it)
         self.fingerprint = f"{key}-{'so' if compiled else 'sx'}"

@@ -65,7 +65,7 @@ class TickTerms:
         self.actuator_rates = np.zeros(self.nu)
         self.force_lo = np.zeros(self.nu)
         self.force_hi = np.zeros(self.nu)
-        self.has_strokes = hasattr(robot.actuation, "transmission")
+        self.has_strokes = robot.actuation.has_strokes
         if self.has_strokes:
             robot.actuation.transmission.bind_feet(robot.model, tuple(robot.feet))
         self.strokes = np.zeros(self.nu)

@@ -163,7 +163,7 @@ class Push(Disturbance):
             raise ValueError(f"phase P must lie in [0, 1), got {self.phase:g}")
 
     def check_robot(self, robot) -> None:
-        if robot.root == "planar" and self.impulse_n_s[1] != 0.0:
+        if not robot.root_kind.lateral_axes and self.impulse_n_s[1] != 0.0:
             raise DisturbanceError(
                 f"disturbance {self.spec()!r}: a planar root runs on rails and cannot be pushed sideways "
                 "(IY must be 0); use --root free"
@@ -211,10 +211,6 @@ class _Timed(Disturbance):
 
 
 _ONSET = _Param("onset_s", "t", default=0.0)
-
-
-def _cylinders(robot) -> bool:
-    return getattr(robot.actuation, "kind", "") == "hydraulic_cylinder"
 
 
 def _after(sim, arrays: dict, dist) -> np.ndarray:
@@ -288,7 +284,7 @@ class Com(_Timed):
         object.__setattr__(self, "offset_m", off + (0.0,) * (2 - len(off)))
 
     def check_robot(self, robot) -> None:
-        if robot.root == "planar" and self.offset_m[1] != 0.0:
+        if not robot.root_kind.lateral_axes and self.offset_m[1] != 0.0:
             raise DisturbanceError(
                 f"disturbance {self.spec()!r}: on a planar root the rails carry a sideways CoM shift "
                 "(DY must be 0); use --root free"
@@ -369,7 +365,7 @@ class Lag(_Timed):
             raise ValueError(f"SCALE must be > 0, got {self.scale:g}")
 
     def check_robot(self, robot) -> None:
-        if not _cylinders(robot) or not float(getattr(robot.actuation, "force_lag_s", 0.0)) > 0.0:
+        if not robot.actuation.force_lag_s > 0.0:
             raise DisturbanceError(
                 f"disturbance {self.spec()!r}: {robot.name} has no actuator force lag to scale "
                 f"({robot.actuation.kind}); lag applies to hydraulic cylinders"
@@ -434,7 +430,7 @@ class Supply(_Timed):
             raise ValueError(f"F must be > 0, got {self.factor:g}")
 
     def check_robot(self, robot) -> None:
-        if not _cylinders(robot):
+        if not robot.actuation.supports_supply_pressure:
             raise DisturbanceError(
                 f"disturbance {self.spec()!r}: {robot.name} has {robot.actuation.kind} actuators; "
                 "supply applies to hydraulic cylinders"
@@ -444,12 +440,12 @@ class Supply(_Timed):
         sim.plant.supply_factor = self.factor
 
     def felt(self, sim, arrays: dict) -> dict:
-        tr = sim.robot.actuation.transmission
+        lim = sim.robot.limits
         f = self.factor
         return {
-            "push_force_n": [float(tr.force_max_n[0]), float(f * tr.force_max_n[0])],
-            "pull_force_n": [float(-tr.force_min_n[0]), float(-f * tr.force_min_n[0])],
-            "rod_speed_max_m_s": [float(tr.rod_speed_max_m_s[0]), float(math.sqrt(f) * tr.rod_speed_max_m_s[0])],
+            "push_force_n": [float(lim.force_max[0]), float(f * lim.force_max[0])],
+            "pull_force_n": [float(-lim.force_min[0]), float(-f * lim.force_min[0])],
+            "rod_speed_max_m_s": [float(lim.rod_speed_max_m_s[0]), float(math.sqrt(f) * lim.rod_speed_max_m_s[0])],
             "ticks_clipped_by_the_lower_supply": int(sim.plant.supply_clipped_ticks),
         }
 
@@ -574,21 +570,14 @@ class Imu(_Timed):
         sim.plant.channel.update(orientation_noise_rad=self.angle_rad, gyro_noise_rad_s=self.gyro_rad_s)
 
     def felt(self, sim, arrays: dict) -> dict:
-        planar = sim.robot.root == "planar"
+        root = sim.robot.root_kind
 
-        def angle(qm, vm, q, v):
-            if planar:
-                return qm[:, 2] - q[:, 2]
-            # rotation from the true to the measured orientation, 2 vec(q^-1 qm) for small angles
-            x, y, z, w = q[:, 3], q[:, 4], q[:, 5], q[:, 6]
-            mx, my, mz, mw = qm[:, 3], qm[:, 4], qm[:, 5], qm[:, 6]
-            rx = w * mx - x * mw - y * mz + z * my
-            ry = w * my + x * mz - y * mw - z * mx
-            rz = w * mz - x * my + y * mx - z * mw
-            return 2.0 * np.concatenate([rx, ry, rz])
+        def angle(qm, vm, q, v):  # rotation from the true to the measured orientation
+            return root.rotation_between(q, qm)
 
         def gyro(qm, vm, q, v):
-            return (vm[:, 2] - v[:, 2]) if planar else (vm[:, 3:6] - v[:, 3:6]).ravel()
+            w = root.angular_velocity
+            return vm[:, w] - v[:, w]
 
         return {
             "orientation_noise_std_rad": _noise_std(sim, arrays, self, angle),

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robots.description import LEG_ORDER
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
@@ -331,7 +332,7 @@ class GaitMode(ReferenceSource):
 
     @property
     def leg_names(self) -> list[str]:
-        return ["FL", "FR", "HL", "HR"]
+        return list(LEG_ORDER)
 
     def tick_info(self) -> dict:
         return {

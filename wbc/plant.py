@@ -9,7 +9,6 @@ a latency of whole control ticks on every measurement, and a further delay of th
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -41,27 +40,6 @@ class SensorModel:
         )
 
 
-def _quat_mul_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
-
-
-def _quat_exp_xyzw(w: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(w))
-    if angle < 1e-12:
-        return np.array([0.5 * w[0], 0.5 * w[1], 0.5 * w[2], 1.0])
-    s = math.sin(0.5 * angle) / angle
-    return np.array([s * w[0], s * w[1], s * w[2], math.cos(0.5 * angle)])
-
-
 class SensorChannel:
     """The measured state and contacts the controller gets each tick.
 
@@ -78,7 +56,7 @@ class SensorChannel:
         self._rng = np.random.default_rng(self.model.seed)
         sm = robot.state_map
         self._nrq, self._nrv = sm.n_root_q, sm.n_root_v
-        self._planar = robot.root == "planar"
+        self._root = robot.root_kind
         depth = max(int(max_delay_ticks), self.model.latency_ticks + self.model.contact_delay_ticks) + 1
         self._depth = depth
         self._q = np.zeros((depth, robot.nq))
@@ -108,14 +86,11 @@ class SensorChannel:
         if s.orientation_noise_rad or s.gyro_noise_rad_s:
             q = q.copy()
             v = v.copy()
-            if self._planar:  # root (x, z, pitch): pitch and its rate
-                q[2] += rng.normal(scale=s.orientation_noise_rad)
-                v[2] += rng.normal(scale=s.gyro_noise_rad_s)
-            else:  # quaternion (x, y, z, w) times a small rotation in the trunk frame; body rates
-                dq = _quat_exp_xyzw(rng.normal(scale=s.orientation_noise_rad, size=3))
-                quat = _quat_mul_xyzw(q[3:7], dq)
-                q[3:7] = quat / np.linalg.norm(quat)
-                v[3:6] += rng.normal(scale=s.gyro_noise_rad_s, size=3)
+            # the orientation times a small rotation in the trunk frame (planar: pitch), then the
+            # trunk's angular velocity (trunk frame), one draw per axis the root rotates about
+            root = self._root
+            root.rotate(q, rng.normal(scale=s.orientation_noise_rad, size=len(root.rotation_axes)))
+            v[root.angular_velocity] += rng.normal(scale=s.gyro_noise_rad_s, size=len(root.rotation_axes))
         return q, v
 
     def measure(self, q: np.ndarray, v: np.ndarray, contact: np.ndarray | None = None):
@@ -168,14 +143,7 @@ class Plant:
 
     def envelope(self, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The plant's force bounds at the true actuator rates (rod speeds for cylinders)."""
-        act = self.robot.actuation
-        tr = getattr(act, "transmission", None)
-        if tr is None:
-            return act.limits.force_min, act.limits.force_max
-        from robots.hydraulics import force_envelope
-
-        f = self.supply_factor
-        return force_envelope(rates, f * tr.force_max_n, -f * tr.force_min_n, math.sqrt(f) * tr.rod_speed_max_m_s)
+        return self.robot.actuation.bounds_at_rates(rates, self.supply_factor)
 
     def clip(self, command: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """The command MuJoCo receives: clipped to what the actuators can deliver right now."""

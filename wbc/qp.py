@@ -176,8 +176,7 @@ class WholeBodyQP:
         self.u_scale = float(max(np.max(np.abs(lim.force_min)), np.max(np.abs(lim.force_max))))
         self.f_scale = weight
         self.D = np.concatenate([np.ones(L.nv), np.full(3 * L.nf, self.f_scale), np.full(L.nu, self.u_scale)])
-        planar = robot.root == "planar"
-        trunk = TrunkTask(L, cfg.trunk, planar)
+        trunk = TrunkTask(L, cfg.trunk, planar=not robot.root_kind.lateral_axes)
         trunk.w0 = trunk.w0 * cfg.trunk_weight
         self.tasks = [
             trunk,

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robots.description import LEG_ORDER
 from robots.robot import Robot
 from wbc.sim import SimLog, trunk_tilt
 
@@ -137,7 +138,7 @@ def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_
     t = A["t"]
     if not t.size:
         return
-    zi = 1 if robot.root == "planar" else 2
+    zi = robot.root_kind.height_index
     pitch = np.array([trunk_tilt(robot, q)[0] for q in A["q"]])
     vx = world_forward_speed(robot, A["q"], A["v"])
     fig, ax = plt.subplots(6, 1, figsize=(10, 13), sharex=True)
@@ -157,7 +158,7 @@ def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_
         ax[3].legend(loc="upper left", fontsize=8, ncol=4)
     ax[3].set_ylabel("leg length [m]")
     F = A["foot_forces"]
-    for i, foot in enumerate(("FL", "FR", "HL", "HR")):
+    for i, foot in enumerate(LEG_ORDER):
         ax[4].plot(t, F[:, i, 2], lw=0.6, label=f"{foot} vertical")
     ax[4].set_ylabel("ground force [N]")
     ax[4].legend(loc="upper left", fontsize=8, ncol=4)
@@ -165,7 +166,7 @@ def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_
     for i in range(C.shape[1]):
         on = C[:, i].astype(bool)
         ax[5].fill_between(t, i + 0.1, i + 0.9, where=on, step="post", lw=0)
-    ax[5].set_yticks([0.5, 1.5, 2.5, 3.5], ["FL", "FR", "HL", "HR"])
+    ax[5].set_yticks([0.5, 1.5, 2.5, 3.5], list(LEG_ORDER))
     ax[5].set_ylabel("stance")
     ax[5].set_xlabel("time [s]")
     onsets = disturbance_onsets(slog.disturbances)

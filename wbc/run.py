@@ -167,7 +167,7 @@ def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
     fore-aft foothold shift. solo12's planar 1 m/s bound (6 s): 1.00 m/s with the loop, 0.80 without."""
     from wbc.gait_mode import SpeedLoop
 
-    if gait == "bound" and robot.root == "planar":
+    if gait == "bound" and not robot.root_kind.lateral_axes:
         return GaitModeSettings(speed_loop=SpeedLoop.for_leg(robot.leg_rest_length_m), stroke_margin_m=None)
     return GaitModeSettings(speed_loop=None, stroke_margin_m=GAIT_STROKE_MARGIN_M)
 
@@ -213,8 +213,7 @@ def gait_stroke_range(robot, gaits, margin_m: float = GAIT_STROKE_MARGIN_M) -> t
     let the free-root bound fall at 20.0 s and the gallop slow to 2.3 m/s; 0.01 m holds all three
     (bound 2.56, gallop 2.86, free-root bound 2.61 m/s).
     None for joint motors."""
-    tr = getattr(robot.actuation, "transmission", None)
-    if tr is None:
+    if not robot.actuation.has_strokes:
         return None
     import pinocchio as pin
 
@@ -227,7 +226,7 @@ def gait_stroke_range(robot, gaits, margin_m: float = GAIT_STROKE_MARGIN_M) -> t
             s = robot.actuation.strokes(data)
             np.minimum(lo, s, out=lo)
             np.maximum(hi, s, out=hi)
-    fore_aft = np.array([u.unit == "h" for u in tr.units])
+    fore_aft = robot.actuation.fore_aft_units()
     lo = np.where(fore_aft, lo - margin_m, -np.inf)
     hi = np.where(fore_aft, hi + margin_m, np.inf)
     return lo, hi

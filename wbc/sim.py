@@ -100,12 +100,7 @@ class SimLog:
 
 def trunk_tilt(robot: Robot, q: np.ndarray) -> tuple[float, float]:
     """(pitch, roll) of the trunk (rad)."""
-    if robot.root == "planar":
-        return float(q[2]), 0.0
-    x, y, z, w = q[3:7].tolist()
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    return pitch, roll
+    return robot.root_kind.tilt(q)
 
 
 class Simulation:
@@ -157,7 +152,7 @@ class Simulation:
             from robots.loader import compile_spec
 
             spec = robot.plant_spec()
-            y_half = 0.5 if robot.root == "planar" else 2.0
+            y_half = 2.0 if robot.root_kind.lateral_axes else 0.5
             self.terrain.edit(spec, cfg.track_length_m or 200.0, y_half)
             return compile_spec(spec, robot.description)
         if any(x.KIND == "plant" for x in self.disturbances):
@@ -203,18 +198,16 @@ class Simulation:
         self.perturbations.append((t_start, t_start + duration_s, body or self.robot.trunk_frame, np.asarray(force_n)))
 
     def height_above_ground(self, q: np.ndarray) -> float:
-        robot = self.robot
-        zi = 1 if robot.root == "planar" else 2
+        x, y, z = self.robot.root_kind.position(q)
         if self.terrain is FLAT:
-            return float(q[zi])
-        y = 0.0 if robot.root == "planar" else float(q[1])
-        return float(q[zi]) - float(self.terrain.height(float(q[0]), y))
+            return z
+        return z - float(self.terrain.height(x, y))
 
     def run(self, progress=None) -> SimLog:
         mujoco, m, d, robot, cfg = self._mujoco, self.m, self.d, self.robot, self.config
         n_ticks = int(round(cfg.duration_s / cfg.control_dt_s))
         slog = SimLog(capacity=-(-n_ticks // cfg.log_every_ticks))
-        z_stand = robot.q_standing[1 if robot.root == "planar" else 2]
+        z_stand = robot.q_standing[robot.root_kind.height_index]
         plant, pushes, onsets = self.plant, self._pushes, list(self._onsets)
         q, v = robot.from_mujoco(d.qpos, d.qvel)
         self.controller.reset(d.time, q, v, u0=d.act.copy() if m.na else None)

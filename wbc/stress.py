@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robots.actuation import ActuationKind
 from robots.errors import choices_message
 from wbc import WbcError
 from wbc import disturbances as D
@@ -84,11 +85,11 @@ class Family:
     more_severe: str = "higher"
 
     def applies(self, robot) -> bool:
-        return not self.cylinders_only or getattr(robot.actuation, "kind", "") == "hydraulic_cylinder"
+        return not self.cylinders_only or robot.actuation.kind == ActuationKind.HYDRAULIC_CYLINDER
 
     def directions_for(self, robot, suite: str) -> tuple[str, ...]:
         dirs = self.quick_directions if (suite == "quick" and self.quick_directions) else self.directions
-        return tuple(d for d in dirs if robot.root == "free" or d not in self.free_only)
+        return tuple(d for d in dirs if robot.root_kind.lateral_axes or d not in self.free_only)
 
     def factor(self, robot) -> float:
         if self.scale == "mass_speed":

@@ -56,6 +56,7 @@ from ocp.templates.controller import (
     PhaseEvent,
     TemplateController,
 )
+from robots.description import LEG_ORDER
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
@@ -115,13 +116,13 @@ class TemplateMode(ReferenceSource):
         #: the actuators deliver a force one lag late: the stance legs' springs are commanded at the
         #: leg length one lag ahead, k (l0 - l - l_dot T_lag), so that the delivered force is the
         #: template's spring and not a spring with negative damping -k T_lag
-        lag = float(getattr(robot.actuation, "force_lag_s", 0.0)) if lag_compensation else 0.0
+        lag = robot.actuation.force_lag_s if lag_compensation else 0.0
         self._lag_damping = [lag * leg.stiffness_n_per_m for leg in template_model.legs]
         #: this tick's stance forces as the template asks for them (``ref.forces_n`` adds the lag lead)
         self.template_forces = np.zeros((len(robot.feet), 3))
         feet = list(robot.feet)
         legs_of = template_model.robot_legs or {}
-        order = ("FL", "FR", "HL", "HR")
+        order = LEG_ORDER
         #: per template leg: indices of its robot feet
         self.groups = [[order.index(r) for r in legs_of.get(leg.name, ())] for leg in template_model.legs]
         if any(not g for g in self.groups):
@@ -376,13 +377,7 @@ def foot_speed_limit(robot: Robot) -> float | None:
     """Largest foot speed relative to the hip (m/s) the actuators allow along one axis: cylinders
     move the foot ``n`` times as fast as their rods; joint motors about their speed limit times the
     leg length. None when the robot states no speed limit."""
-    act = robot.actuation
-    lim = act.limits
-    if lim.rod_speed_max_m_s is not None and hasattr(act, "transmission"):
-        return float(np.min(lim.rod_speed_max_m_s)) * float(act.transmission.n)
-    if lim.velocity_max is not None:
-        return float(np.min(lim.velocity_max)) * float(robot.leg_rest_length_m)
-    return None
+    return robot.actuation.foot_speed_limit_m_s(robot.leg_rest_length_m)
 
 
 def extension_arrest(rate_m_s: float, room_m: float, max_m_s2: float, damping_1_s: float) -> float:
@@ -418,20 +413,12 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
         # legs where the orbit's controller has them at the section (the front legs about to land at
         # their touch-down angle), not in the standing pose: a flying start lands within a few ticks
         q = _legs_at_start_commands(robot, template_model, orbit, speed_m_s, pitch0, z0, vx0, w0)
-    if robot.root == "planar":
-        q[2] = pitch0
-        com = pin.centerOfMass(model, data, q)
-        q[0] += x0 - com[0]
-        q[1] += z0 + robot.foot_radius_m - com[2]
-        v[0], v[1], v[2] = vx0, vz0, w0
-    else:
-        q[3:7] = [0.0, math.sin(pitch0 / 2), 0.0, math.cos(pitch0 / 2)]
-        com = pin.centerOfMass(model, data, q)
-        q[0] += x0 - com[0]
-        q[2] += z0 + robot.foot_radius_m - com[2]
-        R = robot.state_map.base_rotation(q)
-        v[0:3] = R.T @ np.array([vx0, 0.0, vz0])  # local frame
-        v[4] = w0
+    root = robot.root_kind
+    root.set_pitch(q, pitch0)
+    com = pin.centerOfMass(model, data, q)
+    q[root.forward_index] += x0 - com[0]
+    q[root.height_index] += z0 + robot.foot_radius_m - com[2]
+    root.set_sagittal_velocity(q, v, vx0, vz0, w0)
     return q, v
 
 
@@ -449,11 +436,8 @@ def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitc
     cmds = ctl.update(meas, [], speed_m_s)
     model, data = robot.model, robot.model.createData()
     q = robot.q_standing.copy()
-    if robot.root == "planar":
-        q[2] = pitch
-    else:
-        q[3:7] = [0.0, math.sin(pitch / 2), 0.0, math.cos(pitch / 2)]
-    order = ("FL", "FR", "HL", "HR")
+    robot.root_kind.set_pitch(q, pitch)
+    order = LEG_ORDER
     legs_of = template_model.robot_legs or {}
     foot_ids = [model.getFrameId(f) for f in robot.feet]
     hip_ids = [model.getFrameId(h) for h in robot.hip_frames]

@@ -15,11 +15,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     import robots
+    from robots.roots import ROOTS
 
     names = [args.robot] if args.robot else robots.available()
     rows = []
     for name in names:
-        for root in ("planar", "free"):
+        for root in ROOTS:
             r = robots.load(name, root)
             row = r.summary()
             lim = r.limits

@@ -4,7 +4,7 @@ One class per actuation kind of :mod:`robots.actuation`, chosen by ``robot.actua
 :data:`SYMBOLIC_ACTUATION` (the builder never asks which robot it is):
 
 * :class:`CylinderSX` -- hydraulic cylinders. Strokes ``s = axis . R_trunk^T (p_F - p_O) / n``
-  (``+x`` for the ``_h`` unit, ``-z`` for ``_v``) from the SX frame kinematics of
+  (``CylinderUnit.axis``: ``+x`` for the ``_h`` unit, ``-z`` for ``_v``) from the SX frame kinematics of
   :mod:`ocp.dynamics`; ``B = (ds/dq)^T`` in the tangent space, differentiated through
   ``integrate(q, dv)`` at ``dv = 0``, so it holds for planar and free roots. Path constraints:
   stroke range, rod-speed range and the force-velocity envelope, effort: a hydraulic-power proxy.
@@ -25,6 +25,7 @@ import casadi as ca
 import numpy as np
 
 from ocp import OcpError
+from robots.actuation import ActuationKind
 from robots.errors import choices_message
 
 #: smoothing of max(s_dot, 0) in the force-velocity envelope (m/s)
@@ -48,7 +49,7 @@ def _smooth_positive(x: ca.SX, eps: float) -> ca.SX:
 class CylinderSX:
     """Hydraulic cylinders of ``robot.actuation`` (a ``robots.actuation.CylinderActuation``)."""
 
-    kind = "hydraulic_cylinder"
+    kind = ActuationKind.HYDRAULIC_CYLINDER
 
     def __init__(self, robot, dyn) -> None:
         act = robot.actuation
@@ -77,7 +78,7 @@ class CylinderSX:
         for unit in self.units:
             d = e.frame_position(unit.foot_frame, q) - e.frame_position(unit.hip_frame, q)
             r = ca.mtimes(rot.T, d) / self.n
-            out.append(r[0] if unit.unit == "h" else -r[2])
+            out.append(ca.dot(ca.DM(unit.axis), r))  # exactly r[0] or -r[2]: DM zeros drop out
         return ca.vertcat(*out)
 
     def matrix(self, q: ca.SX) -> ca.SX:
@@ -117,7 +118,7 @@ class CylinderSX:
 class JointTorqueSX:
     """Joint-torque actuation (``robots.actuation.JointTorqueActuation``): ``B`` constant."""
 
-    kind = "joint_torque"
+    kind = ActuationKind.JOINT_TORQUE
 
     def __init__(self, robot, dyn) -> None:
         act = robot.actuation
@@ -153,7 +154,7 @@ SYMBOLIC_ACTUATION = {CylinderSX.kind: CylinderSX, JointTorqueSX.kind: JointTorq
 
 def symbolic_actuation(robot, dyn) -> CylinderSX | JointTorqueSX:
     """The symbolic actuation model of ``robot`` (by its actuation kind)."""
-    kind = getattr(robot.actuation, "kind", None)
+    kind = robot.actuation.kind
     if kind not in SYMBOLIC_ACTUATION:
         raise OcpError(choices_message("actuation kind", kind, sorted(SYMBOLIC_ACTUATION)))
     return SYMBOLIC_ACTUATION[kind](robot, dyn)

@@ -117,7 +117,7 @@ class PeriodicGaitProblem:
         self.mass_kg = self.dyn.total_mass
         self.gravity = float(np.linalg.norm(robot.model.gravity.linear))
         self.mu = float(robot.friction)
-        self.lateral_forces = robot.root != "planar"
+        self.lateral_forces = robot.root_kind.lateral_axes
         self.foot_radius = float(robot.foot_radius_m)
         self.leg_length = float(robot.leg_rest_length_m)
         self.clearance_m = opts.clearance_leg_lengths * self.leg_length

@@ -26,6 +26,7 @@ import numpy as np
 
 from ocp import OcpError
 from ocp.schedule import ContactSchedule, GaitPattern, gait_pattern
+from robots.description import LEG_ORDER
 
 REFERENCE_SOURCES = ("auto", "template", "impulse")
 
@@ -176,9 +177,7 @@ def _periodic_double_integral(t: np.ndarray, acc: np.ndarray) -> tuple[np.ndarra
     return pos - pos.mean(), rate
 
 
-def reference_from_orbit_export(
-    info: dict, arrays: dict, feet: tuple[str, ...] = ("FL", "FR", "HL", "HR")
-) -> TemplateReference:
+def reference_from_orbit_export(info: dict, arrays: dict, feet: tuple[str, ...] = LEG_ORDER) -> TemplateReference:
     """Adapter from ``ocp.templates.periodic.export`` (``orbit.json`` dict, ``orbit.npz`` arrays)."""
     try:
         t = np.asarray(arrays["t"], dtype=float)
@@ -220,7 +219,7 @@ def _template_orbit_reference(pattern: GaitPattern, body: RobotBody, speed_m_s: 
     hips = {}
     for name in legs:
         mapped = template.robot_legs.get(name, ())
-        idx = [("FL", "FR", "HL", "HR").index(m) for m in mapped]
+        idx = [LEG_ORDER.index(m) for m in mapped]
         if idx:
             hips[name] = float(np.mean([body.hip_x_m[i] for i in idx]))
     template = models.with_body(

@@ -31,8 +31,6 @@ from .controller import LIFTOFF, TOUCHDOWN, TemplateController
 from .engine import TemplateEngine
 from .params import TemplateModel
 
-ROBOT_LEGS = ("FL", "FR", "HL", "HR")
-
 
 @dataclass
 class Orbit:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ocp import OcpError
+from robots.description import LEG_ORDER
 
 from .params import BodyParams
 
@@ -41,7 +42,7 @@ def hips_from_robot(robot) -> dict[str, float]:
     com = pin.centerOfMass(model, data, q)
     pin.framesForwardKinematics(model, data, q)
     out = {}
-    for name, frame in zip(("FL", "FR", "HL", "HR"), robot.hip_frames, strict=True):
+    for name, frame in zip(LEG_ORDER, robot.hip_frames, strict=True):
         fid = model.getFrameId(frame)
         if fid >= model.nframes:
             raise OcpError(f"robot has no hip frame {frame!r}")
