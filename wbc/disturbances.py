@@ -69,6 +69,8 @@ class Disturbance:
     PARAMS: ClassVar[tuple[_Param, ...]] = ()
     #: "terrain", "plant", "sensor" or "push"
     KIND: ClassVar[str] = ""
+    #: how many control ticks of measurement history the disturbance needs (latencies, delays)
+    delay_ticks: ClassVar[int] = 0
 
     def validate(self) -> None:
         """Raise ``ValueError`` with a short reason for values outside the family's range."""
@@ -484,6 +486,10 @@ class Latency(_Timed):
     def ticks(self) -> int:
         return _whole_ticks(self.ms, "MS")
 
+    @property
+    def delay_ticks(self) -> int:
+        return self.ticks
+
     def apply(self, sim) -> None:
         sim.plant.channel.update(latency_ticks=self.ticks)
 
@@ -517,6 +523,10 @@ class ContactDelay(_Timed):
     @property
     def ticks(self) -> int:
         return _whole_ticks(self.ms, "MS")
+
+    @property
+    def delay_ticks(self) -> int:
+        return self.ticks
 
     def apply(self, sim) -> None:
         sim.plant.channel.update(contact_delay_ticks=self.ticks)

@@ -129,7 +129,7 @@ class Simulation:
         self.m = self._plant_model()
         self.d = mujoco.MjData(self.m)
         self._scratch = mujoco.MjData(self.m)
-        delay = sum(getattr(x, "ticks", 0) for x in self.disturbances) + cfg.sensors.latency_ticks
+        delay = sum(x.delay_ticks for x in self.disturbances) + cfg.sensors.latency_ticks
         self.plant = Plant(robot, cfg.sensors, max_delay_ticks=delay + cfg.sensors.contact_delay_ticks)
         self.contacts = FootContacts(robot, model=self.m)
         self.observers = list(observers)  # callables (sim, t) run every tick, e.g. a video recorder
