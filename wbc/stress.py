@@ -698,9 +698,12 @@ def table_markdown(record: dict) -> str:
     for name, dirs in record.get("largest_survived", {}).items():
         for direction, e in dirs.items():
             mass = record.get("robot_mass_kg")
-            largest = _value(name, e["largest_survived"], mass) + (
-                " (whole ladder)" if e["survived_whole_ladder"] else ""
-            )
+            if e["largest_survived"] is None and e["first_failed"] is not None:
+                below = "<" if e["more_severe"] == "higher" else ">"
+                largest = f"none ({below} {_value(name, e['first_failed'], mass)})"
+            else:
+                largest = _value(name, e["largest_survived"], mass)
+            largest += " (whole ladder)" if e["survived_whole_ladder"] else ""
             lines.append(
                 f"| {name} | {direction} | {largest} | {_value(name, e['first_failed'], mass)} | {e['unit']}"
                 f"{' (lower is more severe)' if e['more_severe'] == 'lower' else ''} | {e['cases']} |"
