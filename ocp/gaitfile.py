@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp import OcpError
+from robots.files import atomic_write_npz
 
 SCHEMA = "cursorial.gait/1"
 META_KEYS = (
@@ -232,38 +233,13 @@ def save(gait: Gait, path: str | os.PathLike) -> Path:
     arrays = {name: np.asarray(getattr(gait, name)) for name in ARRAYS}
     arrays["contact"] = arrays["contact"].astype(bool)
     meta = _checked_meta(path, gait.meta, arrays, writing=True)
-    created = []
-    parent = path.parent
-    while not parent.exists():
-        created.append(parent)
-        parent = parent.parent
-    tmp = None
     try:
-        for folder in reversed(created):
-            folder.mkdir()
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would make it unreadable to anyone else
-        os.replace(tmp, path)
-    except BaseException as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        for folder in created:  # innermost first
-            try:
-                folder.rmdir()
-            except OSError:
-                break
-        if isinstance(exc, OSError):
-            raise GaitFileError(f"cannot write gait file {str(path)!r}: {exc.strerror or exc}") from None
-        raise
+        atomic_write_npz(
+            path, {"meta": np.array(json.dumps(meta, sort_keys=True)), **arrays}, compressed=False, parents=True
+        )
+    except OSError as exc:
+        raise GaitFileError(f"cannot write gait file {str(path)!r}: {exc.strerror or exc}") from None
     return path
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
 
 
 def load(path: str | os.PathLike, robot=None, gait: str | None = None) -> Gait:

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp import OcpError
+from robots.files import atomic_write_bytes, atomic_write_json
 
 INDEX_SCHEMA = "cursorial.gait-library/1"
 INDEX_FILE = "index.json"
@@ -260,7 +261,7 @@ def build_library(
             res["warm_from_m_s"] = chain.anchor_speed
             if blob is not None:
                 path = out / file_name(gait, speed)
-                _write_atomic(path, blob[0])
+                atomic_write_bytes(path, blob[0])
                 res["file"] = path.name
                 chain.anchor, chain.anchor_speed = blob, speed
             else:
@@ -282,20 +283,8 @@ def build_library(
         "gait": gait,
         "entries": [entries[s] for s in sorted(entries)],
     }
-    _write_atomic(out / INDEX_FILE, (json.dumps(index, indent=2) + "\n").encode())
+    atomic_write_json(out / INDEX_FILE, index)
     return index
-
-
-def _write_atomic(path: Path, blob: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(blob)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robots.files import atomic_path
 from robots.robot import Robot
 from wbc.sim import SimLog, trunk_tilt
 
@@ -242,27 +243,26 @@ class VideoRecorder:
 
     def save(self, path: Path) -> Path:
         path = Path(path)
-        tmp = path.with_name(path.stem + ".part" + path.suffix)
         if path.suffix.lower() == ".gif":
             from PIL import Image
 
             imgs = [Image.fromarray(f) for f in self.frames]
-            imgs[0].save(tmp, save_all=True, append_images=imgs[1:], duration=int(1000 / self.fps), loop=0)
-        else:
-            try:
-                import imageio_ffmpeg
-            except ImportError:
-                from wbc import WbcError
+            with atomic_path(path) as tmp:
+                imgs[0].save(tmp, save_all=True, append_images=imgs[1:], duration=int(1000 / self.fps), loop=0)
+            return path
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            from wbc import WbcError
 
-                raise WbcError(
-                    f"cannot write {path.name}: MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); "
-                    "or give a .gif file"
-                ) from None
-            h, w = self.frames[0].shape[:2]
+            raise WbcError(
+                f"cannot write {path.name}: MP4 needs imageio-ffmpeg (pip install imageio-ffmpeg); or give a .gif file"
+            ) from None
+        h, w = self.frames[0].shape[:2]
+        with atomic_path(path) as tmp:
             writer = imageio_ffmpeg.write_frames(str(tmp), (w, h), fps=self.fps, macro_block_size=1)
             writer.send(None)
             for f in self.frames:
                 writer.send(np.ascontiguousarray(f))
             writer.close()
-        tmp.replace(path)
         return path

@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
-import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
@@ -21,6 +19,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from robots.errors import choices_message
+from robots.files import atomic_write_json, atomic_write_npz
 from wbc import WbcError
 
 if TYPE_CHECKING:
@@ -348,7 +347,7 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
         log.info("disturbance %s: %s", d["spec"], json.dumps(d.get("felt", {}))[:400])
     out_dir.mkdir(parents=True, exist_ok=True)
     arrays = slog.arrays()
-    _atomic_npz(out_dir / "log.npz", arrays)
+    atomic_write_npz(out_dir / "log.npz", arrays)
     plot(
         robot,
         slog,
@@ -359,25 +358,8 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
     )
     if recorder is not None and recorder.frames:
         summary["video"] = str(recorder.save(Path(request.video)))
-    _atomic_json(out_dir / "summary.json", summary)
+    atomic_write_json(out_dir / "summary.json", summary, default=_json_default)
     return summary
-
-
-def _atomic_npz(path: Path, arrays: dict) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def _atomic_json(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(".json.part")
-    tmp.write_text(json.dumps(data, indent=2, default=_json_default))
-    tmp.replace(path)
 
 
 def _json_default(value):

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -40,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from robots.errors import choices_message
+from robots.files import atomic_path, atomic_write_json, atomic_write_text
 from wbc import WbcError
 from wbc import disturbances as D
 
@@ -762,25 +762,15 @@ def plot_survival(record: dict, path: Path) -> None:
 
 def write_outputs(record: dict, out_dir: Path) -> list[Path]:
     """``stress.json``, ``table.md`` and ``survival.png``, each written whole or not at all."""
-    import json
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, write in (
-        ("stress.json", lambda p: p.write_text(json.dumps(record, indent=1, default=_json_default))),
-        ("table.md", lambda p: p.write_text(table_markdown(record))),
-        ("survival.png", lambda p: plot_survival(record, p)),
-    ):
-        final = out_dir / name
-        tmp = out_dir / f".{name}.part{final.suffix}"
-        try:
-            write(tmp)
-            os.replace(tmp, final)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        paths.append(final)
+    paths = [
+        atomic_write_json(out_dir / "stress.json", record, indent=1, default=_json_default),
+        atomic_write_text(out_dir / "table.md", table_markdown(record)),
+    ]
+    with atomic_path(out_dir / "survival.png") as tmp:
+        plot_survival(record, tmp)
+    paths.append(out_dir / "survival.png")
     return paths
 
 

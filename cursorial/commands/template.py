@@ -25,6 +25,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from robots.errors import CursorialError
+from robots.files import atomic_path, atomic_write_json, atomic_write_npz
 
 TEMPLATES = ("slip", "dslip", "bound", "gallop")
 
@@ -83,38 +84,6 @@ def _writing(out: Path):
         raise
 
 
-def _atomic(path: str, write) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.splitext(path)[1])
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _save_json(path: str, data: dict) -> None:
-    def w(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            json.dump(data, f, indent=2)
-            f.write("\n")
-
-    _atomic(path, w)
-
-
-def _save_npz(path: str, arrays: dict) -> None:
-    import numpy as np
-
-    def w(tmp: str) -> None:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-
-    _atomic(path, w)
-
-
 def _progress(total: float):
     if not sys.stderr.isatty():
         return None, None
@@ -153,8 +122,8 @@ def _run(args: argparse.Namespace) -> int:
         orbit = periodic.find_orbit(model, speed)
         info, arrays = periodic.export(orbit)
         with _writing(out):
-            _save_npz(os.path.join(out, "orbit.npz"), arrays)
-            _save_json(os.path.join(out, "orbit.json"), info)
+            atomic_write_npz(out / "orbit.npz", arrays)
+            atomic_write_json(out / "orbit.json", info)
         print(
             json.dumps(
                 {
@@ -174,11 +143,11 @@ def _run(args: argparse.Namespace) -> int:
     arrays = dict(log)
     arrays["leg_names"] = [leg.name for leg in model.legs]
     with _writing(out):
-        _save_npz(os.path.join(out, "log.npz"), arrays)
+        atomic_write_npz(out / "log.npz", arrays)
         if log:
-            png = os.path.join(out, f"{model.name}.png")
-            _atomic(png, lambda tmp: scenario.plot(model, log, tmp, f"{model.name} ({model.preset}, {prof.name})"))
-        _save_json(os.path.join(out, "summary.json"), summary)
+            with atomic_path(out / f"{model.name}.png") as tmp:
+                scenario.plot(model, log, tmp, f"{model.name} ({model.preset}, {prof.name})")
+        atomic_write_json(out / "summary.json", summary)
     keys = ("fell", "speed_rms_error_m_s", "apex_height_range_m", "pitch_range_rad", "strides", "wall_s")
     print(json.dumps({k: summary.get(k) for k in keys}))
     return 0

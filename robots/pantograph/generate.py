@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from robots.files import atomic_write_text
 from robots.pantograph.params import LEGS, PARAMS, PantographParams
 
 HERE = Path(__file__).resolve().parent
@@ -200,11 +201,7 @@ def render(p: PantographParams = PARAMS) -> dict[str, str]:
 def write(directory: Path = HERE, p: PantographParams = PARAMS) -> list[Path]:
     written = []
     for name, text in render(p).items():
-        path = directory / name
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-        written.append(path)
+        written.append(atomic_write_text(directory / name, text))
     return written
 
 
