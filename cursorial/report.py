@@ -10,6 +10,7 @@ import os
 from pathlib import Path
 
 from cursorial.compare import DEVIATION_DEFINITION, GaitRun, headline, table
+from robots.files import atomic_write_text
 
 
 def _rel(path: Path, base: Path) -> str:
@@ -109,9 +110,7 @@ def write_report(out: Path, runs: list[GaitRun], title: str, timings: dict | Non
     for run in runs:
         lines.append(gait_section(run, out))
     lines.append(NOTES)
-    path = out / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return atomic_write_text(out / "report.md", "\n".join(lines))
 
 
 def summary_screen(runs: list[GaitRun], out: Path, wall_s: float, title: str = "cursorial demo") -> str:

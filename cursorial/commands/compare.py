@@ -10,6 +10,7 @@ checked before any work; the output appears all at once or not at all.
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from robots.errors import CursorialError
@@ -41,7 +42,6 @@ def _run(args: argparse.Namespace) -> int:
     import robots
     from cursorial.compare import (
         GaitRun,
-        _now,
         check_speed,
         compare_step,
         headline,
@@ -60,7 +60,7 @@ def _run(args: argparse.Namespace) -> int:
     staged = StagedOutput(Path(args.out)).check()
     try:
         out = staged.tmp
-        t0 = _now()
+        t0 = time.perf_counter()
         run = GaitRun(args.gait, speed, args.robot, args.root, args.sim_reference)
         template_step(run, out)
         with progress_bar(f"OCP {args.gait} {speed:g} m/s (IPOPT)") as bar:
@@ -70,7 +70,7 @@ def _run(args: argparse.Namespace) -> int:
         with progress_bar(f"closed loop {args.gait}", unit="s") as bar:
             sim_step(run, out, duration_s=args.duration, progress=bar.sim_callback)
         compare_step(run, out)
-        wall = _now() - t0
+        wall = time.perf_counter() - t0
         write_report(out, [run], f"cursorial compare: {args.gait} at {speed:g} m/s", {**run.timings_s, "total_s": wall})
         final = staged.commit()
     except BaseException:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import time
 from pathlib import Path
 
@@ -33,9 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from cursorial.compare import _jsonable, headline
+    from cursorial.compare import headline, jsonable
     from cursorial.report import summary_screen, write_report
     from cursorial.stages import StagedOutput, StageMissing
+    from robots.files import atomic_write_json
 
     staged = StagedOutput(Path(args.out)).check()
     try:
@@ -67,7 +67,7 @@ def _run(args: argparse.Namespace) -> int:
             "missing": missing,
             "gaits": {r.gait: {"speed_m_s": r.speed_m_s, "status": r.status, "headline": headline(r)} for r in runs},
         }
-        (out / "demo.json").write_text(json.dumps(_jsonable(demo), indent=2) + "\n")
+        atomic_write_json(out / "demo.json", jsonable(demo))
         final = staged.commit()
     except BaseException:
         staged.discard()
