@@ -128,10 +128,11 @@ def summary_screen(runs: list[GaitRun], out: Path, wall_s: float, title: str = "
             )
             lines.append(f"    impulse/(m g T): {ratios}")
             for pair in ("template_vs_ocp", "ocp_vs_closed_loop"):
-                if f"{pair}_com_height" in h:
+                if f"{pair}_com_height_shape" in h:
                     lines.append(
-                        f"    {pair.replace('_', ' ')}: CoM height {h[f'{pair}_com_height']}, pitch "
+                        f"    {pair.replace('_', ' ')} (normalised RMS): CoM height {h[f'{pair}_com_height_shape']} "
+                        f"(means removed; mean offset {h[f'{pair}_com_height_mean_offset_m']:+.3f} m), pitch "
                         f"{h[f'{pair}_pitch']}, speed {h[f'{pair}_forward_speed']}, vertical force "
-                        f"{h[f'{pair}_vertical_force']} (normalised RMS)"
+                        f"{h[f'{pair}_vertical_force']}"
                     )
     return "\n".join(lines)

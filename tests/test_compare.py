@@ -2,6 +2,7 @@
 
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -64,6 +65,67 @@ def test_circular_intervals():
     assert C.intervals(np.zeros(4, bool)) == []
     chatter = np.array([0, 1, 0, 0, 0, 0, 1, 1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0], dtype=bool)
     assert C.intervals(C.debounce(chatter, 3)) == [(6, 8)]  # lone cell dropped, 1-cell gap filled
+
+
+# -- deviations: a constant height offset is not a difference of motion ----------------------------
+def _stride(source, cells=200, dz_m=0.0, shape=1.0):
+    """A synthetic bound-like stride: CoM height 0.6 m + 5 mm sin(2 pi phase) (scaled by ``shape``)
+    + ``dz_m``; front feet down for the first 30 %, hind feet from 50 to 80 %."""
+    phase = (np.arange(cells) + 0.5) / cells
+    stance = np.zeros((cells, 4))
+    stance[phase < 0.3, :2] = 1.0
+    stance[(phase >= 0.5) & (phase < 0.8), 2:] = 1.0
+    forces = np.zeros((cells, 4, 3))
+    forces[:, :, 2] = stance * 1200.0
+    return C.StrideProfile(
+        source=source,
+        period_s=0.28,
+        stride_length_m=0.84,
+        mass_kg=75.0,
+        feet=("FL_foot", "FR_foot", "HL_foot", "HR_foot"),
+        phase=phase,
+        com_z_m=0.6 + dz_m + shape * 0.005 * np.sin(2 * np.pi * phase),
+        pitch_rad=0.1 * np.sin(2 * np.pi * phase),
+        vx_m_s=3.0 + 0.05 * np.cos(2 * np.pi * phase),
+        forces_n=forces,
+        stance=stance,
+    )
+
+
+def test_a_constant_height_offset_is_no_shape_deviation_and_the_headline_says_so():
+    """The template's point mass rides 26 mm above the full body's CoM: the same motion offset by a
+    constant. Its shape deviation is zero and the offset is reported in metres; the deviation
+    with the means included is offset / range, and the headline must not quote that one."""
+    from cursorial.report import summary_screen
+
+    ref, other = _stride("template"), _stride("ocp", dz_m=-0.026)
+    d = C.deviation(ref, other)
+    assert d["com_height_shape"] == pytest.approx(0.0, abs=1e-12)
+    assert d["com_height_mean_offset_m"] == pytest.approx(-0.026, abs=1e-12)
+    assert d["com_height_with_mean_offset"] == pytest.approx(0.026 / np.ptp(ref.com_z_m), rel=1e-9)
+    assert d["com_height_with_mean_offset"] > 2.5  # the misleading figure: 26 mm over a 10 mm range
+
+    run = C.GaitRun("bound", 3.0)
+    run.result = C.comparison([ref, other])
+    h = C.headline(run)
+    assert h["template_vs_ocp_com_height_shape"] == 0.0
+    assert h["template_vs_ocp_com_height_mean_offset_m"] == pytest.approx(-0.026)
+    assert not any(k.endswith("_com_height") for k in h)
+    line = next(x for x in summary_screen([run], Path("out"), 1.0).splitlines() if "template vs ocp" in x)
+    assert "CoM height 0.0 (means removed; mean offset -0.026 m)" in line, line
+
+
+def test_height_deviation_splits_into_shape_and_offset():
+    """RMS(a - b)^2 = var(a - b) + mean(a - b)^2, so over the same range: with_offset^2 =
+    shape^2 + (offset / range)^2, and the shape deviation of a scaled copy is |1 - scale| times
+    the RMS of the reference's own oscillation over its range (1 / (2 sqrt 2) for a sine)."""
+    ref, other = _stride("a"), _stride("b", dz_m=0.01, shape=1.5)
+    d = C.deviation(ref, other)
+    rng = np.ptp(ref.com_z_m)
+    assert d["com_height_with_mean_offset"] ** 2 == pytest.approx(
+        d["com_height_shape"] ** 2 + (d["com_height_mean_offset_m"] / rng) ** 2, rel=1e-9
+    )
+    assert d["com_height_shape"] == pytest.approx(0.5 * 0.005 / np.sqrt(2) / rng, rel=1e-9)
 
 
 # -- the OCP gait and the template orbit (real components) ------------------------------------------

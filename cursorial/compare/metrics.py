@@ -14,8 +14,11 @@ DEVIATION_DEFINITION = (
     "normalised deviation of a signal s over one stride = RMS over the phase grid of (s_other - s_ref) "
     "divided by the range (max - min) of s_ref over the stride; for ground forces the divisor is the "
     "largest |force component| of the reference over all feet and the stride. Scalars: relative "
-    "difference (other - ref) / |ref|. com_height_shape: the same with each profile's mean removed "
-    "(the template's point-mass height and the full body's CoM differ by a constant). Stance: a cell "
+    "difference (other - ref) / |ref|. CoM height: com_height_shape is the normalised deviation with each "
+    "profile's mean removed (the template's point-mass height and the full body's CoM differ by a "
+    "constant, which says nothing about the motion); com_height_mean_offset_m is that constant, "
+    "mean(other) - mean(ref) in m; com_height_with_mean_offset is the normalised deviation of the heights "
+    "as they are (its square = com_height_shape^2 + (offset / range)^2). Stance: a cell "
     "is stance when the foot is in contact for more than half of it; stance or flight runs shorter than "
     "3 cells are contact chatter and merged away."
 )
@@ -105,10 +108,11 @@ def deviation(ref: StrideProfile, other: StrideProfile) -> dict:
     out = {
         "reference": ref.source,
         "other": other.source,
-        "com_height": _nrmse(ref.com_z_m, other.com_z_m, float(np.ptp(ref.com_z_m))),
         "com_height_shape": _nrmse(
             ref.com_z_m - ref.com_z_m.mean(), other.com_z_m - other.com_z_m.mean(), float(np.ptp(ref.com_z_m))
         ),
+        "com_height_mean_offset_m": float(other.com_z_m.mean() - ref.com_z_m.mean()),
+        "com_height_with_mean_offset": _nrmse(ref.com_z_m, other.com_z_m, float(np.ptp(ref.com_z_m))),
         "pitch": _nrmse(ref.pitch_rad, other.pitch_rad, float(np.ptp(ref.pitch_rad))),
         "forward_speed": _nrmse(ref.vx_m_s, other.vx_m_s, float(np.ptp(ref.vx_m_s))),
         "vertical_force": {

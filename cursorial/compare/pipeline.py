@@ -231,14 +231,18 @@ def compare_step(run: GaitRun, out: Path) -> None:
 
 
 def headline(run: GaitRun) -> dict:
-    """The numbers a reader quotes: impulse ratios and the main deviations."""
+    """The numbers a reader quotes: impulse ratios and the main deviations. The CoM height is the
+    deviation of its shape (means removed) and, apart, the offset of the means (m): the template's
+    point mass and the full body's CoM ride at different heights, and the normalised deviation with
+    that constant included mostly measures the constant."""
     if run.result is None:
         return {}
     ms, ds = run.result["metrics"], run.result["deviations"]
     out = {f"impulse_ratio_{k.replace(' ', '_')}": round(m["vertical_impulse_ratio"], 4) for k, m in ms.items()}
     for name, d in ds.items():
         key = name.replace(" ", "_")
-        out[f"{key}_com_height"] = _round(d["com_height"])
+        out[f"{key}_com_height_shape"] = _round(d["com_height_shape"])
+        out[f"{key}_com_height_mean_offset_m"] = _round(d["com_height_mean_offset_m"], 4)
         out[f"{key}_pitch"] = _round(d["pitch"])
         out[f"{key}_forward_speed"] = _round(d["forward_speed"])
         out[f"{key}_vertical_force"] = _round(d["vertical_force_mean"])

@@ -50,14 +50,17 @@ def table(result: dict) -> str:
     lines.append("| --- |" + " --- |" * len(result["deviations"]))
     devs = list(result["deviations"].values())
     for label, key in (
-        ("CoM height", "com_height"),
         ("CoM height, means removed", "com_height_shape"),
+        ("CoM height, with the mean offset", "com_height_with_mean_offset"),
         ("pitch", "pitch"),
         ("forward speed", "forward_speed"),
         ("vertical force (mean of feet)", "vertical_force_mean"),
         ("stance mismatch (fraction of stride)", "stance_mismatch_fraction"),
     ):
         lines.append(f"| {label} | " + " | ".join(_f(d[key]) for d in devs) + " |")
+    lines.append(
+        "| CoM height mean offset (m) | " + " | ".join(_f(d["com_height_mean_offset_m"], "+.4f") for d in devs) + " |"
+    )
     for key in ("period", "stride_length", "peak_total_vertical_force", "vertical_impulse", "positive_work"):
         lines.append(
             f"| relative {key.replace('_', ' ')} | "
