@@ -1,7 +1,8 @@
 """The ``cursorial`` console script.
 
 Each subcommand lives in its own module under :mod:`cursorial.commands` and exposes
-``register(subparsers)``; the module list below is the whole registry. Errors the stack raises on
+``register(subparsers)``; the module list below is the whole registry, and every module in it must
+exist (a missing one fails the import, loudly). Errors the stack raises on
 purpose (:class:`robots.errors.CursorialError`) become one line on stderr and exit code 2.
 """
 
@@ -47,14 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Quadruped running: spring-mass templates, periodic full-body gaits, 1 kHz WBC in MuJoCo.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(f"cursorial.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"cursorial.commands.{name}":
-                continue  # subcommand not built yet
-            raise
-        module.register(sub)
+    for name in COMMAND_MODULES:  # a listed module that is missing is a bug: let the import fail
+        importlib.import_module(f"cursorial.commands.{name}").register(sub)
     return parser
 
 

@@ -7,10 +7,6 @@ from pathlib import Path
 from robots.errors import CursorialError
 
 
-class StageMissing(Exception):
-    """The layer a stage needs is not built yet."""
-
-
 def check_out_dir(out: Path) -> Path:
     """An output folder that can be created (or written) later, checked without creating anything:
     it is a writable folder, or the nearest folder above it that exists is writable."""
@@ -30,17 +26,6 @@ def check_out_dir(out: Path) -> Path:
         raise CursorialError(f"output folder {str(out)!r} is not writable ({str(anchor)!r} is not a folder)")
     if not os.access(anchor, os.W_OK | os.X_OK):
         raise CursorialError(f"output folder {str(out)!r} is not writable ({str(anchor)!r} is read-only)")
-    return out
-
-
-def prepare_out(out: Path) -> Path:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise CursorialError(f"output folder {str(out)!r} is not writable ({exc.strerror})") from None
     return out
 
 

@@ -1,8 +1,15 @@
 """Exception root of the whole stack.
 
 Every package has its own exception root derived from :class:`CursorialError`
-(``robots.RobotError``, ``ocp.OcpError``, ``wbc.WbcError``). The CLI turns any
-``CursorialError`` into one clear line and a non-zero exit code; anything else is a bug.
+(``robots.RobotError``, ``ocp.OcpError``, ``wbc.WbcError``; the command line, package
+``cursorial``, raises ``CursorialError`` itself). The CLI turns any ``CursorialError`` into one
+clear line and a non-zero exit code; anything else is a bug.
+
+The root lives here, in ``robots``, although it is named after the project, because ``robots`` is
+the lowest layer (``robots`` <- ``ocp`` <- ``wbc`` <- ``cursorial``, nothing imports upward): every
+layer can derive from it and raise it, and the CLI can catch every layer's errors, without any
+layer importing one above it. The one atomic file writer (:mod:`robots.files`) lives here for the
+same reason.
 """
 
 from __future__ import annotations

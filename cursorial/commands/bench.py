@@ -30,12 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _load(name: str):
+    """The benchmark's function; every module in :data:`BENCHES` exists (a missing one is a bug)."""
     module_name, func = BENCHES[name].split(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        raise CursorialError(f"benchmark {name!r} is not built yet ({exc.name} missing)") from None
-    return getattr(module, func)
+    return getattr(importlib.import_module(module_name), func)
 
 
 def _run(args: argparse.Namespace) -> int:

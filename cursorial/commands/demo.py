@@ -34,26 +34,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     from cursorial.compare import headline, jsonable
     from cursorial.report import summary_screen, write_report
-    from cursorial.stages import StagedOutput, StageMissing
+    from cursorial.stages import StagedOutput
     from robots.files import atomic_write_json
 
     staged = StagedOutput(Path(args.out)).check()
     try:
         out = staged.tmp
         t0 = time.perf_counter()
-        missing = []
         context: dict = {}
         timings: dict = {}
         for name, target in STAGES:
             module_name, func = target.split(":")
             fn = getattr(importlib.import_module(module_name), func)
             t = time.perf_counter()
-            try:
-                result = fn(out, context)
-            except StageMissing as exc:
-                missing.append(name)
-                print(f"[demo] {name:<15} not built yet: {exc}", flush=True)
-                continue
+            result = fn(out, context)
             timings[name] = time.perf_counter() - t
             context[name] = result
             print(f"[demo] {name:<15} done in {timings[name]:6.1f} s  {result.get('line', '')}", flush=True)
@@ -64,7 +58,6 @@ def _run(args: argparse.Namespace) -> int:
         demo = {
             "wall_s": round(wall, 1),
             "stages_s": {k: round(v, 1) for k, v in timings.items()},
-            "missing": missing,
             "gaits": {r.gait: {"speed_m_s": r.speed_m_s, "status": r.status, "headline": headline(r)} for r in runs},
         }
         atomic_write_json(out / "demo.json", jsonable(demo))
@@ -73,6 +66,4 @@ def _run(args: argparse.Namespace) -> int:
         staged.discard()
         raise
     print(summary_screen(runs, final, wall))
-    if missing:
-        print(f"[demo] still missing: {', '.join(missing)}")
     return 0
