@@ -10,6 +10,7 @@ import os
 from pathlib import Path
 
 from cursorial.compare import DEVIATION_DEFINITION, GaitRun, headline, table
+from robots.files import atomic_write_text
 
 
 def _rel(path: Path, base: Path) -> str:
@@ -109,9 +110,7 @@ def write_report(out: Path, runs: list[GaitRun], title: str, timings: dict | Non
     for run in runs:
         lines.append(gait_section(run, out))
     lines.append(NOTES)
-    path = out / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return atomic_write_text(out / "report.md", "\n".join(lines))
 
 
 def summary_screen(runs: list[GaitRun], out: Path, wall_s: float, title: str = "cursorial demo") -> str:
@@ -129,10 +128,11 @@ def summary_screen(runs: list[GaitRun], out: Path, wall_s: float, title: str = "
             )
             lines.append(f"    impulse/(m g T): {ratios}")
             for pair in ("template_vs_ocp", "ocp_vs_closed_loop"):
-                if f"{pair}_com_height" in h:
+                if f"{pair}_com_height_shape" in h:
                     lines.append(
-                        f"    {pair.replace('_', ' ')}: CoM height {h[f'{pair}_com_height']}, pitch "
+                        f"    {pair.replace('_', ' ')} (normalised RMS): CoM height {h[f'{pair}_com_height_shape']} "
+                        f"(means removed; mean offset {h[f'{pair}_com_height_mean_offset_m']:+.3f} m), pitch "
                         f"{h[f'{pair}_pitch']}, speed {h[f'{pair}_forward_speed']}, vertical force "
-                        f"{h[f'{pair}_vertical_force']} (normalised RMS)"
+                        f"{h[f'{pair}_vertical_force']}"
                     )
     return "\n".join(lines)
