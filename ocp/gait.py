@@ -38,13 +38,13 @@ def check_speed(speed_m_s: float, what: str = "speed") -> float:
 
 def problem_options(gait: str, nodes: int | None = None):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
-    the gait's own, :attr:`ocp.schedule.GaitPattern.nodes`); a bad count raises :class:`OcpError`
-    (the minimum is :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
+    the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`); an unknown gait or a bad count raises
+    :class:`OcpError` (the minimum is :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
+    from ocp import gaits
     from ocp.problem import ProblemOptions
-    from ocp.schedule import gait_pattern
 
-    pattern = gait_pattern(gait)
-    return ProblemOptions(nodes=pattern.nodes if nodes is None else nodes)
+    spec = gaits.get(gait)
+    return ProblemOptions(nodes=spec.nodes if nodes is None else nodes)
 
 
 @dataclass

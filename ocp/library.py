@@ -222,10 +222,10 @@ def build_library(
     on_entry: Callable[[dict], None] | None = None,
 ) -> dict:
     """Solve ``speeds`` through ``executor`` and write the library to ``out_dir`` (module docstring)."""
+    from ocp import gaits
     from ocp.gait import check_speed
-    from ocp.schedule import gait_pattern
 
-    gait_pattern(gait)  # validates the name
+    gaits.get(gait)  # validates the name
     _robot(robot_name, root)  # validates robot and root on the client
     speeds = [check_speed(s) for s in speeds]
     out = check_out_dir(out_dir)

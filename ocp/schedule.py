@@ -5,9 +5,7 @@ the duty factor (fraction of the stride in stance) as fractions of the stride pe
 the per-node stance table of the OCP (:meth:`ContactSchedule.stance_table`) and into the swing phase
 used by the clearance profile (:meth:`ContactSchedule.swing_progress`).
 
-:data:`GAIT_PATTERNS` holds the gaits this project knows. A :class:`GaitPattern` adds the stance
-timing law used when no template orbit is available (stance time from the foot's sweep under the
-hip, period from the duty factor). Adding a trot or a pronk is a new entry here, not new code.
+The gaits themselves (schedule, timing law, template, controller hints) are :mod:`ocp.gaits`.
 """
 
 from __future__ import annotations
@@ -18,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ocp import OcpError
-from robots.errors import choices_message
 
 
 def _fraction(name: str, value: float, upper_open: bool = True) -> float:
@@ -89,47 +86,3 @@ class ContactSchedule:
             tds.append(t_td)
             duties.append(duty)
         return cls(name, tuple(tds), tuple(duties))
-
-
-@dataclass(frozen=True)
-class GaitPattern:
-    """A gait: its contact schedule and the timing law of the reference when no orbit is at hand.
-
-    Stance time ``t_st = min(sweep_leg_lengths * l0 / v, max_stance_froude * sqrt(l0 / g))`` (the foot
-    sweeps ``sweep_leg_lengths`` leg lengths under the hip), period ``T = t_st / duty`` of the feet.
-    ``template`` names the template of :mod:`ocp.templates` that describes the gait.
-    """
-
-    name: str
-    template: str
-    touchdown: tuple[float, ...]
-    duty: float
-    sweep_leg_lengths: float = 0.6
-    max_stance_froude: float = 0.4
-    nodes: int = 40
-
-    def schedule(self) -> ContactSchedule:
-        return ContactSchedule(self.name, self.touchdown, (self.duty,) * len(self.touchdown))
-
-    def stance_time_s(self, speed_m_s: float, leg_length_m: float, gravity_m_s2: float = 9.81) -> float:
-        sweep = self.sweep_leg_lengths * leg_length_m / max(abs(speed_m_s), 1e-6)
-        return min(sweep, self.max_stance_froude * math.sqrt(leg_length_m / gravity_m_s2))
-
-    def period_s(self, speed_m_s: float, leg_length_m: float, gravity_m_s2: float = 9.81) -> float:
-        return self.stance_time_s(speed_m_s, leg_length_m, gravity_m_s2) / self.duty
-
-
-#: the gaits (feet in robot order FL, FR, HL, HR)
-GAIT_PATTERNS: dict[str, GaitPattern] = {
-    # double-flight bound: front pair, flight, hind pair, flight
-    "bound": GaitPattern("bound", "bound", touchdown=(0.0, 0.0, 0.5, 0.5), duty=0.35, nodes=40),
-    # rotary gallop: FR, FL, HL, HR (leading then following leg in each pair), two flights
-    "gallop": GaitPattern("gallop", "gallop", touchdown=(0.1, 0.0, 0.5, 0.6), duty=0.3, nodes=48),
-}
-
-
-def gait_pattern(name: str) -> GaitPattern:
-    """The :class:`GaitPattern` called ``name`` (see :data:`GAIT_PATTERNS`)."""
-    if name not in GAIT_PATTERNS:
-        raise OcpError(choices_message("gait", name, sorted(GAIT_PATTERNS)))
-    return GAIT_PATTERNS[name]

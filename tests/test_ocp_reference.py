@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from ocp import OcpError
+from ocp import OcpError, gaits
 from ocp.problem.reference import impulse_reference, reference_from_orbit_export, robot_body, template_reference
-from ocp.schedule import ContactSchedule, gait_pattern
+from ocp.schedule import ContactSchedule
 
 
 def _trapezoid(y, x):
@@ -16,7 +16,7 @@ def _trapezoid(y, x):
 def test_impulse_reference_is_a_periodic_rigid_body_stride(load_robot, gait):
     robot = load_robot("pantograph", "planar")
     body = robot_body(robot)
-    ref = impulse_reference(gait_pattern(gait), body, 3.0)
+    ref = impulse_reference(gaits.get(gait), body, 3.0)
     t, f = ref.t, ref.forces
     weight = body.mass_kg * body.gravity_m_s2
     # vertical impulse over the stride carries the weight; pitch moments cancel (trapezoid rule)
@@ -27,7 +27,7 @@ def test_impulse_reference_is_a_periodic_rigid_body_stride(load_robot, gait):
     assert ref.body[0, 2] == pytest.approx(ref.body[-1, 2], abs=1e-6)  # pitch periodic
     assert ref.speed_m_s == pytest.approx(3.0)
     # the schedule from the reference's events is the gait's schedule
-    np.testing.assert_allclose(ref.schedule().duty, gait_pattern(gait).schedule().duty)
+    np.testing.assert_allclose(ref.schedule().duty, gaits.get(gait).schedule.duty)
 
 
 def test_schedule_from_events_handles_a_stance_across_the_stride_boundary():

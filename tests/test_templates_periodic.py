@@ -49,7 +49,7 @@ def test_export_for_the_ocp(bound_orbit):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", models.TEMPLATES)
+@pytest.mark.parametrize("name", models.template_names())
 def test_paper_profile_acceptance(name):
     _, s = scenario.run(name, "tuned", "paper")
     assert not s["fell"]

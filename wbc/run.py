@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from ocp import gaits
 from robots.errors import choices_message
 from wbc import WbcError
 
@@ -28,7 +29,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("cursorial.sim")
 
-GAITS = ("bound", "gallop")
+#: the gaits a run can ask for (:mod:`ocp.gaits`; template mode takes those with a template)
+GAITS = gaits.names()
 CONTROLLERS = ("qp", "baseline")
 #: the longest run ``sim`` accepts (simulated s): the log is preallocated for the whole run
 MAX_DURATION_S = 600.0
@@ -54,8 +56,13 @@ class SimRequest:
 
     def validate(self) -> None:
         """Everything that can be checked without loading the robot; raises one-line errors."""
-        if self.gait not in GAITS:
-            raise WbcError(choices_message("gait", self.gait, GAITS))
+        if self.gait not in gaits.names():
+            raise WbcError(choices_message("gait", self.gait, gaits.names()))
+        if self.reference == "template" and gaits.get(self.gait).template is None:
+            raise WbcError(
+                f"no template for {self.gait}: template mode runs {', '.join(gaits.with_template())}; "
+                f"give the {self.gait} a gait file or library (reference FILE or DIR)"
+            )
         if self.controller not in CONTROLLERS:
             raise WbcError(choices_message("controller", self.controller, CONTROLLERS))
         if self.duration_s is not None and not (0 < self.duration_s <= MAX_DURATION_S):
@@ -151,32 +158,24 @@ class GaitModeSettings:
 
 
 def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
-    """Measured on the pantograph, 20 s flying starts at 3 m/s, ``velocity_noise`` 0.002 m/s, 4 seeds:
-
-    - planar bound: foot placement (:meth:`~wbc.gait_mode.SpeedLoop.for_leg`: kp 0.4 s, ki 2), full
-      strokes: 4 of 4 complete at 3.00 m/s (stride RMS error 0.012-0.019 m/s, no QP failure); the
-      stroke range without the loop: 4 of 4 at 2.48-2.53 m/s (RMS 0.47-0.53, 15-26 QP failures).
-    - free-root bound (lateral axes weighing 10, :func:`gait_mode_config`): foot placement with
-      full strokes completes 3 of 3 noisy runs at 2.45-2.62 m/s (49-77 QP failures; it saturates at
-      -0.15 m), the stroke range alone 4 of 4 at 2.50-2.57 m/s (74-92). With the lateral axes at 1
-      foot placement fell in 4 of 4 (4-10 s).
-    - planar gallop: foot placement ran at 2.2-2.6 m/s with full strokes and fell or overshot
-      (3.3 m/s) with stroke ranges; the stroke range alone runs at 2.86 m/s.
-    The foot-placement loop works where the stance legs' sweep sets the speed (the planar bound);
-    the gallop's four staggered stances and the free root's lateral modes need more than a
-    fore-aft foothold shift. solo12's planar 1 m/s bound (6 s): 1.00 m/s with the loop, 0.80 without."""
+    """Gait mode's speed loop for ``gait`` on ``robot``: Raibert foot placement
+    (:meth:`~wbc.gait_mode.SpeedLoop.for_leg`, gains in Froude units of the leg) with the actuators'
+    full strokes on the roots the gait lists in ``GaitSpec.gait_mode.foot_placement_roots``, else no
+    speed loop and the QP's stroke range near the gait's own (:func:`gait_stroke_range`). What was
+    measured to choose this is in each gait's ``GaitModeHints.reasons`` (``ocp/gaits/``): the
+    foot-placement loop works where the stance legs' sweep sets the speed (the planar bound)."""
     from wbc.gait_mode import SpeedLoop
 
-    if gait == "bound" and robot.root == "planar":
+    if robot.root in gaits.get(gait).gait_mode.foot_placement_roots:
         return GaitModeSettings(speed_loop=SpeedLoop.for_leg(robot.leg_rest_length_m), stroke_margin_m=None)
     return GaitModeSettings(speed_loop=None, stroke_margin_m=GAIT_STROKE_MARGIN_M)
 
 
 def gait_source(robot, reference: str, profile, gait: str | None = None):
-    """Gait-mode source from a gait file or a gait-library folder; the run starts on the gait's first
-    node (its state at phase 0), which a flying start at the gait's speed matches; with the stroke
-    range its QP keeps the cylinders in (:func:`gait_stroke_range`, None: their own) by
-    :func:`gait_mode_settings`."""
+    """Gait-mode source from a gait file or a gait-library folder (its contact schedule from the
+    files' meta); the run starts on the gait's first node (its state at phase 0), which a flying
+    start at the gait's speed matches; with the stroke range its QP keeps the cylinders in
+    (:func:`gait_stroke_range`, None: their own) by :func:`gait_mode_settings` of the file's gait."""
     from ocp import gaitfile
     from ocp.library import load_library
     from wbc.gait_mode import GaitMode, GaitTable
@@ -184,12 +183,12 @@ def gait_source(robot, reference: str, profile, gait: str | None = None):
     path = Path(reference)
     if path.is_dir():
         lib = load_library(path)
-        gaits = [lib.gait(s, robot, gait=gait) for s in lib.speeds]
+        files = [lib.gait(s, robot, gait=gait) for s in lib.speeds]
     else:
-        gaits = [gaitfile.load(path, robot, gait=gait)]
-    tables = [GaitTable(robot, g) for g in gaits]
+        files = [gaitfile.load(path, robot, gait=gait)]
+    tables = [GaitTable(robot, g) for g in files]
     speed = profile.speed if len(tables) > 1 else None
-    settings = gait_mode_settings(str(gaits[0].meta["gait"]), robot)
+    settings = gait_mode_settings(str(files[0].meta["gait"]), robot)
     # a touch-down snaps the clock only when it is within 0.12 stride of the plan's (a foot that lands
     # later than that restarts its stance where it is, instead of rewinding the trunk reference)
     # a swinging leg's joints weigh 0.7 of a stance leg's in the posture task: at full weight the 3 m/s
@@ -197,7 +196,7 @@ def gait_source(robot, reference: str, profile, gait: str | None = None):
     # 3.55 at 0.5, 3.32 at 0.7, against 3.0 at 1.0)
     source = GaitMode(robot, tables, speed, snap_window=0.12, posture_swing_scale=0.7, speed_loop=settings.speed_loop)
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
-    strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, gaits, settings.stroke_margin_m)
+    strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, files, settings.stroke_margin_m)
     return source, first.q[0].copy(), first.v[0].copy(), strokes
 
 

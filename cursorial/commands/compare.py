@@ -1,4 +1,4 @@
-"""``cursorial compare --gait {bound,gallop} --speed V [--root planar|free] --out DIR``.
+"""``cursorial compare --gait GAIT --speed V [--root planar|free] --out DIR`` (GAIT: :func:`ocp.gaits.names`).
 
 One gait at one speed from three sources, side by side (:mod:`cursorial.compare`): the template's
 periodic orbit, the full-body OCP gait and the MuJoCo closed loop (steady state, strides averaged).
@@ -17,10 +17,11 @@ from robots.errors import CursorialError
 
 def register(sub: argparse._SubParsersAction) -> None:
     from cursorial.compare import SIM_DURATION_S, SIM_REFERENCES, SPEED_RANGE_M_S
+    from ocp import gaits
 
     lo, hi = SPEED_RANGE_M_S
     p = sub.add_parser("compare", help="template orbit vs full-body OCP gait vs closed loop, one gait and speed")
-    p.add_argument("--gait", required=True, choices=("bound", "gallop"))
+    p.add_argument("--gait", required=True, choices=gaits.names())
     p.add_argument("--speed", type=float, required=True, help=f"forward speed, m/s ({lo:g} to {hi:g})")
     p.add_argument("--robot", default="pantograph")
     p.add_argument("--root", default="planar", choices=("planar", "free"))

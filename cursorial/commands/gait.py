@@ -1,4 +1,5 @@
-"""``cursorial gait {bound,gallop} --speed V --out FILE.npz``: one periodic full-body stride (IPOPT).
+"""``cursorial gait GAIT --speed V --out FILE.npz``: one periodic full-body stride (IPOPT); GAIT is
+one of :func:`ocp.gaits.names` (bound, gallop, pronk, trot).
 
 Every argument is checked before the solve: the speed (0 to 20 m/s, :data:`ocp.gait.SPEED_RANGE_M_S`;
 0 is a gait in place), the node count (an integer, at least :class:`ocp.problem.ProblemOptions`'s
@@ -17,13 +18,13 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from ocp import gaits
     from ocp.gait import SPEED_RANGE_M_S
     from ocp.problem import REFERENCE_SOURCES
-    from ocp.schedule import GAIT_PATTERNS
 
     lo, hi = SPEED_RANGE_M_S
     p = sub.add_parser("gait", help="periodic full-body gait by multiple-shooting OCP -> gait file (.npz)")
-    p.add_argument("gait", choices=sorted(GAIT_PATTERNS))
+    p.add_argument("gait", choices=gaits.names())
     p.add_argument("--speed", type=float, required=True, help=f"mean forward speed, m/s ({lo:g} to {hi:g})")
     p.add_argument("--robot", default="pantograph")
     p.add_argument("--root", default="planar", help="planar | free")

@@ -13,11 +13,11 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from ocp import gaits
     from ocp.problem import REFERENCE_SOURCES
-    from ocp.schedule import GAIT_PATTERNS
 
     p = sub.add_parser("library", help="gait library over speeds (gait files + index.json)")
-    p.add_argument("--gait", required=True, choices=sorted(GAIT_PATTERNS))
+    p.add_argument("--gait", required=True, choices=gaits.names())
     p.add_argument("--speeds", required=True, help="start:stop:step (stop included) or a list 1,3,5 (m/s, 0 to 20)")
     p.add_argument("--out", required=True, help="library directory")
     p.add_argument("--robot", default="pantograph")

@@ -1,4 +1,5 @@
-"""``cursorial template {slip,dslip,bound,gallop}``: the paper's Section-4 runs and periodic orbits.
+"""``cursorial template NAME``: the paper's Section-4 runs and periodic orbits (NAME: slip, dslip, or a
+gait with a template, :func:`ocp.templates.models.template_names`).
 
 Scenario: ``--preset paper|tuned --profile paper|const:V --duration S --out DIR`` writes
 ``DIR/log.npz`` (1 kHz arrays), ``DIR/summary.json`` and ``DIR/<template>.png`` (speed, height,
@@ -26,13 +27,13 @@ from pathlib import Path
 
 from robots.errors import CursorialError
 
-TEMPLATES = ("slip", "dslip", "bound", "gallop")
-
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from ocp.templates.models import PRESETS, template_names
+
     p = sub.add_parser("template", help="spring-mass templates: Section-4 runs, periodic strides")
-    p.add_argument("name", choices=TEMPLATES, help="template model")
-    p.add_argument("--preset", choices=("paper", "tuned"), default="tuned", help="gain preset (default tuned)")
+    p.add_argument("name", choices=template_names(), help="template model")
+    p.add_argument("--preset", choices=PRESETS, default="tuned", help="gain preset (default tuned)")
     p.add_argument("--profile", default="paper", help="speed profile: paper | const:V (default paper)")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: profile's)")
     p.add_argument("--periodic", action="store_true", help="find the periodic stride instead of a run")

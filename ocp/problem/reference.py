@@ -24,8 +24,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ocp import OcpError
-from ocp.schedule import ContactSchedule, GaitPattern, gait_pattern
+from ocp import OcpError, gaits
+from ocp.gaits import GaitSpec
+from ocp.schedule import ContactSchedule
 
 REFERENCE_SOURCES = ("auto", "template", "impulse")
 
@@ -112,12 +113,13 @@ def robot_body(robot) -> RobotBody:
     )
 
 
-def impulse_reference(pattern: GaitPattern, body: RobotBody, speed_m_s: float, samples: int = 400) -> TemplateReference:
-    """A periodic point-mass-with-pitch stride for ``pattern`` at ``speed_m_s`` (module docstring)."""
+def impulse_reference(gait: GaitSpec, body: RobotBody, speed_m_s: float, samples: int = 400) -> TemplateReference:
+    """A periodic point-mass-with-pitch stride of ``gait`` at ``speed_m_s`` (module docstring): its
+    schedule, and its period from its timing law (:meth:`~ocp.gaits.GaitSpec.period_s`)."""
     if not (math.isfinite(speed_m_s) and speed_m_s > 0):
         raise OcpError(f"speed must be a positive number of m/s, got {speed_m_s!r}")
-    sched = pattern.schedule()
-    period = pattern.period_s(speed_m_s, body.leg_length_m, body.gravity_m_s2)
+    sched = gait.schedule
+    period = gait.period_s(speed_m_s, body.leg_length_m, body.gravity_m_s2)
     t = np.linspace(0.0, period, samples + 1)
     phase = t / period
     hip = np.asarray(body.hip_x_m)
@@ -151,7 +153,7 @@ def impulse_reference(pattern: GaitPattern, body: RobotBody, speed_m_s: float, s
         td.append((sched.touchdown[i] * period,))
         lo.append((((sched.touchdown[i] + sched.duty[i]) % 1.0) * period,))
     return TemplateReference(
-        gait=pattern.name,
+        gait=gait.name,
         source="impulse",
         period_s=period,
         stride_length_m=speed_m_s * period,
@@ -160,7 +162,7 @@ def impulse_reference(pattern: GaitPattern, body: RobotBody, speed_m_s: float, s
         forces=forces,
         touchdown_s=tuple(td),
         liftoff_s=tuple(lo),
-        notes={"stance_time_s": pattern.stance_time_s(speed_m_s, body.leg_length_m, body.gravity_m_s2)},
+        notes={"stance_time_s": gait.timing.stance_time_s(speed_m_s, body.leg_length_m, body.gravity_m_s2)},
     )
 
 
@@ -211,11 +213,11 @@ def reference_from_orbit_export(
     )
 
 
-def _template_orbit_reference(pattern: GaitPattern, body: RobotBody, speed_m_s: float) -> TemplateReference:
+def _template_orbit_reference(gait: GaitSpec, body: RobotBody, speed_m_s: float) -> TemplateReference:
     from ocp.templates import models, periodic
     from ocp.templates.params import BodyParams
 
-    template = models.build(pattern.template)
+    template = gait.template_model("tuned")
     legs = [leg.name for leg in template.legs]
     hips = {}
     for name in legs:
@@ -243,15 +245,15 @@ def template_reference(robot, gait: str, speed_m_s: float, source: str = "auto")
         from robots.errors import choices_message
 
         raise OcpError(choices_message("reference source", source, REFERENCE_SOURCES))
-    pattern = gait_pattern(gait)
+    spec = gaits.get(gait)
     body = robot_body(robot)
     if source in ("auto", "template"):
         try:
-            return _template_orbit_reference(pattern, body, speed_m_s)
+            return _template_orbit_reference(spec, body, speed_m_s)
         except (OcpError, ImportError, AttributeError, TypeError, ValueError) as exc:
             if source == "template":
                 raise OcpError(f"template orbit of {gait} at {speed_m_s} m/s not available: {exc}") from None
-            ref = impulse_reference(pattern, body, speed_m_s)
+            ref = impulse_reference(spec, body, speed_m_s)
             ref.notes["template_orbit_error"] = str(exc)
             return ref
-    return impulse_reference(pattern, body, speed_m_s)
+    return impulse_reference(spec, body, speed_m_s)

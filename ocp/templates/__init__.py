@@ -22,7 +22,7 @@ from .controller import (
 )
 from .conventions import body_point, leg_angle_body, leg_angle_world
 from .engine import SimResult, TemplateEngine
-from .models import PRESETS, TEMPLATES, build
+from .models import PRESETS, build, template_names
 from .params import BodyParams, ControlParams, Gains, LegGroup, LegParams, Phase, TemplateModel
 
 __all__ = [
@@ -41,12 +41,12 @@ __all__ = [
     "Phase",
     "PhaseEvent",
     "SimResult",
-    "TEMPLATES",
     "TemplateController",
     "TemplateEngine",
     "TemplateModel",
     "body_point",
     "build",
+    "template_names",
     "leg_angle_body",
     "leg_angle_world",
 ]

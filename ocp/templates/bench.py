@@ -8,7 +8,7 @@ from __future__ import annotations
 import statistics
 import time
 
-from .models import TEMPLATES, build
+from .models import build, template_names
 from .scenario import parse_profile
 from .scenario import run as run_scenario
 
@@ -17,7 +17,7 @@ def run(quick: bool = False) -> dict:
     repeats = 1 if quick else 3
     out: dict = {"profile": "paper", "duration_s": 100.0, "repeats": repeats, "templates": {}}
     prof = parse_profile("paper")
-    for name in TEMPLATES:
+    for name in template_names():
         model = build(name, "tuned")
         walls = []
         summary = {}
