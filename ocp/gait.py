@@ -114,11 +114,15 @@ def generate(
         x0 = warmstart.naive_guess(problem)
     try:
         solution = solve(problem, x0, settings or SolverSettings.for_start(start), progress, start, warm)
-    except SolveError:
+    except SolveError as exc:
         if reference != "auto" or problem.reference.source != "template":
             raise
         # "auto": the template orbit's stride may not suit the robot; retry on the impulse reference
-        return generate(robot, gait, speed_m_s, "impulse", start, neighbour, multipliers, nodes, progress, settings)
+        result = generate(robot, gait, speed_m_s, "impulse", start, neighbour, multipliers, nodes, progress, settings)
+        result.gait.meta["reference_note"] = (
+            f"impulse reference: the OCP on the {gait} template orbit's stride did not solve ({exc})"
+        )
+        return result
     return GaitResult(gaitfile.from_solution(solution), solution, problem)
 
 

@@ -4,7 +4,8 @@ Contents:
 
 * ``meta`` -- JSON text: ``schema``, ``robot``, ``root``, ``gait``, ``speed_m_s``, ``period_s``,
   ``stride_length_m``, ``feet``, ``actuators``, ``integrator``, ``solver`` (status, iterations, wall
-  time), ``reference`` (source of the template stride);
+  time), ``reference`` (source of the template stride: ``template`` or ``impulse``) and
+  ``reference_note`` (one line: which template, fitted how, or why the impulse reference);
 * arrays ``t`` (N+1) s, ``q`` (N+1, nq), ``v`` (N+1, nv), ``a`` (N, nv), ``u`` (N, nu),
   ``f`` (N, feet, 3) world-frame contact forces on the feet (zero in swing), ``contact`` (N, feet) bool.
 
@@ -186,6 +187,7 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         "integrator": INTEGRATOR,
         "solver": solution.solver_meta(),
         "reference": reference_source or p.reference.source,
+        "reference_note": p.reference.description,
         "nodes": int(p.N),
         "friction": float(p.mu),
         "foot_radius_m": float(p.foot_radius),

@@ -178,6 +178,7 @@ def solve_speed(
         "build_s": round(s.build_s, 4),
         "start": s.start,
         "reference": result.gait.meta["reference"],
+        "reference_note": result.gait.meta.get("reference_note", ""),
         "gait": (gait_to_bytes(result.gait), multipliers_of(s)),
     }
 

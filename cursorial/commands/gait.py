@@ -70,6 +70,7 @@ def _run(args: argparse.Namespace) -> int:
         f"  IPOPT {s.status}: {s.iterations} iterations, {s.wall_s:.2f} s solve (+{s.build_s:.2f} s build), "
         f"start {s.start}, reference {meta['reference']}"
     )
+    print(f"  reference: {meta['reference_note']}")
     print(
         f"  check: dynamics {residuals['dynamics_rel']:.1e} of max |tau| {residuals['max_generalised_force']:.0f}, "
         f"periodic {max(residuals['periodic_q'], residuals['periodic_v']):.1e}, "

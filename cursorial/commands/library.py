@@ -47,7 +47,7 @@ def _run(args: argparse.Namespace) -> int:
             start = f"from {warm:g} m/s" if warm is not None else f"from the {entry.get('start')}"
             print(
                 f"{entry['speed_m_s']:6.3f} m/s  {entry['status']}  {entry['iterations']:3d} it  "
-                f"{entry['wall_s']:.2f} s  {start}  -> {entry['file']}",
+                f"{entry['wall_s']:.2f} s  {start}, {entry.get('reference')} reference  -> {entry['file']}",
                 flush=True,
             )
         else:

@@ -16,6 +16,7 @@ from ocp.problem.reference import (
     REFERENCE_SOURCES,
     TemplateReference,
     impulse_reference,
+    reference_from_orbit,
     reference_from_orbit_export,
     template_reference,
 )
@@ -32,6 +33,7 @@ __all__ = [
     "SolverSettings",
     "TemplateReference",
     "impulse_reference",
+    "reference_from_orbit",
     "reference_from_orbit_export",
     "solve",
     "template_reference",

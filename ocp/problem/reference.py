@@ -2,15 +2,20 @@
 
 The OCP consumes only this dataclass. Two sources fill it:
 
-* :func:`reference_from_orbit_export` -- an adapter from the periodic orbit of :mod:`ocp.templates`
-  (``periodic.export``: ``orbit.json`` content and ``orbit.npz`` arrays);
+* :func:`reference_from_orbit` -- the periodic orbit of the gait's template (:mod:`ocp.templates`),
+  the template fitted to the robot by dynamic similarity
+  (:func:`ocp.templates.robot.template_for_robot`, the fitting template mode uses too);
+  :func:`reference_from_orbit_export` reads the same from an exported orbit (``orbit.json`` content
+  and ``orbit.npz`` arrays of ``cursorial template --periodic``);
 * :func:`impulse_reference` -- a point-mass-with-pitch stride built from the gait's contact schedule
   when no template orbit is available: half-sine vertical foot forces whose impulses carry the weight
   over the stride and cancel their pitch moments about the centre of mass, the body's height and pitch
   integrated from them (periodic, so the reference is itself a consistent rigid-body stride).
 
-:func:`template_reference` tries the template orbit first and falls back to the impulse reference;
-``TemplateReference.source`` says which one was used.
+:func:`template_reference` tries the template orbit first and falls back to the impulse reference
+when the gait has no template or its orbit cannot be found (an :class:`~ocp.OcpError`, nothing else);
+``TemplateReference.source`` says which one was used and ``TemplateReference.description`` why, in
+one line (the gait file's meta and ``cursorial gait`` carry it).
 
 Conventions: x forward, z up, pitch about +y (nose down positive); ``body`` columns are the trunk's
 ``x, z, pitch, vx, vz, pitch_rate``; ``forces`` are world-frame ground reactions on the feet (N),
@@ -27,6 +32,7 @@ import numpy as np
 from ocp import OcpError, gaits
 from ocp.gaits import GaitSpec
 from ocp.schedule import ContactSchedule
+from robots.description import LEG_ORDER
 
 REFERENCE_SOURCES = ("auto", "template", "impulse")
 
@@ -45,6 +51,8 @@ class TemplateReference:
     touchdown_s: tuple[tuple[float, ...], ...]
     liftoff_s: tuple[tuple[float, ...], ...]
     notes: dict = field(default_factory=dict)
+    #: one line: where the stride comes from and, for a fallback, why
+    description: str = ""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.period_s) and self.period_s > 0):
@@ -113,7 +121,9 @@ def robot_body(robot) -> RobotBody:
     )
 
 
-def impulse_reference(gait: GaitSpec, body: RobotBody, speed_m_s: float, samples: int = 400) -> TemplateReference:
+def impulse_reference(
+    gait: GaitSpec, body: RobotBody, speed_m_s: float, samples: int = 400, description: str = ""
+) -> TemplateReference:
     """A periodic point-mass-with-pitch stride of ``gait`` at ``speed_m_s`` (module docstring): its
     schedule, and its period from its timing law (:meth:`~ocp.gaits.GaitSpec.period_s`)."""
     if not (math.isfinite(speed_m_s) and speed_m_s > 0):
@@ -163,6 +173,7 @@ def impulse_reference(gait: GaitSpec, body: RobotBody, speed_m_s: float, samples
         touchdown_s=tuple(td),
         liftoff_s=tuple(lo),
         notes={"stance_time_s": gait.timing.stance_time_s(speed_m_s, body.leg_length_m, body.gravity_m_s2)},
+        description=description or "impulse reference (point mass with pitch, half-sine forces on the schedule)",
     )
 
 
@@ -178,10 +189,52 @@ def _periodic_double_integral(t: np.ndarray, acc: np.ndarray) -> tuple[np.ndarra
     return pos - pos.mean(), rate
 
 
-def reference_from_orbit_export(
-    info: dict, arrays: dict, feet: tuple[str, ...] = ("FL", "FR", "HL", "HR")
+def _reference(gait, t, body, forces, touchdown_s, liftoff_s, period, stride, notes, description):
+    """A template-source :class:`TemplateReference` from one stride's samples; drops repeated
+    event instants (the orbit's stride repeats them) so that ``t`` increases strictly."""
+    keep = np.concatenate([[True], np.diff(t) > 1e-12])
+    return TemplateReference(
+        gait=gait,
+        source="template",
+        period_s=period,
+        stride_length_m=stride,
+        t=t[keep],
+        body=body[keep],
+        forces=forces[keep],
+        touchdown_s=touchdown_s,
+        liftoff_s=liftoff_s,
+        notes=notes,
+        description=description,
+    )
+
+
+def reference_from_orbit(
+    orbit, gait: str, feet: tuple[str, ...] = LEG_ORDER, description: str = ""
 ) -> TemplateReference:
-    """Adapter from ``ocp.templates.periodic.export`` (``orbit.json`` dict, ``orbit.npz`` arrays)."""
+    """The stride of a periodic template orbit (:class:`ocp.templates.periodic.Orbit`) as the
+    reference of ``gait`` (forces keyed by the template's robot legs, in ``feet`` order)."""
+    from ocp.templates import periodic
+
+    st = periodic.stride(orbit)
+    missing = [leg for leg in feet if leg not in st.forces]
+    if missing:
+        raise OcpError(f"the {orbit.model.name} template drives no robot leg {', '.join(missing)}")
+    forces = np.zeros((len(st.t), len(feet), 3))
+    for i, leg in enumerate(feet):
+        forces[:, i, 0] = st.forces[leg][:, 0]
+        forces[:, i, 2] = st.forces[leg][:, 1]
+    td = tuple(tuple(float(x) for x in st.touchdown_s[leg]) for leg in feet)
+    lo = tuple(tuple(float(x) for x in st.liftoff_s[leg]) for leg in feet)
+    mult = orbit.floquet_multipliers
+    notes = {"floquet_abs": [float(abs(m)) for m in mult], "stable": bool(np.max(np.abs(mult)) < 1.0)}
+    return _reference(
+        gait, st.t, st.body, forces, td, lo, float(orbit.period_s), float(orbit.stride_length_m), notes, description
+    )
+
+
+def reference_from_orbit_export(info: dict, arrays: dict, feet: tuple[str, ...] = LEG_ORDER) -> TemplateReference:
+    """Adapter from an exported orbit (``ocp.templates.periodic.export``: ``orbit.json`` dict,
+    ``orbit.npz`` arrays), e.g. one written by ``cursorial template --periodic``."""
     try:
         t = np.asarray(arrays["t"], dtype=float)
         body = np.asarray(arrays["body"], dtype=float)
@@ -197,40 +250,25 @@ def reference_from_orbit_export(
         gait = str(info["template"])
     except KeyError as exc:
         raise OcpError(f"template orbit export lacks {exc.args[0]!r}") from None
-    # keep the strictly increasing samples (the export repeats event instants)
-    keep = np.concatenate([[True], np.diff(t) > 1e-12])
-    return TemplateReference(
-        gait=gait,
-        source="template",
-        period_s=period,
-        stride_length_m=stride,
-        t=t[keep],
-        body=body[keep],
-        forces=forces[keep],
-        touchdown_s=td,
-        liftoff_s=lo,
-        notes={"floquet_abs": info.get("floquet_abs"), "stable": info.get("stable")},
+    notes = {"floquet_abs": info.get("floquet_abs"), "stable": info.get("stable")}
+    return _reference(gait, t, body, forces, td, lo, period, stride, notes, f"{gait} template orbit (exported)")
+
+
+def _template_orbit_reference(gait: GaitSpec, robot, speed_m_s: float) -> TemplateReference:
+    """The orbit of ``gait``'s template fitted to ``robot`` (dynamic similarity) at ``speed_m_s``."""
+    from ocp.templates import periodic
+    from ocp.templates.robot import template_for_robot
+
+    model = template_for_robot(gait.name, robot, "tuned")
+    made_for = gait.template_model("tuned")
+    mu = model.body.mass_kg / made_for.body.mass_kg
+    lam = model.legs[0].rest_length_m / made_for.legs[0].rest_length_m
+    orbit = periodic.find_orbit(model, speed_m_s)
+    description = (
+        f"{gait.name} template orbit, the template fitted to {robot.name} by dynamic similarity "
+        f"(mass x{mu:.3g}, length x{lam:.3g})"
     )
-
-
-def _template_orbit_reference(gait: GaitSpec, body: RobotBody, speed_m_s: float) -> TemplateReference:
-    from ocp.templates import models, periodic
-    from ocp.templates.params import BodyParams
-
-    template = gait.template_model("tuned")
-    legs = [leg.name for leg in template.legs]
-    hips = {}
-    for name in legs:
-        mapped = template.robot_legs.get(name, ())
-        idx = [("FL", "FR", "HL", "HR").index(m) for m in mapped]
-        if idx:
-            hips[name] = float(np.mean([body.hip_x_m[i] for i in idx]))
-    template = models.with_body(
-        template, BodyParams(body.mass_kg, body.pitch_inertia_kg_m2), hip_x_m=hips, rest_length_m=body.leg_length_m
-    )
-    orbit = periodic.find_orbit(template, speed_m_s)
-    info, arrays = periodic.export(orbit)
-    ref = reference_from_orbit_export(info, arrays)
+    ref = reference_from_orbit(orbit, gait.name, description=description)
     ref.schedule()  # one stance per foot per stride, or OcpError
     return ref
 
@@ -238,22 +276,30 @@ def _template_orbit_reference(gait: GaitSpec, body: RobotBody, speed_m_s: float)
 def template_reference(robot, gait: str, speed_m_s: float, source: str = "auto") -> TemplateReference:
     """The reference stride of ``gait`` at ``speed_m_s`` for ``robot``.
 
-    ``source``: ``"template"`` (the periodic orbit of :mod:`ocp.templates`, error if it fails),
-    ``"impulse"`` (:func:`impulse_reference`), ``"auto"`` (the orbit, else the impulse reference).
-    """
+    ``source``: ``"template"`` (the periodic orbit of the gait's template fitted to the robot, error
+    if the gait has none or it fails), ``"impulse"`` (:func:`impulse_reference`), ``"auto"`` (the
+    orbit, else the impulse reference; ``description`` says why)."""
     if source not in REFERENCE_SOURCES:
         from robots.errors import choices_message
 
         raise OcpError(choices_message("reference source", source, REFERENCE_SOURCES))
     spec = gaits.get(gait)
     body = robot_body(robot)
-    if source in ("auto", "template"):
-        try:
-            return _template_orbit_reference(spec, body, speed_m_s)
-        except (OcpError, ImportError, AttributeError, TypeError, ValueError) as exc:
-            if source == "template":
-                raise OcpError(f"template orbit of {gait} at {speed_m_s} m/s not available: {exc}") from None
-            ref = impulse_reference(spec, body, speed_m_s)
-            ref.notes["template_orbit_error"] = str(exc)
-            return ref
-    return impulse_reference(spec, body, speed_m_s)
+    if source == "impulse":
+        return impulse_reference(spec, body, speed_m_s, description="impulse reference (asked for)")
+    if spec.template is None:
+        if source == "template":
+            raise OcpError(
+                f"no template for {gait} (templates: {', '.join(gaits.with_template())}); use reference impulse or auto"
+            )
+        return impulse_reference(spec, body, speed_m_s, description=f"impulse reference: no template for {gait}")
+    try:
+        return _template_orbit_reference(spec, robot, speed_m_s)
+    except OcpError as exc:
+        if source == "template":
+            raise OcpError(f"template orbit of {gait} at {speed_m_s} m/s not available: {exc}") from None
+        ref = impulse_reference(
+            spec, body, speed_m_s, description=f"impulse reference: the {gait} template has no orbit here ({exc})"
+        )
+        ref.notes["template_orbit_error"] = str(exc)
+        return ref

@@ -13,10 +13,10 @@ by a short outer iteration, so re-simulating the orbit with these estimates repr
 The speed is imposed through the speed set-point seen by the map (an extra unknown): the P term then
 supplies the foot placement bias that the integral term supplies in closed loop.
 
-``export`` gives the reference the OCP needs: one stride of body trajectory (``t, x, z, pitch`` and
-rates), per-leg world-frame ground-reaction forces keyed by robot leg (FL, FR, HL, HR: a bound's
-front virtual leg maps to FL and FR, each carrying half), per-leg touch-down / lift-off times,
-period and stride length.
+``stride`` (and ``export``, its file form) gives the reference the OCP needs: one stride of body
+trajectory (``t, x, z, pitch`` and rates), per-leg world-frame ground-reaction forces keyed by robot
+leg (FL, FR, HL, HR: a bound's front virtual leg maps to FL and FR, each carrying half), per-leg
+touch-down / lift-off times, period and stride length.
 """
 
 from __future__ import annotations
@@ -175,7 +175,13 @@ def find_orbit(
                 rp = np.concatenate([fp - (u + du)[:4], [lp / pp - speed_m_s]])
                 rm = np.concatenate([fm - (u - du)[:4], [lm / pm - speed_m_s]])
                 jac[:, j] = (rp - rm) / (2 * h)
-            step = np.linalg.solve(jac, -r)
+            try:
+                step = np.linalg.solve(jac, -r)
+            except np.linalg.LinAlgError:
+                raise OcpError(
+                    f"{model.name} at {speed_m_s} m/s: the stride map's Jacobian is singular at y = "
+                    f"{np.round(y, 5).tolist()} (no isolated periodic stride there)"
+                ) from None
             scale = min(1.0, 0.05 / max(1e-12, float(np.max(np.abs(step[:4])))))
             u = u + scale * step
             y, v_cmd = u[:4], float(u[4])
@@ -213,8 +219,25 @@ def find_orbit(
     )
 
 
-def export(orbit: Orbit) -> tuple[dict, dict[str, np.ndarray]]:
-    """The OCP reference of ``orbit``: (``orbit.json`` content, ``orbit.npz`` arrays)."""
+@dataclass(frozen=True)
+class OrbitStride:
+    """One stride of an orbit, re-simulated and keyed by robot leg (what :func:`export` writes and
+    the OCP's reference reads). ``t`` (s) from the section to the next; ``body`` (len, 6): x, z,
+    pitch, vx, vz, pitch_rate; per robot leg (FL, FR, HL, HR, or the template's own leg names when
+    it maps none) ``forces`` (len, 2): world-frame ground reaction fx, fz (N, the template leg's
+    force times ``share``), ``touchdown_s`` and ``liftoff_s`` within the stride, the template leg."""
+
+    t: np.ndarray
+    body: np.ndarray
+    forces: dict[str, np.ndarray]
+    touchdown_s: dict[str, list[float]]
+    liftoff_s: dict[str, list[float]]
+    template_leg: dict[str, str]
+    share: dict[str, float]
+
+
+def stride(orbit: Orbit) -> OrbitStride:
+    """The stride of ``orbit`` (:class:`OrbitStride`), one re-simulation of the stride map."""
     model = orbit.model
     smap = StrideMap(model, orbit.memory)
     res = smap.run(orbit.section_state, orbit.speed_command_m_s, log=True)
@@ -240,8 +263,7 @@ def export(orbit: Orbit) -> tuple[dict, dict[str, np.ndarray]]:
     fx = np.vstack([np.zeros(len(names)), log["force_x"], np.zeros(len(names))])
     fz = np.vstack([np.zeros(len(names)), log["force_z"], np.zeros(len(names))])
     robot_map = model.robot_legs or {n: () for n in names}
-    forces = {}
-    timing = {}
+    forces, tds_of, los_of, leg_of, share_of = {}, {}, {}, {}, {}
     for i, n in enumerate(names):
         tds = [ev[0] for ev in res.events if ev[1] == i and ev[2] == TOUCHDOWN]
         los = [ev[0] for ev in res.events if ev[1] == i and ev[2] == LIFTOFF]
@@ -249,7 +271,23 @@ def export(orbit: Orbit) -> tuple[dict, dict[str, np.ndarray]]:
         share = 1.0 / len(targets) if targets else 1.0
         for leg in targets or (n,):
             forces[leg] = np.column_stack([share * fx[:, i], share * fz[:, i]])
-            timing[leg] = {"touchdown_s": tds, "liftoff_s": los, "template_leg": n, "force_share": share}
+            tds_of[leg], los_of[leg], leg_of[leg], share_of[leg] = tds, los, n, share
+    return OrbitStride(t, body, forces, tds_of, los_of, leg_of, share_of)
+
+
+def export(orbit: Orbit) -> tuple[dict, dict[str, np.ndarray]]:
+    """The OCP reference of ``orbit``: (``orbit.json`` content, ``orbit.npz`` arrays)."""
+    model = orbit.model
+    st = stride(orbit)
+    timing = {
+        leg: {
+            "touchdown_s": st.touchdown_s[leg],
+            "liftoff_s": st.liftoff_s[leg],
+            "template_leg": st.template_leg[leg],
+            "force_share": st.share[leg],
+        }
+        for leg in st.forces
+    }
     info = {
         "template": model.name,
         "preset": model.preset,
@@ -273,7 +311,7 @@ def export(orbit: Orbit) -> tuple[dict, dict[str, np.ndarray]]:
         "hip_x_m": {leg.name: leg.hip_x_m for leg in model.legs},
         "arrays": "orbit.npz: t (s), body (x, z, pitch, vx, vz, pitch_rate), force_<LEG> (fx, fz) per robot leg",
     }
-    arrays = {"t": t, "body": body}
-    for leg, f in forces.items():
+    arrays = {"t": st.t, "body": st.body}
+    for leg, f in st.forces.items():
         arrays[f"force_{leg}"] = f
     return info, arrays

@@ -1,4 +1,8 @@
-"""Template parameters from a loaded robot (so the orbit handed to the OCP describes that robot)."""
+"""Template parameters from a loaded robot (so the orbit handed to the OCP describes that robot).
+
+:func:`template_for_robot` is the one fitting of a template to a robot (dynamic similarity, then the
+robot's own body and hips): the OCP's template reference (:mod:`ocp.problem.reference`), template
+mode (``wbc.run``) and ``cursorial template --robot`` all use it."""
 
 from __future__ import annotations
 
@@ -194,7 +198,8 @@ def scale_template(model, mass_kg: float, rest_length_m: float):
 def template_for_robot(name: str, robot, preset: str = "tuned"):
     """Template ``name`` scaled to ``robot`` by dynamic similarity, with its body and hip positions.
 
-    The template of :func:`~.models.build` (a 75 kg, 0.6 m-leg robot for the quadruped templates) is
+    The template of :func:`~.models.build` (a 75 kg, 0.6 m-leg robot for the quadruped templates, the
+    pantograph's: its factors are 1 and the template is unchanged) is
     scaled by :func:`scale_template` to the robot's total mass and leg rest length (stiffnesses,
     dampers, thrusts, gains, apex height, retractions; see its exponent table), then the body (mass
     and pitch inertia) and hip x positions are replaced by the robot's own.
