@@ -315,7 +315,9 @@ def profile_from_gait(gait, robot, cells: int = PHASE_CELLS, notes: dict | None 
     signals["forces_n"] = np.asarray(gait.f, dtype=float)
     signals["stance"] = np.asarray(gait.contact, dtype=float)
     signals.update(actuator_powers(robot, gait.q[:n], gait.v[1 : n + 1], gait.u))
-    td0 = _first_touchdown(t, gait.contact[:, 0], T)
+    td0 = float(gait.schedule.node_phases(n)[0][0]) * T  # the planned touch-down of the first foot (its meta)
+    if not math.isfinite(td0):
+        raise CursorialError("the reference foot never touches down in this stride")
     tt, tiled = _tile(t, signals, T)
     note = {"model": f"full-body OCP, {gait.meta.get('root', robot.root)} root, {n} nodes"}
     note.update(notes or {})

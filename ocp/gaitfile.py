@@ -5,7 +5,11 @@ Contents:
 * ``meta`` -- JSON text: ``schema``, ``robot``, ``root``, ``gait``, ``speed_m_s``, ``period_s``,
   ``stride_length_m``, ``feet``, ``actuators``, ``integrator``, ``solver`` (status, iterations, wall
   time), ``reference`` (source of the template stride: ``template`` or ``impulse``) and
-  ``reference_note`` (one line: which template, fitted how, or why the impulse reference);
+  ``reference_note`` (one line: which template, fitted how, or why the impulse reference),
+  ``schedule`` (the contact schedule the OCP solved: ``{"touchdown": [...], "duty": [...]}``,
+  fractions of the stride per foot in ``feet`` order, :meth:`ocp.schedule.ContactSchedule.to_meta`;
+  its stance table on the N intervals is ``contact``). Files written before ``schedule`` existed
+  are read with the schedule of their ``contact`` table (:attr:`Gait.schedule`);
 * arrays ``t`` (N+1) s, ``q`` (N+1, nq), ``v`` (N+1, nv), ``a`` (N, nv), ``u`` (N, nu),
   ``f`` (N, feet, 3) world-frame contact forces on the feet (zero in swing), ``contact`` (N, feet) bool.
 
@@ -38,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp import OcpError
+from ocp.schedule import ContactSchedule
 
 SCHEMA = "cursorial.gait/1"
 META_KEYS = (
@@ -116,6 +121,15 @@ class Gait:
     def feet(self) -> tuple[str, ...]:
         return tuple(self.meta["feet"])
 
+    @property
+    def schedule(self) -> ContactSchedule:
+        """The contact schedule of ``meta["schedule"]``; for a file without one (written before it
+        existed), the schedule of the ``contact`` table (one stance per foot per stride)."""
+        name = str(self.meta.get("gait", "gait"))
+        if "schedule" in self.meta:
+            return ContactSchedule.from_meta(name, self.meta["schedule"])
+        return ContactSchedule.from_stance_table(name, self.contact)
+
     def phase(self, k: int | np.ndarray) -> np.ndarray | float:
         """Stride phase in [0, 1) of node ``k``."""
         return (np.asarray(k) / self.n_nodes) % 1.0
@@ -188,6 +202,7 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         "solver": solution.solver_meta(),
         "reference": reference_source or p.reference.source,
         "reference_note": p.reference.description,
+        "schedule": p.schedule.to_meta(),
         "nodes": int(p.N),
         "friction": float(p.mu),
         "foot_radius_m": float(p.foot_radius),
@@ -390,6 +405,15 @@ def _validate(path: Path, meta: dict, arr: dict) -> None:
     dt = meta["period_s"] / n
     if np.max(np.abs(arr["t"] - dt * np.arange(n + 1))) > 1e-9 * max(1.0, meta["period_s"]):
         raise GaitFileError(f"{path}: t is not the uniform grid 0..period_s with N = {n} intervals")
+    if "schedule" in meta:
+        try:
+            schedule = ContactSchedule.from_meta(str(meta["gait"]), meta["schedule"])
+        except OcpError as exc:
+            raise GaitFileError(f"{path}: meta {exc}") from None
+        if schedule.n_feet != len(feet):
+            raise GaitFileError(f"{path}: meta schedule lists {schedule.n_feet} feet, the gait has {len(feet)}")
+        if not np.array_equal(schedule.stance_table(n), arr["contact"]):
+            raise GaitFileError(f"{path}: contact is not the stance table of the meta schedule on its {n} intervals")
 
 
 def _check_robot(path: Path, gait: Gait, robot) -> None:

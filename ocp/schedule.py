@@ -2,8 +2,10 @@
 
 A :class:`ContactSchedule` gives, per foot (robot order FL, FR, HL, HR), the touch-down phase and
 the duty factor (fraction of the stride in stance) as fractions of the stride period. It turns into
-the per-node stance table of the OCP (:meth:`ContactSchedule.stance_table`) and into the swing phase
-used by the clearance profile (:meth:`ContactSchedule.swing_progress`).
+the per-node stance table of the OCP (:meth:`ContactSchedule.stance_table`), the planned touch-down
+and lift-off phases on that node grid (:meth:`ContactSchedule.node_phases`, the controller's phase
+machine), the swing phase used by the clearance profile (:meth:`ContactSchedule.swing_progress`),
+and the JSON form a gait file carries in its meta (:meth:`ContactSchedule.to_meta`).
 
 The gaits themselves (schedule, timing law, template, controller hints) are :mod:`ocp.gaits`.
 """
@@ -86,3 +88,56 @@ class ContactSchedule:
             tds.append(t_td)
             duties.append(duty)
         return cls(name, tuple(tds), tuple(duties))
+
+    @classmethod
+    def from_stance_table(cls, name: str, contact: np.ndarray) -> ContactSchedule:
+        """The schedule whose :meth:`stance_table` is ``contact`` ((N, feet) bool, one stance per foot
+        per stride, cyclic): touch-down at the first stance node's start, duty = stance nodes / N."""
+        c = np.asarray(contact, dtype=bool)
+        if c.ndim != 2 or c.shape[0] < 2:
+            raise OcpError(f"schedule {name!r}: a stance table must have shape (N, feet), got {c.shape}")
+        n = c.shape[0]
+        tds, duties = [], []
+        for i in range(c.shape[1]):
+            col = c[:, i]
+            rises = np.flatnonzero(col & ~np.roll(col, 1))
+            if len(rises) != 1:
+                raise OcpError(
+                    f"schedule {name!r} foot {i}: one stance per stride expected, the stance table has {len(rises)}"
+                )
+            tds.append(float(rises[0]) / n)
+            duties.append(float(col.sum()) / n)
+        return cls(name, tuple(tds), tuple(duties))
+
+    def node_phases(self, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per foot, the planned touch-down and lift-off phases on a grid of ``n_nodes`` intervals:
+        ``k / n_nodes`` of the first stance interval and of the first swing interval after it (the
+        edges of :meth:`stance_table`; NaN for a foot that never changes)."""
+        table = self.stance_table(n_nodes)
+        td = np.full(self.n_feet, np.nan)
+        lo = np.full(self.n_feet, np.nan)
+        for i in range(self.n_feet):
+            col = table[:, i]
+            rises = np.flatnonzero(col & ~np.roll(col, 1))
+            falls = np.flatnonzero(~col & np.roll(col, 1))
+            if rises.size:
+                td[i] = rises[-1] / n_nodes
+            if falls.size:
+                lo[i] = falls[-1] / n_nodes
+        return td, lo
+
+    def to_meta(self) -> dict:
+        """The JSON form of a gait file's ``meta["schedule"]`` (fractions of the stride, robot foot order)."""
+        return {"touchdown": [float(x) for x in self.touchdown], "duty": [float(x) for x in self.duty]}
+
+    @classmethod
+    def from_meta(cls, name: str, meta: object) -> ContactSchedule:
+        """The schedule of a gait file's ``meta["schedule"]`` (:meth:`to_meta`); OcpError if malformed."""
+        if not (isinstance(meta, dict) and set(meta) == {"touchdown", "duty"}):
+            raise OcpError(f"schedule of {name!r} must be an object with touchdown and duty lists, got {meta!r}")
+        td, duty = meta["touchdown"], meta["duty"]
+        ok = isinstance(td, list) and isinstance(duty, list)
+        ok = ok and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in [*td, *duty])
+        if not ok:
+            raise OcpError(f"schedule of {name!r}: touchdown and duty must be lists of numbers, got {meta!r}")
+        return cls(name, tuple(float(x) for x in td), tuple(float(x) for x in duty))

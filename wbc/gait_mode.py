@@ -1,5 +1,6 @@
 """Gait mode: follow OCP gait files (one, or a library interpolated over speed), phase-indexed by an
-event-driven clock.
+event-driven clock. The contact schedule (touch-down phase and duty per foot) is the gait file's
+(``Gait.schedule``, from its meta); nothing here depends on which gait it is.
 
 The stride phase advances with time (dt / period) and snaps to a foot's planned touch-down phase when
 that foot touches the ground (the event); a foot switches to swing when the plan says its stance is
@@ -87,16 +88,11 @@ class GaitTable:
         self.joints = gait.q[:, nr:]
         self.joint_v = gait.v[:, nrv:]
         self.joint_a = np.vstack([gait.a, gait.a[:1]])[:, nrv:]
-        # planned touch-down and lift-off phases of each foot (first of each in the stride)
+        # the gait's contact schedule (its meta), and each foot's planned touch-down and lift-off
+        # phases on the gait's node grid (the edges of the schedule's stance table, which is ``contact``)
+        self.schedule = gait.schedule
+        self.touchdown_phase, self.liftoff_phase = self.schedule.node_phases(N)
         c = self.contact
-        self.touchdown_phase = np.full(c.shape[1], np.nan)
-        self.liftoff_phase = np.full(c.shape[1], np.nan)
-        for i in range(c.shape[1]):
-            for k in range(N):
-                if c[k, i] and not c[k - 1, i]:
-                    self.touchdown_phase[i] = k / N
-                if not c[k, i] and c[k - 1, i]:
-                    self.liftoff_phase[i] = k / N
         # every sampled array side by side, so that a sample is one interpolation of one row
         self._fields = []
         cols = []
