@@ -757,10 +757,16 @@ def template_step(run: GaitRun, out: Path) -> None:
     import json
 
     import robots
+    from ocp import gaits
     from ocp.templates import models, periodic
     from ocp.templates.robot import template_for_robot
 
     t0 = _now()
+    if gaits.get(run.gait).template is None:
+        run.status["template"] = f"no template for {run.gait}"
+        run.notes["template"] = {"template": f"no template for {run.gait} (its OCP starts from the impulse reference)"}
+        run.timings_s["template"] = _now() - t0
+        return
     robot = robots.load(run.robot, "planar")
     notes: dict = {}
     try:

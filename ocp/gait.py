@@ -57,6 +57,7 @@ class GaitResult:
 def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", nodes: int | None = None):
     """The :class:`~ocp.problem.PeriodicGaitProblem` of ``gait`` at ``speed_m_s`` for ``robot``
     (speed and node count are checked first: :func:`check_speed`, :func:`problem_options`)."""
+    from ocp import gaits
     from ocp.problem import PeriodicGaitProblem, template_reference
 
     speed_m_s = check_speed(speed_m_s)
@@ -67,6 +68,11 @@ def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", n
             raise OcpError(
                 f"the impulse reference needs a speed > 0 m/s; a {gait} in place (0 m/s) takes reference "
                 "'template' or 'auto'"
+            )
+        if gaits.get(gait).template is None:
+            raise OcpError(
+                f"no {gait} in place (0 m/s): the impulse reference needs a speed > 0 m/s and the {gait} has no "
+                f"template (templates: {', '.join(gaits.with_template())})"
             )
         try:
             ref = template_reference(robot, gait, speed_m_s, source="template")

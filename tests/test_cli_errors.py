@@ -29,7 +29,7 @@ def assert_one_line_error(proc: subprocess.CompletedProcess, *words: str) -> Non
 @pytest.mark.parametrize(
     "args, words",
     [
-        (["compare", "--gait", "trot", "--speed", "3"], ["trot", "bound", "gallop"]),
+        (["compare", "--gait", "canter", "--speed", "3"], ["canter", "bound", "gallop"]),
         (["compare", "--gait", "bound", "--speed", "20"], ["20", "0.5", "8"]),
         (["compare", "--gait", "bound", "--speed", "0.1"], ["0.1", "0.5 to 8"]),
         (["compare", "--gait", "bound", "--speed", "nan"], ["nan"]),

@@ -272,7 +272,7 @@ def test_solo12_solve_is_insensitive_to_rounding_of_the_guess(load_robot):
 
 def test_unknown_gait_names_the_choices(load_robot):
     with pytest.raises(OcpError, match="valid choices: bound, gallop"):
-        build_problem(load_robot("pantograph", "planar"), "trot", 1.0)
+        build_problem(load_robot("pantograph", "planar"), "canter", 1.0)
 
 
 @pytest.mark.slow
