@@ -462,12 +462,10 @@ class StressRequest:
     velocity_noise: float = 0.0
 
     def validate(self) -> None:
-        from wbc.run import CONTROLLERS, GAITS
+        from wbc.run import SimRequest
 
-        if self.gait not in GAITS:
-            raise WbcError(choices_message("gait", self.gait, GAITS))
-        if self.controller not in CONTROLLERS:
-            raise WbcError(choices_message("controller", self.controller, CONTROLLERS))
+        # the gait (and whether template mode can run it) and the controller, as a run checks them
+        SimRequest(gait=self.gait, reference=self.reference, controller=self.controller).validate()
         if self.suite not in SUITES:
             raise WbcError(choices_message("suite", self.suite, SUITES))
         if self.start not in STARTS:
