@@ -67,10 +67,12 @@ rate crosses zero; it stamps the pitch used by the differential-thrust law and s
 State machine: ``model.schedule`` is a cycle of :class:`~.params.Phase` (state 1..N, 0 = start). On an
 event the machine moves to the next state in the cycle whose stance set equals the new contact set;
 a contact set found nowhere in the cycle keeps the state and sets ``off_schedule`` (e.g. a bound's
-double stance during the start). Bound: 1 front stance, 2 gathered flight, 3 hind stance, 4 extended
-flight. Gallop: 1 FR leading, 2 both front, 3 FL following, 4 gathered flight, 5 HL leading, 6 both
-hind, 7 HR following, 8 extended flight. ``ControlParams.arm_by_schedule`` (off in both presets) holds
-a swing leg retracted until the machine reaches the state before its group's stance.
+double stance during the start). A gait's cycle is derived from its contact schedule
+(:func:`ocp.gaits.phase_cycle`). Bound: 1 front stance, 2 flight (gathered), 3 hind stance, 4 flight
+(extended). Gallop: 1 FR (leading), 2 FR + FL, 3 FL (following), 4 flight (gathered), 5 HL
+(leading), 6 HL + HR, 7 HR (following), 8 flight (extended). ``ControlParams.arm_by_schedule``
+(off in both presets) holds a swing leg retracted until the machine reaches the state before its
+group's stance.
 """
 
 from __future__ import annotations
