@@ -38,13 +38,13 @@ def check_speed(speed_m_s: float, what: str = "speed") -> float:
 
 def problem_options(gait: str, nodes: int | None = None):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
-    the gait's own, :attr:`ocp.schedule.GaitPattern.nodes`); a bad count raises :class:`OcpError`
-    (the minimum is :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
+    the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`); an unknown gait or a bad count raises
+    :class:`OcpError` (the minimum is :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
+    from ocp import gaits
     from ocp.problem import ProblemOptions
-    from ocp.schedule import gait_pattern
 
-    pattern = gait_pattern(gait)
-    return ProblemOptions(nodes=pattern.nodes if nodes is None else nodes)
+    spec = gaits.get(gait)
+    return ProblemOptions(nodes=spec.nodes if nodes is None else nodes)
 
 
 @dataclass
@@ -57,6 +57,7 @@ class GaitResult:
 def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", nodes: int | None = None):
     """The :class:`~ocp.problem.PeriodicGaitProblem` of ``gait`` at ``speed_m_s`` for ``robot``
     (speed and node count are checked first: :func:`check_speed`, :func:`problem_options`)."""
+    from ocp import gaits
     from ocp.problem import PeriodicGaitProblem, template_reference
 
     speed_m_s = check_speed(speed_m_s)
@@ -67,6 +68,11 @@ def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", n
             raise OcpError(
                 f"the impulse reference needs a speed > 0 m/s; a {gait} in place (0 m/s) takes reference "
                 "'template' or 'auto'"
+            )
+        if gaits.get(gait).template is None:
+            raise OcpError(
+                f"no {gait} in place (0 m/s): the impulse reference needs a speed > 0 m/s and the {gait} has no "
+                f"template (templates: {', '.join(gaits.with_template())})"
             )
         try:
             ref = template_reference(robot, gait, speed_m_s, source="template")
@@ -114,11 +120,15 @@ def generate(
         x0 = warmstart.naive_guess(problem)
     try:
         solution = solve(problem, x0, settings or SolverSettings.for_start(start), progress, start, warm)
-    except SolveError:
+    except SolveError as exc:
         if reference != "auto" or problem.reference.source != "template":
             raise
         # "auto": the template orbit's stride may not suit the robot; retry on the impulse reference
-        return generate(robot, gait, speed_m_s, "impulse", start, neighbour, multipliers, nodes, progress, settings)
+        result = generate(robot, gait, speed_m_s, "impulse", start, neighbour, multipliers, nodes, progress, settings)
+        result.gait.meta["reference_note"] = (
+            f"impulse reference: the OCP on the {gait} template orbit's stride did not solve ({exc})"
+        )
+        return result
     return GaitResult(gaitfile.from_solution(solution), solution, problem)
 
 

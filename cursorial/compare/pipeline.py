@@ -62,10 +62,16 @@ def template_step(run: GaitRun, out: Path) -> None:
     pitch inertia, hips, leg length); if that one has no orbit, the paper's template (75 kg body),
     with the reason noted. Writes ``orbit.json`` and ``orbit.npz``."""
     import robots
+    from ocp import gaits
     from ocp.templates import models, periodic
     from ocp.templates.robot import template_for_robot
 
     t0 = time.perf_counter()
+    if gaits.get(run.gait).template is None:
+        run.status["template"] = f"no template for {run.gait}"
+        run.notes["template"] = {"template": f"no template for {run.gait} (its OCP starts from the impulse reference)"}
+        run.timings_s["template"] = time.perf_counter() - t0
+        return
     robot = robots.load(run.robot, "planar")
     notes: dict = {}
     try:
