@@ -559,6 +559,7 @@ def run_campaign(request: StressRequest, executor, on_case: Callable[[dict], Non
         "request": {**{k: getattr(request, k) for k in request.__dataclass_fields__}, "profile": request.profile},
         "robot_mass_kg": robot.mass_kg,
         "baselines": [{k: v for k, v in b.items() if k != "trunk_x_m"} | {"seed": s} for s, b in baselines.items()],
+        "ladders": {c.family.name: list(c.ladder) for c in plan_chains(request, robot)[0]},
         "post_onset_s": POST_ONSET_S,
         "speed_tolerance": SPEED_TOLERANCE,
         "cases": [],
