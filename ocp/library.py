@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp import OcpError
+from robots.files import atomic_write_bytes, atomic_write_json
 
 INDEX_SCHEMA = "cursorial.gait-library/1"
 INDEX_FILE = "index.json"
@@ -178,6 +179,7 @@ def solve_speed(
         "build_s": round(s.build_s, 4),
         "start": s.start,
         "reference": result.gait.meta["reference"],
+        "reference_note": result.gait.meta.get("reference_note", ""),
         "gait": (gait_to_bytes(result.gait), multipliers_of(s)),
     }
 
@@ -222,10 +224,10 @@ def build_library(
     on_entry: Callable[[dict], None] | None = None,
 ) -> dict:
     """Solve ``speeds`` through ``executor`` and write the library to ``out_dir`` (module docstring)."""
+    from ocp import gaits
     from ocp.gait import check_speed
-    from ocp.schedule import gait_pattern
 
-    gait_pattern(gait)  # validates the name
+    gaits.get(gait)  # validates the name
     _robot(robot_name, root)  # validates robot and root on the client
     speeds = [check_speed(s) for s in speeds]
     out = check_out_dir(out_dir)
@@ -260,7 +262,7 @@ def build_library(
             res["warm_from_m_s"] = chain.anchor_speed
             if blob is not None:
                 path = out / file_name(gait, speed)
-                _write_atomic(path, blob[0])
+                atomic_write_bytes(path, blob[0])
                 res["file"] = path.name
                 chain.anchor, chain.anchor_speed = blob, speed
             else:
@@ -282,20 +284,8 @@ def build_library(
         "gait": gait,
         "entries": [entries[s] for s in sorted(entries)],
     }
-    _write_atomic(out / INDEX_FILE, (json.dumps(index, indent=2) + "\n").encode())
+    atomic_write_json(out / INDEX_FILE, index)
     return index
-
-
-def _write_atomic(path: Path, blob: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(blob)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 @dataclass(frozen=True)

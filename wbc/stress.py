@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -41,6 +40,7 @@ import numpy as np
 
 from robots.actuation import ActuationKind
 from robots.errors import choices_message
+from robots.files import atomic_path, atomic_write_json, atomic_write_text
 from wbc import WbcError
 from wbc import disturbances as D
 
@@ -463,12 +463,10 @@ class StressRequest:
     velocity_noise: float = 0.0
 
     def validate(self) -> None:
-        from wbc.run import CONTROLLERS, GAITS
+        from wbc.run import SimRequest
 
-        if self.gait not in GAITS:
-            raise WbcError(choices_message("gait", self.gait, GAITS))
-        if self.controller not in CONTROLLERS:
-            raise WbcError(choices_message("controller", self.controller, CONTROLLERS))
+        # the gait (and whether template mode can run it) and the controller, as a run checks them
+        SimRequest(gait=self.gait, reference=self.reference, controller=self.controller).validate()
         if self.suite not in SUITES:
             raise WbcError(choices_message("suite", self.suite, SUITES))
         if self.start not in STARTS:
@@ -562,6 +560,7 @@ def run_campaign(request: StressRequest, executor, on_case: Callable[[dict], Non
         "request": {**{k: getattr(request, k) for k in request.__dataclass_fields__}, "profile": request.profile},
         "robot_mass_kg": robot.mass_kg,
         "baselines": [{k: v for k, v in b.items() if k != "trunk_x_m"} | {"seed": s} for s, b in baselines.items()],
+        "ladders": {c.family.name: list(c.ladder) for c in plan_chains(request, robot)[0]},
         "post_onset_s": POST_ONSET_S,
         "speed_tolerance": SPEED_TOLERANCE,
         "cases": [],
@@ -699,9 +698,12 @@ def table_markdown(record: dict) -> str:
     for name, dirs in record.get("largest_survived", {}).items():
         for direction, e in dirs.items():
             mass = record.get("robot_mass_kg")
-            largest = _value(name, e["largest_survived"], mass) + (
-                " (whole ladder)" if e["survived_whole_ladder"] else ""
-            )
+            if e["largest_survived"] is None and e["first_failed"] is not None:
+                below = "<" if e["more_severe"] == "higher" else ">"
+                largest = f"none ({below} {_value(name, e['first_failed'], mass)})"
+            else:
+                largest = _value(name, e["largest_survived"], mass)
+            largest += " (whole ladder)" if e["survived_whole_ladder"] else ""
             lines.append(
                 f"| {name} | {direction} | {largest} | {_value(name, e['first_failed'], mass)} | {e['unit']}"
                 f"{' (lower is more severe)' if e['more_severe'] == 'lower' else ''} | {e['cases']} |"
@@ -763,25 +765,15 @@ def plot_survival(record: dict, path: Path) -> None:
 
 def write_outputs(record: dict, out_dir: Path) -> list[Path]:
     """``stress.json``, ``table.md`` and ``survival.png``, each written whole or not at all."""
-    import json
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, write in (
-        ("stress.json", lambda p: p.write_text(json.dumps(record, indent=1, default=_json_default))),
-        ("table.md", lambda p: p.write_text(table_markdown(record))),
-        ("survival.png", lambda p: plot_survival(record, p)),
-    ):
-        final = out_dir / name
-        tmp = out_dir / f".{name}.part{final.suffix}"
-        try:
-            write(tmp)
-            os.replace(tmp, final)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        paths.append(final)
+    paths = [
+        atomic_write_json(out_dir / "stress.json", record, indent=1, default=_json_default),
+        atomic_write_text(out_dir / "table.md", table_markdown(record)),
+    ]
+    with atomic_path(out_dir / "survival.png") as tmp:
+        plot_survival(record, tmp)
+    paths.append(out_dir / "survival.png")
     return paths
 
 

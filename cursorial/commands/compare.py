@@ -1,4 +1,4 @@
-"""``cursorial compare --gait {bound,gallop} --speed V [--root planar|free] --out DIR``.
+"""``cursorial compare --gait GAIT --speed V [--root planar|free] --out DIR`` (GAIT: :func:`ocp.gaits.names`).
 
 One gait at one speed from three sources, side by side (:mod:`cursorial.compare`): the template's
 periodic orbit, the full-body OCP gait and the MuJoCo closed loop (steady state, strides averaged).
@@ -10,6 +10,7 @@ checked before any work; the output appears all at once or not at all.
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from robots.errors import CursorialError
@@ -17,10 +18,11 @@ from robots.errors import CursorialError
 
 def register(sub: argparse._SubParsersAction) -> None:
     from cursorial.compare import SIM_DURATION_S, SIM_REFERENCES, SPEED_RANGE_M_S
+    from ocp import gaits
 
     lo, hi = SPEED_RANGE_M_S
     p = sub.add_parser("compare", help="template orbit vs full-body OCP gait vs closed loop, one gait and speed")
-    p.add_argument("--gait", required=True, choices=("bound", "gallop"))
+    p.add_argument("--gait", required=True, choices=gaits.names())
     p.add_argument("--speed", type=float, required=True, help=f"forward speed, m/s ({lo:g} to {hi:g})")
     p.add_argument("--robot", default="pantograph")
     p.add_argument("--root", default="planar", choices=("planar", "free"))
@@ -41,7 +43,6 @@ def _run(args: argparse.Namespace) -> int:
     import robots
     from cursorial.compare import (
         GaitRun,
-        _now,
         check_speed,
         compare_step,
         headline,
@@ -60,7 +61,7 @@ def _run(args: argparse.Namespace) -> int:
     staged = StagedOutput(Path(args.out)).check()
     try:
         out = staged.tmp
-        t0 = _now()
+        t0 = time.perf_counter()
         run = GaitRun(args.gait, speed, args.robot, args.root, args.sim_reference)
         template_step(run, out)
         with progress_bar(f"OCP {args.gait} {speed:g} m/s (IPOPT)") as bar:
@@ -70,7 +71,7 @@ def _run(args: argparse.Namespace) -> int:
         with progress_bar(f"closed loop {args.gait}", unit="s") as bar:
             sim_step(run, out, duration_s=args.duration, progress=bar.sim_callback)
         compare_step(run, out)
-        wall = _now() - t0
+        wall = time.perf_counter() - t0
         write_report(out, [run], f"cursorial compare: {args.gait} at {speed:g} m/s", {**run.timings_s, "total_s": wall})
         final = staged.commit()
     except BaseException:

@@ -1,4 +1,5 @@
-"""``cursorial template {slip,dslip,bound,gallop}``: the paper's Section-4 runs and periodic orbits.
+"""``cursorial template NAME``: the paper's Section-4 runs and periodic orbits (NAME: slip, dslip, or a
+gait with a template, :func:`ocp.templates.models.template_names`).
 
 Scenario: ``--preset paper|tuned --profile paper|const:V --duration S --out DIR`` writes
 ``DIR/log.npz`` (1 kHz arrays), ``DIR/summary.json`` and ``DIR/<template>.png`` (speed, height,
@@ -25,14 +26,15 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from robots.errors import CursorialError
-
-TEMPLATES = ("slip", "dslip", "bound", "gallop")
+from robots.files import atomic_path, atomic_write_json, atomic_write_npz
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from ocp.templates.models import PRESETS, template_names
+
     p = sub.add_parser("template", help="spring-mass templates: Section-4 runs, periodic strides")
-    p.add_argument("name", choices=TEMPLATES, help="template model")
-    p.add_argument("--preset", choices=("paper", "tuned"), default="tuned", help="gain preset (default tuned)")
+    p.add_argument("name", choices=template_names(), help="template model")
+    p.add_argument("--preset", choices=PRESETS, default="tuned", help="gain preset (default tuned)")
     p.add_argument("--profile", default="paper", help="speed profile: paper | const:V (default paper)")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: profile's)")
     p.add_argument("--periodic", action="store_true", help="find the periodic stride instead of a run")
@@ -83,38 +85,6 @@ def _writing(out: Path):
         raise
 
 
-def _atomic(path: str, write) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.splitext(path)[1])
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def _save_json(path: str, data: dict) -> None:
-    def w(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            json.dump(data, f, indent=2)
-            f.write("\n")
-
-    _atomic(path, w)
-
-
-def _save_npz(path: str, arrays: dict) -> None:
-    import numpy as np
-
-    def w(tmp: str) -> None:
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, **arrays)
-
-    _atomic(path, w)
-
-
 def _progress(total: float):
     if not sys.stderr.isatty():
         return None, None
@@ -153,8 +123,8 @@ def _run(args: argparse.Namespace) -> int:
         orbit = periodic.find_orbit(model, speed)
         info, arrays = periodic.export(orbit)
         with _writing(out):
-            _save_npz(os.path.join(out, "orbit.npz"), arrays)
-            _save_json(os.path.join(out, "orbit.json"), info)
+            atomic_write_npz(out / "orbit.npz", arrays)
+            atomic_write_json(out / "orbit.json", info)
         print(
             json.dumps(
                 {
@@ -174,11 +144,11 @@ def _run(args: argparse.Namespace) -> int:
     arrays = dict(log)
     arrays["leg_names"] = [leg.name for leg in model.legs]
     with _writing(out):
-        _save_npz(os.path.join(out, "log.npz"), arrays)
+        atomic_write_npz(out / "log.npz", arrays)
         if log:
-            png = os.path.join(out, f"{model.name}.png")
-            _atomic(png, lambda tmp: scenario.plot(model, log, tmp, f"{model.name} ({model.preset}, {prof.name})"))
-        _save_json(os.path.join(out, "summary.json"), summary)
+            with atomic_path(out / f"{model.name}.png") as tmp:
+                scenario.plot(model, log, tmp, f"{model.name} ({model.preset}, {prof.name})")
+        atomic_write_json(out / "summary.json", summary)
     keys = ("fell", "speed_rms_error_m_s", "apex_height_range_m", "pitch_range_rad", "strides", "wall_s")
     print(json.dumps({k: summary.get(k) for k in keys}))
     return 0
