@@ -141,14 +141,15 @@ def test_speed_loop_moves_only_swing_feet_fore_aft_by_the_raibert_offset(load_ro
     """At the gait's first node with the trunk 0.5 m/s too fast, the loop moves each swing foot's
     target forward by kp e times its swing progress (at most ``max_offset_m``), and leaves stance
     feet and every other coordinate alone."""
+    from reference_terms import TickTerms
+
     from ocp.gait import generate
-    from wbc.context import make_terms
     from wbc.gait_mode import GaitMode, GaitTable, SpeedLoop
 
     robot = load_robot("pantograph", "planar")
     gait = generate(robot, "bound", SPEED, reference="impulse").gait
     table = GaitTable(robot, gait)
-    terms = make_terms(robot, "pinocchio")
+    terms = TickTerms(robot)
     q, v = gait.q[0].copy(), gait.v[0].copy()
     v[0] += 0.5
     terms.update(q, v)

@@ -1,5 +1,6 @@
-"""The whole-body QP: its solutions satisfy the physics and the limits, and an independent solver
-(quadprog, active set) finds the same optimum."""
+"""The whole-body QP: its solutions satisfy the physics and the limits, an independent solver
+(quadprog, active set) finds the same optimum, and the readable numpy QP of the tests' reference
+(``reference_wbc.py``) is the same problem with the same solution."""
 
 import numpy as np
 import pinocchio as pin
@@ -7,6 +8,7 @@ import pytest
 import quadprog
 import scipy.linalg
 from conftest import ROBOT_ROOTS
+from reference_wbc import ReferenceQP
 
 from robots.statics import static_actuator_forces
 from wbc.qp import WholeBodyQP
@@ -133,12 +135,14 @@ def test_proxsuite_agrees_with_quadprog(load_robot, name, root):
 @pytest.mark.parametrize("name,root", ROBOT_ROOTS)
 def test_compiled_assembly_equals_the_numpy_assembly(load_robot, name, root, soft):
     """The generated, compiled assembly (each task's and constraint's ``symbolic`` form) and the
-    readable numpy one give the same scaled problem, entry by entry."""
+    readable numpy one (Pinocchio terms, each part's numpy twin) give the same scaled problem over
+    [a, f, u], entry by entry."""
     from wbc.qp import WbcConfig
 
     robot = load_robot(name, root)
     fast = WholeBodyQP(robot, WbcConfig(soft_contacts=soft, eliminate_actuators=False))
     assert fast._assembly is not None, "every task and constraint has a symbolic form"
+    slow = ReferenceQP(fast)
     rng = np.random.default_rng(13)
     for _ in range(10):
         q, v, ref = random_instance(robot, rng)
@@ -149,8 +153,8 @@ def test_compiled_assembly_equals_the_numpy_assembly(load_robot, name, root, sof
         ref.trunk_weight_scale = float(rng.uniform(0.0, 1.0))
         ref.trunk_rotation = pin.rpy.rpyToMatrix(*rng.normal(scale=0.3, size=3))
         fast.update(q, v, ref)
-        fast.assemble_reference(ref)
-        reference = (fast.H, fast.g, fast.A, fast.b, fast.C, fast.l, fast.u)
+        slow.update(q, v, ref)
+        reference = slow.problem
         for key, a, b in zip("H g A b C l u".split(), reference, fast.problem, strict=True):
             assert a.shape == b.shape, key
             assert np.abs(a - b).max() <= 1e-11 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
@@ -183,3 +187,92 @@ def test_eliminating_the_actuators_keeps_the_optimum(load_robot, name, root):
         tau = t.M @ a.a + t.h - sum(t.J_feet[i].T @ a.f[i] for i in range(4))
         assert np.abs((tau - t.B @ a.u)[nrv:]).max() < 1e-9 * (1.0 + np.abs(tau).max())
     assert compared >= 14
+
+
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_generated_and_reference_qp_are_one_problem_with_one_solution(load_robot, name, root):
+    """The controller's QP as it runs (generated, the actuators eliminated where every joint has
+    one) and the reference's numpy QP of the same parts: the same variables and rows entry by entry,
+    with and without a posture target, and, each solved from a cold start, the same solution."""
+    from wbc.qp import WbcConfig
+
+    robot = load_robot(name, root)
+    qp = WholeBodyQP(robot, WbcConfig(eps_abs=1e-10, max_iter=1000))
+    slow = ReferenceQP(qp)
+    assert (qp.elimination is not None) == (robot.nv - robot.state_map.n_root_v == robot.nu)
+    rng = np.random.default_rng(15)
+    compared = 0
+    for k in range(12):
+        q, v, ref = random_instance(robot, rng)
+        if k % 2:
+            ref.joint_positions = None  # posture task off
+        qp.update(q, v, ref)
+        slow.update(q, v, ref)
+        for key, a, b in zip("H g A b C l u".split(), slow.problem, qp.problem, strict=True):
+            assert a.shape == b.shape, key
+            assert np.abs(a - b).max() <= 1e-10 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
+        sol = qp.solve(warm_start=False)
+        ok, x_ref = slow.solve()
+        if not (ok and sol.ok):
+            continue
+        compared += 1
+        assert np.abs(qp.x_scaled - x_ref).max() < 1e-6 * (1.0 + np.abs(x_ref).max())
+    assert compared >= 8
+
+
+def test_the_assembly_in_casadis_virtual_machine_equals_the_compiled_one(load_robot):
+    """``backend="casadi-vm"`` runs the same generated terms and assembly without compiling them."""
+    from wbc.qp import WbcConfig
+
+    robot = load_robot("pantograph", "planar")
+    vm, compiled = WholeBodyQP(robot, WbcConfig(backend="casadi-vm")), WholeBodyQP(robot)
+    assert vm._assembly.function.class_name() == "SXFunction"
+    assert compiled._assembly.function.class_name() != "SXFunction"
+    rng = np.random.default_rng(16)
+    for _ in range(3):
+        q, v, ref = random_instance(robot, rng)
+        vm.update(q, v, ref)
+        compiled.update(q, v, ref)
+        for key, a, b in zip("H g A b C l u".split(), vm.problem, compiled.problem, strict=True):
+            assert np.abs(a - b).max() <= 1e-12 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
+
+
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_every_task_and_constraint_equals_its_numpy_twin(load_robot, name, root):
+    """Part by part (each one's ``symbolic`` rows evaluated at a tick against its readable numpy
+    twin), including a posture task whose stance legs weigh less than its swing legs."""
+    from reference_terms import TickTerms
+    from reference_wbc import twin
+
+    from wbc.qp import WbcConfig, build_parts
+    from wbc.tasks import PostureTask
+
+    robot = load_robot(name, root)
+    hard, soft = build_parts(robot), build_parts(robot, WbcConfig(soft_contacts=True))
+    nrv = robot.state_map.n_root_v
+    posture = PostureTask(hard.setup.layout, nrv, weight=0.1, stance_weight=0.02, foot_joints=robot.foot_joint_mask())
+    parts = [*hard.tasks, *soft.tasks, posture, *hard.equalities, *hard.inequalities, *soft.inequalities]
+    terms = TickTerms(robot)
+    rng = np.random.default_rng(17)
+    for _ in range(2):
+        q, v, ref = random_instance(robot, rng)
+        ref.joint_weight_scale = rng.uniform(0.0, 1.0, size=robot.nv - nrv)
+        terms.update(q, v)
+        for part in parts:
+            numpy_twin = twin(part)
+            numpy_twin.update(terms, ref)
+            rows = part.evaluate(terms, ref)
+            if hasattr(numpy_twin, "diagonal"):  # a task: (A or identity, b, w)
+                expected = [None if numpy_twin.diagonal else numpy_twin.A, numpy_twin.b, numpy_twin.w]
+            elif hasattr(numpy_twin, "C"):
+                expected = [numpy_twin.C, numpy_twin.l, numpy_twin.u]
+            else:
+                expected = [numpy_twin.A, numpy_twin.b]
+            for key, a, b in zip(type(rows)._fields, expected, rows, strict=True):
+                if a is None:
+                    assert b is None, (type(part).__name__, key)
+                    continue
+                assert np.abs(a - b).max() <= 1e-10 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), (
+                    type(part).__name__,
+                    key,
+                )

@@ -93,7 +93,8 @@ def test_swing_speed_limit_lengthens_the_swing_within_the_flight(load_robot):
 
 
 def test_posture_leaves_stance_legs_to_the_contact_and_forces(load_robot):
-    from wbc.context import TickTerms
+    from reference_terms import TickTerms
+
     from wbc.layout import Layout
     from wbc.reference import WbcReference
     from wbc.tasks import PostureTask
@@ -105,10 +106,10 @@ def test_posture_leaves_stance_legs_to_the_contact_and_forces(load_robot):
     task = PostureTask(layout, nr, weight=0.1, stance_weight=0.0, foot_joints=robot.foot_joint_mask())
     ref = WbcReference(contact=np.array([True, True, False, False]))
     ref.joint_positions = robot.q_standing[robot.state_map.n_root_q :].copy()
-    task.update(terms, ref)
+    rows = task.evaluate(terms, ref)  # the task's symbolic rows at this tick
     J = terms.J_feet[:, :, nr:]
     front = np.abs(J[:2]).max(axis=(0, 1)) > 0
-    assert front.sum() == 4 and np.all(task.w[front] == 0.0) and np.all(task.w[~front] == 0.1)
+    assert front.sum() == 4 and np.all(rows.w[front] == 0.0) and np.all(rows.w[~front] == 0.1)
 
 
 def test_flying_start_puts_the_legs_where_the_orbit_controller_commands_them(load_robot):
@@ -201,9 +202,9 @@ def test_without_rails_template_mode_works_in_the_trunks_heading_frame(load_robo
     targets about their hips with it. In world axes instead, a yawed trunk's legs were asked for
     forces and footholds out of their plane, and yaw ran away (falls at 5 s with 0.002 m/s noise)."""
     import pinocchio as pin
+    from reference_terms import TickTerms
 
     from ocp.templates.robot import template_for_robot
-    from wbc.context import make_terms
     from wbc.template_mode import TemplateMode
 
     robot = load_robot("pantograph", "free")
@@ -219,7 +220,7 @@ def test_without_rails_template_mode_works_in_the_trunks_heading_frame(load_robo
         qy = q.copy()
         qy[:3] = Rz @ q[:3]
         qy[3:7] = pin.Quaternion(Rz @ pin.rpy.rpyToMatrix(0.0, 0.1, 0.0)).coeffs()
-        terms = make_terms(robot, "pinocchio")
+        terms = TickTerms(robot)
         terms.update(qy, v)
         mode = TemplateMode(robot, template, lambda t: 2.0)
         mode.reference(0.0, qy, v, terms, contact)

@@ -1,11 +1,11 @@
-"""The controller's per-tick kinematics agree with the tested reference implementations."""
+"""The controller's per-tick kinematics agree with the tested reference implementations (the
+readable Pinocchio terms of ``reference_terms.py`` and Pinocchio's own functions)."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import ROBOT_ROOTS, random_state
-
-from wbc.context import TickTerms
+from reference_terms import TickTerms
 
 
 @pytest.mark.parametrize("name,root", ROBOT_ROOTS)
@@ -82,12 +82,12 @@ def test_compiled_terms_agree_with_the_pinocchio_terms(load_robot, name, root, c
             assert np.abs(a - b).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
 
 
-def test_unknown_terms_backend_names_the_choices():
+def test_unknown_backend_names_the_choices():
     from wbc import WbcError
     from wbc.qp import WbcConfig
 
-    with pytest.raises(WbcError, match="terms backend 'fast'; valid choices: compiled, pinocchio"):
-        WbcConfig(terms_backend="fast")
+    with pytest.raises(WbcError, match="backend 'fast'; valid choices: compiled, casadi-vm"):
+        WbcConfig(backend="fast")
 
 
 def test_without_a_working_c_compiler_the_terms_run_in_casadis_virtual_machine(load_robot, tmp_path, monkeypatch):

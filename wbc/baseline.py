@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from robots.robot import Robot
-from wbc.context import make_terms
+from wbc.compiled_terms import CompiledTickTerms
 from wbc.controller import ReferenceSource, TickTimes
 
 
@@ -32,7 +32,7 @@ class BaselineController:
 
         self.robot = robot
         self.source = source
-        self.terms = make_terms(robot)
+        self.terms = CompiledTickTerms(robot)
         self.kr, self.dr = radial_stiffness_n_per_m, radial_damping_n_s_per_m
         self.ka, self.da = angular_stiffness_n_per_rad, angular_damping_n_s_per_rad
         self.times = TickTimes()

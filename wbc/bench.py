@@ -1,4 +1,7 @@
-"""``cursorial bench wbc``: controller step (median, p99, breakdown) and closed-loop real-time factor."""
+"""``cursorial bench wbc``: controller step (median, p99, breakdown) and closed-loop real-time factor.
+
+What the same tick costs without code generation (the readable Pinocchio terms and numpy assembly
+the tests check the generated ones against) is measured by ``python tests/reference_wbc.py``."""
 
 from __future__ import annotations
 
@@ -50,33 +53,4 @@ def run(quick: bool = False) -> dict:
             "inequalities": int(qp.problem[4].shape[0]),
             "actuators_eliminated": qp.elimination is not None,
         }
-        entry["compiled_vs_reference_us"] = _compiled_vs_reference(robot, controller, 100 if quick else 400)
-    return out
-
-
-def _median_us(fn, reps: int) -> float:
-    from ocp.dynamics.benchmark import median_seconds
-
-    return median_seconds(fn, reps) * 1e6
-
-
-def _compiled_vs_reference(robot, controller, reps: int) -> dict:
-    """Same state, same reference, same process: the compiled terms and assembly against the
-    readable Pinocchio terms and numpy assembly (what a tick would cost without code generation)."""
-    from dataclasses import replace
-
-    from wbc.qp import WholeBodyQP
-
-    qp = controller.qp
-    q, v, ref = qp.terms.q.copy(), qp.terms.v.copy(), controller.last_reference
-    slow = WholeBodyQP(robot, replace(qp.config, terms_backend="pinocchio"))
-    slow.update(q, v, ref)
-    out = {
-        "terms_compiled": _median_us(lambda: qp.terms.update(q, v), reps),
-        "terms_pinocchio": _median_us(lambda: slow.terms.update(q, v), reps),
-        "assembly_compiled": _median_us(lambda: qp.assemble(ref), reps),
-        "assembly_numpy": _median_us(lambda: slow.assemble(ref), reps),
-    }
-    out["terms_ratio"] = round(out["terms_compiled"] / out["terms_pinocchio"], 3)
-    out["assembly_ratio"] = round(out["assembly_compiled"] / out["assembly_numpy"], 3)
     return out

@@ -1,14 +1,14 @@
 """The whole-body QP's assembly as one generated, compiled CasADi function.
 
-:meth:`wbc.qp.WholeBodyQP.assemble` is the readable reference: every task and constraint fills its
-numpy buffers and the QP sums them, about a hundred small numpy operations per tick. Here the
-same tasks and constraints give their ``symbolic(T, R)`` forms on SX stand-ins for the tick terms
-(``T``) and the reference (``R``); the QP composes them exactly as ``assemble`` does, including the
-variable scaling, and the result ``(q, v, terms, reference) -> (H, g, A, b, C, l, u)`` is
-compiled once (cached on disk like :mod:`wbc.compiled_terms`) and called through CasADi's buffer
-interface into fixed numpy arrays that ProxSuite reads. Tests check it against ``assemble``.
-
-Used when the tick terms are the compiled ones and every task and constraint has ``symbolic``.
+Every task and constraint gives its rows as ``symbolic(T, R)`` on SX stand-ins for the tick terms
+(``T``) and the reference (``R``, :class:`wbc.symbolic.SymbolicTick`); the task base turns a
+residual into its Hessian and gradient blocks. Here they are summed, scaled (x = D x_hat) and,
+when the actuators are eliminated, reduced to the solver's variables, and the result
+``(q, v, terms, reference) -> (H, g, A, b, C, l, u)`` is compiled once (cached on disk like
+:mod:`wbc.compiled_terms`) and called through CasADi's buffer interface into fixed numpy arrays
+that ProxSuite reads. Without a C compiler (or with ``WbcConfig(backend="casadi-vm")``) the same
+function runs in CasADi's virtual machine. The tests check it entry by entry against a readable
+numpy assembly of the same QP from Pinocchio terms (``tests/reference_wbc.py``).
 """
 
 from __future__ import annotations
@@ -18,119 +18,22 @@ import sys
 
 import numpy as np
 
-from wbc.compiled_terms import cached_function, flat_views, source_digest, term_layout
-
-
-class _Namespace:
-    pass
-
-
-#: per-foot (or per-hip) vectors, read as one stacked column (3 per foot)
-_STACKED = frozenset({"dJv_feet", "p_feet", "v_feet", "p_hips"})
-
-
-def _rows(seg, shape):
-    """SX column ``seg`` holding a row-major array of ``shape`` as an SX matrix (3-D: stacked rows)."""
-    import casadi as ca
-
-    if len(shape) == 1:
-        return seg
-    if len(shape) == 2:
-        return ca.reshape(seg, shape[1], shape[0]).T
-    return ca.reshape(seg, shape[2], shape[0] * shape[1]).T
-
-
-class SymbolicTick:
-    """SX stand-ins ``T`` (terms) and ``R`` (reference) with the attributes the ``symbolic`` methods read.
-
-    Terms: arrays of :class:`~wbc.context.TickTerms` as matrices (``J_feet`` stacked to 3 nf x nv,
-    per-foot vectors stacked to 3 nf), plus ``q``, ``v``, ``nv``. Reference: ``contact`` (0/1 per
-    foot), ``forces``, feet targets stacked to 3 nf, trunk targets, joint targets with zeros for the
-    absent feed-forwards (ones for an absent joint weight scale), ``posture_on`` and
-    ``trunk_weight_scale``."""
-
-    def __init__(self, robot) -> None:
-        import casadi as ca
-
-        nf = len(robot.feet)
-        nj = robot.nv - robot.state_map.n_root_v
-        self.q = ca.SX.sym("q", robot.nq)
-        self.v = ca.SX.sym("v", robot.nv)
-        layout = term_layout(robot)
-        self.n_terms = sum(int(np.prod(s)) for _, s in layout)
-        self.terms = ca.SX.sym("terms", self.n_terms)
-        T = self.T = _Namespace()
-        r = 0
-        for name, shape in layout:
-            k = int(np.prod(shape))
-            seg = self.terms[r : r + k]
-            setattr(T, name, seg if name in _STACKED else _rows(seg, shape))
-            r += k
-        T.B = T.stroke_jacobian.T
-        T.q, T.v, T.nv = self.q, self.v, robot.nv
-        #: reference vector layout: (name, size); :meth:`pack` fills it from a WbcReference
-        self.ref_layout = [
-            ("contact", nf),
-            ("forces", 3 * nf),
-            ("trunk_position", 3),
-            ("trunk_rotation", 9),
-            ("trunk_velocity", 6),
-            ("trunk_acceleration", 6),
-            ("feet_position", 3 * nf),
-            ("feet_velocity", 3 * nf),
-            ("feet_acceleration", 3 * nf),
-            ("joint_positions", nj),
-            ("joint_velocities", nj),
-            ("joint_accelerations", nj),
-            ("joint_weight_scale", nj),
-            ("posture_on", 1),
-            ("trunk_weight_scale", 1),
-        ]
-        self.n_ref = sum(k for _, k in self.ref_layout)
-        self.ref = ca.SX.sym("ref", self.n_ref)
-        R = self.R = _Namespace()
-        self._slices = {}
-        r = 0
-        for name, k in self.ref_layout:
-            setattr(R, name, self.ref[r : r + k])
-            self._slices[name] = slice(r, r + k)
-            r += k
-        R.trunk_rotation = _rows(R.trunk_rotation, (3, 3))
-        R.posture_on, R.trunk_weight_scale = R.posture_on[0], R.trunk_weight_scale[0]
-
-    def pack(self, ref, out: np.ndarray) -> None:
-        """Write ``ref`` (a :class:`~wbc.reference.WbcReference`) into the reference vector ``out``."""
-        s = self._slices
-        out[s["contact"]] = ref.contact
-        out[s["forces"]] = ref.forces_n.reshape(-1)
-        out[s["trunk_position"]] = ref.trunk_position_m
-        out[s["trunk_rotation"]] = ref.trunk_rotation.reshape(-1)
-        out[s["trunk_velocity"]] = ref.trunk_velocity
-        out[s["trunk_acceleration"]] = ref.trunk_acceleration
-        out[s["feet_position"]] = ref.feet_position_m.reshape(-1)
-        out[s["feet_velocity"]] = ref.feet_velocity.reshape(-1)
-        out[s["feet_acceleration"]] = ref.feet_acceleration.reshape(-1)
-        on = ref.joint_positions is not None
-        out[s["joint_positions"]] = ref.joint_positions if on else 0.0
-        out[s["joint_velocities"]] = ref.joint_velocities if ref.joint_velocities is not None else 0.0
-        out[s["joint_accelerations"]] = ref.joint_accelerations if ref.joint_accelerations is not None else 0.0
-        out[s["joint_weight_scale"]] = ref.joint_weight_scale if ref.joint_weight_scale is not None else 1.0
-        out[s["posture_on"]] = 1.0 if on else 0.0
-        out[s["trunk_weight_scale"]] = ref.trunk_weight_scale
-
-
-def supported(qp) -> bool:
-    """Whether ``qp`` (a :class:`~wbc.qp.WholeBodyQP`) can use the compiled assembly."""
-    parts = [*qp.tasks, *qp.equalities, *qp.inequalities]
-    return hasattr(qp.terms, "buffers") and all(hasattr(p, "symbolic") for p in parts)
+from wbc.compiled_terms import cached_function, flat_views, source_digest
+from wbc.symbolic import SymbolicTick
 
 
 def _fingerprint(qp) -> str:
-    """Robot terms plus every task's and constraint's parameters (their buffers as built)."""
+    """Robot terms, the code that generates the function, the scales, the elimination and every
+    task's and constraint's parameters."""
+    import wbc.constraints.base
+    import wbc.symbolic
+    import wbc.tasks.base
+
     h = hashlib.sha256()
     h.update(qp.terms.fingerprint.encode())
     parts = [*qp.tasks, *qp.equalities, *qp.inequalities]
-    h.update(source_digest(sys.modules[__name__], *{type(p) for p in parts}))
+    classes = {c for p in parts for c in type(p).__mro__ if c is not object}
+    h.update(source_digest(sys.modules[__name__], wbc.symbolic, wbc.tasks.base, wbc.constraints.base, *classes))
     h.update(qp.D.tobytes())
     el = qp.elimination
     if el is None:
@@ -150,7 +53,8 @@ def _fingerprint(qp) -> str:
 
 
 def _build(qp, sym: SymbolicTick):
-    """The SX function of the scaled problem, composed exactly as ``WholeBodyQP.assemble`` does."""
+    """The SX function of the scaled problem: every task's objective blocks summed on its columns,
+    every constraint's rows stacked, scaled by D (and reduced when the actuators are eliminated)."""
     import casadi as ca
 
     T, R, D = sym.T, sym.R, ca.DM(qp.D)
@@ -158,34 +62,28 @@ def _build(qp, sym: SymbolicTick):
     H = ca.SX.zeros(n, n)
     g = ca.SX.zeros(n, 1)
     for task in qp.tasks:
-        A, b, w = task.symbolic(T, R)
+        Hc, gc = task.objective(T, R)
         c = task.cols
-        w2 = w * w
-        if task.diagonal:
-            H[c, c] += ca.diag(w2)
-            g[c] -= w2 * b
-        else:
-            WA = A * ca.repmat(w2, 1, A.shape[1])
-            H[c, c] += ca.mtimes(A.T, WA)
-            g[c] -= ca.mtimes(WA.T, b)
-    H = H * ca.DM(qp._DD)
+        H[c, c] += Hc
+        g[c] += gc
+    H = H * ca.DM(np.outer(qp.D, qp.D))
     g = g * D
 
     def scaled(M):  # columns times D
         return M * ca.repmat(D.T, M.shape[0], 1)
 
-    eqs = [c.symbolic(T, R) for c in qp.equalities]
-    A = ca.vertcat(*[scaled(ca.SX(a)) for a, _ in eqs])
-    b = ca.vertcat(*[ca.SX(bb) for _, bb in eqs])
-    ins = [c.symbolic(T, R) for c in qp.inequalities]
-    C = ca.vertcat(*[scaled(ca.SX(cc)) for cc, _, _ in ins])
-    lo = ca.vertcat(*[ca.SX(x) for _, x, _ in ins])
-    hi = ca.vertcat(*[ca.SX(x) for _, _, x in ins])
+    eqs = [c.checked(T, R) for c in qp.equalities]
+    A = ca.vertcat(*[scaled(a) for a, _ in eqs])
+    b = ca.vertcat(*[bb for _, bb in eqs])
+    ins = [c.checked(T, R) for c in qp.inequalities]
+    C = ca.vertcat(*[scaled(cc) for cc, _, _ in ins])
+    lo = ca.vertcat(*[x for _, x, _ in ins])
+    hi = ca.vertcat(*[x for _, _, x in ins])
     parts = [H, g, A, b, C, lo, hi]
     if qp.elimination is not None:
         parts = _eliminate(qp, T, parts)
     flat = ca.densify(ca.vertcat(*[ca.vec(ca.SX(p).T) for p in parts]))
-    return ca.Function("cursorial_qp_assembly", [sym.q, sym.v, sym.terms, sym.ref], [flat], {"cse": True})
+    return ca.Function("cursorial_qp_assembly", sym.inputs, [flat], {"cse": True})
 
 
 def _eliminate(qp, T, parts):
@@ -239,7 +137,8 @@ class CompiledAssembly:
     def __init__(self, qp) -> None:
         self.qp = qp
         self.sym = SymbolicTick(qp.robot)
-        fn = cached_function(_fingerprint(qp), "qp", "cursorial_qp_assembly", lambda: _build(qp, self.sym))
+        compiled = qp.config.backend == "compiled"
+        fn = cached_function(_fingerprint(qp), "qp", "cursorial_qp_assembly", lambda: _build(qp, self.sym), compiled)
         self.function = fn
         n, ne, ni = qp.n, qp.n_eq, qp.n_in
         el = qp.elimination
@@ -248,6 +147,8 @@ class CompiledAssembly:
         if el is not None:
             shapes += [(n, nz), (n,)]
         self._out, views = flat_views(shapes)
+        if self._out.size != fn.nnz_out(0):
+            raise RuntimeError(f"QP assembly function writes {fn.nnz_out(0)} values, expected {self._out.size}")
         self.problem = tuple(views[:7])
         #: x_hat = T z + t when the actuator commands are eliminated (None otherwise)
         self.T, self.t = (views[7], views[8]) if el is not None else (None, None)

@@ -1,14 +1,14 @@
 """The per-tick Pinocchio terms from one generated, compiled CasADi function.
 
-:class:`wbc.context.TickTerms` is the readable reference: a dozen Pinocchio calls and a few dozen
-small numpy operations per tick, which cost ~100 us in Python on a slow core although Pinocchio's
-own work is a few microseconds. :class:`CompiledTickTerms` has the same attributes, computed by a
-single function ``(q, v) -> everything`` built from :mod:`ocp.dynamics` (the SX model of the same
-``pinocchio.Model``), generated as C, compiled once with the system C compiler and cached on disk,
-then called every tick through CasADi's buffer interface into preallocated numpy memory, so every
-attribute is a fixed view into one output array. Without a C compiler the same function runs in
-CasADi's virtual machine (slower, same numbers). The tests check the two classes agree at random
-states for every robot and root.
+Written out readably, the terms are a dozen Pinocchio calls and a few dozen small numpy operations
+per tick, which cost ~100 us in Python on a slow core although Pinocchio's own
+work is a few microseconds (that readable version is the tests' reference, ``tests/reference_terms.py``).
+:class:`CompiledTickTerms` computes every term with a single function ``(q, v) -> everything``
+built from :mod:`ocp.dynamics` (the SX model of the same ``pinocchio.Model``), generated as C,
+compiled once with the system C compiler and cached on disk, then called every tick through
+CasADi's buffer interface into preallocated numpy memory, so every attribute is a fixed view into
+one output array. Without a C compiler the same function runs in CasADi's virtual machine (slower,
+same numbers). The tests check it against the reference at random states for every robot and root.
 
 Cache: ``$CURSORIAL_CACHE`` or ``$XDG_CACHE_HOME/cursorial`` (default ``~/.cache/cursorial``),
 keyed by a hash of the model, the actuation, the frames, :data:`BUILDER_VERSION` and the host
@@ -309,7 +309,9 @@ def flat_views(shapes) -> tuple[np.ndarray, list[np.ndarray]]:
 
 
 class CompiledTickTerms:
-    """The attributes of :class:`wbc.context.TickTerms`, from one compiled function call per tick."""
+    """Dynamics and kinematics of one robot at the current state (the arrays of :func:`term_layout`
+    as attributes, plus ``B`` = ``stroke_jacobian.T``), from one generated function call per tick
+    (compiled C; CasADi's virtual machine when ``compiled`` is False or compiling fails)."""
 
     def __init__(self, robot: Robot, compiled: bool = True) -> None:
         self.robot = robot

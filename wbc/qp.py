@@ -5,6 +5,11 @@ by ProxSuite (dense, warm-started from the previous tick).
     s.t.   M a + h = B u + sum J^T f,  stance feet do not accelerate,            (equalities)
            friction pyramid, normal-force bounds, actuator envelope, stroke limits (inequalities)
 
+The tasks (:data:`wbc.tasks.TASKS`) and constraints (:data:`wbc.constraints.CONSTRAINTS`) each give
+their rows as CasADi expressions of the tick's terms and the reference (``symbolic()``, the one
+contract); :mod:`wbc.compiled_qp` composes them into one generated function that fills the
+problem ProxSuite reads (compiled C, or CasADi's virtual machine without a C compiler).
+
 Variables are scaled internally (forces by m g, actuator commands by their largest limit) so that
 the problem is well conditioned; :class:`WbcSolution` returns them in SI units.
 """
@@ -18,19 +23,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robots.robot import Robot
-from wbc.constraints import ActuatorForces, ContactState, Dynamics, FrictionPyramid, StrokeLimits
-from wbc.context import TERMS_BACKENDS, TickTerms, make_terms
+from wbc.compiled_terms import CompiledTickTerms
+from wbc.constraints import CONSTRAINTS, Constraint, Equality, Inequality
 from wbc.layout import Layout
 from wbc.reference import WbcReference
-from wbc.tasks import (
-    ContactForceTask,
-    PostureTask,
-    RegularisationTask,
-    StanceFootTask,
-    SwingFootTask,
-    TrunkGains,
-    TrunkTask,
-)
+from wbc.setup import QpSetup
+from wbc.tasks import TASKS, Task, TrunkGains
+
+#: where the generated functions run: compiled C (CasADi's virtual machine when there is no working
+#: C compiler), or CasADi's virtual machine always (no compile: slower, same numbers)
+BACKENDS = ("compiled", "casadi-vm")
 
 
 @dataclass(frozen=True)
@@ -65,23 +67,26 @@ class WbcConfig:
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False
     soft_contact_weight: float = 30.0
-    #: how the per-tick Pinocchio terms are computed (:data:`wbc.context.TERMS_BACKENDS`)
-    terms_backend: str = "compiled"
-    #: with the compiled assembly, solve over [a, f] with u eliminated through the joint rows of the
-    #: dynamics when every joint has one actuator (see :class:`Elimination`)
+    #: where the generated terms and assembly run (:data:`BACKENDS`)
+    backend: str = "compiled"
+    #: solve over [a, f] with u eliminated through the joint rows of the dynamics when every joint
+    #: has one actuator (see :class:`Elimination`)
     eliminate_actuators: bool = True
+    #: the task and constraint types the QP is built from, in order (each one's ``from_setup``)
+    tasks: tuple[type[Task], ...] = TASKS
+    constraints: tuple[type[Constraint], ...] = CONSTRAINTS
 
     def __post_init__(self) -> None:
-        if self.terms_backend not in TERMS_BACKENDS:
+        if self.backend not in BACKENDS:
             from robots.errors import choices_message
             from wbc import WbcError
 
-            raise WbcError(choices_message("terms backend", self.terms_backend, TERMS_BACKENDS))
+            raise WbcError(choices_message("backend", self.backend, BACKENDS))
 
 
 @dataclass(frozen=True)
 class Elimination:
-    """Which variables and rows the compiled assembly eliminates (:func:`wbc.compiled_qp._eliminate`).
+    """Which variables and rows the generated assembly eliminates (:func:`wbc.compiled_qp._eliminate`).
 
     When every joint has one actuator (B_j square and invertible: solo12's motors, the pantograph's
     two cylinders per leg), the joint rows of the dynamics give u = B_j^{-1} (M_j a + h_j - J_j^T f),
@@ -161,91 +166,36 @@ def contact_structure(robot: Robot, samples: int = 3) -> tuple[np.ndarray, bool]
 
 
 class WholeBodyQP:
-    def __init__(self, robot: Robot, config: WbcConfig | None = None, terms: TickTerms | None = None) -> None:
+    """The QP of ``robot`` under ``config``: its tasks and constraints (built from ``config.tasks``
+    and ``config.constraints``), the generated assembly and the persistent ProxSuite solver.
+    ``terms``: the tick terms to read (default: new ones; the fallback QP shares the primary's)."""
+
+    def __init__(self, robot: Robot, config: WbcConfig | None = None, terms: CompiledTickTerms | None = None) -> None:
         import proxsuite
 
         self._proxsuite = proxsuite
         self.robot = robot
         self.config = cfg = config or WbcConfig()
-        L = self.layout = Layout(robot.nv, len(robot.feet), robot.nu)
-        weight = robot.mass_kg * 9.81
-        mu = cfg.friction if cfg.friction is not None else robot.friction
-        if cfg.inscribe_pyramid:
-            mu = mu / np.sqrt(2.0)
-        lim = robot.limits
-        self.u_scale = float(max(np.max(np.abs(lim.force_min)), np.max(np.abs(lim.force_max))))
-        self.f_scale = weight
-        self.D = np.concatenate([np.ones(L.nv), np.full(3 * L.nf, self.f_scale), np.full(L.nu, self.u_scale)])
-        planar = robot.root == "planar"
-        trunk = TrunkTask(L, cfg.trunk, planar)
-        trunk.w0 = trunk.w0 * cfg.trunk_weight
-        self.tasks = [
-            trunk,
-            SwingFootTask(L, cfg.swing_kp, cfg.swing_kd, cfg.swing_weight),
-            ContactForceTask(L, cfg.force_weight / weight),
-            PostureTask(
-                L,
-                robot.state_map.n_root_v,
-                weight=cfg.posture_weight,
-                stance_weight=cfg.posture_stance_weight,
-                foot_joints=robot.foot_joint_mask(),
-            ),
-            RegularisationTask(L, cfg.regularisation / self.D),
-        ]
-        fixed, deficient = contact_structure(robot)
-        if cfg.soft_contacts:
-            self.tasks.append(StanceFootTask(L, cfg.stance_drift_kd, cfg.soft_contact_weight))
-            self.equalities = [Dynamics(L)]
-        else:
-            self.equalities = [Dynamics(L), ContactState(L, cfg.stance_drift_kd, fixed, deficient)]
-        self.inequalities = [
-            FrictionPyramid(
-                L,
-                mu,
-                cfg.normal_force_min_n,
-                cfg.normal_force_max_fraction_of_weight * weight,
-                zero_in_swing=cfg.soft_contacts,
-            ),
-            ActuatorForces(L),
-        ]
-        if lim.stroke_min_m is not None:
-            s_min, s_max = lim.stroke_min_m, lim.stroke_max_m
-            if cfg.stroke_range_m is not None:
-                s_min = np.maximum(s_min, np.asarray(cfg.stroke_range_m[0], dtype=float))
-                s_max = np.minimum(s_max, np.asarray(cfg.stroke_range_m[1], dtype=float))
-            self.inequalities.append(StrokeLimits(L, s_min, s_max, cfg.stroke_horizon_s))
+        parts = build_parts(robot, cfg)
+        self.setup = setup = parts.setup
+        L = self.layout = setup.layout
+        self.D = setup.scales
+        self.f_scale = setup.weight_n
+        self.u_scale = float(setup.scales[-1])
+        self.tasks: list[Task] = parts.tasks
+        self.equalities: list[Equality] = parts.equalities
+        self.inequalities: list[Inequality] = parts.inequalities
         self.n = L.n
-        self.n_eq = sum(c.A.shape[0] for c in self.equalities)
-        self.n_in = sum(c.C.shape[0] for c in self.inequalities)
-        self.H = np.zeros((self.n, self.n))
-        self.g = np.zeros(self.n)
-        self.A = np.zeros((self.n_eq, self.n))
-        self.b = np.zeros(self.n_eq)
-        self.C = np.zeros((self.n_in, self.n))
-        self.l = np.zeros(self.n_in)
-        self.u = np.zeros(self.n_in)
-        r = 0
-        for c in self.inequalities:  # constant rows are scaled once
-            k = c.C.shape[0]
-            self.C[r : r + k] = c.C * self.D
-            r += k
-        self._diag = np.zeros(self.n)
-        self._di = np.diag_indices(self.n)
-        self._DD = np.outer(self.D, self.D)
-        self.terms = terms if terms is not None else make_terms(robot, cfg.terms_backend)
-        #: the problem ProxSuite sees, (H, g, A, b, C, l, u): the arrays above, or the compiled
-        #: assembly's when every task and constraint has a symbolic form (:mod:`wbc.compiled_qp`)
-        self._assembly = None
-        self._problem = (self.H, self.g, self.A, self.b, self.C, self.l, self.u)
+        self.n_eq = sum(c.rows for c in self.equalities)
+        self.n_in = sum(c.rows for c in self.inequalities)
+        self.terms = terms if terms is not None else CompiledTickTerms(robot, compiled=cfg.backend == "compiled")
         self.elimination: Elimination | None = None
-        if cfg.terms_backend == "compiled":
-            from wbc import compiled_qp
+        if cfg.eliminate_actuators:
+            self.elimination = Elimination.build(robot, L, setup.fixed_directions, cfg.soft_contacts, self.n_eq)
+        from wbc.compiled_qp import CompiledAssembly
 
-            if compiled_qp.supported(self):
-                if cfg.eliminate_actuators:
-                    self.elimination = Elimination.build(robot, L, fixed, cfg.soft_contacts, self.n_eq)
-                self._assembly = compiled_qp.CompiledAssembly(self)
-                self._problem = self._assembly.problem
+        #: the generated assembly; its ``problem`` is what ProxSuite sees
+        self._assembly = CompiledAssembly(self)
         self._qp = None
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         self.retries = 0  # cold re-solves after a failed warm-started one
@@ -253,64 +203,24 @@ class WholeBodyQP:
 
     # -- build --
     def update(self, q: np.ndarray, v: np.ndarray, ref: WbcReference) -> None:
-        """Pinocchio terms at (q, v), then every task and constraint, then the scaled matrices."""
+        """The tick terms at (q, v), then the problem for ``ref``."""
         self.terms.update(q, v)
         self.assemble(ref)
 
     @property
     def problem(self) -> tuple[np.ndarray, ...]:
-        """The scaled problem of the last :meth:`assemble`: (H, g, A, b, C, l, u), x = D x_hat."""
-        return self._problem
+        """The scaled problem of the last :meth:`assemble`: (H, g, A, b, C, l, u) over the solver's
+        variables z: x_hat = z, or x_hat = T z + t with the actuators eliminated (x = D x_hat)."""
+        return self._assembly.problem
 
     def assemble(self, ref: WbcReference) -> None:
-        if self._assembly is not None:
-            self._assembly.assemble(ref)
-            return
-        self.assemble_reference(ref)
-
-    def assemble_reference(self, ref: WbcReference) -> None:
-        """The readable assembly in numpy (always fills ``H, g, A, b, C, l, u``)."""
-        terms, D = self.terms, self.D
-        H, g = self.H, self.g
-        H[:] = 0.0
-        g[:] = 0.0
-        diag = self._diag
-        diag[:] = 0.0
-        for task in self.tasks:
-            task.update(terms, ref)
-            c = task.cols
-            w2 = task.w * task.w
-            if task.diagonal:
-                diag[c] += w2
-                g[c] -= w2 * task.b
-            else:
-                WA = task.A * w2[:, None]
-                H[c, c] += task.A.T @ WA
-                g[c] -= WA.T @ task.b
-        H[self._di] += diag
-        H *= self._DD
-        g *= D
-        r = 0
-        for c in self.equalities:
-            c.update(terms, ref)
-            k = c.A.shape[0]
-            np.multiply(c.A, D, out=self.A[r : r + k])
-            self.b[r : r + k] = c.b
-            r += k
-        r = 0
-        for c in self.inequalities:
-            c.update(terms, ref)
-            k = c.C.shape[0]
-            if not c.constant_matrix:
-                np.multiply(c.C, D, out=self.C[r : r + k])
-            self.l[r : r + k] = c.l
-            self.u[r : r + k] = c.u
-            r += k
+        """The problem for ``ref`` at the terms' current state (one generated call)."""
+        self._assembly.assemble(ref)
 
     # -- solve --
     def _new_solver(self, warm_start: bool):
         px = self._proxsuite.proxqp
-        H, g, A, b, C, l, u = self._problem
+        H, g, A, b, C, l, u = self.problem
         qp = px.dense.QP(H.shape[0], A.shape[0], C.shape[0])
         st = qp.settings
         st.eps_abs = self.config.eps_abs
@@ -334,7 +244,7 @@ class WholeBodyQP:
         if self._qp is None or not warm_start:
             self._qp = self._new_solver(warm_start)
         else:
-            self._qp.update(*self._problem)
+            self._qp.update(*self.problem)
         self._qp.solve()
         ok, status = self._status()
         if not ok and warm_start:
@@ -345,7 +255,7 @@ class WholeBodyQP:
         solve_us = (time.perf_counter() - t0) * 1e6
         res = self._qp.results
         #: the solution in the full scaled variables x_hat (x = D x_hat)
-        self.x_scaled = res.x if self._assembly is None else self._assembly.expand(res.x)
+        self.x_scaled = self._assembly.expand(res.x)
         x = self.x_scaled * self.D  # a new array: the views below are not shared with the solver
         a, f, u = self.layout.split(x)
         sol = WbcSolution(a, f, u, ok, status, int(res.info.iter), solve_us, 0.0)
@@ -368,3 +278,57 @@ class WholeBodyQP:
         sol = self.solve()
         sol.assemble_us = (t1 - t0) * 1e6
         return sol
+
+
+@dataclass(frozen=True)
+class QpParts:
+    """The tasks and constraints of a QP, built (and inspectable) before anything is generated."""
+
+    setup: QpSetup
+    tasks: list[Task]
+    equalities: list[Equality]
+    inequalities: list[Inequality]
+
+
+def qp_setup(robot: Robot, config: WbcConfig) -> QpSetup:
+    """What the tasks and constraints of ``robot``'s QP under ``config`` are built from."""
+    cfg = config
+    L = Layout(robot.nv, len(robot.feet), robot.nu)
+    weight = robot.mass_kg * 9.81
+    mu = cfg.friction if cfg.friction is not None else robot.friction
+    if cfg.inscribe_pyramid:
+        mu = mu / np.sqrt(2.0)
+    lim = robot.limits
+    u_scale = float(max(np.max(np.abs(lim.force_min)), np.max(np.abs(lim.force_max))))
+    D = np.concatenate([np.ones(L.nv), np.full(3 * L.nf, weight), np.full(L.nu, u_scale)])
+    planar = robot.root == "planar"
+    fixed, deficient = contact_structure(robot)
+    return QpSetup(robot, cfg, L, D, weight, mu, fixed, deficient, planar)
+
+
+def build_parts(robot: Robot, config: WbcConfig | None = None) -> QpParts:
+    """Every type of ``config.tasks`` and ``config.constraints`` built by its ``from_setup`` (those
+    that return None are left out), in order."""
+    setup = qp_setup(robot, config or WbcConfig())
+    cfg = setup.config
+    tasks = _built(cfg.tasks, setup, Task)
+    constraints = _built(cfg.constraints, setup, Constraint)
+    return QpParts(
+        setup,
+        tasks,
+        [c for c in constraints if isinstance(c, Equality)],
+        [c for c in constraints if isinstance(c, Inequality)],
+    )
+
+
+def _built(types, setup: QpSetup, base: type) -> list:
+    from wbc import WbcError
+
+    out = []
+    for cls in types:
+        if not (isinstance(cls, type) and issubclass(cls, base)):
+            raise WbcError(f"{cls!r} is not a {base.__name__} type; the QP builds its parts from {base.__name__} types")
+        part = cls.from_setup(setup)
+        if part is not None:
+            out.append(part)
+    return out

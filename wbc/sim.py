@@ -110,7 +110,7 @@ def trunk_tilt(robot: Robot, q: np.ndarray) -> tuple[float, float]:
 
 class Simulation:
     """``controller`` offers ``reset(t, q, v, u0)``, ``step(t, q, v, contact) -> u`` and optionally
-    ``terms`` (its :class:`~wbc.context.TickTerms` of the tick, whose actuator envelope the plant
+    ``terms`` (its :class:`~wbc.compiled_terms.CompiledTickTerms` of the tick, whose actuator envelope the plant
     applies while the controller measures the true state and the plant's actuators are nominal;
     otherwise the plant computes the envelope at the true rod speeds)."""
 

@@ -1,8 +1,10 @@
-"""Everything the QP needs from Pinocchio at one tick, computed once per tick.
+"""The tests' reference for the controller's per-tick terms: everything the QP needs from
+Pinocchio at one tick, written out readably (the controller generates them instead,
+:mod:`wbc.compiled_terms`; the tests check the two agree entry by entry).
 
 ``TickTerms.update(q, v)`` runs one ``computeAllTerms`` (M, h, joint Jacobians), one
 ``forwardKinematics`` with zero acceleration (for the Jdot v drifts) and the frame placements; the
-tasks and constraints only read the arrays it fills.
+reference tasks and constraints (``reference_wbc.py``) only read the arrays it fills.
 """
 
 from __future__ import annotations
@@ -10,24 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from robots.robot import Robot
-
-#: how the per-tick terms are computed: one compiled CasADi function (CasADi's virtual machine when
-#: there is no C compiler; :mod:`wbc.compiled_terms`), or the readable Pinocchio reference
-TERMS_BACKENDS = ("compiled", "pinocchio")
-
-
-def make_terms(robot: Robot, backend: str = "compiled"):
-    """The per-tick terms of ``robot`` by ``backend`` (one of :data:`TERMS_BACKENDS`)."""
-    if backend == "pinocchio":
-        return TickTerms(robot)
-    if backend == "compiled":
-        from wbc.compiled_terms import CompiledTickTerms
-
-        return CompiledTickTerms(robot)
-    from robots.errors import choices_message
-    from wbc import WbcError
-
-    raise WbcError(choices_message("terms backend", backend, TERMS_BACKENDS))
 
 
 class TickTerms:
