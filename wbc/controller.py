@@ -11,6 +11,11 @@ the controller falls back, counts it and logs it; it never raises inside the loo
    envelope;
 3. if nothing finite is left, or the state itself is not finite, the last good command is held
    (bounded, and what the actuators were already doing).
+
+Only bad numbers take these paths: a non-finite state (checked before anything reads it), holes
+in the reference (zeroed), ProxSuite not solving (its status), and the errors numerical routines
+raise on bad numbers (``numpy.linalg.LinAlgError``, ``FloatingPointError``). Anything else, a shape
+error for instance, is a bug and surfaces.
 """
 
 from __future__ import annotations
@@ -90,6 +95,11 @@ class WholeBodyController:
     def step(self, t: float, q: np.ndarray, v: np.ndarray, contact: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter()
         qp = self.qp
+        if not math.isfinite(float(q.sum() + v.sum())):  # NaN/inf anywhere shows in the sum
+            self.failures += 1
+            self.held += 1
+            self._log(t, "non-finite state", "holding the last command")
+            return self.last_u
         try:
             qp.terms.update(q, v)
             t1 = time.perf_counter()
@@ -104,7 +114,7 @@ class WholeBodyController:
             t3 = time.perf_counter()
             sol = qp.solve()
             t4 = time.perf_counter()
-        except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:  # bad numbers in, not a bug
+        except (FloatingPointError, np.linalg.LinAlgError) as exc:  # bad numbers in, not a bug
             self.failures += 1
             self.held += 1
             self._log(t, f"{type(exc).__name__}: {exc}", "holding the last command")
