@@ -54,6 +54,7 @@ class TickTerms:
             robot.actuation.transmission.bind_feet(robot.model, tuple(robot.feet))
         self.strokes = np.zeros(self.nu)
         self.stroke_drift = np.zeros(self.nu)
+        self.state_sum = np.zeros(1)  # sum of q and v: not finite when the state is not
         self.q = None
         self.v = None
 
@@ -61,6 +62,7 @@ class TickTerms:
         pin = self._pin
         model, data = self.model, self.data
         self.q, self.v = q, v
+        self.state_sum[0] = q.sum() + v.sum()
         pin.computeAllTerms(model, data, q, v)
         self.M[:] = data.M  # Pinocchio fills the upper triangle only
         self.M[self._lower] = self.M.T[self._lower]

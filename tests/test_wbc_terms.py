@@ -57,7 +57,7 @@ def test_stroke_drift_is_the_second_derivative_at_zero_acceleration(load_robot, 
 #: every attribute the tasks, constraints, reference sources and the harness read
 TERM_NAMES = (
     "M h B J_feet dJv_feet p_feet v_feet J_trunk dJv_trunk trunk_rotation trunk_position trunk_velocity "
-    "com vcom p_hips strokes stroke_drift actuator_rates force_lo force_hi"
+    "com vcom p_hips strokes stroke_drift actuator_rates force_lo force_hi state_sum"
 ).split()
 
 

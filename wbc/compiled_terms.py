@@ -34,7 +34,7 @@ from robots.robot import Robot
 log = logging.getLogger("cursorial.wbc")
 
 #: bump when the outputs or their order change (invalidates cached libraries)
-BUILDER_VERSION = "2"
+BUILDER_VERSION = "3"
 _FUNCTIONS: dict[str, object] = {}  # fingerprint -> casadi.Function (external or SX), per process
 #: C compiler flags of the generated functions. They are long straight-line code (the free root's
 #: QP assembly: ~35k scalar operations) called once per tick after MuJoCo and Python have evicted
@@ -145,6 +145,7 @@ def term_layout(robot: Robot) -> list[tuple[str, tuple[int, ...]]]:
         ("actuator_rates", (nu,)),
         ("force_lo", (nu,)),
         ("force_hi", (nu,)),
+        ("state_sum", (1,)),  # sum of q and v: not finite when the state is not (the controller's check)
     ]
 
 
@@ -219,6 +220,7 @@ def _build_sx(robot: Robot):
         "actuator_rates": ca.mtimes(ca.SX(Js), v),
         "force_lo": force_lo,
         "force_hi": force_hi,
+        "state_sum": ca.sum1(q) + ca.sum1(v),
     }
     flat = ca.densify(ca.vertcat(*[ca.SX(outs[name]) for name, _ in term_layout(robot)]))
     return ca.Function("cursorial_tick_terms", [q, v], [flat], ["q", "v"], ["terms"], {"cse": True})

@@ -12,7 +12,7 @@ the controller falls back, counts it and logs it; it never raises inside the loo
 3. if nothing finite is left, or the state itself is not finite, the last good command is held
    (bounded, and what the actuators were already doing).
 
-Only bad numbers take these paths: a non-finite state (checked before anything reads it), holes
+Only bad numbers take these paths: a non-finite state (checked before anything uses it), holes
 in the reference (zeroed), ProxSuite not solving (its status), and the errors numerical routines
 raise on bad numbers (``numpy.linalg.LinAlgError``, ``FloatingPointError``). Anything else, a shape
 error for instance, is a bug and surfaces.
@@ -95,13 +95,13 @@ class WholeBodyController:
     def step(self, t: float, q: np.ndarray, v: np.ndarray, contact: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter()
         qp = self.qp
-        if not math.isfinite(float(q.sum() + v.sum())):  # NaN/inf anywhere shows in the sum
-            self.failures += 1
-            self.held += 1
-            self._log(t, "non-finite state", "holding the last command")
-            return self.last_u
         try:
             qp.terms.update(q, v)
+            if not math.isfinite(qp.terms.state_sum[0]):  # a NaN or inf in q or v (a numpy sum costs 3 us here)
+                self.failures += 1
+                self.held += 1
+                self._log(t, "non-finite state", "holding the last command")
+                return self.last_u
             t1 = time.perf_counter()
             ref = self.source.reference(t, q, v, qp.terms, contact)
             if not math.isfinite(float(ref.forces_n.sum() + ref.feet_position_m.sum())):  # NaN/inf show in the sum
