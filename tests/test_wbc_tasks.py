@@ -3,9 +3,12 @@ here, added to a controller's task list, puts its rows into the generated QP (it
 gradient blocks are J^T W^2 J and -J^T W^2 b, computed by hand) and pulls the solution its way."""
 
 import numpy as np
+import pytest
+from reference_terms import TickTerms
 
+from wbc import WbcError
 from wbc.controller import ReferenceSource, WholeBodyController
-from wbc.qp import WbcConfig
+from wbc.qp import WbcConfig, build_parts
 from wbc.reference import WbcReference
 from wbc.tasks import TASKS, Residual, Task
 
@@ -98,3 +101,22 @@ def test_a_task_defined_here_enters_the_generated_qp_and_pulls_the_solution_its_
     assert r0 > 10.0, "without the task the joints do not centre (or the test proves nothing)"
     assert r1 < 0.1 * r0, (r0, r1)
     assert not np.allclose(u_plain, u_centred)
+
+
+def test_a_task_list_holding_something_else_is_one_line_naming_it():
+    with pytest.raises(WbcError, match=r"tasks holds 'JointCentering', not a Task type \(see wbc.tasks.TASKS\)"):
+        WbcConfig(tasks=(*TASKS, "JointCentering"))
+
+
+def test_a_task_whose_rows_do_not_match_its_size_names_itself_and_the_shapes(load_robot):
+    class Short(JointCentering):
+        def symbolic(self, T, R):
+            A, b, w = super().symbolic(T, R)
+            return Residual(A, b[1:], w)
+
+    robot = load_robot("pantograph", "planar")
+    (task,) = build_parts(robot, WbcConfig(tasks=(Short,))).tasks
+    terms = TickTerms(robot).update(robot.q_standing, np.zeros(robot.nv))
+    nj = robot.nv - robot.state_map.n_root_v
+    with pytest.raises(WbcError, match=rf"Short.symbolic gives b of shape \({nj - 1}, 1\); expected \({nj}, 1\)"):
+        task.evaluate(terms, WbcReference())

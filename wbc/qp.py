@@ -77,11 +77,16 @@ class WbcConfig:
     constraints: tuple[type[Constraint], ...] = CONSTRAINTS
 
     def __post_init__(self) -> None:
+        from wbc import WbcError
+
         if self.backend not in BACKENDS:
             from robots.errors import choices_message
-            from wbc import WbcError
 
             raise WbcError(choices_message("backend", self.backend, BACKENDS))
+        for key, base in (("tasks", Task), ("constraints", Constraint)):
+            for part in getattr(self, key):
+                if not (isinstance(part, type) and issubclass(part, base)):
+                    raise WbcError(f"{key} holds {part!r}, not a {base.__name__} type (see wbc.{key}.{key.upper()})")
 
 
 @dataclass(frozen=True)
@@ -311,8 +316,8 @@ def build_parts(robot: Robot, config: WbcConfig | None = None) -> QpParts:
     that return None are left out), in order."""
     setup = qp_setup(robot, config or WbcConfig())
     cfg = setup.config
-    tasks = _built(cfg.tasks, setup, Task)
-    constraints = _built(cfg.constraints, setup, Constraint)
+    tasks = _built(cfg.tasks, setup)
+    constraints = _built(cfg.constraints, setup)
     return QpParts(
         setup,
         tasks,
@@ -321,14 +326,5 @@ def build_parts(robot: Robot, config: WbcConfig | None = None) -> QpParts:
     )
 
 
-def _built(types, setup: QpSetup, base: type) -> list:
-    from wbc import WbcError
-
-    out = []
-    for cls in types:
-        if not (isinstance(cls, type) and issubclass(cls, base)):
-            raise WbcError(f"{cls!r} is not a {base.__name__} type; the QP builds its parts from {base.__name__} types")
-        part = cls.from_setup(setup)
-        if part is not None:
-            out.append(part)
-    return out
+def _built(types, setup: QpSetup) -> list:
+    return [part for part in (cls.from_setup(setup) for cls in types) if part is not None]
