@@ -11,6 +11,11 @@ the controller falls back, counts it and logs it; it never raises inside the loo
    envelope;
 3. if nothing finite is left, or the state itself is not finite, the last good command is held
    (bounded, and what the actuators were already doing).
+
+Only bad numbers take these paths: a non-finite state (checked before anything uses it), holes
+in the reference (zeroed), ProxSuite not solving (its status), and the errors numerical routines
+raise on bad numbers (``numpy.linalg.LinAlgError``, ``FloatingPointError``). Anything else, a shape
+error for instance, is a bug and surfaces.
 """
 
 from __future__ import annotations
@@ -92,6 +97,11 @@ class WholeBodyController:
         qp = self.qp
         try:
             qp.terms.update(q, v)
+            if not math.isfinite(qp.terms.state_sum[0]):  # a NaN or inf in q or v (a numpy sum costs 3 us here)
+                self.failures += 1
+                self.held += 1
+                self._log(t, "non-finite state", "holding the last command")
+                return self.last_u
             t1 = time.perf_counter()
             ref = self.source.reference(t, q, v, qp.terms, contact)
             if not math.isfinite(float(ref.forces_n.sum() + ref.feet_position_m.sum())):  # NaN/inf show in the sum
@@ -104,7 +114,7 @@ class WholeBodyController:
             t3 = time.perf_counter()
             sol = qp.solve()
             t4 = time.perf_counter()
-        except (FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:  # bad numbers in, not a bug
+        except (FloatingPointError, np.linalg.LinAlgError) as exc:  # bad numbers in, not a bug
             self.failures += 1
             self.held += 1
             self._log(t, f"{type(exc).__name__}: {exc}", "holding the last command")
