@@ -7,28 +7,6 @@ from pathlib import Path
 from robots.errors import CursorialError
 
 
-def check_out_dir(out: Path) -> Path:
-    """An output folder that can be created (or written) later, checked without creating anything:
-    it is a writable folder, or the nearest folder above it that exists is writable."""
-    import os
-
-    out = Path(out)
-    if out.exists():
-        if not out.is_dir():
-            raise CursorialError(f"output folder {str(out)!r} is a file")
-        if not os.access(out, os.W_OK | os.X_OK):
-            raise CursorialError(f"output folder {str(out)!r} is not writable")
-        return out
-    anchor = out.parent
-    while not anchor.exists():
-        anchor = anchor.parent
-    if not anchor.is_dir():
-        raise CursorialError(f"output folder {str(out)!r} is not writable ({str(anchor)!r} is not a folder)")
-    if not os.access(anchor, os.W_OK | os.X_OK):
-        raise CursorialError(f"output folder {str(out)!r} is not writable ({str(anchor)!r} is read-only)")
-    return out
-
-
 def robots_stage(out: Path, context: dict) -> dict:
     import robots
 

@@ -33,7 +33,6 @@ import json
 import math
 import os
 import struct
-import tempfile
 import zipfile
 import zlib
 from dataclasses import dataclass
@@ -43,7 +42,7 @@ import numpy as np
 
 from ocp import OcpError
 from ocp.schedule import ContactSchedule
-from robots.files import atomic_write_npz
+from robots.files import atomic_write_npz, check_output_file
 
 SCHEMA = "cursorial.gait/1"
 META_KEYS = (
@@ -214,29 +213,10 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
 
 
 def check_output_path(path: str | os.PathLike) -> Path:
-    """Whether :func:`save` can write ``path``, checked before any work: it ends in ``.npz``, is not
-    a folder, and its folder exists and is writable or can be created in the nearest existing
-    folder (probed with a temporary file, removed at once). Raises :class:`GaitFileError`;
-    creates nothing."""
-    path = Path(path)
-    if path.is_dir():
-        raise GaitFileError(f"gait file {str(path)!r} is a folder; give a file name ending in {SUFFIX}")
-    if path.suffix != SUFFIX:
-        raise GaitFileError(f"gait file {str(path)!r} must end in {SUFFIX}")
-    anchor = path.parent
-    while not anchor.exists() and anchor != anchor.parent:
-        anchor = anchor.parent
-    if not anchor.is_dir():
-        raise GaitFileError(f"cannot write gait file {str(path)!r}: {str(anchor)!r} is not a folder")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=anchor)
-    except OSError as exc:
-        raise GaitFileError(
-            f"cannot write gait file {str(path)!r}: folder {str(anchor)!r} is not writable ({exc.strerror})"
-        ) from None
-    os.close(fd)
-    os.unlink(probe)
-    return path
+    """Whether :func:`save` can write ``path``, checked before any work and creating nothing: it
+    ends in ``.npz``, is not a folder, and its folder is writable or can be created
+    (:func:`robots.files.check_output_file`). Raises :class:`GaitFileError`."""
+    return check_output_file(path, what="gait file", suffix=SUFFIX, error=GaitFileError)
 
 
 def save(gait: Gait, path: str | os.PathLike) -> Path:

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp import OcpError
-from robots.files import atomic_write_bytes, atomic_write_json
+from robots.files import atomic_write_bytes, atomic_write_json, check_output_folder
 
 INDEX_SCHEMA = "cursorial.gait-library/1"
 INDEX_FILE = "index.json"
@@ -79,24 +79,9 @@ def parse_speeds(text: str) -> list[float]:
 
 
 def check_out_dir(out_dir: str | os.PathLike) -> Path:
-    """``out_dir`` as a folder a library can be written to, checked without creating anything: an
-    existing folder, or a new one under the nearest existing folder (probed with a temporary file).
-    Raises :class:`OcpError`."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise OcpError(f"library folder {str(out)!r} is a file")
-    anchor = out
-    while not anchor.exists() and anchor != anchor.parent:
-        anchor = anchor.parent
-    if not anchor.is_dir():
-        raise OcpError(f"library folder {str(out)!r} is not writable ({str(anchor)!r} is not a folder)")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=anchor)
-    except OSError as exc:
-        raise OcpError(f"library folder {str(out)!r} is not writable ({exc.strerror})") from None
-    os.close(fd)
-    os.unlink(probe)
-    return out
+    """``out_dir`` as a folder a library can be written to, checked without creating anything
+    (:func:`robots.files.check_output_folder`). Raises :class:`OcpError`."""
+    return check_output_folder(out_dir, what="library folder", error=OcpError)
 
 
 # ---------------------------------------------------------------------------------- worker side

@@ -27,6 +27,8 @@ from typing import IO
 
 import numpy as np
 
+from robots.errors import CursorialError
+
 #: temporary files start with this (hidden, and recognisable if a crash leaves one)
 TEMP_PREFIX = ".tmp-"
 
@@ -88,17 +90,27 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, parents: bool = Fal
     return atomic_write_bytes(path, text.encode("utf-8"), parents=parents)
 
 
+def numpy_to_json(value: object) -> object:
+    """``json.dumps``'s ``default`` for numpy scalars and arrays (everything else is an error)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")
+
+
 def atomic_write_json(
     path: str | os.PathLike,
     data: object,
     *,
     indent: int | None = 2,
-    default: Callable[[object], object] | None = None,
+    default: Callable[[object], object] | None = numpy_to_json,
     sort_keys: bool = False,
     parents: bool = False,
 ) -> Path:
-    """Write ``data`` as JSON (and a final newline) to ``path`` whole or not at all. The text is
-    made before the file is touched, so data JSON cannot hold leaves the old file in place."""
+    """Write ``data`` as JSON (and a final newline) to ``path`` whole or not at all; numpy scalars
+    and arrays become numbers and lists. The text is made before the file is touched, so data JSON
+    cannot hold leaves the old file in place."""
     text = json.dumps(data, indent=indent, default=default, sort_keys=sort_keys) + "\n"
     return atomic_write_text(path, text, parents=parents)
 
@@ -124,3 +136,47 @@ def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def _probe_folder(folder: Path, prefix: str, error: type[Exception]) -> Path:
+    """The nearest existing folder at or above ``folder``, checked writable with a temporary file
+    (removed at once); raises ``error("<prefix> (<why>)")`` otherwise."""
+    anchor = folder
+    while not anchor.exists() and anchor != anchor.parent:
+        anchor = anchor.parent
+    if not anchor.is_dir():
+        raise error(f"{prefix} ({str(anchor)!r} is not a folder)")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=anchor)
+    except OSError as exc:
+        raise error(f"{prefix} ({exc.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+    return anchor
+
+
+def check_output_folder(path: str | os.PathLike, *, what: str = "output folder", error: type[Exception] | None = None):
+    """``path`` as a folder a command can write later, checked before any work and without creating
+    anything: an existing folder, or a new one under the nearest existing (writable) folder.
+    Raises ``error`` (default :class:`robots.errors.CursorialError`) with one line."""
+    error = error or CursorialError
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise error(f"{what} {str(out)!r} is a file")
+    _probe_folder(out, f"{what} {str(out)!r} is not writable", error)
+    return out
+
+
+def check_output_file(
+    path: str | os.PathLike, *, what: str = "file", suffix: str | None = None, error: type[Exception] | None = None
+) -> Path:
+    """``path`` as a file that can be written later (not a folder, ending in ``suffix``, its folder
+    writable or creatable), checked without creating anything; one-line ``error`` otherwise."""
+    error = error or CursorialError
+    path = Path(path)
+    if path.is_dir():
+        raise error(f"{what} {str(path)!r} is a folder; give a file name" + (f" ending in {suffix}" if suffix else ""))
+    if suffix is not None and path.suffix != suffix:
+        raise error(f"{what} {str(path)!r} must end in {suffix}")
+    _probe_folder(path.parent, f"cannot write {what} {str(path)!r}: its folder is not writable", error)
+    return path

@@ -235,7 +235,7 @@ def test_latency_and_contact_delay_shift_the_measurements_by_exactly_their_ticks
     assert np.array_equal(A["q_measured"][before], A["q"][before]), "no delay before the onset"
     lat, cd = (d["felt"] for d in slog.disturbances)
     assert lat["measured_delay_ticks"] == 3 and lat["max_abs_mismatch"] == 0.0
-    assert cd["measured_delay_ticks"] == 5 and cd["mismatched_flags"] == 0.0  # latency + contact delay
+    assert cd["measured_delay_ticks"] == 5 and cd["max_abs_mismatch"] == 0.0  # latency + contact delay
 
 
 @pytest.mark.parametrize("root", ["planar", "free"])

@@ -465,15 +465,14 @@ def _whole_ticks(ms: float, what: str) -> int:
 
 
 @dataclass(frozen=True)
-class Latency(_Timed):
-    """Every measurement (state and contacts) reaches the controller ``ms`` milliseconds late."""
+class _Delay(_Timed):
+    """A delay of whole control ticks in the sensor channel (``CHANNEL_FIELD`` of its model)."""
 
     ms: float = 0.0
 
-    FAMILY: ClassVar[str] = "latency"
-    FORM: ClassVar[str] = "latency:MS[,t=T]  (whole ms)"
     KIND: ClassVar[str] = "sensor"
     PARAMS: ClassVar[tuple[_Param, ...]] = (_Param("ms", None, label="MS"), _ONSET)
+    CHANNEL_FIELD: ClassVar[str] = ""
 
     def validate_values(self) -> None:
         _whole_ticks(self.ms, "MS")
@@ -487,14 +486,15 @@ class Latency(_Timed):
         return self.ticks
 
     def apply(self, sim) -> None:
-        sim.plant.channel.update(latency_ticks=self.ticks)
+        sim.plant.channel.update(**{self.CHANNEL_FIELD: self.ticks})
 
-    def felt(self, sim, arrays: dict) -> dict:
-        """The shift (ticks) that maps the true state onto what the controller got, from the onset on."""
+    def _measured_delay(self, sim, arrays: dict, measured: str, true: str, max_shift: int) -> dict:
+        """The shift (ticks) that maps the true ``true`` channel onto what the controller got, from
+        the onset on, and the largest mismatch left at that shift."""
         mask = _after(sim, arrays, self)
-        if "q_measured" not in arrays or mask.sum() <= self.ticks + 1:
+        if measured not in arrays or mask.sum() <= max_shift:
             return {}
-        best, mismatch = _best_shift(arrays["q_measured"], arrays["q"], int(np.argmax(mask)), self.ticks + 2)
+        best, mismatch = _best_shift(arrays[measured], arrays[true], int(np.argmax(mask)), max_shift)
         return {
             "measured_delay_ticks": best,
             "measured_delay_ms": best * CONTROL_DT_S * 1e3,
@@ -503,45 +503,29 @@ class Latency(_Timed):
 
 
 @dataclass(frozen=True)
-class ContactDelay(_Timed):
-    """The contact flags reach the controller ``ms`` milliseconds late (on top of any latency)."""
+class Latency(_Delay):
+    """Every measurement (state and contacts) reaches the controller ``ms`` milliseconds late."""
 
-    ms: float = 0.0
+    FAMILY: ClassVar[str] = "latency"
+    FORM: ClassVar[str] = "latency:MS[,t=T]  (whole ms)"
+    CHANNEL_FIELD: ClassVar[str] = "latency_ticks"
+
+    def felt(self, sim, arrays: dict) -> dict:
+        return self._measured_delay(sim, arrays, "q_measured", "q", self.ticks + 2)
+
+
+@dataclass(frozen=True)
+class ContactDelay(_Delay):
+    """The contact flags reach the controller ``ms`` milliseconds late (on top of any latency)."""
 
     FAMILY: ClassVar[str] = "contact-delay"
     FORM: ClassVar[str] = "contact-delay:MS[,t=T]  (whole ms)"
-    KIND: ClassVar[str] = "sensor"
-    PARAMS: ClassVar[tuple[_Param, ...]] = (_Param("ms", None, label="MS"), _ONSET)
-
-    def validate_values(self) -> None:
-        _whole_ticks(self.ms, "MS")
-
-    @property
-    def ticks(self) -> int:
-        return _whole_ticks(self.ms, "MS")
-
-    @property
-    def delay_ticks(self) -> int:
-        return self.ticks
-
-    def apply(self, sim) -> None:
-        sim.plant.channel.update(contact_delay_ticks=self.ticks)
+    CHANNEL_FIELD: ClassVar[str] = "contact_delay_ticks"
 
     def felt(self, sim, arrays: dict) -> dict:
-        """The shift (ticks) that maps the true contact flags onto the controller's, from the onset
-        on (the latency included)."""
-        mask = _after(sim, arrays, self)
-        if "contact_measured" not in arrays or not mask.any():
-            return {}
+        """The contact flags' delay, the latency included."""
         latency = sim.plant.channel.model.latency_ticks
-        best, mismatch = _best_shift(
-            arrays["contact_measured"], arrays["contact"], int(np.argmax(mask)), self.ticks + latency + 3
-        )
-        return {
-            "measured_delay_ticks": best,
-            "measured_delay_ms": best * CONTROL_DT_S * 1e3,
-            "mismatched_flags": mismatch,
-        }
+        return self._measured_delay(sim, arrays, "contact_measured", "contact", self.ticks + latency + 3)
 
 
 def _best_shift(measured: np.ndarray, true: np.ndarray, i0: int, max_shift: int) -> tuple[int, float]:

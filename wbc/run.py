@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
@@ -356,15 +355,5 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
     )
     if recorder is not None and recorder.frames:
         summary["video"] = str(recorder.save(Path(request.video)))
-    atomic_write_json(out_dir / "summary.json", summary, default=_json_default)
+    atomic_write_json(out_dir / "summary.json", summary)
     return summary
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    raise TypeError(f"cannot write {type(value).__name__} to JSON")

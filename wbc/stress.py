@@ -768,18 +768,10 @@ def write_outputs(record: dict, out_dir: Path) -> list[Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [
-        atomic_write_json(out_dir / "stress.json", record, indent=1, default=_json_default),
+        atomic_write_json(out_dir / "stress.json", record, indent=1),
         atomic_write_text(out_dir / "table.md", table_markdown(record)),
     ]
     with atomic_path(out_dir / "survival.png") as tmp:
         plot_survival(record, tmp)
     paths.append(out_dir / "survival.png")
     return paths
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"cannot write {type(value).__name__} to JSON")

@@ -56,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from cursorial.progress import progress_bar
-    from cursorial.stages import check_out_dir
+    from robots.files import check_output_folder
     from wbc.run import SimRequest, run
 
     req = SimRequest(
@@ -74,7 +74,7 @@ def _run(args: argparse.Namespace) -> int:
         disturbances=tuple(args.disturb),
     )
     req.validate()
-    out = check_out_dir(Path(args.out))
+    out = check_output_folder(Path(args.out))
     with progress_bar("sim", unit="s") as bar:
         summary = run(req, out, progress=bar.sim_callback)
     keys = (

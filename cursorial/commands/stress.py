@@ -48,8 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     import robots
     from cursorial.progress import progress_bar
-    from cursorial.stages import check_out_dir
     from ocp.library import make_executor
+    from robots.files import check_output_folder
     from wbc.stress import StressRequest, reference_payload, run_campaign, write_outputs
 
     families = tuple(f.strip() for f in args.families.split(",") if f.strip()) if args.families else None
@@ -82,7 +82,7 @@ def _run(args: argparse.Namespace) -> int:
                 duration_s=0.001,
             )
         )
-    out = check_out_dir(Path(args.out))
+    out = check_output_folder(Path(args.out))
     executor, close = make_executor(args.workers, args.scheduler)
     with progress_bar(f"stress {args.gait}", unit="case") as bar:
 

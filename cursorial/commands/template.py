@@ -18,15 +18,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import shutil
 import sys
-import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
 from robots.errors import CursorialError
-from robots.files import atomic_path, atomic_write_json, atomic_write_npz
+from robots.files import atomic_path, atomic_write_json, atomic_write_npz, check_output_folder
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -44,26 +42,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_run)
-
-
-def _check_out_dir(path: str) -> Path:
-    """``path`` as a folder this command can write, checked without creating anything: an
-    existing folder, or a new one under the nearest existing folder (probed with a temporary file)."""
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise CursorialError(f"output folder {path!r} is a file")
-    anchor = out
-    while not anchor.exists() and anchor != anchor.parent:
-        anchor = anchor.parent
-    if not anchor.is_dir():
-        raise CursorialError(f"output folder {path!r} is not writable ({str(anchor)!r} is not a folder)")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=anchor)
-    except OSError as exc:
-        raise CursorialError(f"output folder {path!r} is not writable ({exc.strerror})") from None
-    os.close(fd)
-    os.unlink(probe)
-    return out
 
 
 @contextmanager
@@ -118,7 +96,7 @@ def _run(args: argparse.Namespace) -> int:
         duration = prof.default_duration_s if args.duration is None else args.duration
         if not (math.isfinite(duration) and duration > 0):
             raise CursorialError(f"duration {args.duration!r} s must be a positive number of seconds")
-    out = _check_out_dir(args.out)
+    out = check_output_folder(args.out)
     if args.periodic:
         orbit = periodic.find_orbit(model, speed)
         info, arrays = periodic.export(orbit)
