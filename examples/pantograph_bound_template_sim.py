@@ -9,7 +9,7 @@ import sys
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # before numpy/proxsuite load: reproducible, low latency
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from wbc.run import SimRequest, build  # noqa: E402
+from wbc.sim.run import SimRequest, build  # noqa: E402
 
 seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 4.0
 # template reference, QP controller, the paper's profile (0 m/s for the first 10 s, then a ramp)

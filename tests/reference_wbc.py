@@ -380,7 +380,7 @@ def compiled_vs_reference_us(qp, q: np.ndarray, v: np.ndarray, ref, reps: int = 
 
 def main(quick: bool = True) -> dict:
     """At the last tick of the pantograph's bound in place (as ``cursorial bench wbc``), per root."""
-    from wbc.run import SimRequest, build
+    from wbc.sim.run import SimRequest, build
 
     out = {}
     for root in ("planar",) if quick else ("planar", "free"):

@@ -195,7 +195,7 @@ def test_closed_loop_strides_match_the_state_machine_touchdowns():
     start where the controller's state machine saw the front legs touch down (two independent
     detections), and the averaged profile has the stride's structure (front then hind stance)."""
     import robots
-    from wbc.run import SimRequest, build
+    from wbc.sim.run import SimRequest, build
 
     robot, ctrl, sim, profile, duration, source = build(SimRequest(gait="bound", profile="flying:1", duration_s=4.0))
     slog = sim.run()

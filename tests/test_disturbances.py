@@ -1,4 +1,4 @@
-"""Disturbances are what they say (wbc.disturbances): pushes deliver their impulse, payloads change the
+"""Disturbances are what they say (wbc.sim.disturbances): pushes deliver their impulse, payloads change the
 plant and not the controller, latencies delay by exactly their ticks, terrain lies where its spec
 says, actuator changes follow their closed forms; bad SPECs are one line before anything runs."""
 
@@ -12,9 +12,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbc import disturbances as D
 from wbc.controller import ConstantCommand
 from wbc.sim import PushDriver, SimConfig, Simulation
+from wbc.sim import disturbances as D
 
 ENV = {**os.environ, "MUJOCO_GL": "egl"}
 
@@ -351,7 +351,7 @@ def test_low_friction_caps_the_stance_forces_at_the_new_cone(load_robot):
     and never exceed it."""
     from wbc.controller import WholeBodyController
     from wbc.qp import WbcConfig
-    from wbc.standing import StandingReference
+    from wbc.sources.standing import StandingReference
     from wbc.tasks import TrunkGains
 
     robot = load_robot("pantograph", "planar")
@@ -374,7 +374,7 @@ def test_low_friction_caps_the_stance_forces_at_the_new_cone(load_robot):
 
 
 def test_lost_speed_verdict_is_the_last_three_seconds_mean():
-    from wbc.report import speed_verdict
+    from wbc.sim.report import speed_verdict
 
     class R:
         leg_rest_length_m = 0.6

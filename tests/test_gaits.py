@@ -104,7 +104,7 @@ def test_the_schedule_round_trips_through_the_gait_file(pronk_planar, tmp_path):
 
 
 def test_the_phase_machine_reads_the_schedule_of_the_file(pronk_planar):
-    from wbc.gait_mode import GaitTable
+    from wbc.sources.gait import GaitTable
 
     robot, result = pronk_planar
     table = GaitTable(robot, result.gait)
@@ -151,8 +151,8 @@ def pace():
 
 def test_a_gait_registered_in_a_test_reaches_the_ocp_and_the_phase_machine(pace, load_robot):
     from ocp.gait import build_problem, generate
-    from wbc.gait_mode import GaitTable
-    from wbc.run import SimRequest, gait_mode_settings
+    from wbc.sim.run import SimRequest
+    from wbc.sources.gait import GaitTable, gait_mode_settings
 
     robot = load_robot("pantograph", "planar")
     problem = build_problem(robot, "pace_test", 1.0)

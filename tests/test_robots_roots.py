@@ -212,9 +212,9 @@ def test_sagittal_pose_and_velocity(load_robot, name, root):
 
 @pytest.mark.parametrize("root", ["planar", "free"])
 def test_sensor_channel_rotates_by_the_drawn_angle(load_robot, root):
-    """The IMU noise of ``wbc.plant.SensorChannel`` is a rotation of the true orientation by the angle
+    """The IMU noise of ``wbc.sim.plant.SensorChannel`` is a rotation of the true orientation by the angle
     drawn from its generator (trunk frame), and the gyro noise lands on the trunk's angular rates."""
-    from wbc.plant import SensorChannel, SensorModel
+    from wbc.sim.plant import SensorChannel, SensorModel
 
     robot = load_robot("pantograph", root)
     kind = robot.root_kind

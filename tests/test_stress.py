@@ -10,8 +10,8 @@ import sys
 import numpy as np
 import pytest
 
-from wbc import disturbances as D
-from wbc import stress as S
+from wbc.sim import disturbances as D
+from wbc.sim import stress as S
 
 ENV = {**os.environ, "MUJOCO_GL": "egl"}
 
@@ -118,7 +118,6 @@ def test_onsets_spread_over_a_stride_and_pushes_over_strides():
         (["--suite", "huge"], ["huge", "quick", "full"]),
         (["--reference", "missing.npz"], ["missing.npz"]),
         (["--robot", "nope"], ["nope", "pantograph"]),
-        (["--scheduler", "tcp://127.0.0.1:9"], ["scheduler", "tcp://127.0.0.1:9"]),
     ],
 )
 def test_stress_bad_input_is_one_line_and_writes_nothing(tmp_path, args, words):

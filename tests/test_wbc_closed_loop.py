@@ -7,7 +7,7 @@ from robots.statics import static_actuator_forces
 from wbc.controller import WholeBodyController
 from wbc.qp import WbcConfig
 from wbc.sim import SimConfig, Simulation
-from wbc.standing import StandingReference
+from wbc.sources.standing import StandingReference
 from wbc.tasks import TrunkGains
 
 STAND = WbcConfig(trunk=TrunkGains(kp=(100.0, 100.0, 100.0, 200.0, 200.0, 100.0)))
@@ -81,7 +81,7 @@ def test_short_planar_bound_in_template_mode():
     """4 s of the pantograph bound from rest (the paper's start: jumping in place): the template's
     state machine cycles through its four states on the full body, the QP rarely needs its
     fallbacks, the robot stays in place, and the ground forces follow the reference."""
-    from wbc.run import SimRequest, build
+    from wbc.sim.run import SimRequest, build
 
     robot, ctrl, sim, profile, duration, source = build(SimRequest(gait="bound", profile="paper", duration_s=4.0))
     slog = sim.run()
@@ -107,7 +107,7 @@ def test_short_planar_bound_in_template_mode():
 def test_sim_request_noise_reaches_the_plant_and_is_seeded():
     """``cursorial sim --velocity-noise S --seed N``: the plant measures v plus white noise of std S
     from seed N (same seed, same noise; the sample std matches S)."""
-    from wbc.run import SimRequest, build
+    from wbc.sim.run import SimRequest, build
 
     req = SimRequest(gait="bound", profile="paper", duration_s=0.01, velocity_noise=0.05, seed=7)
     draws = []

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from wbc.controller import WholeBodyController
-from wbc.standing import StandingReference
+from wbc.sources.standing import StandingReference
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf], ids=["nan", "inf"])

@@ -15,7 +15,7 @@ DURATION_S = 2.0
 def bound_run(load_robot, tmp_path_factory):
     from ocp import gaitfile
     from ocp.gait import generate
-    from wbc.run import SimRequest, build
+    from wbc.sim.run import SimRequest, build
 
     robot = load_robot("pantograph", "planar")
     path = gaitfile.save(generate(robot, "bound", SPEED).gait, tmp_path_factory.mktemp("gait") / "bound3.npz")
@@ -104,7 +104,7 @@ def test_gait_mode_keeps_the_fore_aft_strokes_near_the_gaits_own(load_robot):
 
     from ocp.gait import generate
     from wbc.qp import WbcConfig, WholeBodyQP
-    from wbc.run import GAIT_STROKE_MARGIN_M, gait_stroke_range
+    from wbc.sources.gait import GAIT_STROKE_MARGIN_M, gait_stroke_range
 
     robot = load_robot("pantograph", "planar")
     gait = generate(robot, "bound", 3.0, reference="impulse").gait
@@ -144,7 +144,7 @@ def test_speed_loop_moves_only_swing_feet_fore_aft_by_the_raibert_offset(load_ro
     from reference_terms import TickTerms
 
     from ocp.gait import generate
-    from wbc.gait_mode import GaitMode, GaitTable, SpeedLoop
+    from wbc.sources.gait import GaitMode, GaitTable, SpeedLoop
 
     robot = load_robot("pantograph", "planar")
     gait = generate(robot, "bound", SPEED, reference="impulse").gait

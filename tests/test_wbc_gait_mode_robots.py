@@ -18,7 +18,7 @@ CASES = [("solo12", "planar", 1.0), ("pantograph", "free", 3.0)]
 def run(request, load_robot, tmp_path_factory):
     from ocp import gaitfile
     from ocp.gait import generate
-    from wbc.run import SimRequest, build
+    from wbc.sim.run import SimRequest, build
 
     name, root, speed = request.param
     robot = load_robot(name, root)

@@ -13,7 +13,7 @@ from robots.hydraulics import lag_step
 @pytest.fixture(scope="module")
 def bound_mode(load_robot):
     from ocp.templates.robot import template_for_robot
-    from wbc.template_mode import TemplateMode
+    from wbc.sources.template import TemplateMode
 
     robot = load_robot("pantograph", "planar")
     template = template_for_robot("bound", robot, "tuned")
@@ -120,7 +120,7 @@ def test_flying_start_puts_the_legs_where_the_orbit_controller_commands_them(loa
 
     from ocp.templates.periodic import find_orbit
     from ocp.templates.robot import template_for_robot
-    from wbc.template_mode import flying_start
+    from wbc.sources.template import flying_start
 
     robot = load_robot("pantograph", "planar")
     template = template_for_robot("bound", robot, "tuned")
@@ -181,7 +181,7 @@ def test_stance_contacts_bridge_force_gaps_but_swing_contacts_do_not(load_robot)
     """A stance foot whose contact force flickers keeps its contact through gaps up to
     ``contact_hold_s``; a longer gap, or a foot of a swinging leg, shows as measured."""
     from ocp.templates.robot import template_for_robot
-    from wbc.template_mode import TemplateMode
+    from wbc.sources.template import TemplateMode
 
     robot = load_robot("pantograph", "planar")
     mode = TemplateMode(robot, template_for_robot("bound", robot, "tuned"), lambda t: 0.0, contact_hold_s=0.0035)
@@ -205,7 +205,7 @@ def test_without_rails_template_mode_works_in_the_trunks_heading_frame(load_robo
     from reference_terms import TickTerms
 
     from ocp.templates.robot import template_for_robot
-    from wbc.template_mode import TemplateMode
+    from wbc.sources.template import TemplateMode
 
     robot = load_robot("pantograph", "free")
     template = template_for_robot("bound", robot, "tuned")
@@ -239,7 +239,7 @@ def test_without_rails_template_mode_works_in_the_trunks_heading_frame(load_robo
 def _overrun(rate0, room, arrest, max_m_s2=400.0, kd=40.0, dt=1e-5):
     """Largest extension beyond the lift-off length of a foot leaving at ``rate0`` along its leg,
     braked by the swing task's damping ``kd * rate`` and (with ``arrest``) the extension arrest."""
-    from wbc.template_mode import extension_arrest
+    from wbc.sources.template import extension_arrest
 
     x, v, x_max = 0.0, rate0, 0.0
     for _ in range(int(0.2 / dt)):  # 0.2 s: the damping alone leaves v ~ rate0 * exp(-8)
@@ -264,7 +264,7 @@ def test_extension_arrest_stops_a_lengthening_swing_foot_at_the_leg_limit(rate0,
 def test_extension_arrest_leaves_slow_feet_to_the_swing_task():
     """When the damping alone stops the foot well within its room, the arrest asks for nothing;
     a foot moving towards its hip is never braked by it."""
-    from wbc.template_mode import extension_arrest
+    from wbc.sources.template import extension_arrest
 
     assert extension_arrest(0.3, 0.08, 400.0, 40.0) == 0.0  # 0.3^2 / 0.16 < 40 * 0.3
     assert _overrun(0.3, 0.08, arrest=True) == pytest.approx(_overrun(0.3, 0.08, arrest=False))
@@ -279,7 +279,7 @@ def test_template_mode_brakes_only_lengthening_swing_feet_along_their_legs(load_
     from types import SimpleNamespace
 
     from ocp.templates.robot import template_for_robot
-    from wbc.template_mode import TemplateMode, extension_arrest
+    from wbc.sources.template import TemplateMode, extension_arrest
 
     robot = load_robot("pantograph", "planar")
     bound = TemplateMode(robot, template_for_robot("bound", robot, "tuned"), lambda t: 0.0)
@@ -309,7 +309,7 @@ def test_robot_pitch_damping_acts_in_template_mode_only(load_robot):
     in template mode, not in the template: on the robot a nose-down pitch rate in a front stance
     raises the front legs' thrust by ``kd * rate / n`` (a nose-up couple, against the rate)."""
     from ocp.templates.robot import template_for_robot
-    from wbc.template_mode import TemplateMode
+    from wbc.sources.template import TemplateMode
 
     robot = load_robot("pantograph", "planar")
     template = template_for_robot("gallop", robot, "tuned")

@@ -11,7 +11,7 @@ import numpy as np
 
 
 def run(quick: bool = False) -> dict:
-    from wbc.run import SimRequest, build
+    from wbc.sim.run import SimRequest, build
 
     duration = 2.0 if quick else 5.0
     out: dict = {"budget_us": 1000.0}

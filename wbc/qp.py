@@ -57,7 +57,7 @@ class WbcConfig:
     stance_drift_kd: float = 50.0
     stroke_horizon_s: float = 0.02
     #: stroke range the QP keeps the cylinders in, (min, max) arrays of length nu (m); None: the
-    #: actuators' own. Gait mode narrows it to the gait's envelope (see ``wbc.run.gait_source``)
+    #: actuators' own. Gait mode narrows it to the gait's envelope (see ``wbc.sources.gait.gait_source``)
     stroke_range_m: tuple | None = None
     regularisation: float = 1e-3
     #: ProxSuite's absolute tolerance on the solved (scaled, possibly reduced) problem; the reduced

@@ -14,8 +14,8 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from wbc.disturbances import forms
-    from wbc.run import CONTROLLERS, GAITS, MAX_DURATION_S
+    from wbc.sim.disturbances import forms
+    from wbc.sim.run import CONTROLLERS, GAITS, MAX_DURATION_S
 
     p = sub.add_parser(
         "sim",
@@ -57,7 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     from cursorial.progress import progress_bar
     from robots.files import check_output_folder
-    from wbc.run import SimRequest, run
+    from wbc.sim.run import SimRequest, run
 
     req = SimRequest(
         gait=args.gait,

@@ -1,6 +1,6 @@
 """``cursorial stress {bound,gallop}``: how large a disturbance of each family a gait survives.
 
-See :mod:`wbc.stress`. Writes ``DIR/stress.json`` (schema ``cursorial.stress/1``), ``DIR/table.md``
+See :mod:`wbc.sim.stress`. Writes ``DIR/stress.json`` (schema ``cursorial.stress/1``), ``DIR/table.md``
 and ``DIR/survival.png``; one line per finished case on stderr. Exit code 0 when the campaign ran
 (whatever it measured), 2 for bad input, 130 when interrupted (what finished is written).
 """
@@ -13,8 +13,8 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from wbc.run import CONTROLLERS, GAITS
-    from wbc.stress import FAMILIES, STARTS, SUITES
+    from wbc.sim.run import CONTROLLERS, GAITS
+    from wbc.sim.stress import FAMILIES, STARTS, SUITES
 
     p = sub.add_parser(
         "stress",
@@ -50,7 +50,7 @@ def _run(args: argparse.Namespace) -> int:
     from cursorial.progress import progress_bar
     from ocp.library import make_executor
     from robots.files import check_output_folder
-    from wbc.stress import StressRequest, reference_payload, run_campaign, write_outputs
+    from wbc.sim.stress import StressRequest, reference_payload, run_campaign, write_outputs
 
     families = tuple(f.strip() for f in args.families.split(",") if f.strip()) if args.families else None
     request = StressRequest(
@@ -70,7 +70,7 @@ def _run(args: argparse.Namespace) -> int:
     robots.load(args.robot, args.root)  # an unknown robot is one line here, not in a worker
     reference_payload(args.reference)
     if args.reference != "template":  # the gait file's own checks (robot, root, gait kind), before any worker
-        from wbc.run import SimRequest, build
+        from wbc.sim.run import SimRequest, build
 
         build(
             SimRequest(

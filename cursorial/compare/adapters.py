@@ -108,7 +108,7 @@ def profile_from_log(
     notes: dict | None = None,
     nominal_period_s: float | None = None,
 ) -> StrideProfile:
-    """A closed-loop run (``log.npz`` arrays of :func:`wbc.run.run`) as a profile: strides between
+    """A closed-loop run (``log.npz`` arrays of :func:`wbc.sim.run.run`) as a profile: strides between
     touch-downs of the first foot after ``settle_s``, the last ``strides`` averaged (measured MuJoCo
     foot forces and contacts, actuator forces ``u``, Pinocchio CoM of the logged states).
     A run that fell contributes the complete strides before the fall (``notes['status']`` says so).

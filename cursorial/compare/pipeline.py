@@ -141,8 +141,8 @@ def sim_step(run: GaitRun, out: Path, duration_s: float = SIM_DURATION_S, progre
     """The closed loop: flying start at the gait's speed, ``duration_s`` of MuJoCo with the 1 kHz
     controller tracking the OCP gait (``sim_reference='ocp'``) or driven by the template's
     controllers (``'template'``); writes ``sim/`` (log.npz, summary.json, plots.png)."""
-    from wbc.run import SimRequest
-    from wbc.run import run as run_sim
+    from wbc.sim.run import SimRequest
+    from wbc.sim.run import run as run_sim
 
     t0 = time.perf_counter()
     if run.sim_reference == "ocp":

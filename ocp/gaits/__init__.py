@@ -65,11 +65,11 @@ class StanceTiming:
 
 @dataclass(frozen=True)
 class GaitModeHints:
-    """What the whole-body controller's gait mode (:mod:`wbc.gait_mode`) needs to know of a gait.
+    """What the whole-body controller's gait mode (:mod:`wbc.sources.gait`) needs to know of a gait.
 
     On the roots in ``foot_placement_roots`` gait mode holds the gait's speed with Raibert foot
-    placement (``wbc.gait_mode.SpeedLoop``) and the actuators' full strokes; on every other root its
-    QP keeps the fore-aft strokes near the gait's own (``wbc.run.gait_stroke_range``) and there is
+    placement (``wbc.sources.gait.SpeedLoop``) and the actuators' full strokes; on every other root its
+    QP keeps the fore-aft strokes near the gait's own (``wbc.sources.gait.gait_stroke_range``) and there is
     no speed loop. ``reasons``: what was measured to choose this."""
 
     foot_placement_roots: frozenset[str] = frozenset()

@@ -77,7 +77,7 @@ SPEC = register(
                 "3.00 m/s (stride RMS error 0.012-0.019 m/s, no QP failure); the stroke range without the loop: "
                 "4 of 4 at 2.48-2.53 m/s (RMS 0.47-0.53, 15-26 QP failures). solo12's planar 1 m/s bound (6 s): "
                 "1.00 m/s with the loop, 0.80 without. Free root (lateral axes weighing 10, "
-                "wbc.run.gait_mode_config): foot placement with full strokes completes 3 of 3 noisy runs at "
+                "wbc.sources.gait.gait_mode_config): foot placement with full strokes completes 3 of 3 noisy runs at "
                 "2.45-2.62 m/s (49-77 QP failures; it saturates at -0.15 m), the stroke range alone 4 of 4 at "
                 "2.50-2.57 m/s (74-92). With the lateral axes at 1 foot placement fell in 4 of 4 (4-10 s). The "
                 "loop works where the stance legs' sweep sets the speed; the free root's lateral modes need "

@@ -50,7 +50,7 @@ PRESET_NOTES = {
     "tuned": (
         "the paper's laws and structure, retuned gains; see TUNED_REASONS (its full-robot run counts were "
         "measured before the robot's stance springs rested at the commanded touch-down length; the counts "
-        "since are in wbc.template_mode and the README)"
+        "since are in wbc.sources.template and the README)"
     ),
 }
 

@@ -156,7 +156,7 @@ class ControlParams:
     #: mode) only: what the massless template's rocking needs none of (see ``TUNED_REASONS``)
     robot_pitch_kd: float = 0.0
     #: on a robot (template mode), brake swing feet that lift off lengthening so that they stop at
-    #: the leg's ``max_length_m`` (see :mod:`wbc.template_mode`); massless template legs stop at once
+    #: the leg's ``max_length_m`` (see :mod:`wbc.sources.template`); massless template legs stop at once
     arrest_swing_extension: bool = False
     #: leg fully re-extended at extend_fraction * last air time
     extend_fraction: float = 0.75

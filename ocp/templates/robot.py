@@ -2,7 +2,7 @@
 
 :func:`template_for_robot` is the one fitting of a template to a robot (dynamic similarity, then the
 robot's own body and hips): the OCP's template reference (:mod:`ocp.problem.reference`), template
-mode (``wbc.run``) and ``cursorial template --robot`` all use it."""
+mode (``wbc.sim.run``) and ``cursorial template --robot`` all use it."""
 
 from __future__ import annotations
 

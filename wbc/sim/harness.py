@@ -4,7 +4,7 @@ A run never dies on a bad controller tick (the controller falls back); a divergi
 (NaN state, MuJoCo instability) stops with a clear message, and the log up to that point is kept;
 Ctrl-C stops the run and keeps the log too (status ``interrupted``).
 
-The plant may differ from the controller's model (:mod:`wbc.disturbances`): terrain edits the
+The plant may differ from the controller's model (:mod:`wbc.sim.disturbances`): terrain edits the
 scene before it is compiled, and payloads, friction and actuator changes edit the plant's own copy
 of the MuJoCo model at their onset; the controller keeps the robot's models throughout.
 """
@@ -20,9 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from robots.robot import Robot
-from wbc.contacts import FootContacts
-from wbc.disturbances import FLAT, TOUCHDOWN_MIN_AIR_S, Push, check_robot, check_together, terrain_of
-from wbc.plant import Plant, SensorModel
+from wbc.sim.contacts import FootContacts
+from wbc.sim.disturbances import FLAT, TOUCHDOWN_MIN_AIR_S, Push, check_robot, check_together, terrain_of
+from wbc.sim.plant import Plant
+from wbc.sim.sensors import SensorModel
 
 log = logging.getLogger("cursorial.sim")
 
@@ -49,7 +50,7 @@ class SimConfig:
     #: ... or tilts this far (rad, pitch or roll)
     fall_tilt_rad: float = 1.2
     log_every_ticks: int = 1
-    #: :mod:`wbc.disturbances` applied to the plant
+    #: :mod:`wbc.sim.disturbances` applied to the plant
     disturbances: tuple = ()
     #: terrain is built up to this x (m); None: 200 m
     track_length_m: float | None = None
@@ -70,7 +71,7 @@ class SimLog:
         self.fall_time_s: float | None = None
         self.wall_s = 0.0
         self.interrupted = False
-        #: what each disturbance did to the plant (``report`` of :mod:`wbc.disturbances`)
+        #: what each disturbance did to the plant (``report`` of :mod:`wbc.sim.disturbances`)
         self.disturbances: list[dict] = []
 
     def put(self, name: str, value) -> None:
@@ -308,7 +309,7 @@ class Simulation:
 
 
 class PushDriver:
-    """Runs one :class:`~wbc.disturbances.Push`: finds its start (time, or stride phase from the
+    """Runs one :class:`~wbc.sim.disturbances.Push`: finds its start (time, or stride phase from the
     first foot's touch-downs), applies its force on the trunk's centre of mass for a whole number of
     ticks, and measures the momentum change of the whole robot over the window."""
 

@@ -1,11 +1,7 @@
-"""The actuator plant and the sensor channel between MuJoCo and the controller.
-
-Hydraulic cylinders: the force-velocity envelope at the rod speed clips the command, then MuJoCo's
-first-order actuator dynamics (``filterexact``, 5 ms) is the force lag. Joint motors: the command is
-clipped to the torque limits. The sensor channel adds what a real robot's sensing does to the state
-the controller sees: white noise (joint encoders, velocities, IMU orientation and angular velocity),
-a latency of whole control ticks on every measurement, and a further delay of the contact flags.
-"""
+"""The sensor channel between the plant and the controller: what a real robot's sensing does to
+the state the controller sees. White noise (joint encoders, velocities, IMU orientation and angular
+velocity), a latency of whole control ticks on every measurement, and a further delay of the
+contact flags (:mod:`wbc.sim.disturbances` changes them at their onsets)."""
 
 from __future__ import annotations
 
@@ -68,6 +64,11 @@ class SensorChannel:
     def sensors(self) -> SensorModel:
         return self.model
 
+    @property
+    def delays(self) -> bool:
+        """Whether the channel keeps a history (a delay is, or will be, in force)."""
+        return self._depth > 1
+
     def update(self, **changes) -> None:
         """Change the sensing from now on (``SensorModel`` field names)."""
         new = replace(self.model, **changes)
@@ -113,41 +114,3 @@ class SensorChannel:
             return qm, vm
         jc = (max(0, k - s.latency_ticks - s.contact_delay_ticks)) % depth
         return qm, vm, self._c[jc].copy()
-
-
-class Plant:
-    """Clips commands to what the actuators can deliver and holds the sensor channel."""
-
-    def __init__(self, robot: Robot, sensors: SensorModel | None = None, max_delay_ticks: int = 0) -> None:
-        self.robot = robot
-        self.channel = SensorChannel(robot, sensors, max_delay_ticks)
-        self.saturated_ticks = 0
-        #: supply pressure relative to nominal (``supply`` disturbance): stall forces scale with it,
-        #: the no-load rod speed with its square root
-        self.supply_factor = 1.0
-        #: ticks on which the reduced supply clipped a command the nominal one would have passed
-        self.supply_clipped_ticks = 0
-
-    @property
-    def sensors(self) -> SensorModel:
-        return self.channel.model
-
-    def measure(self, q: np.ndarray, v: np.ndarray, contact: np.ndarray | None = None):
-        return self.channel.measure(q, v, contact)
-
-    @property
-    def own_envelope(self) -> bool:
-        """True when the controller's envelope (computed from what it measures, with its own model)
-        is not the plant's: sensing that is not ideal, or a changed supply."""
-        return self.supply_factor != 1.0 or not self.channel.model.ideal or self.channel._depth > 1
-
-    def envelope(self, rates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The plant's force bounds at the true actuator rates (rod speeds for cylinders)."""
-        return self.robot.actuation.bounds_at_rates(rates, self.supply_factor)
-
-    def clip(self, command: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """The command MuJoCo receives: clipped to what the actuators can deliver right now."""
-        out = np.minimum(np.maximum(command, lo), hi)
-        if (out != command).any():
-            self.saturated_ticks += 1
-        return out

@@ -13,7 +13,7 @@ measures changes only through the sensor families. Four kinds, each applied by t
   ``force-gain``, ``supply``): edit the plant's own copy of the MuJoCo model, or its actuator
   envelope;
 * **sensing** from an onset time (``latency``, ``imu``, ``encoder``, ``contact-delay``): the
-  :class:`wbc.plant.SensorChannel` between the plant and the controller;
+  :class:`wbc.sim.plant.SensorChannel` between the plant and the controller;
 * **pushes**: a world-frame force on the trunk's centre of mass, spread evenly over the push.
 
 After the run each disturbance reports what the plant actually felt (``report``): a push's

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -337,3 +338,114 @@ class GaitMode(ReferenceSource):
             "leg_length_m": self._lengths,
             "foot_offset_m": self.foot_offset_m,
         }
+
+
+def gait_mode_config():
+    """QP weights for gait mode: the gait's trunk motion and forces are both references.
+
+    With one leg pair in stance the planar trunk has three degrees of freedom (x, z, pitch) and the
+    pair two: the trunk task cannot meet all three, and pitch errors (which the next flight turns into
+    a late or early touch-down) matter more than a transient speed error. Pitch weighs 3, forward
+    speed 0.1 (the phase clock and the force reference carry the speed).
+
+    The posture task (the gait's joint angles, rates and accelerations) weighs 0.3: at 1.0 it
+    overrode the trunk and swing tasks (the 3 m/s bound fell at 3.5 s; at 0.5 its speed decayed to
+    zero in 8 s), at 0.1 and below the speed crept up (4.3 m/s after 10 s at 0.1, a fall at 0.03).
+
+    Without rails the lateral axes (y, roll, yaw) weigh 10, as in template mode: at 1 the free-root
+    3 m/s bound with 0.002 m/s velocity noise completed 20 s in 3 of 4 runs with 241-316 QP
+    failures; at 10, 4 of 4 with 74-92."""
+    from wbc.qp import WbcConfig
+    from wbc.tasks import TrunkGains
+
+    return WbcConfig(trunk=TrunkGains(weight=(0.1, 10.0, 1.0, 10.0, 3.0, 10.0)), force_weight=3.0, posture_weight=0.3)
+
+
+#: how far gait mode lets a cylinder stroke beyond the gaits' own envelope (m)
+GAIT_STROKE_MARGIN_M = 0.01
+
+
+@dataclass(frozen=True)
+class GaitModeSettings:
+    """How gait mode closes the speed loop for one kind of gait: Raibert foot placement
+    (:class:`SpeedLoop`), or a QP stroke range near the gait's own that keeps the feet
+    in the plan's workspace (``stroke_margin_m``, see :func:`gait_stroke_range`; None: the
+    actuators' full range)."""
+
+    speed_loop: SpeedLoop | None = None
+    stroke_margin_m: float | None = None
+
+
+def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
+    """Gait mode's speed loop for ``gait`` on ``robot``: Raibert foot placement
+    (:meth:`SpeedLoop.for_leg`, gains in Froude units of the leg) with the actuators'
+    full strokes on the roots the gait lists in ``GaitSpec.gait_mode.foot_placement_roots``, else no
+    speed loop and the QP's stroke range near the gait's own (:func:`gait_stroke_range`). What was
+    measured to choose this is in each gait's ``GaitModeHints.reasons`` (``ocp/gaits/``): the
+    foot-placement loop works where the stance legs' sweep sets the speed (the planar bound)."""
+    from ocp import gaits
+
+    if robot.root in gaits.get(gait).gait_mode.foot_placement_roots:
+        return GaitModeSettings(speed_loop=SpeedLoop.for_leg(robot.leg_rest_length_m), stroke_margin_m=None)
+    return GaitModeSettings(speed_loop=None, stroke_margin_m=GAIT_STROKE_MARGIN_M)
+
+
+def gait_source(robot, reference: str, profile, gait: str | None = None):
+    """Gait-mode source from a gait file or a gait-library folder (its contact schedule from the
+    files' meta); the run starts on the gait's first node (its state at phase 0), which a flying
+    start at the gait's speed matches; with the stroke range its QP keeps the cylinders in
+    (:func:`gait_stroke_range`, None: their own) by :func:`gait_mode_settings` of the file's gait."""
+    from ocp import gaitfile
+    from ocp.library import load_library
+    from wbc.sources import SourceSetup
+
+    path = Path(reference)
+    if path.is_dir():
+        lib = load_library(path)
+        files = [lib.gait(s, robot, gait=gait) for s in lib.speeds]
+    else:
+        files = [gaitfile.load(path, robot, gait=gait)]
+    tables = [GaitTable(robot, g) for g in files]
+    speed = profile.speed if len(tables) > 1 else None
+    settings = gait_mode_settings(str(files[0].meta["gait"]), robot)
+    # a touch-down snaps the clock only when it is within 0.12 stride of the plan's (a foot that lands
+    # later than that restarts its stance where it is, instead of rewinding the trunk reference)
+    # a swinging leg's joints weigh 0.7 of a stance leg's in the posture task: at full weight the 3 m/s
+    # OCP gallop fell within 3 s; lower, the bound runs faster than its gait (20 s runs: 3.8 m/s at 0.1,
+    # 3.55 at 0.5, 3.32 at 0.7, against 3.0 at 1.0)
+    source = GaitMode(robot, tables, speed, snap_window=0.12, posture_swing_scale=0.7, speed_loop=settings.speed_loop)
+    first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
+    strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, files, settings.stroke_margin_m)
+    config = replace(gait_mode_config(), stroke_range_m=strokes)
+    return SourceSetup(source, first.q[0].copy(), first.v[0].copy(), config)
+
+
+def gait_stroke_range(robot, gaits, margin_m: float = GAIT_STROKE_MARGIN_M) -> tuple | None:
+    """The fore-aft strokes the gaits use (min, max per horizontal cylinder over every node), widened
+    by ``margin_m``: gait mode's QP keeps those cylinders there (the vertical ones keep their own
+    range). Without a speed loop (:func:`gait_mode_settings`) a robot that falls behind its gait
+    swings its feet ever further forward, lands them ahead of the plan and brakes (3 m/s bound,
+    horizontal strokes allowed to +-0.14 m: the hind feet reached +0.135 m against the gait's
+    +0.086 m and the run decayed to a stop in 7 s). A stroke range near the gait's own holds the feet
+    in the plan's workspace; with the old +-0.10 m strokes the hardware did that by itself. The
+    margin matters (3 m/s gaits, 20 s flying starts): 0.005 m let the bound fall at 1.7 s; 0.015 m
+    let the free-root bound fall at 20.0 s and the gallop slow to 2.3 m/s; 0.01 m holds all three
+    (bound 2.56, gallop 2.86, free-root bound 2.61 m/s).
+    None for joint motors."""
+    if not robot.actuation.has_strokes:
+        return None
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    lo = np.full(robot.nu, np.inf)
+    hi = np.full(robot.nu, -np.inf)
+    for gait in gaits:
+        for q in gait.q:
+            pin.framesForwardKinematics(robot.model, data, q)
+            s = robot.actuation.strokes(data)
+            np.minimum(lo, s, out=lo)
+            np.maximum(hi, s, out=hi)
+    fore_aft = robot.actuation.fore_aft_units()
+    lo = np.where(fore_aft, lo - margin_m, -np.inf)
+    hi = np.where(fore_aft, hi + margin_m, np.inf)
+    return lo, hi

@@ -41,6 +41,7 @@ noisy gallop runs held 70 s.)
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import replace
@@ -60,6 +61,8 @@ from robots.description import LEG_ORDER
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
+
+log = logging.getLogger("cursorial.sim")
 
 
 class TemplateMode(ReferenceSource):
@@ -450,3 +453,55 @@ def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitc
             hip = data.oMf[hip_ids[i]].translation
             target[i] = hip + cmds[j].length_m * np.array([math.sin(phi), 0.0, -math.cos(phi)])
     return robot.feet_inverse_kinematics(q, target)
+
+
+def template_mode_config():
+    """QP weights for template mode: the template's forces drive the trunk; the trunk task only
+    holds what the planar template does not control (lateral position, roll, yaw). The posture task
+    only acts on swing legs: on a stance leg its joint damping resists the leg's sweep under the
+    trunk, which the QP can only give by bending the ground forces away from the template's (about
+    100 N of braking per stance at 3 m/s).
+
+    Without rails the lateral axes weigh 10: at 1 the yaw of the bound in place grew about 3x per
+    half second (pitch, the trunk's intermediate principal axis, oscillates by 0.3-0.4 rad) and the
+    robot fell at 5 s with 0.002 m/s velocity noise; at 10 y, roll and yaw stay within 0.002 m and
+    rad, and the noise-free ``const:3`` run holds 3 m/s to 54 s."""
+    from wbc.qp import WbcConfig
+    from wbc.tasks import TrunkGains
+
+    return WbcConfig(
+        trunk=TrunkGains(weight=(0.0, 10.0, 0.0, 10.0, 0.0, 10.0)), posture_weight=0.01, posture_stance_weight=0.0
+    )
+
+
+def periodic_start(template, profile):
+    """For a flying start at V > 0: the template's periodic orbit at V (its apex state and controller
+    memory), so the robot starts in step instead of landing both leg pairs at once. None otherwise."""
+    from ocp import OcpError
+    from ocp.templates.periodic import find_orbit
+
+    v = profile.initial_speed_m_s
+    if v <= 0.0:
+        return None
+    try:
+        return find_orbit(template, v)
+    except OcpError as exc:
+        log.warning("no periodic orbit of %s at %.2f m/s (%s); starting from a level apex", template.name, v, exc)
+        return None
+
+
+def template_source(robot: Robot, gait: str, preset: str, profile):
+    """Template mode for ``gait`` on ``robot`` (its template fitted by dynamic similarity, gains
+    ``preset``) following ``profile``: a flying start at V > 0 starts on the template's periodic
+    orbit (:func:`periodic_start`). A :class:`wbc.sources.SourceSetup`."""
+    from ocp.templates.robot import template_for_robot
+    from wbc.sources import SourceSetup
+
+    template = template_for_robot(gait, robot, preset)
+    orbit = periodic_start(template, profile)
+    config = template_mode_config()
+    source = TemplateMode(
+        robot, template, profile.speed, start_memory=orbit.memory if orbit else None, swing_kd_1_s=config.swing_kd
+    )
+    q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
+    return SourceSetup(source, q0, v0, config)

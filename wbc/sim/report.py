@@ -11,7 +11,7 @@ import numpy as np
 from robots.description import LEG_ORDER
 from robots.files import atomic_path
 from robots.robot import Robot
-from wbc.sim import SimLog, trunk_tilt
+from wbc.sim.harness import SimLog, trunk_tilt
 
 
 def world_forward_speed(robot: Robot, Q: np.ndarray, V: np.ndarray) -> np.ndarray:

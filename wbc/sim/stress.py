@@ -42,7 +42,7 @@ from robots.actuation import ActuationKind
 from robots.errors import choices_message
 from robots.files import atomic_path, atomic_write_json, atomic_write_text
 from wbc import WbcError
-from wbc import disturbances as D
+from wbc.sim import disturbances as D
 
 SCHEMA = "cursorial.stress/1"
 #: every case runs this long after its disturbance's onset (s)
@@ -326,9 +326,9 @@ def moving_mean(t: np.ndarray, x: np.ndarray, window_s: float = 1.0) -> np.ndarr
 
 def run_case(case: dict) -> dict:
     """One closed-loop run of a campaign (module docstring); returns its measurements."""
-    from wbc.report import disturbance_onsets, speed_verdict, summarize
-    from wbc.run import SimRequest, build
-    from wbc.sim import trunk_tilt
+    from wbc.sim.harness import trunk_tilt
+    from wbc.sim.report import disturbance_onsets, speed_verdict, summarize
+    from wbc.sim.run import SimRequest, build
 
     t_wall = time.perf_counter()
     if case.get("quiet", True):  # the controller's fallbacks are counted in the case, not printed
@@ -463,7 +463,7 @@ class StressRequest:
     velocity_noise: float = 0.0
 
     def validate(self) -> None:
-        from wbc.run import SimRequest
+        from wbc.sim.run import SimRequest
 
         # the gait (and whether template mode can run it) and the controller, as a run checks them
         SimRequest(gait=self.gait, reference=self.reference, controller=self.controller).validate()
