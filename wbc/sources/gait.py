@@ -162,17 +162,32 @@ class SpeedLoop:
 
 
 class GaitMode(ReferenceSource):
+    """Gait mode: the QP tracks gait files (one, or a library blended by the speed set-point) through
+    an event-driven phase machine.
+
+    The defaults are the values the closed loop was tuned with:
+
+    * ``snap_window`` 0.12 stride: a touch-down snaps the clock only when it is within 0.12 stride of
+      the plan's (a foot that lands later than that restarts its stance where it is, instead of
+      rewinding the trunk reference);
+    * ``posture_swing_scale`` 0.7: a swinging leg's joints weigh 0.7 of a stance leg's in the posture
+      task (a swing foot's target fixes its joints, and the gait's joint angles disagree with it by
+      the trunk's pitch error). At full weight the 3 m/s OCP gallop fell within 3 s; lower, the bound
+      runs faster than its gait (20 s runs: 3.8 m/s at 0.1, 3.55 at 0.5, 3.32 at 0.7, against 3.0 at
+      1.0).
+    """
+
     def __init__(
         self,
         robot: Robot,
         tables: list[GaitTable],
         speed_setpoint: Callable[[float], float] | None = None,
         min_swing_fraction: float = 0.2,
-        snap_window: float = 0.25,
+        snap_window: float = 0.12,
         reach_m: float = 0.02,
         reach_speed_m_s: float = 0.3,
         partner_gap_m: float = 0.005,
-        posture_swing_scale: float = 1.0,
+        posture_swing_scale: float = 0.7,
         speed_loop: SpeedLoop | None = None,
     ) -> None:
         import pinocchio as pin
@@ -185,9 +200,7 @@ class GaitMode(ReferenceSource):
         self.snap_window = snap_window
         self.reach_m, self.reach_speed_m_s = reach_m, reach_speed_m_s
         self.partner_gap_m = partner_gap_m
-        #: the posture task's weight on a swinging leg's joints, relative to a stance leg's (a swing
-        #: foot's target fixes its joints, and the gait's joint angles disagree with it by the trunk's
-        #: pitch error)
+        #: the posture task's weight on a swinging leg's joints, relative to a stance leg's
         self.posture_swing_scale = posture_swing_scale
         self.speed_loop = speed_loop
         self._speed_integral = 0.0  # integral of the speed error (m)
@@ -408,12 +421,7 @@ def gait_source(robot, reference: str, profile, gait: str | None = None):
     tables = [GaitTable(robot, g) for g in files]
     speed = profile.speed if len(tables) > 1 else None
     settings = gait_mode_settings(str(files[0].meta["gait"]), robot)
-    # a touch-down snaps the clock only when it is within 0.12 stride of the plan's (a foot that lands
-    # later than that restarts its stance where it is, instead of rewinding the trunk reference)
-    # a swinging leg's joints weigh 0.7 of a stance leg's in the posture task: at full weight the 3 m/s
-    # OCP gallop fell within 3 s; lower, the bound runs faster than its gait (20 s runs: 3.8 m/s at 0.1,
-    # 3.55 at 0.5, 3.32 at 0.7, against 3.0 at 1.0)
-    source = GaitMode(robot, tables, speed, snap_window=0.12, posture_swing_scale=0.7, speed_loop=settings.speed_loop)
+    source = GaitMode(robot, tables, speed, speed_loop=settings.speed_loop)
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
     strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, files, settings.stroke_margin_m)
     config = replace(gait_mode_config(), stroke_range_m=strokes)
