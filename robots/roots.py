@@ -107,6 +107,10 @@ class Root(ABC):
         """World position (x, y, z) of the trunk frame's origin (m)."""
 
     @abstractmethod
+    def world_velocity(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(linear, angular) velocity of the trunk frame in the world frame (m/s, rad/s; 3 each)."""
+
+    @abstractmethod
     def rotation_between(self, q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
         """Rotation from the trunk orientations of the rows of ``q_from`` to those of ``q_to``, as
         rotation vectors in the trunk frame about ``rotation_axes`` ((n, len(rotation_axes)), rad;
@@ -169,6 +173,9 @@ class PlanarRoot(Root):
     def position(self, q: np.ndarray) -> tuple[float, float, float]:
         return float(q[0]), 0.0, float(q[1])
 
+    def world_velocity(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([v[0], 0.0, v[1]]), np.array([0.0, v[2], 0.0])
+
     def rotation_between(self, q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
         return (np.asarray(q_to)[..., 2] - np.asarray(q_from)[..., 2])[..., None]
 
@@ -230,6 +237,10 @@ class FreeRoot(Root):
 
     def position(self, q: np.ndarray) -> tuple[float, float, float]:
         return float(q[0]), float(q[1]), float(q[2])
+
+    def world_velocity(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        R = self.rotation(q)  # Pinocchio's free-flyer velocity is in the trunk frame
+        return R @ v[0:3], R @ v[3:6]
 
     def rotation_between(self, q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
         a, b = np.asarray(q_from), np.asarray(q_to)

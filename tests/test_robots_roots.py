@@ -234,3 +234,30 @@ def test_sensor_channel_rotates_by_the_drawn_angle(load_robot, root):
         others[kind.angular_velocity] = False
         assert np.array_equal(vm[others], v[others])
         assert np.array_equal(qm[kind.nq :], q[kind.nq :])
+
+
+@pytest.mark.parametrize("root", ["planar", "free"])
+def test_world_velocity_is_mujocos(load_robot, root):
+    """The trunk's world-frame linear and angular velocity from Pinocchio's (q, v) equal MuJoCo's own
+    (the trunk body's ``cvel``-based velocity from ``mj_objectVelocity`` in the world frame)."""
+    import mujoco
+
+    robot = load_robot("pantograph", root)
+    rng = np.random.default_rng(3)
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    body = m.body(robot.trunk_frame).id
+    for _ in range(5):
+        q, v = robot.q_standing.copy(), rng.normal(size=robot.nv)
+        if root == "free":
+            quat = rng.normal(size=4)
+            q[3:7] = quat / np.linalg.norm(quat)
+        d.qpos[:], d.qvel[:] = robot.to_mujoco(q, v)
+        mujoco.mj_forward(m, d)
+        res = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, res, 0)  # [angular; linear], world frame
+        lin, ang = robot.root_kind.world_velocity(q, v)
+        # MuJoCo gives the velocity at the body's CoM; move it to the trunk frame's origin
+        r = d.xpos[body] - d.xipos[body]
+        assert np.allclose(ang, res[:3], atol=1e-12)
+        assert np.allclose(lin, res[3:] + np.cross(res[:3], r), atol=1e-12)

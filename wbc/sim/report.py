@@ -93,6 +93,13 @@ def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float
             [robot.state_map.to_mujoco(q, v)[1][robot.state_map.v_idx[0]] for q, v in zip(A["q"], A["v"], strict=True)]
         )
         out["mean_speed_hold_m_s"] = float(vx_world[w].mean()) if w.any() else None
+        rk = robot.root_kind
+        lin, ang = zip(*(rk.world_velocity(q, v) for q, v in zip(A["q"], A["v"], strict=True)), strict=True)
+        lin, ang = np.array(lin), np.array(ang)
+        roll = np.array([rk.tilt(q)[1] for q in A["q"]])
+        out["max_abs_roll_rad"] = float(np.abs(roll).max())
+        out["mean_yaw_rate_hold_rad_s"] = float(ang[w, 2].mean()) if w.any() else None
+        out["mean_lateral_speed_hold_m_s"] = float(lin[w, 1].mean()) if w.any() else None
         verdict = speed_verdict(robot, t, vx_world, speed_fn)
         out.update(verdict)
         if slog.status == "completed" and verdict["lost_speed"]:
