@@ -1,0 +1,90 @@
+"""The actuators' limits as per-foot force bounds: ``lower <= M_i f_i + offset_i <= upper``.
+
+A stance foot's ground force ``f_i`` (world, N) loads its leg's joints with ``-J_i^T f_i`` (``J_i``
+the foot's world-aligned Jacobian on the leg's joints), which the leg's actuators hold with
+``B_i u_i`` (``B_i``: the rows of the actuation matrix ``B(q)`` for the leg's joints and its
+actuators' columns; square for both robots: two cylinders per pantograph leg, three motors per
+solo12 leg). From the leg's joint rows of the dynamics, ``M a + h = B u + sum J^T f``, at zero
+acceleration:
+
+    u_i = M_i f_i + offset_i,   M_i = -B_i^-1 J_i^T,   offset_i = B_i^-1 h_i(q, v)
+
+``h_i`` the leg's bias forces (its own weight, Coriolis). The bounds are the actuators' own at the
+state: for cylinders the force-velocity envelope at the current rod speeds
+(``robot.force_bounds(q, v)``), for motors their torque limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robots.robot import Robot
+
+
+@dataclass(frozen=True)
+class LegForceMap:
+    """Per foot: actuator efforts as an affine map of the foot's ground force, and their bounds.
+
+    Arrays over feet (robot order), ``n_per_leg`` actuators per leg, efforts in the actuators' units
+    (N for cylinders, N m for motors)."""
+
+    #: (n_feet, n_per_leg, 3): effort per newton of world-frame foot force
+    matrix: np.ndarray
+    #: (n_feet, n_per_leg): the effort at zero foot force (the leg's bias forces)
+    offset: np.ndarray
+    #: (n_feet, n_per_leg): effort bounds at the state
+    lower: np.ndarray
+    upper: np.ndarray
+    #: (n_feet, n_per_leg): the actuators' indices in ``robot.actuator_names``
+    actuators: np.ndarray
+
+    @property
+    def n_per_leg(self) -> int:
+        return self.matrix.shape[1]
+
+    @classmethod
+    def at_state(
+        cls,
+        robot: Robot,
+        q: np.ndarray,
+        v: np.ndarray | None = None,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> LegForceMap:
+        """The map at ``(q, v)`` (``v`` None: at rest, no bias velocity terms) with the actuators'
+        bounds at that state (``bounds`` overrides them, e.g. ``robot.actuation.bounds_at_rates``
+        with another supply pressure)."""
+        import pinocchio as pin
+
+        from wbc import WbcError
+
+        model = robot.model
+        data = model.createData()
+        v = np.zeros(robot.nv) if v is None else np.asarray(v, dtype=float)
+        h = pin.nonLinearEffects(model, data, q, v).copy()
+        robot.update_kinematics(q, data)
+        B = robot.actuation_matrix(q, data)
+        lower, upper = robot.force_bounds(q, v, data) if bounds is None else bounds
+        nrv = robot.state_map.n_root_v
+        mask = robot.foot_joint_mask()
+        mats, offsets, los, his, acts = [], [], [], [], []
+        for i, foot in enumerate(robot.feet):
+            joints = nrv + np.flatnonzero(mask[i])
+            used = np.flatnonzero(np.abs(B[joints]).max(axis=0) > 1e-12)
+            Bi = B[np.ix_(joints, used)]
+            if Bi.shape[0] != Bi.shape[1] or np.linalg.matrix_rank(Bi) < Bi.shape[0]:
+                raise WbcError(
+                    f"{robot.name}: the leg of {foot} has {len(joints)} joints and {len(used)} actuators "
+                    f"(rank {np.linalg.matrix_rank(Bi)}); the MPC's actuator rows need one actuator per joint"
+                )
+            J = pin.getFrameJacobian(model, data, model.getFrameId(foot), pin.LOCAL_WORLD_ALIGNED)[:3, joints]
+            mats.append(-np.linalg.solve(Bi, J.T))
+            offsets.append(np.linalg.solve(Bi, h[joints]))
+            los.append(np.asarray(lower)[used])
+            his.append(np.asarray(upper)[used])
+            acts.append(used)
+        sizes = {len(a) for a in acts}
+        if len(sizes) != 1:
+            raise WbcError(f"{robot.name}: legs with different numbers of actuators ({sorted(sizes)})")
+        return cls(np.array(mats), np.array(offsets), np.array(los), np.array(his), np.array(acts))

@@ -1,0 +1,416 @@
+"""Single-rigid-body dynamics of a legged robot: the trunk with the legs' mass lumped in.
+
+The whole robot is one rigid body with its total mass, its centre of mass (CoM) and its composite
+inertia at the standing pose (:func:`robots.inertia.composite_inertia`, from Pinocchio; the
+pantograph's legs are 6 of its 75 kg, so the lumped body moves almost as the robot does). The
+ground pushes on it at the stance feet's contact points with forces ``f_i`` (world frame, N):
+
+    p' = v                                         CoM position (world, m)
+    Theta' = E(Theta)^-1 omega                     Z-Y-X Euler angles (roll, pitch, yaw; rad)
+    v' = sum_i f_i / m + g                         CoM velocity (world, m/s)
+    I_w omega' + omega x I_w omega = sum_i r_i x f_i     angular velocity (world, rad/s)
+
+with ``R = Rz(yaw) Ry(pitch) Rx(roll)`` the trunk's rotation, ``I_w = R I_b R^T`` and ``r_i`` a
+foot's contact point relative to the CoM (world, m). As in MIT Cheetah 3's convex MPC (Di Carlo
+et al. 2018) the contact points are parameters of each step (the contact plan's footholds relative
+to the planned CoM), so the dynamics are linear in the forces; unlike it, the attitude terms are
+linearised about the reference attitude of *each* step (:meth:`RigidBodyModel.linearise`: the exact
+Jacobian, including how ``E`` and ``I_w`` turn with the attitude and the gyroscopic term), not
+approximated by the yaw alone: a bound pitches by 0.2-0.3 rad within a stride.
+
+The root kind restricts the model (:class:`Axes`): on rails (``root_kind.lateral_axes`` False) the
+CoM moves in x and z and turns about y only, the feet push in x and z, and the rails take the rest;
+the rotation rows are then ``(S I_w S^T) omega_s' = S (tau - omega x I_w omega)`` with ``S``
+selecting the free axes (which gives ``I_yy pitch'' = tau_y`` in the sagittal plane).
+
+Discretisation (:meth:`RigidBodyModel.discretise`): zero-order hold, forces constant over a step,
+``x_{k+1} = A_d x_k + B_d f_k + c_d`` with ``[A_d B_d c_d]`` the top rows of the matrix exponential
+of ``[[A B c], [0 0 0]] dt`` (exact for the linearised model), computed by a Taylor series with
+scaling and squaring in numpy, all steps of a horizon at once.
+
+State layout: ``x = [p_s, Theta_s, v_s, omega_s]`` with ``p_s`` the components of the CoM
+position along :attr:`Axes.translation`, ``Theta_s`` the Euler angles about :attr:`Axes.rotation`,
+and so on (12 values for the free root, 6 on rails).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from robots.robot import Robot
+from robots.roots import Root
+
+#: standard gravity (m/s^2), the value the rest of the project uses
+GRAVITY_M_S2 = 9.81
+#: the generated linearisation's name (in the compiled library)
+FUNCTION_NAME = "cursorial_mpc_linearise"
+#: where the generated linearisation runs (as the whole-body QP's ``WbcConfig.backend``)
+BACKENDS = ("compiled", "casadi-vm")
+
+
+@dataclass(frozen=True)
+class Axes:
+    """Which world axes the single rigid body moves along and turns about (0 x, 1 y, 2 z; the Euler
+    angles roll, pitch, yaw turn about x, y, z)."""
+
+    translation: tuple[int, ...]
+    rotation: tuple[int, ...]
+
+    @classmethod
+    def for_root(cls, root: Root) -> Axes:
+        """All axes for a root with lateral axes; x, z and pitch (its rotation axes) on rails."""
+        translation = (0, 1, 2) if root.lateral_axes else (0, 2)
+        return cls(translation, tuple(root.rotation_axes))
+
+
+@dataclass(frozen=True)
+class Linearisation:
+    """Continuous dynamics linearised at each step: ``x' = A x + B f + c`` (arrays over steps)."""
+
+    #: (N, nx, nx)
+    A: np.ndarray
+    #: (N, nx, n_feet * nc): all feet's force components, foot after foot
+    B: np.ndarray
+    #: (N, nx)
+    c: np.ndarray
+
+
+@dataclass(frozen=True)
+class DiscreteDynamics:
+    """``x_{k+1} = A[k] x_k + B[k] f_k + c[k]`` over a step of ``dt_s`` (zero-order hold)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    c: np.ndarray
+    dt_s: float
+
+
+def euler_zyx(R: np.ndarray) -> np.ndarray:
+    """(roll, pitch, yaw) with ``R = Rz(yaw) Ry(pitch) Rx(roll)`` (rad; pitch in [-pi/2, pi/2])."""
+    pitch = math.asin(max(-1.0, min(1.0, -float(R[2, 0]))))
+    roll = math.atan2(float(R[2, 1]), float(R[2, 2]))
+    yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))
+    return np.array([roll, pitch, yaw])
+
+
+def rotation_zyx(euler: np.ndarray) -> np.ndarray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` of ``euler`` = (roll, pitch, yaw) (rad)."""
+    return np.array(_rotation_zyx(np.asarray(euler, dtype=float), np), dtype=float)
+
+
+def _rotation_zyx(e, lib):
+    cr, sr = lib.cos(e[0]), lib.sin(e[0])
+    cp, sp = lib.cos(e[1]), lib.sin(e[1])
+    cy, sy = lib.cos(e[2]), lib.sin(e[2])
+    return [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+
+
+@dataclass(frozen=True, eq=False)
+class RigidBodyModel:
+    """The single rigid body of one robot and root (SI units; see the module docstring)."""
+
+    mass_kg: float
+    #: rotational inertia about the CoM in the trunk frame (3 x 3, kg m^2)
+    inertia_kg_m2: np.ndarray
+    #: where the CoM sits in the trunk frame (m): p_com = p_trunk + R com_in_trunk
+    com_in_trunk_m: np.ndarray
+    axes: Axes
+    n_feet: int
+    #: hip-to-foot length of the robot's leg (m): the length of the Froude units (:mod:`wbc.mpc.horizon`)
+    leg_length_m: float
+    #: the robot's ground friction coefficient
+    friction: float
+    #: radius of the foot spheres (m): contact points sit this far below the foot frames
+    foot_radius_m: float = 0.0
+    gravity_m_s2: float = GRAVITY_M_S2
+    #: where the linearisation runs (:data:`BACKENDS`): compiled C (cached), or CasADi's virtual machine
+    backend: str = "compiled"
+
+    def __post_init__(self) -> None:
+        from wbc import WbcError
+
+        if self.backend not in BACKENDS:
+            from robots.errors import choices_message
+
+            raise WbcError(choices_message("backend", self.backend, BACKENDS))
+
+    @classmethod
+    def from_robot(cls, robot: Robot, backend: str = "compiled") -> RigidBodyModel:
+        """The robot's total mass and composite inertia at its standing pose, its root's axes."""
+        from robots.inertia import composite_inertia
+
+        body = composite_inertia(robot)
+        return cls(
+            mass_kg=body.mass_kg,
+            inertia_kg_m2=body.inertia_in_trunk_kg_m2,
+            com_in_trunk_m=body.com_in_trunk_m,
+            axes=Axes.for_root(robot.root_kind),
+            n_feet=len(robot.feet),
+            leg_length_m=robot.leg_rest_length_m,
+            friction=robot.friction,
+            foot_radius_m=robot.foot_radius_m,
+            backend=backend,
+        )
+
+    # -- layout --
+    @property
+    def n_translation(self) -> int:
+        return len(self.axes.translation)
+
+    @property
+    def n_rotation(self) -> int:
+        return len(self.axes.rotation)
+
+    @property
+    def nx(self) -> int:
+        return 2 * (self.n_translation + self.n_rotation)
+
+    @property
+    def nc(self) -> int:
+        """Force components per foot (the translation axes)."""
+        return self.n_translation
+
+    @property
+    def position(self) -> slice:
+        return slice(0, self.n_translation)
+
+    @property
+    def attitude(self) -> slice:
+        return slice(self.n_translation, self.n_translation + self.n_rotation)
+
+    @property
+    def velocity(self) -> slice:
+        n = self.n_translation + self.n_rotation
+        return slice(n, n + self.n_translation)
+
+    @property
+    def angular_velocity(self) -> slice:
+        n = 2 * self.n_translation + self.n_rotation
+        return slice(n, self.nx)
+
+    @property
+    def weight_n(self) -> float:
+        return self.mass_kg * self.gravity_m_s2
+
+    # -- states in physical terms (3-D) --
+    def state(
+        self,
+        position_m: np.ndarray,
+        euler_rad: np.ndarray,
+        velocity_m_s: np.ndarray,
+        angular_velocity_rad_s: np.ndarray,
+    ) -> np.ndarray:
+        """The state vector of 3-D quantities (world frame; Euler angles roll, pitch, yaw), or of rows of them."""
+        t, r = list(self.axes.translation), list(self.axes.rotation)
+        parts = (
+            np.asarray(position_m)[..., t],
+            np.asarray(euler_rad)[..., r],
+            np.asarray(velocity_m_s)[..., t],
+            np.asarray(angular_velocity_rad_s)[..., r],
+        )
+        return np.concatenate(parts, axis=-1)
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(position, euler, velocity, angular velocity) as 3-vectors (rows for rows of states), the
+        axes the model does not have at zero."""
+        x = np.asarray(x)
+        out = [np.zeros((*x.shape[:-1], 3)) for _ in range(4)]
+        t, r = list(self.axes.translation), list(self.axes.rotation)
+        out[0][..., t] = x[..., self.position]
+        out[1][..., r] = x[..., self.attitude]
+        out[2][..., t] = x[..., self.velocity]
+        out[3][..., r] = x[..., self.angular_velocity]
+        return out[0], out[1], out[2], out[3]
+
+    def forces_3d(self, f: np.ndarray) -> np.ndarray:
+        """Forces of the model's components (..., n_feet * nc or n_feet, nc) as 3-D (..., n_feet, 3)."""
+        f = np.asarray(f)
+        f = f.reshape(*f.shape[: -1 if f.shape[-1] == self.n_feet * self.nc else -2], self.n_feet, self.nc)
+        out = np.zeros((*f.shape[:-1], 3))
+        out[..., list(self.axes.translation)] = f
+        return out
+
+    def state_from_robot(self, robot: Robot, q: np.ndarray, v: np.ndarray, data=None) -> np.ndarray:
+        """The measured state: the robot's CoM position and velocity (Pinocchio, world), the trunk's
+        Euler angles and angular velocity (world)."""
+        import pinocchio as pin
+
+        model = robot.model
+        data = model.createData() if data is None else data
+        pin.centerOfMass(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        fid = model.getFrameId(robot.trunk_frame)
+        R = data.oMf[fid].rotation
+        omega = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).angular
+        return self.state(data.com[0], euler_zyx(R), data.vcom[0], omega)
+
+    def contact_points(self, robot: Robot, q: np.ndarray, data=None) -> np.ndarray:
+        """The feet's contact points (foot centres ``foot_radius_m`` below, flat ground) relative to
+        the CoM, world frame (n_feet x 3, m)."""
+        import pinocchio as pin
+
+        model = robot.model
+        data = model.createData() if data is None else data
+        com = pin.centerOfMass(model, data, q)
+        feet = robot.foot_positions(q, data)
+        feet[:, 2] -= self.foot_radius_m
+        return feet - com
+
+    # -- dynamics --
+    def dynamics(self, x: np.ndarray, f: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """x' of the nonlinear model at state ``x``, forces ``f`` (n_feet * nc) and contact points
+        ``r`` (n_feet x 3, relative to the CoM, world)."""
+        out = self._functions[0](np.asarray(x, float), np.ravel(f).astype(float), np.ravel(r).astype(float))
+        return np.asarray(out).ravel()
+
+    def accelerations(self, x: np.ndarray, f: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """[CoM acceleration; angular acceleration] (world, 3 + 3; m/s^2, rad/s^2) at ``x`` with ``f``."""
+        xdot = self.dynamics(x, f, r)
+        out = np.zeros(6)
+        out[list(self.axes.translation)] = xdot[self.velocity]
+        out[[3 + a for a in self.axes.rotation]] = xdot[self.angular_velocity]
+        return out
+
+    def linearise(self, x: np.ndarray, f: np.ndarray, r: np.ndarray) -> Linearisation:
+        """The Jacobians of the dynamics at each of N points: ``x`` (N, nx), ``f`` (N, n_feet * nc),
+        ``r`` (N, n_feet, 3); ``c = x'(x, f) - A x - B f``. One call of the generated function."""
+        x = np.atleast_2d(np.asarray(x, float))
+        return self._evaluator(x.shape[0])(x, f, r)
+
+    def discretise(self, lin: Linearisation, dt_s: float, order: int = 10) -> DiscreteDynamics:
+        """Zero-order hold of ``lin`` over ``dt_s``: the exact discretisation of the linear model, the
+        top rows of ``expm([[A B c], [0 0 0]] dt)`` by a Taylor series of ``order`` terms after scaling
+        the step so that ``|A h|_1 <= 0.5`` and squaring back (error below ~1e-12 relative)."""
+        A, B, c = lin.A, lin.B, lin.c
+        n, nx = A.shape[0], A.shape[1]
+        M = np.concatenate([A, B, c[:, :, None]], axis=2) * dt_s
+        norm = float(np.max(np.abs(A).sum(axis=1))) * dt_s if n else 0.0
+        squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+        M = M / 2.0**squarings
+        Ma = M[:, :, :nx]
+        top = M.copy()  # sum of (M^k / k!) top rows for k >= 1
+        term = M
+        for k in range(2, order + 1):
+            term = np.matmul(term[:, :, :nx], M) / k
+            top += term
+            if np.max(np.abs(term)) < 1e-17:
+                break
+        del Ma
+        Phi = top[:, :, :nx] + np.eye(nx)
+        rest = top[:, :, nx:]
+        for _ in range(squarings):  # two half steps: Phi' = Phi Phi, [B c]' = Phi [B c] + [B c]
+            rest = np.matmul(Phi, rest) + rest
+            Phi = np.matmul(Phi, Phi)
+        return DiscreteDynamics(Phi, rest[:, :, :-1], rest[:, :, -1], float(dt_s))
+
+    # -- the symbolic model --
+    @functools.cached_property
+    def _functions(self):
+        """(dynamics, linearisation) as CasADi functions of (x, f, r)."""
+        import casadi as ca
+
+        nt, nr, nf = self.n_translation, self.n_rotation, self.n_feet
+        x = ca.SX.sym("x", self.nx)
+        f = ca.SX.sym("f", nf * nt)
+        r = ca.SX.sym("r", nf * 3)
+        St = np.eye(3)[list(self.axes.translation)]
+        Sr = np.eye(3)[list(self.axes.rotation)]
+        euler = ca.mtimes(Sr.T, x[self.attitude])
+        omega = ca.mtimes(Sr.T, x[self.angular_velocity])
+        R = ca.vertcat(*[ca.horzcat(*row) for row in _rotation_zyx(euler, ca)])
+        Iw = ca.mtimes([R, ca.DM(self.inertia_kg_m2), R.T])
+        total = ca.SX.zeros(3)
+        torque = ca.SX.zeros(3)
+        for i in range(nf):
+            fi = ca.mtimes(St.T, f[nt * i : nt * (i + 1)])
+            total += fi
+            torque += ca.cross(r[3 * i : 3 * i + 3], fi)
+        gravity = np.array([0.0, 0.0, -self.gravity_m_s2])
+        vdot = ca.mtimes(St, total / self.mass_kg + gravity)
+        rhs = ca.mtimes(Sr, torque - ca.cross(omega, ca.mtimes(Iw, omega)))
+        wdot = ca.solve(ca.mtimes([Sr, Iw, Sr.T]), rhs) if nr > 1 else rhs / ca.mtimes([Sr, Iw, Sr.T])
+        cp, sp = ca.cos(euler[1]), ca.sin(euler[1])
+        cy, sy = ca.cos(euler[2]), ca.sin(euler[2])
+        # E^-1 for Z-Y-X angles: omega_world = E(Theta) Theta'
+        Einv = ca.vertcat(
+            ca.horzcat(cy / cp, sy / cp, 0),
+            ca.horzcat(-sy, cy, 0),
+            ca.horzcat(cy * sp / cp, sy * sp / cp, 1),
+        )
+        edot = ca.mtimes(Sr, ca.mtimes(Einv, omega))
+        xdot = ca.vertcat(x[self.velocity], edot, vdot, wdot)
+        dyn = ca.Function("srb_dynamics", [x, f, r], [xdot])
+        A = ca.jacobian(xdot, x)
+        B = ca.jacobian(xdot, f)
+        c = xdot - ca.mtimes(A, x) - ca.mtimes(B, f)
+        lin = ca.Function("srb_linearise", [x, f, r], [ca.densify(A), ca.densify(B), c], {"cse": True})
+        return dyn, lin
+
+    @functools.lru_cache(maxsize=8)  # noqa: B019 - a few horizon lengths per model, living as long as it
+    def _evaluator(self, n: int) -> _Linearise:
+        return _Linearise(self, n)
+
+    @functools.cached_property
+    def fingerprint(self) -> str:
+        """What the generated linearisation depends on (its cache key)."""
+        import hashlib
+
+        from wbc.compiled_terms import host_isa, source_digest
+
+        h = hashlib.sha256()
+        h.update(source_digest(sys.modules[__name__]))
+        h.update(host_isa().encode())
+        numbers = (self.mass_kg, self.inertia_kg_m2.tolist(), self.axes, self.n_feet, self.gravity_m_s2)
+        h.update(repr(numbers).encode())
+        return h.hexdigest()[:24]
+
+
+class _Linearise:
+    """The linearisation of one model at ``n`` points: the generated single-point function (compiled C
+    from the cache, or CasADi's virtual machine) mapped over the points, called through fixed buffers."""
+
+    def __init__(self, model: RigidBodyModel, n: int) -> None:
+        from wbc.compiled_terms import cached_function
+
+        self.model, self.n = model, n
+        nx, nu = model.nx, model.n_feet * model.nc
+        self.shapes = (nx, nu)
+
+        def build():
+            import casadi as ca
+
+            lin = model._functions[1]
+            args = [ca.SX.sym(name, lin.size1_in(i)) for i, name in enumerate(("x", "f", "r"))]
+            A, B, c = lin(*args)
+            return ca.Function(FUNCTION_NAME, args, [ca.vertcat(ca.vec(A.T), ca.vec(B.T), c)], {"cse": True})
+
+        one = cached_function(model.fingerprint, "mpc", FUNCTION_NAME, build, model.backend == "compiled")
+        fn = one.map(n)
+        self._x = np.zeros((n, nx))
+        self._f = np.zeros((n, nu))
+        self._r = np.zeros((n, 3 * model.n_feet))
+        self._out = np.zeros((n, nx * nx + nx * nu + nx))
+        self._buffer, self._eval = fn.buffer()
+        for i, arr in enumerate((self._x, self._f, self._r)):
+            self._buffer.set_arg(i, memoryview(arr))
+        self._buffer.set_res(0, memoryview(self._out))
+
+    def __call__(self, x: np.ndarray, f: np.ndarray, r: np.ndarray) -> Linearisation:
+        n, (nx, nu) = self.n, self.shapes
+        self._x[:] = x
+        self._f[:] = np.reshape(f, (n, nu))
+        self._r[:] = np.reshape(r, (n, -1))
+        self._eval()
+        out = self._out
+        A = out[:, : nx * nx].reshape(n, nx, nx).copy()
+        B = out[:, nx * nx : nx * (nx + nu)].reshape(n, nx, nu).copy()
+        return Linearisation(A, B, out[:, nx * (nx + nu) :].copy())

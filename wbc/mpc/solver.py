@@ -1,0 +1,424 @@
+"""Solving the horizon problem: one interface, several QP back ends, warm-started.
+
+* ``proxsuite`` -- the condensed dense QP (:mod:`wbc.mpc.condensed`) in ProxSuite's dense solver, one
+  persistent workspace per problem size (a new contact pattern with the same number of stance
+  forces reuses it), warm-started with the previous solution's forces and multipliers moved to
+  the steps they now fall on.
+* ``hpipm`` -- the sparse stage-wise problem (states and forces of every step) in HPIPM, a
+  Riccati-based interior-point QP, through ``casadi.conic`` with the stage structure (``N``, ``nx``,
+  ``nu``, ``ng``; ``nx[0] = 0`` with ``x0`` folded into the first dynamics rows); one solver per
+  contact pattern (cached), warm-started with the previous primal solution.
+* ``daqp``, ``qpoases``, ``osqp`` -- the condensed QP through ``casadi.conic`` (cold for the active
+  set solvers, primal warm start for OSQP), for comparison.
+
+Measured on this project's 2-core machine (``cursorial bench mpc``; the choice and its numbers are in
+:data:`DEFAULT_BACKEND`'s comment).
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from wbc.mpc.condensed import CondensedQp, condense
+from wbc.mpc.horizon import HorizonProblem
+
+#: large finite bound standing for "unbounded" where a solver needs numbers
+BIG = 1e20
+
+
+@dataclass(frozen=True, eq=False)
+class MpcSolution:
+    """The planned forces and states of one horizon problem."""
+
+    problem: HorizonProblem
+    #: stacked stance forces (N; the problem's :attr:`~HorizonProblem.variables` order)
+    u: np.ndarray
+    #: "solved", or the back end's word for why not
+    status: str
+    iterations: int
+    backend: str
+    #: time spent turning the problem into the back end's form (condensing, assembly), us
+    setup_us: float
+    #: time in the back end's solve call, us
+    solve_us: float
+    #: the back end's multipliers for its warm start (its own layout)
+    duals: tuple = field(default=(), repr=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "solved"
+
+    @property
+    def forces_n(self) -> np.ndarray:
+        """(N, n_feet, 3) planned ground forces (world, N; zero in swing)."""
+        return self.problem.forces(self.u)
+
+    @property
+    def first_forces_n(self) -> np.ndarray:
+        """(n_feet, 3): the forces of the first step (what the whole-body QP tracks)."""
+        return self.forces_n[0]
+
+    @property
+    def states(self) -> np.ndarray:
+        """(N + 1, nx) predicted states (the linear model)."""
+        return self.problem.rollout(self.u)
+
+    def first_accelerations(self) -> np.ndarray:
+        """[CoM acceleration; angular acceleration] (world, m/s^2 and rad/s^2) at ``x0`` under the
+        first forces, from the nonlinear single-rigid-body model."""
+        p = self.problem
+        f = p.full(self.u).reshape(p.steps, -1)[0]
+        return p.model.accelerations(p.x0, f, p.plan.contact_points_m[0])
+
+
+def shifted_forces(problem: HorizonProblem, previous: MpcSolution | None, shift: int = 1) -> np.ndarray:
+    """A guess of ``problem``'s stacked forces: ``previous``'s plan ``shift`` steps on (a foot's
+    force at step k is the previous plan's at step k + shift where that foot was in stance there),
+    the nominal forces elsewhere."""
+    nc = problem.model.nc
+    guess = problem.u_nom.copy()
+    if previous is not None:
+        old = previous.problem.full(previous.u).reshape(previous.problem.steps, -1)
+        old_stance = previous.problem.plan.stance
+        n = min(problem.steps, old.shape[0] - shift)
+        if n > 0:
+            keep = problem.plan.stance[:n] & old_stance[shift : shift + n]
+            cols = keep.repeat(nc, axis=1)
+            guess[:n][cols] = old[shift : shift + n][cols]
+    return guess.ravel()[problem.variables]
+
+
+class MpcSolver(ABC):
+    """A QP back end for :class:`HorizonProblem`; ``solve`` may keep state for its warm start."""
+
+    name: ClassVar[str]
+
+    @abstractmethod
+    def solve(self, problem: HorizonProblem, previous: MpcSolution | None = None, shift: int = 1) -> MpcSolution:
+        """Solve ``problem``, warm-started from ``previous`` moved ``shift`` steps on (None: cold)."""
+
+
+def _map_rows(new: CondensedQp, old: CondensedQp, values: np.ndarray, width: int, shift: int) -> np.ndarray:
+    """``values`` laid out per stance block of ``old`` (``width`` entries per block) moved onto the
+    blocks of ``new``: the block of (step k, foot i) takes old's (k + shift, i), zero where none."""
+    out = np.zeros(len(new.keys) * width)
+    index = {(int(k), int(i)): j for j, (k, i) in enumerate(old.keys)}
+    vals = values.reshape(len(old.keys), width)
+    res = out.reshape(len(new.keys), width)
+    for j, (k, i) in enumerate(new.keys):
+        src = index.get((int(k) + shift, int(i)))
+        if src is not None:
+            res[j] = vals[src]
+    return out
+
+
+class ProxSuiteDense(MpcSolver):
+    """The condensed QP in ProxSuite's dense solver (persistent workspace per size, warm start).
+
+    The normal-force bounds are rows of ``C`` here, not ProxSuite's box constraints: ProxSuite 0.8
+    takes no warm start of the box's multipliers, and warm-started from forces alone with boxes it
+    did not converge (200 outer iterations, dual residual stuck at 2 on a bound problem that solves
+    cold in 9)."""
+
+    name = "proxsuite"
+
+    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 200) -> None:
+        self.eps_abs, self.max_iter = eps_abs, max_iter
+        self._qp = None
+        self._dims: tuple[int, int] | None = None
+        self._last: CondensedQp | None = None
+
+    def _new(self, n: int, m: int):
+        import proxsuite
+
+        qp = proxsuite.proxqp.dense.QP(n, 0, m, False)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = self.max_iter
+        qp.settings.verbose = False
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+        return qp
+
+    def solve(self, problem: HorizonProblem, previous: MpcSolution | None = None, shift: int = 1) -> MpcSolution:
+        t0 = time.perf_counter()
+        cq = condense(problem)
+        n, m, nc, rpf = cq.n, cq.m, problem.model.nc, cq.rows_per_foot
+        count = n // nc
+        # rows: each stance foot's pyramid and actuator rows, then the normal forces
+        C = np.zeros((m + count, n))
+        C[:m] = cq.C
+        C[m + np.arange(count), np.arange(count) * nc + nc - 1] = 1.0
+        lo = np.maximum(np.concatenate([cq.lower, cq.u_lower[nc - 1 :: nc]]), -BIG)
+        hi = np.minimum(np.concatenate([cq.upper, cq.u_upper[nc - 1 :: nc]]), BIG)
+        x = shifted_forces(problem, previous, shift) / cq.scale
+        z = np.zeros(m + count)
+        if previous is not None and previous.backend == self.name and self._last is not None:
+            old = previous.duals[0]
+            z[:m] = _map_rows(cq, self._last, old[: self._last.m], rpf, shift)
+            z[m:] = _map_rows(cq, self._last, old[self._last.m :], 1, shift)
+        t1 = time.perf_counter()
+        if self._dims != (n, m + count):
+            self._qp = self._new(n, m + count)
+            self._qp.init(cq.H, cq.g, None, None, C, lo, hi)
+            self._dims = (n, m + count)
+        else:
+            self._qp.update(H=cq.H, g=cq.g, C=C, l=lo, u=hi, update_preconditioner=False)
+        self._qp.solve(x, None, z)
+        t2 = time.perf_counter()
+        res = self._qp.results
+        self._last = cq
+        word = str(res.info.status).rsplit(".", 1)[-1]
+        return MpcSolution(
+            problem,
+            np.array(res.x) * cq.scale,
+            "solved" if word == "PROXQP_SOLVED" else word,
+            int(res.info.iter),
+            self.name,
+            (t1 - t0) * 1e6,
+            (t2 - t1) * 1e6,
+            (np.array(res.z),),
+        )
+
+
+class CasadiDense(MpcSolver):
+    """The condensed QP through ``casadi.conic`` with one of CasADi's dense-capable plugins."""
+
+    OPTIONS: ClassVar[dict[str, dict]] = {
+        "daqp": {},
+        "qpoases": {"printLevel": "none"},
+        "osqp": {
+            "osqp": {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polish": True},
+            "warm_start_primal": True,
+        },
+    }
+
+    def __init__(self, plugin: str) -> None:
+        self.name = plugin
+        self._solvers: OrderedDict[tuple[int, int], object] = OrderedDict()
+
+    def _solver(self, n: int, m: int):
+        import casadi as ca
+
+        key = (n, m)
+        if key not in self._solvers:
+            sparsity = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
+            opts = {**self.OPTIONS[self.name], "error_on_fail": False}
+            self._solvers[key] = ca.conic(f"mpc_{self.name}", self.name, sparsity, opts)
+            if len(self._solvers) > 16:
+                self._solvers.popitem(last=False)
+        return self._solvers[key]
+
+    def solve(self, problem: HorizonProblem, previous: MpcSolution | None = None, shift: int = 1) -> MpcSolution:
+        t0 = time.perf_counter()
+        cq = condense(problem)
+        solver = self._solver(cq.n, cq.m)
+        x0 = shifted_forces(problem, previous, shift) / cq.scale
+        t1 = time.perf_counter()
+        out = solver(h=cq.H, g=cq.g, a=cq.C, lba=cq.lower, uba=cq.upper, lbx=cq.u_lower, ubx=cq.u_upper, x0=x0)
+        t2 = time.perf_counter()
+        stats = solver.stats()
+        status = "solved" if stats.get("success") else str(stats.get("return_status"))
+        iterations = int(stats.get("iter_count", -1)) if isinstance(stats.get("iter_count"), (int, float)) else -1
+        return MpcSolution(
+            problem,
+            np.asarray(out["x"]).ravel() * cq.scale,
+            status,
+            iterations,
+            self.name,
+            (t1 - t0) * 1e6,
+            (t2 - t1) * 1e6,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class _StageLayout:
+    """The sparse stage-wise QP of one contact pattern: variables ``[u_0, x_1, u_1, ..., x_N]``, rows
+    per step ``[dynamics (nx), pyramid and actuator rows]``; where each block's entries go among the
+    nonzeros of ``A`` (CSC order of its sparsity)."""
+
+    solver: object
+    a_sparsity: object
+    n_var: int
+    n_row: int
+    u_cols: np.ndarray  # (n_forces,) column of each stacked force
+    x_cols: np.ndarray  # (N, nx) columns of x_1 .. x_N
+    dyn_rows: np.ndarray  # (N, nx)
+    con_rows: np.ndarray  # (n_stance * rows_per_foot,)
+    a_order: np.ndarray  # permutation: triplet values -> CSC nonzeros of A
+    h_index: np.ndarray  # CSC nonzeros of H (diagonal) in variable order
+
+
+class HpipmStages(MpcSolver):
+    """The sparse stage-wise problem in HPIPM through ``casadi.conic`` (one solver per contact pattern)."""
+
+    name = "hpipm"
+
+    def __init__(self, mode: str = "speed", iter_max: int = 50, cache: int = 64) -> None:
+        self.mode, self.iter_max, self.cache = mode, iter_max, cache
+        self._layouts: OrderedDict[tuple, _StageLayout] = OrderedDict()
+
+    def _layout(self, problem: HorizonProblem) -> _StageLayout:
+        import casadi as ca
+        import scipy.sparse as sp
+
+        key = (problem.pattern, problem.rows_per_foot, problem.model.nx, problem.model.nc)
+        if key in self._layouts:
+            self._layouts.move_to_end(key)
+            return self._layouts[key]
+        N, nx, nc = problem.steps, problem.model.nx, problem.model.nc
+        stance = problem.plan.stance
+        nus = stance.sum(axis=1) * nc
+        rpf = problem.rows_per_foot
+        ngs = stance.sum(axis=1) * rpf
+        u_cols, x_cols, dyn_rows, con_rows = [], np.zeros((N, nx), dtype=int), np.zeros((N, nx), dtype=int), []
+        col = row = 0
+        for k in range(N):
+            u_cols.append(col + np.arange(nus[k]))
+            col += nus[k]
+            x_cols[k] = col + np.arange(nx)
+            col += nx
+            dyn_rows[k] = row + np.arange(nx)
+            row += nx
+            con_rows.append(row + np.arange(ngs[k]))
+            row += ngs[k]
+        u_cols = np.concatenate(u_cols).astype(int)
+        con_rows = np.concatenate(con_rows).astype(int)
+        n_var, n_row = col, row
+        rows, cols = self._triplets(problem, u_cols, x_cols, dyn_rows, con_rows)
+        A = sp.csc_matrix((np.arange(len(rows)) + 1.0, (rows, cols)), shape=(n_row, n_var))
+        A.sort_indices()
+        a_order = (A.data - 1).astype(int)
+        Asp = ca.Sparsity(n_row, n_var, A.indptr.tolist(), A.indices.tolist())
+        Hsp = ca.Sparsity.diag(n_var)
+        struct = {
+            "N": N,
+            "nx": [0] + [nx] * N,
+            "nu": [int(v) for v in nus] + [0],
+            "ng": [int(v) for v in ngs] + [0],
+        }
+        opts = {**struct, "inf": 1e4, "hpipm": {"mode": self.mode, "iter_max": self.iter_max, "warm_start": 1}}
+        solver = ca.conic("mpc_hpipm", "hpipm", {"h": Hsp, "a": Asp}, {**opts, "error_on_fail": False})
+        layout = _StageLayout(solver, Asp, n_var, n_row, u_cols, x_cols, dyn_rows, con_rows, a_order, np.arange(n_var))
+        self._layouts[key] = layout
+        if len(self._layouts) > self.cache:
+            self._layouts.popitem(last=False)
+        return layout
+
+    @staticmethod
+    def _triplets(problem, u_cols, x_cols, dyn_rows, con_rows):
+        """Rows and columns of A's entries in the order :meth:`_values` lists them."""
+        N, nx, nc = problem.steps, problem.model.nx, problem.model.nc
+        step_of = np.repeat(np.arange(N), problem.plan.stance.sum(axis=1) * nc)
+        rows, cols = [], []
+        # A_k (k >= 1): rows of step k, columns of x_k
+        r = dyn_rows[1:, :, None].repeat(nx, axis=2)
+        c = x_cols[:-1, None, :].repeat(nx, axis=1)
+        rows.append(r.ravel())
+        cols.append(c.ravel())
+        # B_k: (nx, n) entries row-major: row of its step, column of its force
+        rows.append((dyn_rows[step_of].T).ravel())
+        cols.append(np.broadcast_to(u_cols, (nx, len(u_cols))).ravel())
+        # -I on x_{k+1}
+        rows.append(dyn_rows.ravel())
+        cols.append(x_cols.ravel())
+        # per stance foot: (rows_per_foot, nc) block
+        rpf = problem.rows_per_foot
+        count = len(u_cols) // nc
+        rr = con_rows.reshape(count, rpf)[:, :, None].repeat(nc, axis=2)
+        cc = u_cols.reshape(count, nc)[:, None, :].repeat(rpf, axis=1)
+        rows.append(rr.ravel())
+        cols.append(cc.ravel())
+        return np.concatenate(rows), np.concatenate(cols)
+
+    def solve(self, problem: HorizonProblem, previous: MpcSolution | None = None, shift: int = 1) -> MpcSolution:
+        t0 = time.perf_counter()
+        L = self._layout(problem)
+        model = problem.model
+        N, nx, nc = problem.steps, model.nx, model.nc
+        s = model.weight_n
+        A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
+        var = problem.variables
+        Bs = B.transpose(1, 0, 2).reshape(nx, -1)[:, var] * s
+        steps, feet = np.nonzero(problem.plan.stance)
+        blocks = [np.broadcast_to(problem.pyramid, (len(steps), *problem.pyramid.shape))]
+        lo = [np.full((len(steps), problem.pyramid.shape[0]), -np.inf)]
+        hi = [np.zeros((len(steps), problem.pyramid.shape[0]))]
+        if problem.actuator_matrix is not None:
+            blocks.append(problem.actuator_matrix[steps, feet])
+            lo.append(problem.actuator_lower[steps, feet])
+            hi.append(problem.actuator_upper[steps, feet])
+        blocks = np.concatenate(blocks, axis=1) * s
+        norms = np.linalg.norm(blocks, axis=2)
+        blocks = blocks / norms[:, :, None]
+        values = np.concatenate([A[1:].ravel(), Bs.ravel(), -np.ones(N * nx), blocks.ravel()])
+        a_nz = values[L.a_order]
+        # cost: x_k weighted 2 q, forces 2 r s^2 (scaled)
+        h_diag = np.zeros(L.n_var)
+        g = np.zeros(L.n_var)
+        h_diag[L.x_cols] = 2.0 * problem.q
+        g[L.x_cols] = -2.0 * problem.q * problem.x_ref
+        u_nom = problem.u_nom.ravel()[var] / s
+        h_diag[L.u_cols] = 2.0 * problem.r * s * s
+        g[L.u_cols] = -2.0 * problem.r * s * s * u_nom
+        lba = np.zeros(L.n_row)
+        uba = np.zeros(L.n_row)
+        b = -c.copy()
+        b[0] -= A[0] @ problem.x0
+        lba[L.dyn_rows] = b
+        uba[L.dyn_rows] = b
+        lba[L.con_rows] = (np.concatenate(lo, axis=1) / norms).ravel()
+        uba[L.con_rows] = (np.concatenate(hi, axis=1) / norms).ravel()
+        lbx = np.full(L.n_var, -np.inf)
+        ubx = np.full(L.n_var, np.inf)
+        fz = L.u_cols.reshape(-1, nc)[:, -1]
+        lbx[fz] = problem.normal_min_n / s
+        ubx[fz] = problem.normal_max_n / s
+        x0 = np.zeros(L.n_var)
+        u_guess = shifted_forces(problem, previous, shift)
+        x0[L.u_cols] = u_guess / s
+        x0[L.x_cols] = problem.rollout(u_guess)[1:]
+        t1 = time.perf_counter()
+        import casadi as ca
+
+        h = ca.DM(ca.Sparsity.diag(L.n_var), h_diag)
+        out = L.solver(h=h, g=g, a=ca.DM(L.a_sparsity, a_nz), lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=x0)
+        t2 = time.perf_counter()
+        stats = L.solver.stats()
+        x = np.asarray(out["x"]).ravel()
+        status = "solved" if stats.get("success") else str(stats.get("return_status"))
+        return MpcSolution(
+            problem,
+            x[L.u_cols] * s,
+            status,
+            int(stats.get("iter_count", -1)),
+            self.name,
+            (t1 - t0) * 1e6,
+            (t2 - t1) * 1e6,
+        )
+
+
+#: back end name -> factory
+BACKENDS = {
+    "proxsuite": ProxSuiteDense,
+    "hpipm": HpipmStages,
+    "daqp": lambda: CasadiDense("daqp"),
+    "qpoases": lambda: CasadiDense("qpoases"),
+    "osqp": lambda: CasadiDense("osqp"),
+}
+DEFAULT_BACKEND = "proxsuite"
+
+
+def make_solver(name: str = DEFAULT_BACKEND) -> MpcSolver:
+    """A new solver of the back end ``name`` (one of :data:`BACKENDS`)."""
+    from robots.errors import choices_message
+    from wbc import WbcError
+
+    if name not in BACKENDS:
+        raise WbcError(choices_message("MPC backend", name, BACKENDS))
+    return BACKENDS[name]()
