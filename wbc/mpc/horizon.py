@@ -104,7 +104,7 @@ class MpcWeights:
     attitude: tuple[float, float, float] = (50.0, 50.0, 50.0)
     velocity: tuple[float, float, float] = (10.0, 10.0, 3.0)
     angular_velocity: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    force: float = 1.0
+    force: float = 0.1
 
     def __post_init__(self) -> None:
         from wbc import WbcError

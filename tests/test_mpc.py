@@ -1,0 +1,401 @@
+"""The centroidal MPC (wbc/mpc): its model against integration, finite differences and conservation
+laws, its solutions against statics and momentum in closed form, its back ends against each other,
+its actuator rows against the robot's own actuation matrix and Jacobians."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wbc.mpc import ContactPlan, ForceLimits, LegForceMap, MpcWeights, RigidBodyModel, build_horizon, make_solver
+from wbc.mpc.horizon import constant_velocity_reference
+
+ROOTS = ("free", "planar")
+
+
+@pytest.fixture(scope="module")
+def models(load_robot):
+    cache = {}
+
+    def _get(name, root):
+        if (name, root) not in cache:
+            robot = load_robot(name, root)
+            cache[(name, root)] = (robot, RigidBodyModel.from_robot(robot, backend="casadi-vm"))
+        return cache[(name, root)]
+
+    return _get
+
+
+def standing(robot, model):
+    q, v = robot.q_standing, np.zeros(robot.nv)
+    return model.state_from_robot(robot, q, v), model.contact_points(robot, q)
+
+
+def rk4(f, x, dt, steps):
+    h = dt / steps
+    for _ in range(steps):
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+def random_point(model, rng, scale=1.0):
+    """A state away from level (0.3 rad tilts, turning), forces of a few body weights, feet under the hips."""
+    x = rng.normal(size=model.nx) * scale
+    x[model.attitude] *= 0.3
+    f = rng.normal(size=model.n_feet * model.nc) * model.weight_n
+    r = np.array([[0.35, 0.2, -0.55], [0.35, -0.2, -0.55], [-0.35, 0.2, -0.55], [-0.35, -0.2, -0.55]])
+    return x, f, r + 0.05 * rng.normal(size=r.shape)
+
+
+# -- the robot as one rigid body --
+@pytest.mark.parametrize("name", ["pantograph", "solo12"])
+def test_composite_inertia_matches_pinocchio_and_mujoco(load_robot, name):
+    import mujoco
+    import pinocchio as pin
+
+    from robots.inertia import composite_inertia
+
+    robot = load_robot(name, "free")
+    body = composite_inertia(robot)
+    data = robot.model.createData()
+    pin.ccrba(robot.model, data, robot.q_standing, np.zeros(robot.nv))
+    assert body.mass_kg == pytest.approx(robot.mass_kg, rel=1e-12)
+    np.testing.assert_allclose(body.com_in_world_m, data.com[0], atol=1e-12)
+    np.testing.assert_allclose(body.inertia_in_world_kg_m2, data.Ig.inertia, atol=1e-10)
+    # MuJoCo: every body's inertia moved to the whole robot's CoM (parallel axes), summed
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:], _ = robot.to_mujoco(robot.q_standing, np.zeros(robot.nv))
+    mujoco.mj_forward(m, d)
+    total = np.zeros((3, 3))
+    for b in range(1, m.nbody):
+        R = d.ximat[b].reshape(3, 3)
+        rel = d.xipos[b] - body.com_in_world_m
+        total += R @ np.diag(m.body_inertia[b]) @ R.T + m.body_mass[b] * (rel @ rel * np.eye(3) - np.outer(rel, rel))
+    np.testing.assert_allclose(total, body.inertia_in_world_kg_m2, atol=1e-6 * np.abs(total).max())
+    # the trunk is level at the standing pose: trunk axes are world axes
+    np.testing.assert_allclose(body.inertia_in_trunk_kg_m2, body.inertia_in_world_kg_m2, atol=1e-12)
+
+
+# -- the model --
+@pytest.mark.parametrize("root", ROOTS)
+def test_linearisation_matches_finite_differences(models, root):
+    robot, model = models("pantograph", root)
+    rng = np.random.default_rng(3)
+    x, f, r = random_point(model, rng)
+    lin = model.linearise(x[None], f[None], r[None])
+    A, B, c = lin.A[0], lin.B[0], lin.c[0]
+    eps = 1e-6
+    A_fd = np.column_stack(
+        [(model.dynamics(x + eps * e, f, r) - model.dynamics(x - eps * e, f, r)) / (2 * eps) for e in np.eye(model.nx)]
+    )
+    df = 10.0  # N: the dynamics are linear in the forces
+    B_fd = np.column_stack(
+        [(model.dynamics(x, f + df * e, r) - model.dynamics(x, f - df * e, r)) / (2 * df) for e in np.eye(f.size)]
+    )
+    np.testing.assert_allclose(A, A_fd, atol=1e-6 * max(1.0, np.abs(A).max()))
+    np.testing.assert_allclose(B, B_fd, atol=1e-9)
+    np.testing.assert_allclose(A @ x + B @ f + c, model.dynamics(x, f, r), atol=1e-9)
+
+
+@pytest.mark.parametrize("root", ROOTS)
+def test_discrete_dynamics_match_a_fine_integration(models, root):
+    """The zero-order hold is the exact step of the linearised model, and the nonlinear model's step
+    from the linearisation point differs from it by the third order of the step (on rails not at
+    all: pitch alone with the contact points given is a linear system)."""
+    robot, model = models("pantograph", root)
+    rng = np.random.default_rng(5)
+    x, f, r = random_point(model, rng)
+    dt = 0.025
+    lin = model.linearise(x[None], f[None], r[None])
+    d = model.discretise(lin, dt)
+    A, B, c = lin.A[0], lin.B[0], lin.c[0]
+    dx = 0.1 * rng.normal(size=model.nx)
+    df = 0.1 * model.weight_n * rng.normal(size=f.size)
+    exact = rk4(lambda y: A @ y + B @ (f + df) + c, x + dx, dt, 2000)
+    np.testing.assert_allclose(d.A[0] @ (x + dx) + d.B[0] @ (f + df) + d.c[0], exact, atol=1e-10)
+    # from the linearisation point the two agree up to the second derivative (A x' = the nonlinear
+    # model's), so they part by the third order of the step
+    errors = []
+    for h in (dt, dt / 2):
+        step = model.discretise(lin, h)
+        nonlinear = rk4(lambda y: model.dynamics(y, f, r), x, h, 400)
+        errors.append(np.abs(step.A[0] @ x + step.B[0] @ f + step.c[0] - nonlinear).max())
+    if model.axes.rotation == (1,):
+        assert max(errors) < 1e-10
+    else:
+        assert errors[0] > 1e-6 and errors[1] == pytest.approx(errors[0] / 8, rel=0.15)
+
+
+def test_torque_free_rotation_conserves_angular_momentum_and_energy(models):
+    """In flight the body turns about its CoM with constant world angular momentum I_w omega and
+    rotational energy (checks the Euler-angle rates, the rotated inertia and the gyroscopic term)."""
+    from wbc.mpc.model import rotation_zyx
+
+    robot, model = models("pantograph", "free")
+    x = np.zeros(model.nx)
+    x[model.attitude] = [0.2, -0.3, 0.5]
+    x[model.angular_velocity] = [1.5, -2.0, 3.0]
+    f = np.zeros(model.n_feet * model.nc)
+    r = np.zeros((model.n_feet, 3))
+
+    def momentum(y):
+        R = rotation_zyx(y[model.attitude])
+        Iw = R @ model.inertia_kg_m2 @ R.T
+        w = y[model.angular_velocity]
+        return Iw @ w, 0.5 * w @ Iw @ w
+
+    L0, E0 = momentum(x)
+    y = rk4(lambda z: model.dynamics(z, f, r), x, 0.5, 5000)
+    L1, E1 = momentum(y)
+    assert np.abs(y[model.attitude] - x[model.attitude]).max() > 0.3  # it did turn
+    np.testing.assert_allclose(L1, L0, atol=1e-8 * np.abs(L0).max())
+    assert E1 == pytest.approx(E0, rel=1e-8)
+
+
+# -- solutions in closed form --
+def test_standing_forces_are_the_statics_of_the_feet(models):
+    """Four feet down, the CoM at rest at its reference: the forces carry m g with no moment about the
+    CoM, and the feet share it as statics predicts (feet shifted forward: the hind pair carries more)."""
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    points = points + np.array([0.05, 0.0, 0.0])
+    N = 12
+    plan = ContactPlan(0.02, np.ones((N, 4), dtype=bool), np.broadcast_to(points, (N, 4, 3)))
+    sol = make_solver("proxsuite").solve(build_horizon(model, plan, x0, np.tile(x0, (N + 1, 1))))
+    assert sol.ok
+    f = sol.first_forces_n
+    mg = model.weight_n
+    np.testing.assert_allclose(f.sum(axis=0), [0.0, 0.0, mg], atol=0.005 * mg)
+    # the moment left is the price of the force regularisation over a short horizon: a tenth of the
+    # nominal forces' (mg / 4 each), under 1 % of the weight at the hips' lever
+    moment = np.cross(points, f).sum(axis=0)
+    nominal = np.cross(points, np.tile([0.0, 0.0, mg / 4], (4, 1))).sum(axis=0)
+    assert np.abs(moment).max() < 0.1 * np.abs(nominal).max()
+    np.testing.assert_allclose(moment, 0.0, atol=0.01 * mg * 0.35)
+    x_front, x_hind = points[0, 0], points[2, 0]
+    front = mg * -x_hind / (x_front - x_hind) / 2  # each of the front pair
+    np.testing.assert_allclose(f[:, 2], [front, front, mg / 2 - front, mg / 2 - front], atol=0.005 * mg)
+
+
+@pytest.mark.parametrize("name", ["pantograph", "solo12"])
+def test_forward_acceleration_takes_m_a(models, name):
+    """Asked to accelerate forward at 0.1 g from rest, the feet push back with sum f_x = m a."""
+    robot, model = models(name, "free")
+    x0, points = standing(robot, model)
+    N, dt, a = 12, 0.02, 0.981
+    t = np.arange(N + 1) * dt
+    p, e, v, w = model.unpack(np.tile(x0, (N + 1, 1)))
+    p[:, 0] += 0.5 * a * t**2
+    v[:, 0] = a * t
+    plan = ContactPlan(dt, np.ones((N, 4), dtype=bool), np.broadcast_to(points, (N, 4, 3)))
+    sol = make_solver("proxsuite").solve(build_horizon(model, plan, x0, model.state(p, e, v, w)))
+    assert sol.ok
+    total = sol.first_forces_n.sum(axis=0)
+    assert total[0] == pytest.approx(model.mass_kg * a, rel=0.03)
+    assert total[2] == pytest.approx(model.weight_n, rel=0.01)
+    acc = sol.first_accelerations()
+    assert acc[0] == pytest.approx(a, rel=0.03)
+
+
+def test_bound_plans_the_weight_impulse_over_a_stride(models):
+    """Over one stride of a bound (from the apex of a flight to the next), the planned vertical
+    impulse is m g T, and friction and normal bounds hold at the solution."""
+    from ocp.gaits import get
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N = 0.28, 14
+    dt = T / N
+    plan = ContactPlan.from_schedule(get("bound").schedule, 0.925, T, dt, N, points)
+    x0[model.velocity][0] = 1.0
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([1.0, 0.0, 0.0]), x0[model.position][-1])
+    limits = ForceLimits()
+    problem = build_horizon(model, plan, x0, ref, limits=limits)
+    sol = make_solver("proxsuite").solve(problem)
+    assert sol.ok
+    forces = sol.forces_n
+    impulse = forces[:, :, 2].sum() * dt
+    assert impulse == pytest.approx(model.weight_n * T, rel=0.03)
+    assert np.all(forces[~plan.stance] == 0.0)
+    mu = limits.pyramid(model)
+    tol = 1e-3 * model.weight_n
+    stance = forces[plan.stance]
+    assert np.all(np.abs(stance[:, :2]) <= mu * stance[:, 2:] + tol)
+    assert np.all(stance[:, 2] >= limits.normal_min_n - tol)
+    assert np.all(stance[:, 2] <= limits.normal_max_fraction_of_weight * model.weight_n + tol)
+
+
+def test_friction_binds_when_asked_for_more_than_it_gives(models):
+    """Asked for 2 g forward, the feet can give mu f_z at most: the pyramid binds and holds."""
+    robot, model = models("pantograph", "planar")
+    x0, points = standing(robot, model)
+    N, dt, a = 10, 0.02, 2 * 9.81
+    t = np.arange(N + 1) * dt
+    p, e, v, w = model.unpack(np.tile(x0, (N + 1, 1)))
+    p[:, 0] += 0.5 * a * t**2
+    v[:, 0] = a * t
+    plan = ContactPlan(dt, np.ones((N, 4), dtype=bool), np.broadcast_to(points, (N, 4, 3)))
+    limits = ForceLimits(friction=0.4, inscribe_pyramid=False)
+    problem = build_horizon(model, plan, x0, model.state(p, e, v, w), limits=limits)
+    sol = make_solver("proxsuite").solve(problem)
+    assert sol.ok
+    f = sol.forces_n[plan.stance]
+    assert problem.violation(sol.u) < 1e-3 * model.weight_n
+    loaded = f[:, 2] > 0.05 * model.weight_n
+    assert np.max(f[loaded, 0] / f[loaded, 2]) == pytest.approx(0.4, abs=1e-3)
+
+
+def test_planar_root_is_the_free_model_in_the_sagittal_plane(models):
+    """A left-right symmetric problem has the same sagittal solution on rails as without them."""
+    from ocp.gaits import get
+
+    out = {}
+    for root in ROOTS:
+        robot, model = models("pantograph", root)
+        x0, points = standing(robot, model)
+        T, N = 0.28, 14
+        plan = ContactPlan.from_schedule(get("bound").schedule, 0.925, T, T / N, N, points)
+        ref = constant_velocity_reference(model, x0, N, T / N, np.array([2.0, 0.0, 0.0]), x0[model.position][-1])
+        out[root] = make_solver("proxsuite").solve(build_horizon(model, plan, x0, ref)).forces_n
+    np.testing.assert_allclose(out["free"][..., 1], 0.0, atol=1e-6)
+    np.testing.assert_allclose(out["planar"], out["free"], atol=1e-3)
+
+
+# -- back ends --
+@pytest.mark.parametrize("backend", ["hpipm", "daqp"])
+def test_back_ends_agree(models, backend):
+    from ocp.gaits import get
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N = 0.28, 14
+    plan = ContactPlan.from_schedule(get("bound").schedule, 0.0, T, T / N, N, points)
+    ref = constant_velocity_reference(model, x0, N, T / N, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    legs = LegForceMap.at_state(robot, robot.q_standing)
+    problem = build_horizon(model, plan, x0, ref, legs=legs)
+    a = make_solver("proxsuite").solve(problem)
+    b = make_solver(backend).solve(problem)
+    assert a.ok and b.ok
+    assert problem.violation(b.u) < 1e-3 * model.weight_n
+    np.testing.assert_allclose(a.u, b.u, atol=2e-3 * model.weight_n)
+    assert problem.cost(a.u) == pytest.approx(problem.cost(b.u), rel=1e-5)
+
+
+def test_warm_start_from_the_shifted_plan(models):
+    """The next problem (one step later) warm-started from the last plan takes fewer iterations and
+    has the same solution as a cold solve."""
+    from ocp.gaits import get
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N = 0.28, 14
+    dt = T / N
+    sched = get("bound").schedule
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    solver = make_solver("proxsuite")
+    first = solver.solve(build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref))
+    x1 = first.states[1]
+    ref1 = constant_velocity_reference(model, x1, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    problem = build_horizon(model, ContactPlan.from_schedule(sched, dt / T, T, dt, N, points), x1, ref1)
+    warm = solver.solve(problem, first, shift=1)
+    cold = make_solver("proxsuite").solve(problem)
+    assert warm.ok and cold.ok
+    assert warm.iterations < cold.iterations
+    np.testing.assert_allclose(warm.u, cold.u, atol=2e-3 * model.weight_n)
+
+
+# -- actuators --
+@pytest.mark.parametrize(("name", "root"), [("pantograph", "free"), ("solo12", "free"), ("pantograph", "planar")])
+def test_actuator_rows_are_the_robots_efforts(load_robot, name, root):
+    """A foot force at its actuator's bound needs exactly that effort: u from the leg's joint rows
+    B_leg u = h - J^T f with the robot's own actuation matrix and foot Jacobian."""
+    import pinocchio as pin
+
+    robot = load_robot(name, root)
+    rng = np.random.default_rng(2)
+    q = robot.q_standing.copy()
+    nr = robot.state_map.n_root_q
+    q[nr:] += 0.1 * rng.normal(size=robot.nq - nr)
+    v = 0.5 * rng.normal(size=robot.nv)
+    legs = LegForceMap.at_state(robot, q, v)
+    model, data = robot.model, robot.model.createData()
+    h = pin.nonLinearEffects(model, data, q, v)
+    robot.update_kinematics(q, data)
+    B = robot.actuation_matrix(q, data)
+    mask = robot.foot_joint_mask()
+    nrv = robot.state_map.n_root_v
+    for i, foot in enumerate(robot.feet):
+        joints = nrv + np.flatnonzero(mask[i])
+        J = pin.getFrameJacobian(model, data, model.getFrameId(foot), pin.LOCAL_WORLD_ALIGNED)[:3, joints]
+        M, off, acts = legs.matrix[i], legs.offset[i], legs.actuators[i]
+        # the force (least norm) that puts actuator 0 of the leg at its upper bound, the others at mid-range
+        target = 0.5 * (legs.lower[i] + legs.upper[i])
+        target[0] = legs.upper[i][0]
+        f = np.linalg.lstsq(M, target - off, rcond=None)[0]
+        u = np.linalg.lstsq(B[np.ix_(joints, acts)], h[joints] - J.T @ f, rcond=None)[0]
+        np.testing.assert_allclose(u, target, atol=1e-6 * np.abs(target).max())
+        assert u[0] == pytest.approx(robot.force_bounds(q, v)[1][acts[0]], rel=1e-9)
+
+
+def test_actuator_rows_bind_in_the_plan(models):
+    """With the actuators' bounds made small, the plan keeps every stance foot's efforts within them."""
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    lo, hi = robot.force_bounds(robot.q_standing, np.zeros(robot.nv))
+    # a twentieth of the cylinders' stall forces: less than the weight's share of each vertical unit
+    legs = LegForceMap.at_state(robot, robot.q_standing, bounds=(0.05 * lo, 0.05 * hi))
+    N = 10
+    plan = ContactPlan(0.02, np.ones((N, 4), dtype=bool), np.broadcast_to(points, (N, 4, 3)))
+    problem = build_horizon(model, plan, x0, np.tile(x0, (N + 1, 1)), legs=legs)
+    sol = make_solver("proxsuite").solve(problem)
+    assert sol.ok
+    f = sol.first_forces_n
+    efforts = np.einsum("fak,fk->fa", legs.matrix, f) + legs.offset
+    tol = 1e-3 * np.abs(hi).max()
+    assert np.all(efforts <= legs.upper + tol) and np.all(efforts >= legs.lower - tol)
+    assert np.any(np.isclose(efforts, legs.upper, atol=tol) | np.isclose(efforts, legs.lower, atol=tol))
+
+
+# -- weights and inputs --
+def test_weights_scale_with_the_robot_only(models):
+    """One dimensionless set: Q and R in SI follow mass, inertia and leg length (Froude units)."""
+    w = MpcWeights()
+    (_, pa), (_, so) = models("pantograph", "free"), models("solo12", "free")
+    for model in (pa, so):
+        q, r = w.scaled(model)
+        m, l, g = model.mass_kg, model.leg_length_m, model.gravity_m_s2
+        assert r == pytest.approx(w.force / (m * g) ** 2)
+        assert q[model.position][2] == pytest.approx(w.position[2] / l**2)
+        assert q[model.velocity][0] == pytest.approx(w.velocity[0] / (g * l))
+        assert q[model.attitude][1] == pytest.approx(w.attitude[1] * (model.inertia_kg_m2[1, 1] / (m * l * l)) ** 2)
+
+
+def test_bad_input_is_one_line_naming_it(models):
+    from wbc import WbcError
+
+    robot, model = models("pantograph", "free")
+    with pytest.raises(WbcError, match="valid choices: proxsuite, hpipm"):
+        make_solver("nope")
+    with pytest.raises(WbcError, match=r"contact_points_m must have shape \(3, 4, 3\)"):
+        ContactPlan(0.02, np.ones((3, 4), dtype=bool), np.zeros((3, 4, 2)))
+    with pytest.raises(WbcError, match="dt_s must be a positive number"):
+        ContactPlan(0.0, np.ones((3, 4), dtype=bool), np.zeros((3, 4, 3)))
+    with pytest.raises(WbcError, match="valid choices: compiled, casadi-vm"):
+        RigidBodyModel.from_robot(robot, backend="fast")
+
+
+def test_compiled_linearisation_matches_the_virtual_machine(models):
+    robot, vm = models("solo12", "free")
+    compiled = RigidBodyModel.from_robot(robot)
+    rng = np.random.default_rng(7)
+    pts = [random_point(vm, rng) for _ in range(3)]
+    x, f, r = (np.array([p[i] for p in pts]) for i in range(3))
+    a, b = compiled.linearise(x, f, r), vm.linearise(x, f, r)
+    np.testing.assert_allclose(a.A, b.A, atol=1e-9)
+    np.testing.assert_allclose(a.B, b.B, atol=1e-12)
+    np.testing.assert_allclose(a.c, b.c, atol=1e-9)
