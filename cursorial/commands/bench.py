@@ -19,6 +19,7 @@ BENCHES = {
     "template": "ocp.templates.bench:run",
     "ocp": "ocp.bench:run",
     "wbc": "wbc.bench:run",
+    "mpc": "wbc.mpc.bench:run",
 }
 
 

@@ -10,7 +10,18 @@ accelerations become the whole-body QP's force and trunk references.
 * :mod:`wbc.mpc.horizon` -- the contact plan, the weights (one dimensionless set, Froude units) and the
   horizon problem, an inspectable object before it is solved;
 * :mod:`wbc.mpc.condensed` -- the problem condensed onto the forces (a dense QP);
-* :mod:`wbc.mpc.solver` -- the QP back ends behind one interface, warm-started.
+* :mod:`wbc.mpc.solver` -- the QP back ends behind one interface, warm-started;
+* :mod:`wbc.mpc.bench` -- ``cursorial bench mpc``: an update's cost per back end along a closed loop.
+
+One update (what :func:`wbc.mpc.bench.closed_loop` does every step)::
+
+    model = RigidBodyModel.from_robot(robot)                 # once
+    solver = make_solver()                                   # once: keeps its warm start
+    x0 = model.state_from_robot(robot, q, v)
+    plan = ContactPlan.from_schedule(schedule, phase, period_s, dt_s, steps, contact_points)
+    problem = build_horizon(model, plan, x0, reference, nominal_forces, legs=LegForceMap.at_state(robot, q, v))
+    solution = solver.solve(problem, previous_solution, shift=1)
+    solution.first_forces_n, solution.first_accelerations()  # the whole-body QP's force and trunk references
 """
 
 from wbc.mpc.actuators import LegForceMap

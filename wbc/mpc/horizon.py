@@ -26,6 +26,7 @@ Froude time on any robot whose feet sit at similar fractions of its leg length (
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -90,7 +91,8 @@ class ContactPlan:
         or (steps, n_feet, 3)."""
         _check_positive("stride period_s", period_s)
         mid = phase + (np.arange(steps) + 0.5) * dt_s / period_s
-        stance = np.array([schedule.in_stance(p) for p in mid])
+        rel = (mid[:, None] - np.asarray(schedule.touchdown)[None]) % 1.0
+        stance = rel < np.asarray(schedule.duty)[None]  # schedule.in_stance at each midpoint
         points = np.broadcast_to(np.asarray(contact_points_m, dtype=float), (steps, schedule.n_feet, 3))
         return cls(float(dt_s), stance, points.copy())
 
@@ -216,7 +218,7 @@ class HorizonProblem:
     def stance(self) -> np.ndarray:
         return self.plan.stance
 
-    @property
+    @functools.cached_property
     def variables(self) -> np.ndarray:
         """Indices of the stance feet's force components in the stacked all-feet force vector
         (N * n_feet * nc, step after step, foot after foot)."""
@@ -249,7 +251,7 @@ class HorizonProblem:
         """(N, nx) references of x_1 .. x_N."""
         return self.reference[1:]
 
-    @property
+    @functools.cached_property
     def u_nom(self) -> np.ndarray:
         """(N, n_feet * nc) nominal forces in the model's components."""
         axes = list(self.model.axes.translation)
@@ -339,6 +341,12 @@ class HorizonProblem:
         return worst
 
 
+@functools.lru_cache(maxsize=64)
+def _scaled(weights: MpcWeights, model: RigidBodyModel) -> tuple[np.ndarray, float]:
+    return weights.scaled(model)
+
+
+@functools.lru_cache(maxsize=64)
 def _friction_rows(nc: int, mu: float) -> np.ndarray:
     """Pyramid faces of one foot, ``C f <= 0``: +-f_t - mu f_z for each tangential component."""
     rows = []
@@ -405,7 +413,7 @@ def build_horizon(
     dyn = model.discretise(model.linearise(points, f_nom, plan.contact_points_m), plan.dt_s)
     # a foot in swing has no force: its columns are zero (and no solver variable)
     dyn.B[:] *= plan.stance.repeat(nc, axis=1)[:, None, :]
-    q, r = weights.scaled(model)
+    q, r = _scaled(weights, model)
     matrix = lower = upper = None
     if legs is not None or legs_later is not None:
         now = legs if legs is not None else legs_later
@@ -424,7 +432,7 @@ def build_horizon(
         dynamics=dyn,
         q=q,
         r=r,
-        pyramid=_friction_rows(nc, limits.pyramid(model)),
+        pyramid=_friction_rows(nc, limits.pyramid(model)).copy(),
         normal_min_n=float(limits.normal_min_n),
         normal_max_n=limits.normal_max_fraction_of_weight * model.weight_n,
         actuator_matrix=matrix,

@@ -286,31 +286,34 @@ class RigidBodyModel:
         x = np.atleast_2d(np.asarray(x, float))
         return self._evaluator(x.shape[0])(x, f, r)
 
-    def discretise(self, lin: Linearisation, dt_s: float, order: int = 10) -> DiscreteDynamics:
+    def discretise(self, lin: Linearisation, dt_s: float, order: int = 12) -> DiscreteDynamics:
         """Zero-order hold of ``lin`` over ``dt_s``: the exact discretisation of the linear model, the
-        top rows of ``expm([[A B c], [0 0 0]] dt)`` by a Taylor series of ``order`` terms after scaling
-        the step so that ``|A h|_1 <= 0.5`` and squaring back (error below ~1e-12 relative)."""
+        top rows of ``expm([[A B c], [0 0 0]] dt)`` = ``[Phi, Psi [B c]]`` with ``Phi = expm(A dt)``
+        and ``Psi = sum_k A^k dt^(k+1) / (k+1)!``, by their Taylor series (at most ``order`` terms,
+        stopped when a term falls below 1e-16) after scaling the step so that ``|A h|_1 <= 0.5``,
+        then squared back (``Phi' = Phi Phi``, ``Psi' = Phi Psi + Psi``)."""
         A, B, c = lin.A, lin.B, lin.c
         n, nx = A.shape[0], A.shape[1]
-        M = np.concatenate([A, B, c[:, :, None]], axis=2) * dt_s
         norm = float(np.max(np.abs(A).sum(axis=1))) * dt_s if n else 0.0
         squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
-        M = M / 2.0**squarings
-        Ma = M[:, :, :nx]
-        top = M.copy()  # sum of (M^k / k!) top rows for k >= 1
-        term = M
+        h = dt_s / 2.0**squarings
+        Ah = A * h
+        eye = np.eye(nx)
+        Phi = eye + Ah
+        Psi = (eye + 0.5 * Ah) * h
+        term = Ah
         for k in range(2, order + 1):
-            term = np.matmul(term[:, :, :nx], M) / k
-            top += term
-            if np.max(np.abs(term)) < 1e-17:
+            term = np.matmul(term, Ah) / k
+            Phi += term
+            Psi += term * (h / (k + 1))
+            if np.max(np.abs(term)) < 1e-16:
                 break
-        del Ma
-        Phi = top[:, :, :nx] + np.eye(nx)
-        rest = top[:, :, nx:]
-        for _ in range(squarings):  # two half steps: Phi' = Phi Phi, [B c]' = Phi [B c] + [B c]
-            rest = np.matmul(Phi, rest) + rest
+        for _ in range(squarings):
+            Psi = np.matmul(Phi, Psi) + Psi
             Phi = np.matmul(Phi, Phi)
-        return DiscreteDynamics(Phi, rest[:, :, :-1], rest[:, :, -1], float(dt_s))
+        Bd = np.matmul(Psi, B)
+        cd = np.matmul(Psi, c[:, :, None])[:, :, 0]
+        return DiscreteDynamics(Phi, Bd, cd, float(dt_s))
 
     # -- the symbolic model --
     @functools.cached_property

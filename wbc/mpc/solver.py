@@ -8,8 +8,9 @@
   Riccati-based interior-point QP, through ``casadi.conic`` with the stage structure (``N``, ``nx``,
   ``nu``, ``ng``; ``nx[0] = 0`` with ``x0`` folded into the first dynamics rows); one solver per
   contact pattern (cached), warm-started with the previous primal solution.
-* ``daqp``, ``qpoases``, ``osqp`` -- the condensed QP through ``casadi.conic`` (cold for the active
-  set solvers, primal warm start for OSQP), for comparison.
+* ``daqp``, ``osqp`` -- the condensed QP through ``casadi.conic`` (DAQP cold, OSQP with a primal warm
+  start), for comparison. (qpOASES through CasADi took 1.6-1.9 ms cold on the same problem, 94
+  iterations, and prints its banner on stdout, which would spoil the benchmark's JSON: left out.)
 
 Measured on this project's 2-core machine (``cursorial bench mpc``; the choice and its numbers are in
 :data:`DEFAULT_BACKEND`'s comment).
@@ -107,15 +108,15 @@ class MpcSolver(ABC):
 def _map_rows(new: CondensedQp, old: CondensedQp, values: np.ndarray, width: int, shift: int) -> np.ndarray:
     """``values`` laid out per stance block of ``old`` (``width`` entries per block) moved onto the
     blocks of ``new``: the block of (step k, foot i) takes old's (k + shift, i), zero where none."""
-    out = np.zeros(len(new.keys) * width)
-    index = {(int(k), int(i)): j for j, (k, i) in enumerate(old.keys)}
-    vals = values.reshape(len(old.keys), width)
-    res = out.reshape(len(new.keys), width)
-    for j, (k, i) in enumerate(new.keys):
-        src = index.get((int(k) + shift, int(i)))
-        if src is not None:
-            res[j] = vals[src]
-    return out
+    feet = int(max(new.keys[:, 1].max(initial=0), old.keys[:, 1].max(initial=0))) + 1
+    steps = int(max(new.keys[:, 0].max(initial=0) + shift, old.keys[:, 0].max(initial=0))) + 1
+    table = np.full(steps * feet, -1)
+    table[old.keys[:, 0] * feet + old.keys[:, 1]] = np.arange(len(old.keys))
+    src = table[(new.keys[:, 0] + shift) * feet + new.keys[:, 1]]
+    out = np.zeros((len(new.keys), width))
+    found = src >= 0
+    out[found] = values.reshape(len(old.keys), width)[src[found]]
+    return out.ravel()
 
 
 class ProxSuiteDense(MpcSolver):
@@ -191,9 +192,8 @@ class CasadiDense(MpcSolver):
 
     OPTIONS: ClassVar[dict[str, dict]] = {
         "daqp": {},
-        "qpoases": {"printLevel": "none"},
         "osqp": {
-            "osqp": {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polish": True},
+            "osqp": {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "polish": False},
             "warm_start_primal": True,
         },
     }
@@ -408,7 +408,6 @@ BACKENDS = {
     "proxsuite": ProxSuiteDense,
     "hpipm": HpipmStages,
     "daqp": lambda: CasadiDense("daqp"),
-    "qpoases": lambda: CasadiDense("qpoases"),
     "osqp": lambda: CasadiDense("osqp"),
 }
 DEFAULT_BACKEND = "proxsuite"
