@@ -100,7 +100,13 @@ class ContactPlan:
 @dataclass(frozen=True)
 class MpcWeights:
     """Dimensionless weights (Froude units, see the module docstring); per axis (x, y, z) or (roll,
-    pitch, yaw). The force weight is per foot and component, against the nominal force."""
+    pitch, yaw). The force weight is per foot and component, against the nominal force.
+
+    Measured on one-stride horizons (tests/test_mpc.py): with ``force`` 1.0 the pantograph's plan to
+    accelerate at 0.1 g from rest took 0.66 m a in its first step (solo12 0.99) and its standing feet
+    3 % of the weight fore-aft; 0.1 gives 0.99 and 1.00 m a, and the statics of shifted feet to 0.2 %
+    of the weight on both robots; 0.01 changes those by less than 1 %. Not yet tuned in the closed
+    loop of the whole body (that is the integration's)."""
 
     position: tuple[float, float, float] = (1.0, 1.0, 30.0)
     attitude: tuple[float, float, float] = (50.0, 50.0, 50.0)

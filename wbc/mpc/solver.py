@@ -12,8 +12,20 @@
   start), for comparison. (qpOASES through CasADi took 1.6-1.9 ms cold on the same problem, 94
   iterations, and prints its banner on stdout, which would spoil the benchmark's JSON: left out.)
 
-Measured on this project's 2-core machine (``cursorial bench mpc``; the choice and its numbers are in
-:data:`DEFAULT_BACKEND`'s comment).
+Measured on this project's 2-core machine with other jobs on it (load 3), ``cursorial bench mpc``: the
+pantograph's free-root bound, one stride of 15 steps of 20 ms (54-66 force variables, 108-132 rows),
+re-planned every step along a closed loop, median / p99 in us:
+
+    back end    QP solve      iterations   update (build + setup + solve)
+    proxsuite    142 / 4452   1 / 2        1329 / 5903
+    hpipm       1520 / 6280   4 / 6        4035 / 17165  (setup: a new solver per contact pattern)
+    daqp        1635 / 6006   cold         3313 / 8190
+    osqp        5957 / 11007  warm primal  9748 / 14664
+
+Warm-started from the shifted plan, ProxSuite's dense solver needs one iteration; HPIPM's
+interior point needs four to six whatever its start, each ~0.3 ms through CasADi's interface. The
+update's time is the numpy work around the solver (linearisation 10-20 us compiled, discretisation
+50-90 us, horizon arrays, condensing ~0.4 ms), not the QP.
 """
 
 from __future__ import annotations
@@ -410,6 +422,8 @@ BACKENDS = {
     "daqp": lambda: CasadiDense("daqp"),
     "osqp": lambda: CasadiDense("osqp"),
 }
+#: the chosen back end: warm-started dense ProxSuite solves the one-stride bound in one iteration,
+#: 142 us median against HPIPM's 1520 (see the module docstring)
 DEFAULT_BACKEND = "proxsuite"
 
 
