@@ -347,8 +347,6 @@ class TemplateController:
         lm = mem.legs[i]
         if lm.contact:
             return
-        ctl = self.model.control
-        gains = ctl.gains
         lm.contact = True
         lm.bottomed = meas.legs[i].length_rate_m_s >= 0.0  # touching down while extending
         # the template leg touches down at its commanded swing length; shorter than the rest length
@@ -361,12 +359,7 @@ class TemplateController:
             lm.air_last = t - lm.t_lo
         lm.t_td = t
         if mem.airborne:
-            mem.airborne = False
-            if self.adapt:
-                mem.tf_last = t - mem.t_flight0
-            mem.apex_last = mem.apex_run
-            mem.apex_sum += mem.apex_run
-            mem.apex_n += 1
+            self._flight_ends(t)
         gi = self._group_of[i]
         g = mem.groups[gi]
         g.n_stance += 1
@@ -377,38 +370,59 @@ class TemplateController:
             g.t_td = t
             g.n_bottom = 0
             g.pitch_bottom_sum = 0.0
-            if gi == 0:  # a stride starts: one thrust for every group (the paper's F_thrust)
-                apex = mem.apex_sum / mem.apex_n if mem.apex_n else mem.apex_last
-                mem.apex_sum = 0.0
-                mem.apex_n = 0
-                e_h = ctl.apex_height_m - apex
-                if self.adapt:
-                    g.sum_h += e_h
-                thrust = (
-                    gains.thrust_ff_n
-                    + gains.height_kp_n_per_m * e_h
-                    + gains.height_ki_n_per_m * g.sum_h
-                    + gains.height_kd * (e_h - g.e_h_prev)
-                )
-                g.e_h_prev = e_h
-                thrust = min(max(thrust, ctl.min_thrust_n), ctl.max_thrust_n)
-                for gr in mem.groups:
-                    gr.thrust_n = thrust
-                if self.adapt and mem.strides > 0:
-                    mem.stride_period = t - mem.t_stride0
-                mem.t_stride0 = t
-                mem.strides += 1
+            if gi == 0:  # a stride starts
+                self._stride_starts(g, t)
+
+    def _flight_ends(self, t: float) -> None:
+        """The first touch-down after a flight: its time and predicted apex enter the memory."""
+        mem = self.mem
+        mem.airborne = False
+        if self.adapt:
+            mem.tf_last = t - mem.t_flight0
+        mem.apex_last = mem.apex_run
+        mem.apex_sum += mem.apex_run
+        mem.apex_n += 1
+
+    def _stride_starts(self, g: _GroupMem, t: float) -> None:
+        """The first group touches down: the height law sets one thrust for every group."""
+        mem = self.mem
+        thrust = self._height_thrust(g)
+        for gr in mem.groups:
+            gr.thrust_n = thrust
+        if self.adapt and mem.strides > 0:
+            mem.stride_period = t - mem.t_stride0
+        mem.t_stride0 = t
+        mem.strides += 1
+
+    def _height_thrust(self, g: _GroupMem) -> float:
+        """The height law (the paper's ``F_thrust``): PID on the mean apex of the stride's flights,
+        clipped to ``[min_thrust_n, max_thrust_n]``; its memory is the first group's ``g``."""
+        mem = self.mem
+        ctl = self._ctl
+        gains = ctl.gains
+        apex = mem.apex_sum / mem.apex_n if mem.apex_n else mem.apex_last
+        mem.apex_sum = 0.0
+        mem.apex_n = 0
+        e_h = ctl.apex_height_m - apex
+        if self.adapt:
+            g.sum_h += e_h
+        thrust = (
+            gains.thrust_ff_n
+            + gains.height_kp_n_per_m * e_h
+            + gains.height_ki_n_per_m * g.sum_h
+            + gains.height_kd * (e_h - g.e_h_prev)
+        )
+        g.e_h_prev = e_h
+        return min(max(thrust, ctl.min_thrust_n), ctl.max_thrust_n)
 
     def _liftoff(self, i: int, t: float, meas: MeasuredState) -> None:
         mem = self.mem
         lm = mem.legs[i]
         if not lm.contact:
             return
-        ctl = self.model.control
-        gains = ctl.gains
         lm.contact = False
         lm.t_lo = t
-        lm.armed = not ctl.arm_by_schedule
+        lm.armed = not self._ctl.arm_by_schedule
         lm.a_keep = meas.legs[i].angle_body_rad
         lm.l_keep = meas.legs[i].length_m
         gi = self._group_of[i]
@@ -416,30 +430,44 @@ class TemplateController:
         g.n_stance = max(0, g.n_stance - 1)
         if g.n_stance == 0:  # the group lifts off
             if self.adapt:
-                g.ts = max(t - g.t_td, 0.02)
-                e_v = (g.v_avg if math.isfinite(g.v_avg) else meas.vx) - self.speed_setpoint_m_s
-                g.sum_v += e_v
-                ki, cap = gains.speed_ki, ctl.max_speed_integral
-                if cap is not None and ki > 0.0:
-                    g.sum_v = min(max(g.sum_v, -cap / ki), cap / ki)
-                g.e_v_prev = e_v
-                tau_err = meas.pitch - ctl.pitch_setpoint_rad
-                g.sum_tau += tau_err
+                self._stance_ends(g, t, meas)
             g.pitch_ext = g.pitch_bottom_sum / g.n_bottom if g.n_bottom else meas.pitch
-            if ctl.pitch_mode == "differential_thrust" and self.adapt:
-                ext = [gr.pitch_ext for gr in mem.groups if gr.pitch_ext is not None]
-                if len(ext) == len(mem.groups):
-                    mem.dpitch_prev = mem.dpitch
-                    mem.dpitch = sum(ext) / len(ext) - ctl.pitch_setpoint_rad
-                    if gi == 0:
-                        mem.sum_pitch += mem.dpitch
-                    mem.fp_n = gains.pitch_kp * mem.dpitch + gains.pitch_ki * mem.sum_pitch
+            if self._ctl.pitch_mode == "differential_thrust" and self.adapt:
+                self._differential_thrust_step(gi)
         if not any(leg.contact for leg in mem.legs):
             mem.airborne = True
             mem.t_flight0 = t
             # the ballistic apex predicted now (not -inf: a flight can end before the next tick
             # updates it, e.g. on the full robot, and -inf would poison the height integrator)
             mem.apex_run = meas.z + max(meas.vz, 0.0) ** 2 * self._inv2g
+
+    def _stance_ends(self, g: _GroupMem, t: float, meas: MeasuredState) -> None:
+        """A group's stance ends: its stance time, the speed law's integral (of the stride-averaged
+        speed's error, bounded by ``max_speed_integral``) and the hip-torque pitch integral advance."""
+        ctl = self._ctl
+        g.ts = max(t - g.t_td, 0.02)
+        e_v = (g.v_avg if math.isfinite(g.v_avg) else meas.vx) - self.speed_setpoint_m_s
+        g.sum_v += e_v
+        ki, cap = ctl.gains.speed_ki, ctl.max_speed_integral
+        if cap is not None and ki > 0.0:
+            g.sum_v = min(max(g.sum_v, -cap / ki), cap / ki)
+        g.e_v_prev = e_v
+        tau_err = meas.pitch - ctl.pitch_setpoint_rad
+        g.sum_tau += tau_err
+
+    def _differential_thrust_step(self, gi: int) -> None:
+        """The differential-thrust pitch law, once every group has a pitch extreme: ``dpitch`` from the
+        groups' mean pitch at their deepest compressions, ``F_p = kp dpitch + ki sum`` (the integral
+        advances at the first group's lift-off)."""
+        mem = self.mem
+        ctl = self._ctl
+        ext = [gr.pitch_ext for gr in mem.groups if gr.pitch_ext is not None]
+        if len(ext) == len(mem.groups):
+            mem.dpitch_prev = mem.dpitch
+            mem.dpitch = sum(ext) / len(ext) - ctl.pitch_setpoint_rad
+            if gi == 0:
+                mem.sum_pitch += mem.dpitch
+            mem.fp_n = ctl.gains.pitch_kp * mem.dpitch + ctl.gains.pitch_ki * mem.sum_pitch
 
     def _bottom(self, i: int, meas: MeasuredState) -> None:
         lm = self.mem.legs[i]
@@ -449,143 +477,185 @@ class TemplateController:
             g.n_bottom += 1
             g.pitch_bottom_sum += meas.pitch
 
+    def _on_event(self, ev: PhaseEvent, meas: MeasuredState) -> None:
+        """One phase event: the leg's and group's memory, then (touch-down, lift-off) the state machine."""
+        if ev.kind == TOUCHDOWN:
+            self._touchdown(ev.leg, ev.t, meas)
+        elif ev.kind == LIFTOFF:
+            self._liftoff(ev.leg, ev.t, meas)
+        else:
+            self._bottom(ev.leg, meas)
+            return
+        self._advance_state()
+        self._arm(ev.t)
+
+    def _arm(self, t: float) -> None:
+        """Arm the swing legs of the groups whose stance comes next in the cycle (``arm_by_schedule``)."""
+        mem = self.mem
+        for gi, idx in enumerate(self._group_legs):
+            if mem.state == self._arm_state[gi]:
+                for i in idx:
+                    lmi = mem.legs[i]
+                    if not lmi.contact and not lmi.armed:
+                        lmi.armed = True
+                        lmi.t_arm = t
+
     # ------------------------------------------------------------------ update
     def update(self, meas: MeasuredState, events=(), speed_setpoint_m_s: float | None = None) -> list[LegCommand]:
-        """Process ``events`` (in time order), then return the leg commands at ``meas``."""
+        """Process ``events`` (in time order), then return the leg commands at ``meas``.
+
+        The steps: each phase event (:meth:`_on_event`: the leg's and group's memory, the height law
+        at a stride's start, the speed and pitch integrals at a group's lift-off, the state machine);
+        in flight the height law's apex prediction (:meth:`_track_apex`); per group the speed law's
+        touch-down angle (:meth:`_touchdown_angle`), the pitch law's hip torque (:meth:`_pitch_torque`)
+        and each leg's thrust share (the height thrust and the differential-thrust pitch share); per
+        leg its command (:meth:`_stance_command`, :meth:`_swing_command`)."""
         if speed_setpoint_m_s is not None:
             self.speed_setpoint_m_s = speed_setpoint_m_s
-        mem = self.mem
         for ev in events:
-            if ev.kind == TOUCHDOWN:
-                self._touchdown(ev.leg, ev.t, meas)
-            elif ev.kind == LIFTOFF:
-                self._liftoff(ev.leg, ev.t, meas)
-            else:
-                self._bottom(ev.leg, meas)
-                continue
-            self._advance_state()
-            for gi, idx in enumerate(self._group_legs):
-                if mem.state == self._arm_state[gi]:
-                    for i in idx:
-                        lmi = mem.legs[i]
-                        if not lmi.contact and not lmi.armed:
-                            lmi.armed = True
-                            lmi.t_arm = ev.t
-        ctl = self._ctl
-        t = meas.t
-        pitch = meas.pitch
-        vx = meas.vx
+            self._on_event(ev, meas)
+        mem = self.mem
         if mem.airborne:
-            vz = meas.vz
-            cand = meas.z + (vz * vz * self._inv2g if vz > 0.0 else 0.0)
-            if cand > mem.apex_run:
-                mem.apex_run = cand
-        e_v = vx - self.speed_setpoint_m_s
-        kp_v, ki_v, kd_v = self._speed_gains
-        max_phi = ctl.max_touchdown_angle_rad
+            self._track_apex(meas)
+        e_v = meas.vx - self.speed_setpoint_m_s
         cmds = self.commands
         mlegs = mem.legs
         mmeas = meas.legs
-        fp = mem.fp_n
-        for gi, (idx, l0g, hbx, hbz, n_g, psign) in enumerate(self._gc):
-            g = mem.groups[gi]
+        for g, (idx, l0g, hbx, hbz, n_g, psign) in zip(mem.groups, self._gc, strict=True):
             n_st = g.n_stance
-            if n_st < n_g:  # some leg swings: touch-down angle
-                corr = kp_v * e_v + ki_v * g.sum_v + kd_v * (e_v - g.e_v_prev)
-                if self._foot_offset:
-                    d = (vx * g.ts * 0.5 + corr) / l0g
-                    d = -0.999 if d < -0.999 else (0.999 if d > 0.999 else d)
-                    phi = math.asin(d)
-                else:
-                    zr = meas.z - hbx * math.sin(pitch) + hbz * math.cos(pitch)
-                    phi = math.atan2(vx * g.ts * 0.5, zr if zr > 0.05 else 0.05) + corr
-                if phi > max_phi:
-                    phi = max_phi
-                elif phi < -max_phi:
-                    phi = -max_phi
-            else:
-                phi = 0.0
-            tau = 0.0
-            if n_st > 0:
-                if self._hip_torque and n_st >= ctl.torque_min_stance_legs:
-                    kp_p, ki_p, kd_p = self._pitch_gains
-                    tau = (kp_p * (pitch - ctl.pitch_setpoint_rad) + kd_p * meas.pitch_rate + ki_p * g.sum_tau) / n_st
-                elif self._servo:
-                    n_all = 0
-                    for lmi in mlegs:
-                        if lmi.contact:
-                            n_all += 1
-                    tau = (
-                        ctl.hip_pitch_kp_nm_per_rad * (pitch - ctl.pitch_setpoint_rad)
-                        + ctl.hip_pitch_kd_nm_s_per_rad * meas.pitch_rate
-                    ) / n_all
-            share = (g.thrust_n + psign * fp) / n_g
+            phi = self._touchdown_angle(g, l0g, hbx, hbz, meas, e_v) if n_st < n_g else 0.0
+            tau = self._pitch_torque(g, n_st, meas) if n_st > 0 else 0.0
+            # differential thrust: F_p added to front legs, taken from hind legs; its kd on the pitch rate
+            share = (g.thrust_n + psign * mem.fp_n) / n_g
             damp = psign * self._pitch_gains[2] * meas.pitch_rate / n_g if psign else 0.0
             for i in idx:
-                _, splay, l0, k, cdamp, dl = self._lc[i]
                 c = cmds[i]
                 lm = mlegs[i]
-                phi_i = phi + splay
-                c.touchdown_angle_world_rad = phi_i
+                c.touchdown_angle_world_rad = phi_i = phi + self._lc[i][1]
                 if lm.contact:
-                    ms = mmeas[i]
-                    c.stance = True
-                    c.expect_contact = True
-                    c.angle_body_rad = ms.angle_body_rad
-                    c.length_m = ms.length_m
-                    thr = (share if (lm.bottomed or not self._decompression) else 0.0) + damp
-                    if thr != c.thrust_n or tau != c.hip_torque_nm:
-                        c.thrust_n = thr
-                        c.hip_torque_nm = tau
-                        self.version += 1
-                    c.axial_force_n = k * (lm.rest_m - ms.length_m) - cdamp * ms.length_rate_m_s + thr
-                    continue
-                c.stance = False
-                if c.thrust_n != 0.0 or c.hip_torque_nm != 0.0:
-                    c.thrust_n = 0.0
-                    c.hip_torque_nm = 0.0
-                    self.version += 1
-                c.axial_force_n = 0.0
-                a_td = phi_i + pitch
-                t_lo = lm.t_lo
-                if t_lo == -math.inf:  # never lifted off: hold the touch-down pose
-                    c.angle_body_rad = a_td
-                    c.length_m = l0
-                    c.expect_contact = True
-                    continue
-                ttr = t - t_lo
-                air = lm.air_last
-                tsw_max = ctl.swing_fraction * air
-                tsw = g.ts if g.ts < tsw_max else tsw_max
-                if self._swing_speed is not None:
-                    t_speed = 1.5 * abs(a_td - lm.a_keep) * l0 / self._swing_speed
-                    if t_speed > tsw:
-                        tsw = t_speed if t_speed < tsw_max else tsw_max
-                s = ttr / tsw
-                if s >= 1.0:
-                    c.angle_body_rad = a_td
+                    self._stance_command(i, c, lm, mmeas[i], share, damp, tau)
                 else:
-                    c.angle_body_rad = lm.a_keep + (a_td - lm.a_keep) * (s * s * (3.0 - 2.0 * s))
-                t_end = ctl.extend_fraction * air
-                tr = mem.tf_last
-                if tr < 0.15 * air:
-                    tr = 0.15 * air
-                elif tr > 0.35 * air:
-                    tr = 0.35 * air
-                t_ext = t_end - tr  # extension starts (time since lift-off) ...
-                if lm.armed:
-                    if lm.t_arm > t_lo:  # armed by another group's event: extend now
-                        t_ext = lm.t_arm - t_lo
-                    c.expect_contact = ttr >= t_ext
-                else:
-                    t_ext = math.inf
-                    c.expect_contact = False
-                if ttr < tr and ttr < t_ext:
-                    c.length_m = lm.l_keep + (l0 - dl - lm.l_keep) * _smooth(ttr / tr)
-                elif ttr < t_ext:
-                    c.length_m = l0 - dl
-                elif ttr < t_ext + tr:
-                    c.length_m = l0 - dl + dl * _smooth((ttr - t_ext) / tr)
-                else:
-                    c.length_m = l0
+                    self._swing_command(i, c, lm, g, phi_i + meas.pitch, meas.t)
         return cmds
+
+    def _track_apex(self, meas: MeasuredState) -> None:
+        """In flight, the highest ballistic apex ``z + max(vz, 0)^2 / 2g`` predicted so far."""
+        vz = meas.vz
+        cand = meas.z + (vz * vz * self._inv2g if vz > 0.0 else 0.0)
+        if cand > self.mem.apex_run:
+            self.mem.apex_run = cand
+
+    def _touchdown_angle(
+        self, g: _GroupMem, l0g: float, hbx: float, hbz: float, meas: MeasuredState, e_v: float
+    ) -> float:
+        """The speed law: the group's world touch-down angle from the speed error ``e_v``, the
+        ``foot_offset`` or the ``neutral_angle`` law, clipped to ``max_touchdown_angle_rad``."""
+        kp_v, ki_v, kd_v = self._speed_gains
+        vx = meas.vx
+        corr = kp_v * e_v + ki_v * g.sum_v + kd_v * (e_v - g.e_v_prev)
+        if self._foot_offset:
+            d = (vx * g.ts * 0.5 + corr) / l0g
+            d = -0.999 if d < -0.999 else (0.999 if d > 0.999 else d)
+            phi = math.asin(d)
+        else:
+            pitch = meas.pitch
+            zr = meas.z - hbx * math.sin(pitch) + hbz * math.cos(pitch)
+            phi = math.atan2(vx * g.ts * 0.5, zr if zr > 0.05 else 0.05) + corr
+        max_phi = self._ctl.max_touchdown_angle_rad
+        if phi > max_phi:
+            return max_phi
+        if phi < -max_phi:
+            return -max_phi
+        return phi
+
+    def _pitch_torque(self, g: _GroupMem, n_st: int, meas: MeasuredState) -> float:
+        """The hip-torque pitch law (SLIP, D-SLIP; D-SLIP only with ``torque_min_stance_legs`` down),
+        or the hip pitch servo of the differential-thrust templates, shared by the stance legs."""
+        ctl = self._ctl
+        if self._hip_torque and n_st >= ctl.torque_min_stance_legs:
+            kp_p, ki_p, kd_p = self._pitch_gains
+            return (kp_p * (meas.pitch - ctl.pitch_setpoint_rad) + kd_p * meas.pitch_rate + ki_p * g.sum_tau) / n_st
+        if self._servo:
+            n_all = 0
+            for lmi in self.mem.legs:
+                if lmi.contact:
+                    n_all += 1
+            return (
+                ctl.hip_pitch_kp_nm_per_rad * (meas.pitch - ctl.pitch_setpoint_rad)
+                + ctl.hip_pitch_kd_nm_s_per_rad * meas.pitch_rate
+            ) / n_all
+        return 0.0
+
+    def _stance_command(
+        self, i: int, c: LegCommand, lm: _LegMem, ms: LegMeasurement, share: float, damp: float, tau: float
+    ) -> None:
+        """A stance leg: its measured pose, the group's thrust share (from the deepest compression on
+        with ``decompression``) plus the pitch damping, the hip torque, the total axial force."""
+        _, _, _, k, cdamp, _ = self._lc[i]
+        c.stance = True
+        c.expect_contact = True
+        c.angle_body_rad = ms.angle_body_rad
+        c.length_m = ms.length_m
+        thr = (share if (lm.bottomed or not self._decompression) else 0.0) + damp
+        if thr != c.thrust_n or tau != c.hip_torque_nm:
+            c.thrust_n = thr
+            c.hip_torque_nm = tau
+            self.version += 1
+        c.axial_force_n = k * (lm.rest_m - ms.length_m) - cdamp * ms.length_rate_m_s + thr
+
+    def _swing_command(self, i: int, c: LegCommand, lm: _LegMem, g: _GroupMem, a_td: float, t: float) -> None:
+        """A swing leg: no force; its pose follows the swing trajectory to the body-relative touch-down
+        angle ``a_td`` (a leg that never lifted off holds the touch-down pose).
+
+        Angle: ``a_keep + (a_td - a_keep)(3 s^2 - 2 s^3)``, ``s = T_tr / T_sw``, ``T_sw = min(T_s,
+        swing_fraction * air)``, lengthened (up to that bound) to keep the peak foot speed under
+        ``max_swing_foot_speed_m_s``. Length: retract by ``Delta l`` over the first ``T_f``, hold,
+        re-extend over ``T_f`` ending at ``extend_fraction * air`` (at once when armed by another
+        group's event); ``expect_contact`` once re-extending."""
+        c.stance = False
+        if c.thrust_n != 0.0 or c.hip_torque_nm != 0.0:
+            c.thrust_n = 0.0
+            c.hip_torque_nm = 0.0
+            self.version += 1
+        c.axial_force_n = 0.0
+        _, _, l0, _, _, dl = self._lc[i]
+        t_lo = lm.t_lo
+        if t_lo == -math.inf:  # never lifted off: hold the touch-down pose
+            c.angle_body_rad = a_td
+            c.length_m = l0
+            c.expect_contact = True
+            return
+        ctl = self._ctl
+        ttr = t - t_lo
+        air = lm.air_last
+        # angle
+        tsw_max = ctl.swing_fraction * air
+        tsw = g.ts if g.ts < tsw_max else tsw_max
+        if self._swing_speed is not None:
+            t_speed = 1.5 * abs(a_td - lm.a_keep) * l0 / self._swing_speed
+            if t_speed > tsw:
+                tsw = t_speed if t_speed < tsw_max else tsw_max
+        s = ttr / tsw
+        c.angle_body_rad = a_td if s >= 1.0 else lm.a_keep + (a_td - lm.a_keep) * (s * s * (3.0 - 2.0 * s))
+        # length
+        tr = self.mem.tf_last
+        if tr < 0.15 * air:
+            tr = 0.15 * air
+        elif tr > 0.35 * air:
+            tr = 0.35 * air
+        t_ext = ctl.extend_fraction * air - tr  # extension starts (time since lift-off) ...
+        if lm.armed:
+            if lm.t_arm > t_lo:  # armed by another group's event: extend now
+                t_ext = lm.t_arm - t_lo
+            c.expect_contact = ttr >= t_ext
+        else:
+            t_ext = math.inf
+            c.expect_contact = False
+        if ttr < tr and ttr < t_ext:
+            c.length_m = lm.l_keep + (l0 - dl - lm.l_keep) * _smooth(ttr / tr)
+        elif ttr < t_ext:
+            c.length_m = l0 - dl
+        elif ttr < t_ext + tr:
+            c.length_m = l0 - dl + dl * _smooth((ttr - t_ext) / tr)
+        else:
+            c.length_m = l0
