@@ -256,6 +256,8 @@ class TemplateController:
         self._hip_torque = ctl.pitch_mode == "hip_torque"
         self._decompression = ctl.thrust_phase == "decompression"
         self._servo = not self._hip_torque and (ctl.hip_pitch_kp_nm_per_rad or ctl.hip_pitch_kd_nm_s_per_rad) != 0
+        #: stance legs get a hip torque (the hip-torque law or the hip pitch servo)
+        self._torque = self._hip_torque or self._servo
         self._lc = [
             (
                 self._group_of[i],
@@ -506,7 +508,7 @@ class TemplateController:
 
         The steps: each phase event (:meth:`_on_event`: the leg's and group's memory, the height law
         at a stride's start, the speed and pitch integrals at a group's lift-off, the state machine);
-        in flight the height law's apex prediction (:meth:`_track_apex`); per group the speed law's
+        in flight the height law's apex prediction ``z + max(vz, 0)^2 / 2g``; per group the speed law's
         touch-down angle (:meth:`_touchdown_angle`), the pitch law's hip torque (:meth:`_pitch_torque`)
         and each leg's thrust share (the height thrust and the differential-thrust pitch share); per
         leg its command (:meth:`_stance_command`, :meth:`_swing_command`)."""
@@ -515,8 +517,11 @@ class TemplateController:
         for ev in events:
             self._on_event(ev, meas)
         mem = self.mem
-        if mem.airborne:
-            self._track_apex(meas)
+        if mem.airborne:  # the height law's apex: the highest ballistic apex predicted in this flight
+            vz = meas.vz
+            cand = meas.z + (vz * vz * self._inv2g if vz > 0.0 else 0.0)
+            if cand > mem.apex_run:
+                mem.apex_run = cand
         e_v = meas.vx - self.speed_setpoint_m_s
         cmds = self.commands
         mlegs = mem.legs
@@ -524,7 +529,7 @@ class TemplateController:
         for g, (idx, l0g, hbx, hbz, n_g, psign) in zip(mem.groups, self._gc, strict=True):
             n_st = g.n_stance
             phi = self._touchdown_angle(g, l0g, hbx, hbz, meas, e_v) if n_st < n_g else 0.0
-            tau = self._pitch_torque(g, n_st, meas) if n_st > 0 else 0.0
+            tau = self._pitch_torque(g, n_st, meas) if n_st > 0 and self._torque else 0.0
             # differential thrust: F_p added to front legs, taken from hind legs; its kd on the pitch rate
             share = (g.thrust_n + psign * mem.fp_n) / n_g
             damp = psign * self._pitch_gains[2] * meas.pitch_rate / n_g if psign else 0.0
@@ -537,13 +542,6 @@ class TemplateController:
                 else:
                     self._swing_command(i, c, lm, g, phi_i + meas.pitch, meas.t)
         return cmds
-
-    def _track_apex(self, meas: MeasuredState) -> None:
-        """In flight, the highest ballistic apex ``z + max(vz, 0)^2 / 2g`` predicted so far."""
-        vz = meas.vz
-        cand = meas.z + (vz * vz * self._inv2g if vz > 0.0 else 0.0)
-        if cand > self.mem.apex_run:
-            self.mem.apex_run = cand
 
     def _touchdown_angle(
         self, g: _GroupMem, l0g: float, hbx: float, hbz: float, meas: MeasuredState, e_v: float

@@ -15,47 +15,43 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..controller import LegCommand
-from .state import LegConstants, State
+from .state import LegConstants
 
 #: values per tick row: t, state (6), speed set-point, state-machine state, leg-row index
 ROW = 10
 
 
 class TickLog:
-    """The rows of one run (see the module docstring)."""
+    """The rows of one run (see the module docstring).
 
-    __slots__ = ("rows", "legrows", "_feet", "_cmds", "_rest", "_version", "_n_events")
+    A tick (what :meth:`.loop.TemplateEngine.simulate` does inline, a tick being hot): if the commands'
+    version or the event count differs from :attr:`version`, :attr:`n_events`, :meth:`add_legs`; then
+    append ``(t, *state, speed set-point, machine state, legrow)`` to :attr:`rows`."""
+
+    __slots__ = ("rows", "legrows", "_feet", "_cmds", "_rest", "version", "n_events", "legrow")
 
     def __init__(self, feet: Sequence[float | None], cmds: Sequence[LegCommand], rest: Sequence[float]) -> None:
         """Log the legs' ``feet``, ``cmds`` and ``rest`` (lists the run updates in place)."""
         self._feet, self._cmds, self._rest = feet, cmds, rest
         self.rows = array("d")
         self.legrows: list[tuple[float, ...]] = []
-        self._version = -1
-        self._n_events = -1
+        #: the commands' version and the event count of the last leg row, and its index
+        self.version = -1
+        self.n_events = -1
+        self.legrow = -1.0
 
-    def record(
-        self,
-        t: float,
-        s: State,
-        speed_setpoint_m_s: float,
-        machine_state: int,
-        version: int,
-        n_events: int,
-    ) -> None:
-        """One tick: the body and set-point; the legs too when ``version`` or ``n_events`` changed."""
-        if version != self._version or n_events != self._n_events:
-            nan = math.nan
-            feet, cmds, rest = self._feet, self._cmds, self._rest
-            self.legrows.append(
-                tuple(nan if px is None else px for px in feet)
-                + tuple(c.thrust_n for c in cmds)
-                + tuple(c.hip_torque_nm for c in cmds)
-                + tuple(rest)
-            )
-            self._version = version
-            self._n_events = n_events
-        self.rows.extend((t, *s, speed_setpoint_m_s, machine_state, len(self.legrows) - 1))
+    def add_legs(self, version: int, n_events: int) -> None:
+        """A leg row: feet (NaN in swing), thrusts, hip torques, rest lengths, as of now."""
+        nan = math.nan
+        self.legrows.append(
+            tuple(nan if px is None else px for px in self._feet)
+            + tuple(c.thrust_n for c in self._cmds)
+            + tuple(c.hip_torque_nm for c in self._cmds)
+            + tuple(self._rest)
+        )
+        self.version = version
+        self.n_events = n_events
+        self.legrow += 1.0
 
     def arrays(self, legs: Sequence[LegConstants]) -> dict[str, np.ndarray] | None:
         """The log as arrays (see :meth:`.loop.TemplateEngine.simulate`), None if no tick was logged."""

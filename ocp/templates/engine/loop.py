@@ -126,6 +126,7 @@ class TemplateEngine:
         run.start(speed_profile(0.0), reset)
         contacts, events = run.contacts, run.events
         tick_log = TickLog(contacts.feet, run.cmds, contacts.rest) if log else None
+        add_row = tick_log.rows.extend if tick_log is not None else None
         z_fall = FALL_HEIGHT_FRACTION * min(leg.rest_length_m for leg in self.legs)
         isfinite = math.isfinite
         dt = self.dt
@@ -139,8 +140,10 @@ class TemplateEngine:
             vd = speed_profile(t)
             run.control_tick(vd)
             s = run.s
-            if tick_log is not None:
-                tick_log.record(t, s, vd, controller.mem.state, controller.version, len(events))
+            if tick_log is not None:  # TickLog.record, inline
+                if controller.version != tick_log.version or len(events) != tick_log.n_events:
+                    tick_log.add_legs(controller.version, len(events))
+                add_row((t, *s, vd, controller.mem.state, tick_log.legrow))
             if progress is not None and tick % 1000 == 0:
                 progress(t)
             z = s[1]
