@@ -140,7 +140,7 @@ class TemplateEngine:
             vd = speed_profile(t)
             run.control_tick(vd)
             s = run.s
-            if tick_log is not None:  # TickLog.record, inline
+            if tick_log is not None:  # a log row (see TickLog)
                 if controller.version != tick_log.version or len(events) != tick_log.n_events:
                     tick_log.add_legs(controller.version, len(events))
                 add_row((t, *s, vd, controller.mem.state, tick_log.legrow))
@@ -174,6 +174,7 @@ class _Run:
     __slots__ = (
         "engine",
         "legs",
+        "gravity",
         "controller",
         "section",
         "contacts",
@@ -195,9 +196,17 @@ class _Run:
         "_n_events",
     )
 
-    def __init__(self, engine, controller, state0, feet0, section) -> None:
+    def __init__(
+        self,
+        engine: TemplateEngine,
+        controller: TemplateController,
+        state0: State,
+        feet0: list[float | None] | None,
+        section: tuple[int, float] | None,
+    ) -> None:
         self.engine = engine
         self.legs = engine.legs
+        self.gravity = engine.model.body.gravity_m_s2
         self.controller = controller
         #: (the schedule's last state, earliest time) of the apex section, None without one
         self.section = section
@@ -274,7 +283,7 @@ class _Run:
         hit = None
         sec = self.section
         if sec is not None and not self.act and self.controller.mem.state == sec[0] and self.t >= sec[1]:
-            hs = apex_step(s[4], h, self.engine._g)
+            hs = apex_step(s[4], h, self.gravity)
             if hs is not None:
                 hit = (hs, -1, SECTION)
         feet = self.contacts.feet
