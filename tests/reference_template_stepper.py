@@ -96,7 +96,6 @@ def rk4_step(
 def _bench() -> dict:
     """Microseconds per step, generated and reference, for every stance set of the gallop."""
     import itertools
-    import json
     import timeit
 
     from ocp.templates import models
@@ -129,7 +128,7 @@ def _bench() -> dict:
             "generated_us": round(t_fast, 3),
             "reference_us": round(t_ref, 3),
         }
-    return json.loads(json.dumps(out))
+    return out
 
 
 if __name__ == "__main__":

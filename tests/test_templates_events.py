@@ -1,19 +1,30 @@
 """The template engine's event detectors against closed forms: touch-down of a ballistic flight,
 deepest compression and lift-off (zero force, full extension) of a vertical hop, the apex section,
-the touch-down point of a late-swing foot."""
+the touch-down point of a late-swing foot; the fused end-of-step values against the plain ones."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from ocp.templates import models
 from ocp.templates.controller import BOTTOM, LIFTOFF, TOUCHDOWN, LegCommand, TemplateController
 from ocp.templates.engine import TemplateEngine
-from ocp.templates.engine.events import FOOT_OR_FORCE, TOL_H, apex_step, event_value, illinois, touchdown_point
-from ocp.templates.engine.state import Contacts, leg_constants
+from ocp.templates.engine.events import (
+    FOOT_OR_FORCE,
+    TOL_H,
+    apex_step,
+    event_value,
+    event_values,
+    illinois,
+    leg_event_data,
+    step_end_values,
+    touchdown_point,
+)
+from ocp.templates.engine.state import Contacts, fresh_measurement, leg_constants, measure
 from ocp.templates.engine.stepper import compile_step
 from ocp.templates.params import Gains
 
@@ -131,3 +142,38 @@ def test_late_swing_touchdown_point():
     assert rest == pytest.approx(min(leg.rest_length_m, hz / math.cos(phi)), abs=1e-15)
     rising = (0.3, 0.58, pitch, 2.0, 0.6, 0.0)
     assert touchdown_point(rising, leg, phi, None) is None
+
+
+@pytest.mark.parametrize("name", ["slip", "dslip", "bound", "gallop"])
+def test_step_end_values_are_the_event_values_and_the_measurement(name):
+    """The event values at a step's end (fused with the stance legs' measurement) are the event
+    values (stance legs to the bit, swing feet to rounding) and leave ``meas`` as :func:`measure` does."""
+    model = models.build(name)
+    legs = leg_constants(model)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        s = (rng.uniform(-1, 1), rng.uniform(0.5, 0.7), rng.uniform(-0.3, 0.3), 2.0, rng.uniform(-1, 1), 0.7)
+        stance = rng.random(len(legs)) < 0.5
+        feet = [
+            s[0] + leg.hip_x_m + rng.uniform(-0.2, 0.2) if on else None for leg, on in zip(legs, stance, strict=True)
+        ]
+        contacts = Contacts.start(legs, feet)
+        contacts.bottomed[:] = (rng.random(len(legs)) < 0.5).tolist()
+        contacts.rest[:] = [leg.rest_length_m - rng.uniform(0, 0.03) for leg in legs]
+        cmds = [
+            LegCommand(lp.name, length_m=0.55, angle_body_rad=0.1, thrust_n=rng.uniform(0, 300)) for lp in model.legs
+        ]
+        contacts.hold_swing_angles(cmds, s[2])
+        fused = fresh_measurement(0.0, s, len(legs))
+        for lm in fused.legs:
+            lm.contact = True  # as if every leg had been in stance: swing legs report their swing pose
+        data = leg_event_data(legs, contacts, cmds, fused.legs)
+        values, _ = step_end_values(s, [(0.0, 1.0, 1.0)] * len(legs), data, cmds, contacts.cos_phi_held)
+        reference = event_values(s, legs, contacts, cmds)
+        for i, on in enumerate(stance):
+            if on:
+                assert values[i] == reference[i]
+            else:
+                assert values[i] == pytest.approx(reference[i], abs=1e-15)
+        measured = measure(0.0, s, legs, feet, cmds, fresh_measurement(0.0, s, len(legs)), swing_pose=True)
+        assert fused.legs == measured.legs
