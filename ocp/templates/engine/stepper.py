@@ -12,9 +12,9 @@ acceleration unrolled four times, generated once per *shape* of the set (which h
 which with a hip torque) and compiled, the set's numbers bound as closure cells. It is the readable
 RK4 of ``tests/reference_template_stepper.py`` with the same floating-point operations in the same
 order, so it returns bit-identical states (``tests/test_templates_stepper.py`` checks that with
-``==`` for every template's stance sets). Generated, a whole template run takes 11-15 % fewer
-instructions than with the readable step (callgrind, 15 s of the paper profile: slip, bound,
-gallop): the loop over the legs, the tuple unpacking and four calls per step are gone.
+``==`` for every template's stance sets). With the readable step a whole template run takes 11-15 %
+more instructions (callgrind, 15 s of the paper profile: slip, bound, gallop): the generated one has
+no loop over the legs, no tuple unpacking and no four calls per step.
 """
 
 from __future__ import annotations
