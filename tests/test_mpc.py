@@ -399,3 +399,27 @@ def test_compiled_linearisation_matches_the_virtual_machine(models):
     np.testing.assert_allclose(a.A, b.A, atol=1e-9)
     np.testing.assert_allclose(a.B, b.B, atol=1e-12)
     np.testing.assert_allclose(a.c, b.c, atol=1e-9)
+
+
+@pytest.mark.parametrize("name, root", [("pantograph", "free"), ("pantograph", "planar"), ("solo12", "free")])
+def test_leg_map_and_state_from_the_controllers_terms_equal_pinocchios(load_robot, name, root):
+    """The MPC reads the 1 kHz tick's terms instead of calling Pinocchio again: the same leg maps
+    and measured state at random states."""
+    from wbc.compiled_terms import CompiledTickTerms
+    from wbc.mpc import LegForceMap, RigidBodyModel
+
+    robot = load_robot(name, root)
+    terms = CompiledTickTerms(robot, compiled=False)
+    model = RigidBodyModel.from_robot(robot, backend="casadi-vm")
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        q = robot.q_standing.copy()
+        nr = robot.state_map.n_root_q
+        q[nr:] += rng.normal(scale=0.05, size=robot.nq - nr)
+        v = rng.normal(scale=0.5, size=robot.nv)
+        terms.update(q, v)
+        a, b = LegForceMap.from_terms(terms), LegForceMap.at_state(robot, q, v)
+        for key in ("matrix", "offset", "lower", "upper"):
+            assert np.allclose(getattr(a, key), getattr(b, key), rtol=1e-9, atol=1e-8), key
+        assert np.array_equal(a.actuators, b.actuators)
+        assert np.allclose(model.state_from_terms(terms), model.state_from_robot(robot, q, v), atol=1e-10)

@@ -43,6 +43,15 @@ class ReferenceSource:
     def reference(self, t: float, q: np.ndarray, v: np.ndarray, terms, contact: np.ndarray) -> WbcReference:
         raise NotImplementedError
 
+    def summary(self, duration_s: float) -> dict:
+        """What the source reports of a run (``summary.json``); nothing by default."""
+        return {}
+
+    def use_foot_placement(self) -> bool:
+        """Switch to holding the speed by foot placement if the source can (True: it did, and needs
+        the actuators' full strokes); a source with a speed law of its own keeps it (False)."""
+        return False
+
 
 @dataclass
 class TickTimes:

@@ -253,6 +253,11 @@ class RigidBodyModel:
         omega = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).angular
         return self.state(data.com[0], euler_zyx(R), data.vcom[0], omega)
 
+    def state_from_terms(self, terms) -> np.ndarray:
+        """The measured state from a controller's tick terms (CoM and its velocity, the trunk's
+        rotation and world angular velocity): :meth:`state_from_robot` without Pinocchio."""
+        return self.state(terms.com, euler_zyx(terms.trunk_rotation), terms.vcom, terms.trunk_velocity[3:])
+
     def contact_points(self, robot: Robot, q: np.ndarray, data=None) -> np.ndarray:
         """The feet's contact points (foot centres ``foot_radius_m`` below, flat ground) relative to
         the CoM, world frame (n_feet x 3, m)."""

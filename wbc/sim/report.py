@@ -107,6 +107,9 @@ def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float
                 f"lost speed: {verdict['final_mean_speed_m_s']:.2f} m/s over the last {SPEED_WINDOW_S:g} s "
                 f"against {verdict['final_setpoint_m_s']:.2f} m/s"
             )
+    source = getattr(controller, "source", None)
+    if source is not None:
+        out.update(source.summary(out["sim_time_s"]))
     out["qp_failures"] = int(getattr(controller, "failures", 0))
     out["qp_soft_fallbacks"] = int(getattr(controller, "soft_fallbacks", 0))
     out["qp_iterate_fallbacks"] = int(getattr(controller, "iterate_fallbacks", 0))

@@ -112,6 +112,15 @@ class GaitTable:
             for i in range(c.shape[1])
         ]
 
+    def sample_many(self, phases: np.ndarray) -> dict:
+        """:meth:`sample` at each of ``phases`` at once: every array with a leading axis (no contacts)."""
+        s = (np.asarray(phases, dtype=float) % 1.0) * self.N
+        k = np.minimum(s.astype(int), self.N - 1)
+        w = (s - k)[:, None]
+        P = self._packed
+        rows = P[k] * (1.0 - w) + P[k + 1] * w
+        return {key: rows[:, sl].reshape(len(k), *shape) for key, sl, shape in self._fields}
+
     def _interp(self, phase: float):
         s = (phase % 1.0) * self.N
         k = int(s)
@@ -232,13 +241,75 @@ class GaitMode(ReferenceSource):
         lo, hi, w = self._pick(self.speed_setpoint(t))
         return (1.0 - w) * lo.period_s + w * hi.period_s
 
-    def sample(self, t: float) -> tuple[dict, GaitTable]:
+    def sample(self, t: float, phase: float | None = None) -> tuple[dict, GaitTable]:
+        """The gait at the speed set-point of ``t`` and stride ``phase`` (None: the clock's)."""
+        phase = self.phase if phase is None else phase
         lo, hi, w = self._pick(self.speed_setpoint(t))
-        s = lo.sample(self.phase)
+        s = lo.sample(phase)
         if hi is not lo:
-            s = blend(s, hi.sample(self.phase), w)
+            s = blend(s, hi.sample(phase), w)
         s["period_s"] = (1.0 - w) * lo.period_s + w * hi.period_s
         return s, (lo if w < 0.5 else hi)
+
+    def samples(self, t: float, phases: np.ndarray) -> tuple[dict, GaitTable]:
+        """The gait at the speed set-point of ``t`` at each of ``phases`` (arrays with a leading axis)."""
+        lo, hi, w = self._pick(self.speed_setpoint(t))
+        s = lo.sample_many(phases)
+        if hi is not lo:
+            other = hi.sample_many(phases)
+            s = {key: (1.0 - w) * s[key] + w * other[key] for key in s}
+        return s, (lo if w < 0.5 else hi)
+
+    def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
+        """What the gait expects over the next ``steps`` steps (:class:`wbc.sources.predictive.Horizon`):
+        stance from the gait's schedule along the clock (this tick's from ``ref``), the trunk
+        trajectory of the gait carried forward from the measured position at the gait's velocity,
+        footholds where the stance feet are and, for stances to come, where the gait puts the foot
+        relative to the trunk at its touch-down, the gait's forces as the nominal."""
+        from wbc.mpc.model import euler_zyx
+        from wbc.sources.predictive import Horizon
+
+        pin = self._pin
+        T = self.period_s(t)
+        end_phases = self.phase + np.arange(steps + 1) * dt_s / T
+        mid_phases = self.phase + (np.arange(steps) + 0.5) * dt_s / T
+        ends, table = self.samples(t, end_phases)
+        mids, _ = self.samples(t, mid_phases)
+        sched = table.schedule
+        stance = ((mid_phases[:, None] - np.asarray(sched.touchdown)[None]) % 1.0) < np.asarray(sched.duty)[None]
+        stance[0] = ref.contact
+        trunk_p = ends["trunk_p"].copy()
+        trunk_v = ends["trunk_v"]
+        # where the trunk gets to: the measured position carried on at the gait's velocity
+        travel = np.concatenate(
+            [np.zeros((1, 3)), np.cumsum(0.5 * (trunk_v[:-1, :3] + trunk_v[1:, :3]) * dt_s, axis=0)]
+        )
+        carried = np.asarray(terms.trunk_position, dtype=float)[None] + travel
+        trunk_p[:, 0] = carried[:, 0]  # forward position is free: the gait's speed carries it on
+        R = np.array([pin.exp3(r) for r in ends["trunk_rotvec"]])
+        offset = R @ com_offset_m
+        com = trunk_p + offset
+        omega = trunk_v[:, 3:]
+        com_v = trunk_v[:, :3] + np.cross(omega, offset)
+        euler = np.array([euler_zyx(Rk) for Rk in R])
+        r = self.robot.foot_radius_m
+        feet_now = np.asarray(terms.p_feet, dtype=float).copy()
+        feet_now[:, 2] -= r
+        ground = float(feet_now[ref.contact, 2].mean()) if ref.contact.any() else 0.0
+        footholds = np.zeros((steps, len(self.robot.feet), 3))
+        for i in range(len(self.robot.feet)):
+            current = feet_now[i] if ref.contact[i] else None
+            for k in range(steps):
+                if not stance[k, i]:
+                    current = None
+                    continue
+                if current is None:  # a touch-down to come: the gait's foothold relative to the trunk
+                    current = carried[k] + mids["feet_rel"][k, i]
+                    current[2] = ground
+                footholds[k, i] = current
+        forces = mids["forces"] * stance[:, :, None]
+        forces[0][ref.contact] = ref.forces_n[ref.contact]
+        return Horizon(stance, footholds, com, euler, com_v, omega, forces)
 
     def reset(self, t, q, v) -> None:
         self.t_prev = None
@@ -319,6 +390,13 @@ class GaitMode(ReferenceSource):
         ref.trunk_weight_scale = 1.0 if ref.contact.any() else 0.0
         self._lengths = np.linalg.norm(terms.p_feet - terms.p_hips, axis=1).tolist()
         return ref
+
+    def use_foot_placement(self) -> bool:
+        """Hold the speed by Raibert foot placement (:meth:`SpeedLoop.for_leg`) whatever the gait and
+        root (what the predictive layer runs with; without it gait mode follows each gait's
+        ``GaitModeHints``)."""
+        self.speed_loop = SpeedLoop.for_leg(self.robot.leg_rest_length_m)
+        return True
 
     def _speed_loop(self, t: float, dt: float, terms, table: GaitTable, ref: WbcReference) -> None:
         loop = self.speed_loop

@@ -1,0 +1,232 @@
+"""The predictive layer: a centroidal MPC (:mod:`wbc.mpc`) between a reference source and the 1 kHz QP.
+
+:class:`PredictiveSource` wraps a source that can look ahead (:class:`Lookahead`: gait mode and
+template mode). Every ``replan_s`` it asks the source for the horizon -- which feet will be in stance
+at each step, where they will push, the trunk trajectory to follow and the nominal forces -- plans
+the stance feet's ground forces over it with the single-rigid-body model (one stride at ``dt_s``
+steps, warm-started from the last plan), and between plans hands the QP the planned forces of the
+current step and the model's CoM and angular accelerations as its force and trunk references.
+Everything else (swing-foot targets, posture, the contact state) stays the source's.
+
+A plan that fails (the QP back end does not converge, non-finite numbers) is counted and the
+source's own forces are used until the next plan; the loop never stops for it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from robots.robot import Robot
+from wbc.controller import ReferenceSource
+from wbc.reference import WbcReference
+
+log = logging.getLogger("cursorial.wbc")
+
+
+class Horizon(NamedTuple):
+    """What a source expects over the next ``steps`` steps of ``dt_s`` (world frame, SI)."""
+
+    #: (N, n_feet) bool: in stance over step k
+    stance: np.ndarray
+    #: (N, n_feet, 3): each foot's contact point (world, on the ground) over step k
+    footholds_m: np.ndarray
+    #: (N + 1, 3) each: the trunk's CoM position, Z-Y-X Euler angles, CoM velocity and angular
+    #: velocity (world) at the start of each step and the end of the last
+    com_m: np.ndarray
+    euler_rad: np.ndarray
+    com_velocity_m_s: np.ndarray
+    angular_velocity_rad_s: np.ndarray
+    #: (N, n_feet, 3): nominal ground forces (world, N; zero in swing)
+    forces_n: np.ndarray
+
+
+class Lookahead(Protocol):
+    """A reference source that can tell the MPC what it expects over a horizon."""
+
+    def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray) -> Horizon:
+        """The horizon from now (after :meth:`ReferenceSource.reference` of this tick gave ``ref``);
+        ``com_offset_m``: the CoM in the trunk frame (the single rigid body's, at the standing pose)."""
+
+    def period_s(self, t: float) -> float:
+        """The stride period now (s)."""
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """How often and how far the MPC plans, and with what."""
+
+    #: step of the horizon (s)
+    dt_s: float = 0.02
+    #: at least this many steps, and at least one stride
+    min_steps: int = 10
+    #: re-plan every (s)
+    replan_s: float = 0.02
+    #: QP back end (:data:`wbc.mpc.solver.BACKENDS`)
+    backend: str = "proxsuite"
+    #: the MPC's weights (dimensionless, :class:`wbc.mpc.MpcWeights`); None: its defaults
+    weights: object = None
+    #: use the planned CoM and angular accelerations as the QP's trunk feed-forward. Off: with it the
+    #: free-root 3 m/s gait-mode bound fell at 5.2-9.0 s (10 s runs), without it it completed; the
+    #: planned forces alone carry the plan (the QP's trunk task then tracks the source's trajectory)
+    trunk_feedforward: bool = False
+
+
+@dataclass
+class MpcStats:
+    """What the MPC did in a run (for ``summary.json``)."""
+
+    solve_us: list[float] = field(default_factory=list)
+    plans: int = 0
+    failures: int = 0
+
+    def summary(self, duration_s: float | None = None) -> dict:
+        a = np.asarray(self.solve_us)
+        out = {
+            "mpc_plans": self.plans,
+            "mpc_failures": self.failures,
+            "mpc_solve_us": (
+                {"median": round(float(np.median(a)), 1), "p99": round(float(np.percentile(a, 99)), 1)}
+                if a.size
+                else None
+            ),
+        }
+        if duration_s:
+            out["mpc_rate_hz"] = round(self.plans / duration_s, 2)
+        return out
+
+
+class PredictiveSource(ReferenceSource):
+    """``inner``'s references with the MPC's forces and trunk accelerations (module docstring)."""
+
+    def __init__(self, robot: Robot, inner: ReferenceSource, settings: MpcSettings | None = None) -> None:
+        from wbc.mpc import MpcWeights, RigidBodyModel, make_solver
+
+        if not hasattr(inner, "horizon"):
+            from wbc import WbcError
+
+            raise WbcError(f"{type(inner).__name__} cannot look ahead: the MPC needs a source with a horizon")
+        self.robot = robot
+        self.inner = inner
+        self.settings = settings or MpcSettings()
+        self.model = RigidBodyModel.from_robot(robot)
+        self.weights = self.settings.weights or MpcWeights()
+        self.solver = make_solver(self.settings.backend)
+        self.stats = MpcStats()
+        self._data = robot.model.createData()
+        self.solution = None
+        self.t_plan = -math.inf
+        self.com_offset_m = self._com_offset()
+        self.planned_forces_n = np.zeros((len(robot.feet), 3))
+        #: the horizon's length, fixed for the run (its generated linearisation is compiled now, not
+        #: in the middle of a control tick): one stride at the start's period, at least ``min_steps``
+        s = self.settings
+        self.n_steps = max(s.min_steps, int(math.ceil(inner.period_s(0.0) / s.dt_s - 1e-9)))
+        self.model.linearise(
+            np.zeros((self.n_steps, self.model.nx)),
+            np.zeros((self.n_steps, self.model.n_feet * self.model.nc)),
+            np.zeros((self.n_steps, self.model.n_feet, 3)),
+        )
+
+    def _com_offset(self) -> np.ndarray:
+        """The CoM at the standing pose in the trunk frame (m)."""
+        import pinocchio as pin
+
+        model, data, q = self.robot.model, self._data, self.robot.q_standing
+        com = pin.centerOfMass(model, data, q)
+        pin.updateFramePlacements(model, data)
+        M = data.oMf[model.getFrameId(self.robot.trunk_frame)]
+        return M.rotation.T @ (com - M.translation)
+
+    # -- the source's interface, delegated --
+    def reset(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        self.inner.reset(t, q, v)
+        self.solution = None
+        self.t_plan = -math.inf
+
+    def __getattr__(self, name: str):  # touchdown_times, leg_names, period_s, ... are the source's
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def summary(self, duration_s: float) -> dict:
+        return self.stats.summary(duration_s)
+
+    def tick_info(self) -> dict:
+        info = self.inner.tick_info() if hasattr(self.inner, "tick_info") else {}
+        info["mpc_forces_n"] = self.planned_forces_n.copy()
+        return info
+
+    # -- the plan --
+    def _plan(self, t: float, q: np.ndarray, v: np.ndarray, terms, ref: WbcReference) -> None:
+        from wbc.mpc import ContactPlan, LegForceMap, build_horizon
+
+        model, s = self.model, self.settings
+        t0 = time.perf_counter()
+        steps = self.n_steps
+        x0 = model.state_from_terms(terms)
+        hz = self.inner.horizon(t, terms, ref, s.dt_s, steps, self.com_offset_m)
+        com_now = model.unpack(x0)[0]
+        points = hz.footholds_m - np.concatenate([com_now[None], hz.com_m[1:steps]])[:, None, :]
+        plan = ContactPlan(s.dt_s, hz.stance, points)
+        reference = model.state(hz.com_m, hz.euler_rad, hz.com_velocity_m_s, hz.angular_velocity_rad_s)
+        reference[0] = x0
+        try:
+            legs = LegForceMap.from_terms(terms)
+            problem = build_horizon(model, plan, x0, reference, hz.forces_n, weights=self.weights, legs=legs)
+            shift = 1 if self.solution is None else max(1, int(round((t - self.t_plan) / s.dt_s)))
+            solution = self.solver.solve(problem, self.solution, shift=shift)
+            ok = solution.ok and bool(np.all(np.isfinite(solution.u)))
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            ok, solution = False, None
+            log.warning("MPC plan failed at t=%.3f s (%s)", t, exc)
+        self.stats.plans += 1
+        self.stats.solve_us.append((time.perf_counter() - t0) * 1e6)
+        if not ok:
+            self.stats.failures += 1
+            if self.stats.failures <= 5 or self.stats.failures % 100 == 0:
+                log.warning(
+                    "MPC plan failed at t=%.3f s (%s); the source's forces until the next plan (%d so far)",
+                    t,
+                    getattr(solution, "status", "exception"),
+                    self.stats.failures,
+                )
+            self.solution = None
+        else:
+            self.solution = solution
+            self._forces = solution.forces_n
+            self._stance = plan.stance
+            self._states = solution.states
+            self._acc = {}
+        self.t_plan = t
+
+    def reference(self, t: float, q: np.ndarray, v: np.ndarray, terms, contact: np.ndarray) -> WbcReference:
+        ref = self.inner.reference(t, q, v, terms, contact)
+        if t - self.t_plan >= self.settings.replan_s - 1e-9:
+            self._plan(t, q, v, terms, ref)
+        if self.solution is None:
+            self.planned_forces_n[:] = 0.0
+            return ref
+        k = min(int((t - self.t_plan) / self.settings.dt_s + 1e-9), self._forces.shape[0] - 1)
+        f = self._forces[k]
+        use = ref.contact & self._stance[k]
+        ref.forces_n[use] = f[use]
+        self.planned_forces_n[:] = f
+        if self.settings.trunk_feedforward:
+            acc = self._accelerations(k, f)
+            ref.trunk_acceleration = acc
+        return ref
+
+    def _accelerations(self, k: int, f: np.ndarray) -> np.ndarray:
+        """CoM and angular acceleration (world) the planned forces of step ``k`` give the model (once
+        per step and plan)."""
+        if k not in self._acc:
+            p = self.solution.problem
+            comps = f[:, list(self.model.axes.translation)].ravel()
+            self._acc[k] = self.model.accelerations(self._states[k], comps, p.plan.contact_points_m[k])
+        return self._acc[k].copy()
