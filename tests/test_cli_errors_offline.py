@@ -177,7 +177,9 @@ def test_gait_rejects_unusable_output_before_solving(tmp_path, out, words):
     assert listing(tmp_path) == before
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+@pytest.mark.skipif(
+    os.geteuid() == 0, reason="running as root: root writes into a mode 0o555 folder, so there is no read-only folder"
+)
 def test_gait_rejects_read_only_folder(tmp_path):
     ro = tmp_path / "ro"
     ro.mkdir()

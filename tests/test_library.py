@@ -30,7 +30,8 @@ def _check_library(directory, speeds, load_robot):
 
 
 def test_library_on_a_local_dask_cluster(tmp_path, load_robot):
-    distributed = pytest.importorskip("distributed")
+    import distributed  # in the dev extra the suite is installed with: missing, it is an error
+
     speeds = [2.5, 3.0, 3.5]
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cluster:
         executor, close = make_executor(2, cluster.scheduler_address)

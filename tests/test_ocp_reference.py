@@ -61,13 +61,11 @@ def test_orbit_export_adapter():
         reference_from_orbit_export({k: v for k, v in info.items() if k != "legs"}, arrays)
 
 
-def test_template_orbit_when_available(load_robot):
-    """If the template engine finds the bound orbit for the robot, it feeds the OCP's reference."""
+def test_template_orbit_feeds_the_ocp_reference(load_robot):
+    """The template engine finds the pantograph's bound orbit at 3 m/s (the ``auto`` reference of the
+    README's gaits uses it), and it feeds the OCP's reference. Not finding it is a failure."""
     robot = load_robot("pantograph", "planar")
-    try:
-        ref = template_reference(robot, "bound", 3.0, source="template")
-    except OcpError as exc:
-        pytest.skip(f"template orbit not available: {exc}")
+    ref = template_reference(robot, "bound", 3.0, source="template")
     assert ref.source == "template" and ref.speed_m_s == pytest.approx(3.0, rel=1e-6)
     sched = ref.schedule()
     assert sched.n_feet == 4 and 0.0 < min(sched.duty) and max(sched.duty) < 1.0

@@ -134,7 +134,8 @@ def test_stress_bad_input_is_one_line_and_writes_nothing(tmp_path, args, words):
 def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
     """Template bound at 3 m/s, the latency family only (quick suite, one seed), on a local Dask
     cluster: a baseline, a ladder walk and a bisection of real closed-loop runs on its workers."""
-    distributed = pytest.importorskip("distributed")
+    import distributed  # in the dev extra the suite is installed with: missing, it is an error
+
     out = tmp_path / "st"
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cl:
         proc = cursorial(

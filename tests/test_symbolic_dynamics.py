@@ -7,7 +7,6 @@ base, plus a small synthetic model that exercises the remaining joint types.
 
 from __future__ import annotations
 
-import sysconfig
 from pathlib import Path
 
 import casadi as ca
@@ -23,14 +22,10 @@ TOL = 1e-9
 
 
 def _solo12_urdf() -> Path:
-    relative = "cmeel.prefix/share/example-robot-data/robots/solo_description/robots/solo12.urdf"
-    roots = {Path(sysconfig.get_paths()[key]) for key in ("purelib", "platlib")}
-    # pinocchio itself lives in cmeel.prefix/lib/pythonX.Y/site-packages/pinocchio
-    roots.add(Path(pin.__file__).resolve().parents[5])
-    for root in roots:
-        if (root / relative).is_file():
-            return root / relative
-    pytest.skip("example-robot-data (solo12.urdf) is not installed")
+    """solo12's URDF from example-robot-data (a dependency of the project: missing, it is an error)."""
+    from robots.erd import erd_file
+
+    return erd_file("solo_description/robots/solo12.urdf")
 
 
 def _planar_root() -> pin.JointModelComposite:
@@ -403,17 +398,12 @@ def test_mx_input_to_expressions_is_refused_with_advice():
 
 
 def _project_robots() -> list[tuple[str, str]]:
-    try:
-        import robots
+    import robots
 
-        names = robots.available()
-    except Exception:  # the robots package is optional here; its own tests cover it
-        return []
-    return [(name, root) for name in names for root in ("planar", "free")]
+    return [(name, root) for name in robots.available() for root in ("planar", "free")]
 
 
-@pytest.mark.skipif(not _project_robots(), reason="robots.load / robots.available not available")
-@pytest.mark.parametrize(("name", "root"), _project_robots() or [("none", "none")])
+@pytest.mark.parametrize(("name", "root"), _project_robots())
 def test_project_robots_match_pinocchio(name, root):
     import robots
 
