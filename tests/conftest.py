@@ -12,6 +12,20 @@ import pytest  # noqa: E402
 ROBOT_ROOTS = [(r, root) for r in ("pantograph", "solo12") for root in ("planar", "free")]
 
 
+def standing_config():
+    """The whole-body QP of the tests' standing robot: the default weights with the trunk's forward
+    position held too (kp_x 100 1/s^2), so a pushed robot returns to where it stood.
+
+    No command runs this configuration, so its generated functions run in CasADi's virtual machine:
+    the same functions as the compiled code (``test_wbc_qp`` checks the two against each other), a
+    few seconds slower over a short run than compiled code, but no compiling (5-25 s per robot and
+    root, twice: the QP and its soft-contact fallback)."""
+    from wbc.qp import WbcConfig
+    from wbc.tasks import TrunkGains
+
+    return WbcConfig(trunk=TrunkGains(kp=(100.0, 100.0, 100.0, 200.0, 200.0, 100.0)), backend="casadi-vm")
+
+
 @pytest.fixture(scope="session")
 def load_robot():
     import robots

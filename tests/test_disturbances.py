@@ -349,14 +349,13 @@ def test_low_friction_caps_the_stance_forces_at_the_new_cone(load_robot):
     """``friction:0.1`` from 0.1 s: the standing robot (its controller believing in 0.8) pushed
     forward by 0.3 of its weight slides; its feet's tangential forces reach 0.1 of the normal ones
     and never exceed it."""
+    from conftest import standing_config
+
     from wbc.controller import WholeBodyController
-    from wbc.qp import WbcConfig
     from wbc.sources.standing import StandingReference
-    from wbc.tasks import TrunkGains
 
     robot = load_robot("pantograph", "planar")
-    stand = WbcConfig(trunk=TrunkGains(kp=(100.0, 100.0, 100.0, 200.0, 200.0, 100.0)))
-    ctrl = WholeBodyController(robot, StandingReference(robot), stand)
+    ctrl = WholeBodyController(robot, StandingReference(robot), standing_config())
     weight = robot.mass_kg * 9.81
     dists = D.parse_all(["friction:0.1,t=0.1", f"push:t=0.15,impulse={0.3 * weight * 0.3:g},duration=0.3"])
     sim = Simulation(robot, ctrl, SimConfig(duration_s=0.5, disturbances=dists))

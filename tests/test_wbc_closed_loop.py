@@ -2,15 +2,15 @@
 
 import numpy as np
 import pytest
+from conftest import standing_config
 
 from robots.statics import static_actuator_forces
+from wbc.compiled_terms import CompiledTickTerms
 from wbc.controller import WholeBodyController
-from wbc.qp import WbcConfig
 from wbc.sim import SimConfig, Simulation
 from wbc.sources.standing import StandingReference
-from wbc.tasks import TrunkGains
 
-STAND = WbcConfig(trunk=TrunkGains(kp=(100.0, 100.0, 100.0, 200.0, 200.0, 100.0)))
+STAND = standing_config()
 
 
 @pytest.mark.parametrize("name,root", [("pantograph", "planar"), ("pantograph", "free"), ("solo12", "free")])
@@ -54,7 +54,7 @@ def test_diverging_simulation_stops_with_a_message_and_keeps_the_log(load_robot,
     monkeypatch.chdir(tmp_path)
 
     class Wild:
-        terms = WholeBodyController(robot, StandingReference(robot)).terms
+        terms = CompiledTickTerms(robot)
         failures = 0
 
         def reset(self, *a, **k):

@@ -121,7 +121,9 @@ def test_gait_mode_keeps_the_fore_aft_strokes_near_the_gaits_own(load_robot):
     assert np.allclose(hi[h], strokes.max(axis=0)[h] + GAIT_STROKE_MARGIN_M)
     assert np.all(np.isinf(lo[~h])) and np.all(np.isinf(hi[~h]))
     assert np.all(hi[h] < tr.stroke_max_m[h])  # narrower than the hardware's here
-    qp = WholeBodyQP(robot, WbcConfig(stroke_range_m=(lo, hi)))
+    # the QP's parts, not its numbers: the generated functions run in CasADi's virtual machine
+    # (compiled, the library would be keyed by this solve's strokes, new in every run)
+    qp = WholeBodyQP(robot, WbcConfig(stroke_range_m=(lo, hi), backend="casadi-vm"))
     (limits,) = [c for c in qp.inequalities if type(c).__name__ == "StrokeLimits"]
     assert np.allclose(limits.s_max[h], hi[h]) and np.allclose(limits.s_max[~h], tr.stroke_max_m[~h])
 

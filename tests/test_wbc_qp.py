@@ -133,14 +133,16 @@ def test_proxsuite_agrees_with_quadprog(load_robot, name, root):
 
 @pytest.mark.parametrize("soft", [False, True], ids=["hard", "soft-contacts"])
 @pytest.mark.parametrize("name,root", ROBOT_ROOTS)
-def test_compiled_assembly_equals_the_numpy_assembly(load_robot, name, root, soft):
-    """The generated, compiled assembly (each task's and constraint's ``symbolic`` form) and the
-    readable numpy one (Pinocchio terms, each part's numpy twin) give the same scaled problem over
-    [a, f, u], entry by entry."""
+def test_generated_assembly_equals_the_numpy_assembly(load_robot, name, root, soft):
+    """The generated assembly (each task's and constraint's ``symbolic`` form) and the readable numpy
+    one (Pinocchio terms, each part's numpy twin) give the same scaled problem over [a, f, u], entry
+    by entry. The generated function runs in CasADi's virtual machine: these configurations run
+    nowhere else, and the compiled code of the same function is checked against the virtual machine
+    in ``test_the_assembly_in_casadis_virtual_machine_equals_the_compiled_one``."""
     from wbc.qp import WbcConfig
 
     robot = load_robot(name, root)
-    fast = WholeBodyQP(robot, WbcConfig(soft_contacts=soft, eliminate_actuators=False))
+    fast = WholeBodyQP(robot, WbcConfig(soft_contacts=soft, eliminate_actuators=False, backend="casadi-vm"))
     assert fast._assembly is not None, "every task and constraint has a symbolic form"
     slow = ReferenceQP(fast)
     rng = np.random.default_rng(13)
@@ -169,7 +171,8 @@ def test_eliminating_the_actuators_keeps_the_optimum(load_robot, name, root):
     robot = load_robot(name, root)
     tight = dict(eps_abs=1e-10, max_iter=1000)
     reduced = WholeBodyQP(robot, WbcConfig(**tight))
-    full = WholeBodyQP(robot, WbcConfig(eliminate_actuators=False, **tight))
+    # the full QP runs nowhere else: its generated assembly runs in CasADi's virtual machine
+    full = WholeBodyQP(robot, WbcConfig(eliminate_actuators=False, backend="casadi-vm", **tight))
     assert reduced.elimination is not None and full.elimination is None
     assert reduced.problem[0].shape[0] < full.problem[0].shape[0]
     rng = np.random.default_rng(14)
@@ -220,11 +223,13 @@ def test_generated_and_reference_qp_are_one_problem_with_one_solution(load_robot
     assert compared >= 8
 
 
-def test_the_assembly_in_casadis_virtual_machine_equals_the_compiled_one(load_robot):
-    """``backend="casadi-vm"`` runs the same generated terms and assembly without compiling them."""
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_the_assembly_in_casadis_virtual_machine_equals_the_compiled_one(load_robot, name, root):
+    """``backend="casadi-vm"`` runs the same generated terms and assembly without compiling them
+    (the tests that check the generated assembly against its readable reference run it so)."""
     from wbc.qp import WbcConfig
 
-    robot = load_robot("pantograph", "planar")
+    robot = load_robot(name, root)
     vm, compiled = WholeBodyQP(robot, WbcConfig(backend="casadi-vm")), WholeBodyQP(robot)
     assert vm._assembly.function.class_name() == "SXFunction"
     assert compiled._assembly.function.class_name() != "SXFunction"
