@@ -40,6 +40,48 @@ def load_robot():
     return _load
 
 
+@pytest.fixture(scope="session")
+def solved_gait(load_robot):
+    """``solved_gait(robot, root, gait, speed_m_s, reference="auto")``: the
+    :class:`~ocp.gait.GaitResult` of ``ocp.gait.generate`` for those arguments, solved once per
+    session (1-8 s of IPOPT each) and shared by every test that asks for it. Its arrays are
+    read-only, so no test can change the gait another one reads."""
+    from ocp.gait import generate
+
+    cache = {}
+
+    def _solve(name, root, gait, speed_m_s, reference="auto"):
+        key = (name, root, gait, float(speed_m_s), reference)
+        if key not in cache:
+            result = generate(load_robot(name, root), gait, speed_m_s, reference=reference)
+            for arr in (result.gait.t, result.gait.q, result.gait.v, result.gait.a, result.gait.u, result.gait.f):
+                arr.setflags(write=False)
+            result.gait.contact.setflags(write=False)
+            cache[key] = result
+        return cache[key]
+
+    return _solve
+
+
+@pytest.fixture(scope="session")
+def gait_file(solved_gait, tmp_path_factory):
+    """``gait_file(robot, root, gait, speed_m_s, reference="auto")``: the :func:`solved_gait`
+    written once as a gait file (``ocp.gaitfile.save``) in a folder of the session; its path."""
+    from ocp import gaitfile
+
+    folder = tmp_path_factory.mktemp("gaits")
+    paths = {}
+
+    def _path(name, root, gait, speed_m_s, reference="auto"):
+        key = (name, root, gait, float(speed_m_s), reference)
+        if key not in paths:
+            target = folder / f"{name}-{root}-{gait}-{float(speed_m_s):g}-{reference}.npz"
+            paths[key] = gaitfile.save(solved_gait(*key).gait, target)
+        return paths[key]
+
+    return _path
+
+
 def random_state(robot, rng, height=1.5):
     """A random configuration within joint limits (root anywhere, random orientation) and velocity."""
     model = robot.model

@@ -90,13 +90,10 @@ def test_sim_bad_arguments_write_nothing(tmp_path, args, words):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_sim_rejects_a_gait_file_of_another_gait(tmp_path, load_robot):
+def test_sim_rejects_a_gait_file_of_another_gait(tmp_path, gait_file):
     """`sim bound --reference` a gallop gait file: one line, nothing written (the positional gait and
     the file's are compared before anything runs)."""
-    from ocp import gaitfile
-    from ocp.gait import generate
-
-    path = gaitfile.save(generate(load_robot("pantograph", "planar"), "gallop", 3.0).gait, tmp_path / "g.npz")
+    path = gait_file("pantograph", "planar", "gallop", 3.0)
     out = tmp_path / "run"
     assert_one_line_error(cursorial("sim", "bound", "--reference", str(path), "--out", str(out)), "gallop", "bound")
     assert not out.exists()

@@ -130,15 +130,13 @@ def test_height_deviation_splits_into_shape_and_offset():
 
 # -- the OCP gait and the template orbit (real components) ------------------------------------------
 @pytest.fixture(scope="module")
-def bound():
-    """Planar pantograph bound at 3 m/s: the template orbit and the OCP gait (one IPOPT solve)."""
-    import robots
-    from ocp.gait import generate
+def bound(load_robot, solved_gait):
+    """Planar pantograph bound at 3 m/s: the template orbit and the OCP gait (the session's solve)."""
     from ocp.templates import periodic
     from ocp.templates.robot import template_for_robot
 
-    robot = robots.load("pantograph", "planar")
-    gait = generate(robot, "bound", 3.0).gait
+    robot = load_robot("pantograph", "planar")
+    gait = solved_gait("pantograph", "planar", "bound", 3.0).gait
     orbit = periodic.find_orbit(template_for_robot("bound", robot, "tuned"), 3.0)
     return robot, gait, orbit
 

@@ -14,9 +14,8 @@ from ocp.problem import SolveError, SolverSettings, solve
 
 
 @pytest.fixture(scope="module")
-def bound3(load_robot):
-    robot = load_robot("pantograph", "planar")
-    return generate(robot, "bound", 3.0, reference="impulse")
+def bound3(solved_gait):
+    return solved_gait("pantograph", "planar", "bound", 3.0, "impulse")
 
 
 def test_bound_3_passes_independent_check(bound3, load_robot):
@@ -278,9 +277,9 @@ def test_unknown_gait_names_the_choices(load_robot):
 @pytest.mark.slow
 @pytest.mark.parametrize("gait", ["bound", "gallop"])
 @pytest.mark.parametrize("speed", [1.0, 3.0, 5.0])
-def test_planar_pantograph_speeds(load_robot, gait, speed):
+def test_planar_pantograph_speeds(load_robot, solved_gait, gait, speed):
     robot = load_robot("pantograph", "planar")
-    result = generate(robot, gait, speed, reference="impulse")
+    result = solved_gait("pantograph", "planar", gait, speed, "impulse")
     assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
 
 

@@ -12,13 +12,10 @@ DURATION_S = 2.0
 
 
 @pytest.fixture(scope="module")
-def bound_run(load_robot, tmp_path_factory):
-    from ocp import gaitfile
-    from ocp.gait import generate
+def bound_run(gait_file):
     from wbc.sim.run import SimRequest, build
 
-    robot = load_robot("pantograph", "planar")
-    path = gaitfile.save(generate(robot, "bound", SPEED).gait, tmp_path_factory.mktemp("gait") / "bound3.npz")
+    path = gait_file("pantograph", "planar", "bound", SPEED)
     request = SimRequest(gait="bound", profile=f"flying:{SPEED:g}", reference=str(path), duration_s=DURATION_S)
     robot, ctrl, sim, profile, duration, source = build(request)
     slog = sim.run()
@@ -96,18 +93,17 @@ def test_leg_joints_are_the_joints_that_move_each_foot(bound_run):
     assert np.array_equal(joints, np.arange(nj))
 
 
-def test_gait_mode_keeps_the_fore_aft_strokes_near_the_gaits_own(load_robot):
+def test_gait_mode_keeps_the_fore_aft_strokes_near_the_gaits_own(load_robot, solved_gait):
     """The stroke range gait mode's QP enforces contains every stroke of the gait, is at most the
     margin wider than the gait's fore-aft envelope, leaves the vertical units their own range, and
     reaches the QP's stroke constraint."""
     import pinocchio as pin
 
-    from ocp.gait import generate
     from wbc.qp import WbcConfig, WholeBodyQP
     from wbc.sources.gait import GAIT_STROKE_MARGIN_M, gait_stroke_range
 
     robot = load_robot("pantograph", "planar")
-    gait = generate(robot, "bound", 3.0, reference="impulse").gait
+    gait = solved_gait("pantograph", "planar", "bound", 3.0, "impulse").gait
     lo, hi = gait_stroke_range(robot, [gait])
     tr = robot.actuation.transmission
     data = robot.model.createData()
@@ -139,17 +135,16 @@ def test_gait_mode_bound_holds_its_gaits_speed(bound_run):
     assert abs(mean - SPEED) < 0.1, mean
 
 
-def test_speed_loop_moves_only_swing_feet_fore_aft_by_the_raibert_offset(load_robot):
+def test_speed_loop_moves_only_swing_feet_fore_aft_by_the_raibert_offset(load_robot, solved_gait):
     """At the gait's first node with the trunk 0.5 m/s too fast, the loop moves each swing foot's
     target forward by kp e times its swing progress (at most ``max_offset_m``), and leaves stance
     feet and every other coordinate alone."""
     from reference_terms import TickTerms
 
-    from ocp.gait import generate
     from wbc.sources.gait import GaitMode, GaitTable, SpeedLoop
 
     robot = load_robot("pantograph", "planar")
-    gait = generate(robot, "bound", SPEED, reference="impulse").gait
+    gait = solved_gait("pantograph", "planar", "bound", SPEED, "impulse").gait
     table = GaitTable(robot, gait)
     terms = TickTerms(robot)
     q, v = gait.q[0].copy(), gait.v[0].copy()

@@ -15,15 +15,11 @@ CASES = [("solo12", "planar", 1.0), ("pantograph", "free", 3.0)]
 
 
 @pytest.fixture(scope="module", params=CASES, ids=[f"{n}-{r}-{v:g}" for n, r, v in CASES])
-def run(request, load_robot, tmp_path_factory):
-    from ocp import gaitfile
-    from ocp.gait import generate
+def run(request, gait_file):
     from wbc.sim.run import SimRequest, build
 
     name, root, speed = request.param
-    robot = load_robot(name, root)
-    result = generate(robot, "bound", speed)
-    path = gaitfile.save(result.gait, tmp_path_factory.mktemp("gait") / f"{name}-{root}.npz")
+    path = gait_file(name, root, "bound", speed)
     req = SimRequest(
         gait="bound", robot=name, root=root, profile=f"flying:{speed:g}", reference=str(path), duration_s=DURATION_S
     )
