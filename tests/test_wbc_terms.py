@@ -160,3 +160,43 @@ def assert_terms_agree(ref, other, q, v) -> None:
     for key in TERM_NAMES:
         a = getattr(ref, key)
         assert np.abs(a - getattr(other, key)).max() <= 1e-10 * (1.0 + np.abs(a).max()), key
+
+
+def test_a_missing_library_asked_for_twice_at_once_is_compiled_once(tmp_path, monkeypatch):
+    """Processes sharing a cache (a Dask cluster's workers, the suite's compile warm-up) compile a
+    library once: the first to take its lock compiles, the other waits and loads the same library
+    (here two threads; each opens the lock file itself, as two processes do)."""
+    import threading
+    import time
+
+    import casadi as ca
+
+    from wbc import compiled_terms
+
+    monkeypatch.setenv("CURSORIAL_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled_terms, "_FUNCTIONS", {})
+    builds = []
+    start = threading.Barrier(2)
+
+    def build():
+        builds.append(threading.get_ident())
+        time.sleep(0.5)  # both threads are past the existence check before the library appears
+        x = ca.SX.sym("x", 3)
+        return ca.Function("twice", [x], [2.0 * x])
+
+    results = {}
+
+    def ask(i):
+        start.wait()
+        results[i] = compiled_terms.cached_function("twice-test", "test", "twice", build)
+
+    threads = [threading.Thread(target=ask, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(builds) == 1, "compiled twice"
+    assert [p.name for p in (tmp_path / "test").glob("*.so")] == ["twice-test.so"]
+    for fn in results.values():
+        assert fn.class_name() != "SXFunction"
+        np.testing.assert_array_equal(np.array(fn([1.0, 2.0, 3.0])).ravel(), [2.0, 4.0, 6.0])

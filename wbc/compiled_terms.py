@@ -17,6 +17,7 @@ CPU's instruction set (the code is compiled for it, see :data:`C_FLAGS`).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import logging
@@ -251,6 +252,24 @@ def compile_function(fn, library: Path) -> bool:
     return True
 
 
+@contextlib.contextmanager
+def _compile_lock(library: Path):
+    """Held while ``library`` is compiled, so processes sharing a cache (a Dask cluster's workers, a
+    test session) compile it once: the others wait here, then load it. Without ``fcntl`` (not
+    POSIX) there is no lock; two processes may then both compile it (each writes it atomically)."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    with open(library.with_suffix(".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def cached_function(key: str, kind: str, name: str, build, compiled: bool = True):
     """The casadi.Function ``name`` keyed by ``key``: once per process, from the compiled library
     ``cache_dir()/kind/key.so`` (built by ``build()`` and compiled when missing), or ``build()``'s SX
@@ -265,7 +284,10 @@ def cached_function(key: str, kind: str, name: str, build, compiled: bool = True
         library = cache_dir() / kind / f"{key}.so"
         if not library.exists():
             try:
-                compile_function(build(), library)
+                library.parent.mkdir(parents=True, exist_ok=True)
+                with _compile_lock(library):
+                    if not library.exists():  # another process may have compiled it while this one waited
+                        compile_function(build(), library)
             except OSError as exc:  # unwritable cache, no disk space: run in the virtual machine
                 log.warning("cannot cache compiled %s in %s (%s)", name, library.parent, exc)
         if library.exists():
