@@ -6,8 +6,85 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
+import json  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
+
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+
+# --------------------------------------------------- the warm-up (compile_warmup.py) and the session's gait files
+_SESSION: dict = {}
+
+
+def pytest_addoption(parser):
+    parser.addoption(
+        "--no-compile-warmup",
+        action="store_true",
+        help="make the suite's compiled libraries and gait files in the tests that need them, not ahead of them "
+        "in a process of their own (tests/compile_warmup.py)",
+    )
+
+
+def session_gait_folder() -> Path:
+    """The session's folder of gait files (:func:`gait_file`), shared with the warm-up; removed at the end."""
+    if "gaits" not in _SESSION:
+        _SESSION["gaits"] = Path(tempfile.mkdtemp(prefix="cursorial-test-gaits-"))
+    return _SESSION["gaits"]
+
+
+def pytest_collection_finish(session):
+    """Start tests/compile_warmup.py for the collected test files (see its docstring)."""
+    import compile_warmup
+
+    import wbc
+    from wbc.compiled_terms import _compiler
+
+    if session.config.getoption("--no-compile-warmup") or session.config.getoption("collectonly"):
+        return
+    entries = compile_warmup.entries_for({item.path.name for item in session.items})
+    # without a C compiler everything runs in CasADi's virtual machine; without fcntl nothing locks
+    if not entries or _compiler() is None or os.name != "posix":
+        return
+    # the child imports the same packages as this process, whether installed or not
+    root = str(Path(wbc.__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])])}
+    output = tempfile.TemporaryFile(mode="w+")
+    args = [sys.executable, compile_warmup.__file__, str(session_gait_folder()), json.dumps(entries)]
+    _SESSION["output"] = output
+    _SESSION["warmup"] = subprocess.Popen(args, stdout=output, stderr=subprocess.STDOUT, env=env)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    proc = _SESSION.get("warmup")
+    if proc is not None and proc.poll() is None:  # the tests ended first (-x, -k): its work is not needed
+        proc.terminate()
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    if "gaits" in _SESSION:
+        shutil.rmtree(_SESSION["gaits"], ignore_errors=True)
+
+
+def pytest_terminal_summary(terminalreporter):
+    proc = _SESSION.get("warmup")
+    if proc is None:
+        return
+    out = _SESSION["output"]
+    out.seek(0)
+    lines = out.read().splitlines()
+    if proc.returncode not in (0, -15, 143):  # a failed warm-up costs time, not results: say so
+        terminalreporter.write_line(f"warm-up (tests/compile_warmup.py) exited {proc.returncode}:")
+        for line in lines[-20:]:
+            terminalreporter.write_line(f"  {line}")
+    elif terminalreporter.verbosity > 0:
+        terminalreporter.write_line("warm-up (tests/compile_warmup.py): " + "; ".join(lines))
+
 
 ROBOT_ROOTS = [(r, root) for r in ("pantograph", "solo12") for root in ("planar", "free")]
 
@@ -64,20 +141,15 @@ def solved_gait(load_robot):
 
 
 @pytest.fixture(scope="session")
-def gait_file(solved_gait, tmp_path_factory):
-    """``gait_file(robot, root, gait, speed_m_s, reference="auto")``: the :func:`solved_gait`
-    written once as a gait file (``ocp.gaitfile.save``) in a folder of the session; its path."""
-    from ocp import gaitfile
+def gait_file():
+    """``gait_file(robot, root, gait, speed_m_s, reference="auto")``: the path of that stride's gait
+    file (``ocp.gait.generate``, 1-8 s of IPOPT), solved once per session by this process or by the
+    warm-up (whichever asks first: :func:`compile_warmup.made_once`) and shared by every test that
+    asks for it."""
+    from compile_warmup import gait_path, made_once, solve_gait_file
 
-    folder = tmp_path_factory.mktemp("gaits")
-    paths = {}
-
-    def _path(name, root, gait, speed_m_s, reference="auto"):
-        key = (name, root, gait, float(speed_m_s), reference)
-        if key not in paths:
-            target = folder / f"{name}-{root}-{gait}-{float(speed_m_s):g}-{reference}.npz"
-            paths[key] = gaitfile.save(solved_gait(*key).gait, target)
-        return paths[key]
+    def _path(*args):
+        return made_once(gait_path(session_gait_folder(), *args), lambda path: solve_gait_file(path, *args))
 
     return _path
 

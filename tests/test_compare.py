@@ -130,13 +130,14 @@ def test_height_deviation_splits_into_shape_and_offset():
 
 # -- the OCP gait and the template orbit (real components) ------------------------------------------
 @pytest.fixture(scope="module")
-def bound(load_robot, solved_gait):
-    """Planar pantograph bound at 3 m/s: the template orbit and the OCP gait (the session's solve)."""
+def bound(load_robot, gait_file):
+    """Planar pantograph bound at 3 m/s: the template orbit and the OCP gait (the session's gait file)."""
+    from ocp import gaitfile
     from ocp.templates import periodic
     from ocp.templates.robot import template_for_robot
 
     robot = load_robot("pantograph", "planar")
-    gait = solved_gait("pantograph", "planar", "bound", 3.0).gait
+    gait = gaitfile.load(gait_file("pantograph", "planar", "bound", 3.0), robot)
     orbit = periodic.find_orbit(template_for_robot("bound", robot, "tuned"), 3.0)
     return robot, gait, orbit
 
