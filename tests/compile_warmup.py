@@ -7,11 +7,11 @@ core idles. When a session starts, ``conftest.py`` runs this file in a process o
 ``SimRequest`` runs, the same QPs), so the libraries go through wbc's own cache
 (:func:`wbc.compiled_terms.cached_function`) and the gait files through :func:`made_once`: the first
 process to lock a library or a file makes it, the other waits and loads it. Nothing is made twice,
-and a test never waits longer than it would have taken to make the thing itself. The plan runs from
-the last thing the suite needs to the first, while the tests start at the first: the two processes
-work on different things until they meet. Whatever the plan misses, the test that needs it makes, as
-without this file; if this process fails, the tests still pass, only slower (the session's summary
-says so).
+and a test never waits longer than it would have taken to make the thing itself. The plan runs in
+the order the suite first needs things: in the whole suite most tests need none of them, so the
+warm-up stays ahead (the first, the template run, is needed about 20 s into the session, by
+``test_cli_errors``). Whatever the plan misses, the test that needs it makes, as without this file;
+if this process fails, the tests still pass, only slower (the session's summary says so).
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ def main(argv: list[str]) -> int:
     # terminated by the session (it ended first): unwind, so a compile in progress leaves no files
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     gaits, entries = Path(argv[0]), json.loads(argv[1])
-    for entry in reversed(entries):
+    for entry in entries:
         t0 = time.perf_counter()
         build(entry, gaits)
         print(f"{' '.join(map(str, entry))}: {time.perf_counter() - t0:.1f} s", flush=True)
