@@ -1,29 +1,11 @@
 """Bad arguments: one clear line on stderr, exit code 2, no traceback, no output folder."""
 
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-
-ENV = {**os.environ, "MUJOCO_GL": "egl"}
-
-
-def cursorial(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "cursorial.cli", *args], capture_output=True, text=True, env=ENV, timeout=120
-    )
-
-
-def assert_one_line_error(proc: subprocess.CompletedProcess, *words: str) -> None:
-    assert proc.returncode == 2, (proc.returncode, proc.stderr)
-    lines = [x for x in proc.stderr.splitlines() if x.strip()]
-    assert len(lines) == 1, proc.stderr
-    assert lines[0].startswith("cursorial: error:"), lines[0]
-    assert "Traceback" not in proc.stderr
-    for w in words:
-        assert w in lines[0], lines[0]
+from cli_run import ENV, assert_one_line_error, cursorial
 
 
 @pytest.mark.parametrize(
@@ -127,6 +109,9 @@ def test_sim_interrupted_keeps_its_log(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         env=ENV,
+        # Ctrl-C as in a terminal, however this suite was started: a background job of a
+        # non-interactive shell (nohup ... &) ignores SIGINT, and its children would inherit that
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     p = psutil.Process(proc.pid)
     deadline = time.monotonic() + 120

@@ -9,34 +9,14 @@ check. The damaged gait files are that file truncated, or with one byte of a mem
 import json
 import os
 import struct
-import subprocess
-import sys
 import zipfile
 
 import numpy as np
 import pytest
+from cli_run import assert_one_line_error, cursorial
 
 from ocp import gaitfile
 from ocp.gaitfile import GaitFileError
-
-ENV = {**os.environ, "MUJOCO_GL": "egl"}
-
-
-# the helpers of tests/test_cli_errors.py (copied, so that the two files can change independently)
-def cursorial(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "cursorial.cli", *args], capture_output=True, text=True, env=ENV, timeout=300
-    )
-
-
-def assert_one_line_error(proc: subprocess.CompletedProcess, *words: str) -> None:
-    assert proc.returncode == 2, (proc.returncode, proc.stderr)
-    lines = [x for x in proc.stderr.splitlines() if x.strip()]
-    assert len(lines) == 1, proc.stderr
-    assert lines[0].startswith("cursorial: error:"), lines[0]
-    assert "Traceback" not in proc.stderr
-    for w in words:
-        assert w in lines[0], lines[0]
 
 
 def listing(folder) -> list[str]:

@@ -4,19 +4,15 @@ says, actuator changes follow their closed forms; bad SPECs are one line before 
 
 import json
 import math
-import os
-import subprocess
-import sys
 
 import mujoco
 import numpy as np
 import pytest
+from cli_run import cursorial
 
 from wbc.controller import ConstantCommand
 from wbc.sim import PushDriver, SimConfig, Simulation
 from wbc.sim import disturbances as D
-
-ENV = {**os.environ, "MUJOCO_GL": "egl"}
 
 EXAMPLES = [
     "push:t=10,impulse=400",
@@ -91,12 +87,6 @@ def test_conflicting_and_inapplicable_disturbances(load_robot):
         D.check_robot(D.parse_all(["supply:0.5"]), solo)
     with pytest.raises(D.DisturbanceError, match="hydraulic cylinders"):
         D.check_robot(D.parse_all(["lag:2"]), solo)
-
-
-def cursorial(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "cursorial.cli", *args], capture_output=True, text=True, env=ENV, timeout=300
-    )
 
 
 @pytest.mark.parametrize(

@@ -3,23 +3,13 @@ disturbances they claim, and a real (small) campaign writes its record, table an
 
 import json
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli_run import cursorial
 
 from wbc.sim import disturbances as D
 from wbc.sim import stress as S
-
-ENV = {**os.environ, "MUJOCO_GL": "egl"}
-
-
-def cursorial(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "cursorial.cli", *args], capture_output=True, text=True, env=ENV, timeout=timeout
-    )
 
 
 def _search(chain: S.Chain, threshold: float) -> S.Chain:
@@ -139,7 +129,15 @@ def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
     out = tmp_path / "st"
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cl:
         proc = cursorial(
-            "stress", "bound", "--families", "latency", "--scheduler", cl.scheduler_address, "--out", str(out)
+            "stress",
+            "bound",
+            "--families",
+            "latency",
+            "--scheduler",
+            cl.scheduler_address,
+            "--out",
+            str(out),
+            timeout=600,
         )
     assert proc.returncode == 0, proc.stderr[-2000:]
     rec = json.loads((out / "stress.json").read_text())
