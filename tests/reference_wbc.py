@@ -55,9 +55,12 @@ class _Trunk(_Task):
         e[:3] = ref.trunk_position_m - terms.trunk_position
         e[3:] = -rotation_error(terms.trunk_rotation, ref.trunk_rotation)
         de = ref.trunk_velocity - terms.trunk_velocity
+        # rows along the heading frame's axes: Rz(psi)^T on the linear and the angular half
+        c, s = math.cos(ref.trunk_heading_rad), math.sin(ref.trunk_heading_rad)
+        H = np.kron(np.eye(2), np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]))
         self.w[:] = t.w0 * ref.trunk_weight_scale
-        self.A[:] = terms.J_trunk
-        self.b[:] = ref.trunk_acceleration + t.kp * e + t.kd * de - terms.dJv_trunk
+        self.A[:] = H @ terms.J_trunk
+        self.b[:] = H @ (ref.trunk_acceleration - terms.dJv_trunk) + t.kp * (H @ e) + t.kd * (H @ de)
 
 
 class _SwingFoot(_Task):

@@ -154,6 +154,8 @@ def test_generated_assembly_equals_the_numpy_assembly(load_robot, name, root, so
             ref.joint_weight_scale = rng.uniform(0.0, 1.0, size=robot.nv - robot.state_map.n_root_v)
         ref.trunk_weight_scale = float(rng.uniform(0.0, 1.0))
         ref.trunk_rotation = pin.rpy.rpyToMatrix(*rng.normal(scale=0.3, size=3))
+        ref.trunk_heading_rad = float(rng.uniform(-np.pi, np.pi))  # the trunk task's rows turned
+        ref.trunk_velocity = rng.normal(size=6)
         fast.update(q, v, ref)
         slow.update(q, v, ref)
         reference = slow.problem
@@ -262,6 +264,7 @@ def test_every_task_and_constraint_equals_its_numpy_twin(load_robot, name, root)
     for _ in range(2):
         q, v, ref = random_instance(robot, rng)
         ref.joint_weight_scale = rng.uniform(0.0, 1.0, size=robot.nv - nrv)
+        ref.trunk_heading_rad = float(rng.uniform(-np.pi, np.pi))
         terms.update(q, v)
         for part in parts:
             numpy_twin = twin(part)

@@ -37,6 +37,9 @@ class WbcReference:
     trunk_weight_scale: float = 1.0
     #: per-joint scale of the posture task's weight this tick (None: 1 for every joint)
     joint_weight_scale: np.ndarray | None = None
+    #: yaw of the frame whose axes the trunk task's gains and weights are per (rad, about the world's
+    #: z; the heading frame of a steered run, :mod:`wbc.sources.heading`; 0: the world's axes)
+    trunk_heading_rad: float = 0.0
 
     def copy(self) -> WbcReference:
         return WbcReference(
@@ -54,4 +57,5 @@ class WbcReference:
             joint_accelerations=None if self.joint_accelerations is None else self.joint_accelerations.copy(),
             trunk_weight_scale=self.trunk_weight_scale,
             joint_weight_scale=None if self.joint_weight_scale is None else self.joint_weight_scale.copy(),
+            trunk_heading_rad=self.trunk_heading_rad,
         )

@@ -9,6 +9,8 @@ inspection and tests).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from wbc.compiled_terms import term_layout
@@ -40,7 +42,7 @@ class SymbolicTick:
     stacked to 3 nf), plus ``B`` (nv x nu), ``q``, ``v``, ``nv``. Reference: ``contact`` (0/1 per
     foot), ``forces``, feet targets stacked to 3 nf, trunk targets, joint targets with zeros for the
     absent feed-forwards (ones for an absent joint weight scale), ``posture_on`` (0 without a
-    posture target) and ``trunk_weight_scale``."""
+    posture target), ``trunk_weight_scale`` and ``trunk_heading`` (cos, sin of the trunk task's yaw)."""
 
     def __init__(self, robot) -> None:
         import casadi as ca
@@ -78,6 +80,7 @@ class SymbolicTick:
             ("joint_weight_scale", nj),
             ("posture_on", 1),
             ("trunk_weight_scale", 1),
+            ("trunk_heading", 2),
         ]
         self.n_ref = sum(k for _, k in self.ref_layout)
         self.ref = ca.SX.sym("ref", self.n_ref)
@@ -115,6 +118,7 @@ class SymbolicTick:
         out[s["joint_weight_scale"]] = ref.joint_weight_scale if ref.joint_weight_scale is not None else 1.0
         out[s["posture_on"]] = 1.0 if on else 0.0
         out[s["trunk_weight_scale"]] = ref.trunk_weight_scale
+        out[s["trunk_heading"]] = (math.cos(ref.trunk_heading_rad), math.sin(ref.trunk_heading_rad))
 
     def pack_terms(self, terms) -> np.ndarray:
         """The terms vector of ``terms``: any object with the arrays of :func:`term_layout` (the
