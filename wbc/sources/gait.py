@@ -25,6 +25,7 @@ from robots.description import LEG_ORDER
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
+from wbc.sources.heading import HeadingFrame, Steering, rotate
 
 #: the per-node arrays of a :class:`GaitTable` that :meth:`GaitTable.sample` interpolates
 _SAMPLED = (
@@ -198,6 +199,7 @@ class GaitMode(ReferenceSource):
         partner_gap_m: float = 0.005,
         posture_swing_scale: float = 0.7,
         speed_loop: SpeedLoop | None = None,
+        steering: Steering | None = None,
     ) -> None:
         import pinocchio as pin
 
@@ -212,6 +214,8 @@ class GaitMode(ReferenceSource):
         #: the posture task's weight on a swinging leg's joints, relative to a stance leg's
         self.posture_swing_scale = posture_swing_scale
         self.speed_loop = speed_loop
+        #: where the run is going (:mod:`wbc.sources.heading`; no steering: the world's frame)
+        self.heading = HeadingFrame(steering)
         self._speed_integral = 0.0  # integral of the speed error (m)
         self.foot_offset_m = 0.0
         self._leg_joints = [np.flatnonzero(row) for row in robot.foot_joint_mask()]
@@ -263,13 +267,17 @@ class GaitMode(ReferenceSource):
     def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
         """What the gait expects over the next ``steps`` steps (:class:`wbc.sources.predictive.Horizon`):
         stance from the gait's schedule along the clock (this tick's from ``ref``), the trunk
-        trajectory of the gait carried forward from the measured position at the gait's velocity,
+        trajectory of the gait in the heading frame (:mod:`wbc.sources.heading`) along the frame's
+        predicted path (its forward position carried from the measured one at the gait's velocity),
         footholds where the stance feet are and, for stances to come, where the gait puts the foot
-        relative to the trunk at its touch-down, the gait's forces as the nominal."""
+        relative to the trunk at its touch-down (turned with the heading), the gait's forces as the
+        nominal."""
         from wbc.mpc.model import euler_zyx
+        from wbc.sources.heading import predict_path, rotate, unwrap_near, yaw_matrix
         from wbc.sources.predictive import Horizon
 
         pin = self._pin
+        hf = self.heading
         T = self.period_s(t)
         end_phases = self.phase + np.arange(steps + 1) * dt_s / T
         mid_phases = self.phase + (np.arange(steps) + 0.5) * dt_s / T
@@ -278,20 +286,34 @@ class GaitMode(ReferenceSource):
         sched = table.schedule
         stance = ((mid_phases[:, None] - np.asarray(sched.touchdown)[None]) % 1.0) < np.asarray(sched.duty)[None]
         stance[0] = ref.contact
-        trunk_p = ends["trunk_p"].copy()
         trunk_v = ends["trunk_v"]
-        # where the trunk gets to: the measured position carried on at the gait's velocity
-        travel = np.concatenate(
-            [np.zeros((1, 3)), np.cumsum(0.5 * (trunk_v[:-1, :3] + trunk_v[1:, :3]) * dt_s, axis=0)]
-        )
+        # the heading frame over the horizon: its origin carried on at the gait's forward speed
+        forward = 0.5 * (trunk_v[:-1, 0] + trunk_v[1:, 0])
+        path = predict_path(hf.steering, t, hf.yaw_rad, hf.origin_m, dt_s, steps, forward)
+        psi = path.yaw_rad
+        psi_mid = 0.5 * (psi[:-1] + psi[1:])
+        lateral = np.array([hf.steering.lateral_speed(t + k * dt_s) for k in range(steps + 1)])
+        v_lin = trunk_v[:, :3].copy()
+        v_lin[:, 1] += lateral
+        v_world = rotate(psi, v_lin)
+        omega = rotate(psi, trunk_v[:, 3:])
+        omega[:, 2] += path.yaw_rate_rad_s
+        # where the trunk gets to: the measured position carried on at the gait's (turned) velocity
+        travel = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (v_world[:-1] + v_world[1:]) * dt_s, axis=0)])
         carried = np.asarray(terms.trunk_position, dtype=float)[None] + travel
-        trunk_p[:, 0] = carried[:, 0]  # forward position is free: the gait's speed carries it on
+        # the reference: the gait's lateral position and height about the path (forward position free)
+        side = np.zeros((steps + 1, 3))
+        side[:, 1] = ends["trunk_p"][:, 1]
+        trunk_p = path.origin_m + rotate(psi, side)
+        trunk_p[:, 2] = ends["trunk_p"][:, 2]
         R = np.array([pin.exp3(r) for r in ends["trunk_rotvec"]])
+        R = np.einsum("kij,kjl->kil", yaw_matrix(psi), R)
         offset = R @ com_offset_m
         com = trunk_p + offset
-        omega = trunk_v[:, 3:]
-        com_v = trunk_v[:, :3] + np.cross(omega, offset)
+        com_v = v_world + np.cross(omega, offset)
         euler = np.array([euler_zyx(Rk) for Rk in R])
+        euler[:, 2] = unwrap_near(euler[:, 2], float(euler_zyx(terms.trunk_rotation)[2]))
+        feet_rel = rotate(psi_mid, mids["feet_rel"])
         r = self.robot.foot_radius_m
         feet_now = np.asarray(terms.p_feet, dtype=float).copy()
         feet_now[:, 2] -= r
@@ -304,15 +326,16 @@ class GaitMode(ReferenceSource):
                     current = None
                     continue
                 if current is None:  # a touch-down to come: the gait's foothold relative to the trunk
-                    current = carried[k] + mids["feet_rel"][k, i]
+                    current = carried[k] + feet_rel[k, i]
                     current[2] = ground
                 footholds[k, i] = current
-        forces = mids["forces"] * stance[:, :, None]
+        forces = rotate(psi_mid, mids["forces"]) * stance[:, :, None]
         forces[0][ref.contact] = ref.forces_n[ref.contact]
         return Horizon(stance, footholds, com, euler, com_v, omega, forces)
 
     def reset(self, t, q, v) -> None:
         self.t_prev = None
+        self.heading.reset()
 
     def reference(self, t: float, q, v, terms, contact: np.ndarray) -> WbcReference:
         pin = self._pin
@@ -354,22 +377,37 @@ class GaitMode(ReferenceSource):
                 self.events_log.append((t, i, "liftoff"))
         ref = self.ref
         ref.contact[:] = self.in_stance & contact
-        ref.forces_n[:] = s["forces"] * ref.contact[:, None]
-        R_ref = pin.exp3(s["trunk_rotvec"])
-        p = s["trunk_p"].copy()
-        p[0] = terms.trunk_position[0]  # forward position is free: the speed is tracked, not x
-        ref.trunk_position_m = p
-        ref.trunk_rotation = R_ref
-        ref.trunk_velocity = s["trunk_v"]
-        ref.trunk_acceleration = s["trunk_a"]
-        # swing targets: fore-aft and sideways the gait's feet relative to the trunk, carried by the
-        # measured trunk; heights the gait's own (clearance does not depend on the trunk's pitch error)
-        ref.feet_position_m = terms.trunk_position + s["feet_rel"]
+        # the gait runs straight along the heading frame's x (:mod:`wbc.sources.heading`): its
+        # references are turned into the world by the frame's yaw; the forward position is free
+        # (the speed is tracked, not x)
+        hf = self.heading
+        R = terms.trunk_rotation
+        hf.update(t, terms.trunk_position, math.atan2(float(R[1, 0]), float(R[0, 0])))
+        psi, w = hf.yaw_rad, hf.yaw_rate_rad_s
+        ref.forces_n[:] = rotate(psi, s["forces"]) * ref.contact[:, None]
+        trunk = hf.trunk_reference(
+            s["trunk_p"], pin.exp3(s["trunk_rotvec"]), s["trunk_v"], s["trunk_a"], terms.trunk_position
+        )
+        ref.trunk_position_m = trunk.position_m
+        ref.trunk_rotation = trunk.rotation
+        ref.trunk_velocity = trunk.velocity
+        ref.trunk_acceleration = trunk.acceleration
+        ref.trunk_heading_rad = psi
+        # swing targets: fore-aft and sideways the gait's feet relative to the trunk (turned with the
+        # heading), carried by the measured trunk; heights the gait's own (clearance does not depend
+        # on the trunk's pitch error)
+        feet_rel = rotate(psi, s["feet_rel"])
+        feet_v_rel = rotate(psi, s["feet_v_rel"])
+        ref.feet_position_m = terms.trunk_position + feet_rel
         ref.feet_position_m[:, 2] = s["feet_z"]
-        ref.feet_velocity = terms.trunk_velocity[:3] + s["feet_v_rel"]
+        ref.feet_velocity = terms.trunk_velocity[:3] + feet_v_rel
         ref.feet_velocity[:, 2] = s["feet_v_rel"][:, 2] + s["trunk_v"][2]
         # the gait's foot accelerations feed forward (without them the PD lags the swing by a/kp, cm)
-        ref.feet_acceleration[:] = s["feet_a"]
+        ref.feet_acceleration[:] = rotate(psi, s["feet_a"])
+        if w != 0.0:  # the feet's offsets turn with the frame
+            ref.feet_velocity[:, :2] += w * np.stack([-feet_rel[:, 1], feet_rel[:, 0]], axis=1)
+            v_feet = trunk.velocity[:3] + feet_v_rel
+            ref.feet_acceleration[:, :2] += w * np.stack([-v_feet[:, 1], v_feet[:, 0]], axis=1)
         # a foot the plan has on the ground that has not touched yet reaches for it (a target on the
         # floor would hold it a hair above, and no touch-down would ever be seen)
         late = s["contact"] & ~ref.contact
@@ -400,7 +438,8 @@ class GaitMode(ReferenceSource):
 
     def _speed_loop(self, t: float, dt: float, terms, table: GaitTable, ref: WbcReference) -> None:
         loop = self.speed_loop
-        e = float(terms.vcom[0]) - float(self.speed_setpoint(t))
+        h = self.heading.forward
+        e = float(terms.vcom @ h) - float(self.speed_setpoint(t))
         if loop.ki > 0.0:
             cap = loop.max_offset_m / loop.ki
             self._speed_integral = min(max(self._speed_integral + e * dt, -cap), cap)
@@ -413,7 +452,7 @@ class GaitMode(ReferenceSource):
                 continue
             swing = (td - self.swing_since[i]) % 1.0
             done = (self.phase - self.swing_since[i]) % 1.0
-            ref.feet_position_m[i, 0] += dx * (min(done / swing, 1.0) if swing > 0.0 else 1.0)
+            ref.feet_position_m[i] += (dx * (min(done / swing, 1.0) if swing > 0.0 else 1.0)) * h
 
     def touchdown_times(self, foot: int) -> list[float]:
         return [t for t, i, kind in self.events_log if i == foot and kind == "touchdown"]
@@ -481,11 +520,12 @@ def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
     return GaitModeSettings(speed_loop=None, stroke_margin_m=GAIT_STROKE_MARGIN_M)
 
 
-def gait_source(robot, reference: str, profile, gait: str | None = None):
+def gait_source(robot, reference: str, profile, gait: str | None = None, steering: Steering | None = None):
     """Gait-mode source from a gait file or a gait-library folder (its contact schedule from the
     files' meta); the run starts on the gait's first node (its state at phase 0), which a flying
     start at the gait's speed matches; with the stroke range its QP keeps the cylinders in
-    (:func:`gait_stroke_range`, None: their own) by :func:`gait_mode_settings` of the file's gait."""
+    (:func:`gait_stroke_range`, None: their own) by :func:`gait_mode_settings` of the file's gait;
+    steered by ``steering`` (:mod:`wbc.sources.heading`; None: straight on)."""
     from ocp import gaitfile
     from ocp.library import load_library
     from wbc.sources import SourceSetup
@@ -499,7 +539,7 @@ def gait_source(robot, reference: str, profile, gait: str | None = None):
     tables = [GaitTable(robot, g) for g in files]
     speed = profile.speed if len(tables) > 1 else None
     settings = gait_mode_settings(str(files[0].meta["gait"]), robot)
-    source = GaitMode(robot, tables, speed, speed_loop=settings.speed_loop)
+    source = GaitMode(robot, tables, speed, speed_loop=settings.speed_loop, steering=steering)
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
     strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, files, settings.stroke_margin_m)
     config = replace(gait_mode_config(), stroke_range_m=strokes)

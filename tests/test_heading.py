@@ -1,0 +1,99 @@
+"""The heading frame of a steered run (:mod:`wbc.sources.heading`): closed-form cases of its maths."""
+
+import math
+
+import numpy as np
+import pytest
+
+from wbc import WbcError
+from wbc.sources.heading import HeadingFrame, Steering, predict_path, rotate, unwrap_near, yaw_matrix
+
+
+def test_rotation_of_a_trajectory_is_the_yaw_matrix_and_keeps_lengths_and_heights():
+    rng = np.random.default_rng(3)
+    psi = rng.uniform(-4.0, 4.0, size=7)
+    vectors = rng.normal(size=(7, 4, 3))  # (steps, feet, xyz), one yaw per step
+    out = rotate(psi, vectors)
+    for k in range(7):
+        np.testing.assert_allclose(out[k], vectors[k] @ yaw_matrix(psi[k]).T, atol=1e-14)
+    np.testing.assert_allclose(np.linalg.norm(out, axis=-1), np.linalg.norm(vectors, axis=-1), atol=1e-13)
+    np.testing.assert_array_equal(out[..., 2], vectors[..., 2])
+    R = yaw_matrix(0.3)
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(R @ [1.0, 0.0, 0.0], [math.cos(0.3), math.sin(0.3), 0.0])  # x turns left
+    np.testing.assert_array_equal(rotate(0.0, vectors), vectors)  # no steering: the world's frame, exactly
+
+
+@pytest.mark.parametrize("yaw_rate, speed, lateral", [(0.5, 3.0, 0.0), (-0.8, 2.0, 0.3), (1.5, 0.5, -0.2)])
+def test_a_constant_yaw_rate_gives_a_circle_of_radius_v_over_w(yaw_rate, speed, lateral):
+    """Forward ``v`` and lateral ``VY`` at a constant ``W``: the path is a circle of radius
+    ``sqrt(v^2 + VY^2) / |W|`` about ``c0 + R(psi0) (-VY, v) / W``, its yaw ``psi0 + W t``, whatever
+    the step (exact arcs)."""
+    s = Steering(yaw_rate_rad_s=yaw_rate, lateral_speed_m_s=lateral)
+    c0, psi0, dt = np.array([1.0, -2.0, 0.0]), 0.7, 0.05
+    path = predict_path(s, 0.0, psi0, c0, dt, 200, speed)
+    centre = c0 + rotate(psi0, np.array([-lateral, speed, 0.0])) / yaw_rate
+    radius = math.hypot(speed, lateral) / abs(yaw_rate)
+    np.testing.assert_allclose(np.linalg.norm(path.origin_m - centre, axis=1), radius, rtol=1e-12)
+    np.testing.assert_allclose(path.yaw_rad, psi0 + yaw_rate * dt * np.arange(201), atol=1e-12)
+    np.testing.assert_array_equal(path.yaw_rate_rad_s, yaw_rate)
+    # a quarter turn at W takes (pi / 2) / W and ends a radius further along and across
+    q = predict_path(s, 0.0, 0.0, np.zeros(3), math.pi / 2 / abs(yaw_rate) / 100, 100, speed, 0.0)
+    r = speed / yaw_rate  # to the left of the start for a left turn, to the right for a right one
+    np.testing.assert_allclose(q.origin_m[-1], [abs(r), r, 0.0], atol=1e-12)
+
+
+def test_no_yaw_rate_is_a_straight_line_and_the_command_starts_at_its_time():
+    s = Steering(yaw_rate_rad_s=0.5, start_s=1.0)
+    path = predict_path(s, 0.0, 0.0, np.zeros(3), 0.1, 20, 3.0)
+    assert path.yaw_rad[10] == 0.0 and path.yaw_rad[20] == pytest.approx(0.5)
+    np.testing.assert_allclose(path.origin_m[:11, 1], 0.0, atol=1e-15)
+    np.testing.assert_allclose(path.origin_m[:11, 0], 0.3 * np.arange(11), atol=1e-13)
+
+
+def test_a_trunk_on_the_circle_stays_on_the_path_and_its_reference_turns_with_it():
+    """The trunk driven along the commanded circle (yawed with it): the frame's yaw is the command's,
+    the trunk stays abreast (offset 0), and the reference of a straight run at v becomes the turn's:
+    velocity along the heading, yaw rate W, centripetal acceleration v W towards the centre."""
+    W, v, dt = 0.5, 3.0, 0.001
+    frame = HeadingFrame(Steering(yaw_rate_rad_s=W))
+    for k in range(3001):
+        t = k * dt
+        psi = W * t
+        p = np.array([math.sin(psi), 1.0 - math.cos(psi), 0.0]) * v / W + [0.0, 0.0, 0.6]
+        frame.update(t, p, psi)
+    assert frame.yaw_rad == pytest.approx(1.5, abs=1e-9)
+    assert frame.lateral_offset_m(p) == pytest.approx(0.0, abs=1e-6)
+    ref = frame.trunk_reference(np.array([0.0, 0.0, 0.6]), np.eye(3), np.array([v, 0, 0, 0, 0, 0.0]), np.zeros(6), p)
+    np.testing.assert_allclose(ref.position_m, p, atol=1e-6)
+    np.testing.assert_allclose(ref.rotation, yaw_matrix(1.5), atol=1e-9)
+    np.testing.assert_allclose(ref.velocity, [v * math.cos(1.5), v * math.sin(1.5), 0, 0, 0, W], atol=1e-9)
+    centre = np.array([0.0, v / W, 0.6])
+    inward = (centre - p) / np.linalg.norm(centre - p)
+    np.testing.assert_allclose(ref.acceleration[:3], v * W * inward, atol=1e-6)
+
+
+def test_the_frame_waits_for_a_trunk_that_does_not_turn_and_drags_the_path_along():
+    frame = HeadingFrame(Steering(yaw_rate_rad_s=1.0), max_yaw_lead_rad=0.05, max_offset_m=0.05)
+    for k in range(1001):
+        frame.update(k * 0.001, np.array([3.0 * k * 0.001, 0.0, 0.6]), 0.0)  # straight on, not turning
+    assert frame.yaw_rad == pytest.approx(0.05)
+    assert abs(frame.lateral_offset_m(np.array([3.0, 0.0, 0.6]))) <= 0.05 + 1e-12
+    straight = HeadingFrame()
+    straight.update(0.0, np.array([0.0, 0.02, 0.6]), 0.0)
+    straight.update(0.001, np.array([0.003, 0.021, 0.6]), 0.0)
+    assert straight.yaw_rad == 0.0 and straight.lateral_offset_m(np.array([0.003, 0.021, 0.6])) == 0.021
+
+
+def test_unwrap_near_a_measured_yaw():
+    yaw = np.array([3.1, -3.1, -3.0])  # crossing pi
+    out = unwrap_near(yaw, -3.1)  # measured just past -pi
+    np.testing.assert_allclose(np.diff(out), [2 * math.pi - 6.2, 0.1], atol=1e-12)
+    assert abs(out[0] - (-3.1)) <= math.pi
+
+
+@pytest.mark.parametrize("field", ["yaw_rate_rad_s", "lateral_speed_m_s", "start_s"])
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), "1"])
+def test_steering_rejects_what_is_not_a_finite_number(field, value):
+    with pytest.raises(WbcError, match=field):
+        Steering(**{field: value})
