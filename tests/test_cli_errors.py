@@ -82,6 +82,11 @@ def test_sim_rejects_negative_velocity_noise(tmp_path):
         (["--profile", "flying:abc"], ["flying:abc", "accepted forms"]),
         (["--robot", "nope"], ["nope", "pantograph"]),
         (["--video", "run.avi"], ["run.avi", ".mp4"]),
+        (["--yaw-rate", "nan"], ["yaw rate", "nan"]),
+        (["--root", "free", "--lateral-speed", "inf"], ["lateral speed", "inf"]),
+        (["--yaw-rate", "0.5"], ["planar", "root free"]),
+        (["--root", "free", "--controller", "baseline", "--yaw-rate", "0.5"], ["baseline", "qp, mpc"]),
+        (["--root", "free", "--lateral-speed", "0.3"], ["template mode", "gait file"]),
     ],
 )
 def test_sim_bad_arguments_write_nothing(tmp_path, args, words):

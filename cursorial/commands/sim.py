@@ -44,6 +44,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (>= 0)")
     p.add_argument(
+        "--yaw-rate",
+        type=float,
+        default=0.0,
+        help="turn at W rad/s (positive left) from when the speed set-point is reached (free root, gait mode)",
+    )
+    p.add_argument(
+        "--lateral-speed",
+        type=float,
+        default=0.0,
+        help="move sideways at VY m/s in the heading frame (positive left), from the same time (free root, gait mode)",
+    )
+    p.add_argument(
         "--disturb",
         action="append",
         default=[],
@@ -72,6 +84,8 @@ def _run(args: argparse.Namespace) -> int:
         velocity_noise=args.velocity_noise,
         seed=args.seed,
         disturbances=tuple(args.disturb),
+        yaw_rate_rad_s=args.yaw_rate,
+        lateral_speed_m_s=args.lateral_speed,
     )
     req.validate()
     out = check_output_folder(Path(args.out))
@@ -82,6 +96,8 @@ def _run(args: argparse.Namespace) -> int:
         "fell",
         "final_mean_speed_m_s",
         "speed_rms_error_m_s",
+        "mean_yaw_rate_hold_rad_s",
+        "mean_lateral_speed_hold_m_s",
         "max_abs_pitch_rad",
         "max_actuator_force_ratio",
         "qp_failures",

@@ -20,6 +20,32 @@ def world_forward_speed(robot: Robot, Q: np.ndarray, V: np.ndarray) -> np.ndarra
     return np.array([robot.state_map.to_mujoco(q, v)[1][i] for q, v in zip(Q, V, strict=True)])
 
 
+def heading_velocity(robot: Robot, Q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(forward, lateral, yaw) of the trunk along a logged trajectory: its horizontal velocity along
+    and across its heading (the trunk's yaw; m/s, lateral positive to the left) and the yaw itself (rad,
+    wrapped). The forward speed of a turning run is along where the trunk points, as its set-point is;
+    on rails the yaw is 0 and the forward speed the world's."""
+    rk = robot.root_kind
+    vx = world_forward_speed(robot, Q, V)
+    vy = np.array([rk.world_velocity(q, v)[0][1] for q, v in zip(Q, V, strict=True)])
+    R = [rk.rotation(q) for q in Q]
+    yaw = np.array([math.atan2(float(r[1, 0]), float(r[0, 0])) for r in R])
+    c, s = np.cos(yaw), np.sin(yaw)
+    return c * vx + s * vy, c * vy - s * vx, yaw
+
+
+def heading_distance(robot: Robot, Q: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Distance run along the trunk's heading (m): the forward position's increments along the
+    mid-sample yaw, from the first sample's x (on rails: x itself)."""
+    P = np.array([robot.root_kind.position(q) for q in Q])
+    if not len(P):
+        return np.zeros(0)
+    dp = np.diff(P[:, :2], axis=0)
+    mid = yaw[:-1] + 0.5 * np.angle(np.exp(1j * (yaw[1:] - yaw[:-1])))
+    steps = dp[:, 0] * np.cos(mid) + dp[:, 1] * np.sin(mid)
+    return P[0, 0] + np.concatenate([[0.0], np.cumsum(steps)])
+
+
 def hold_window(profile, duration_s: float) -> tuple[float, float]:
     """``paper`` on the full body: from 5 s after the ramp ends (55 s) to the end of the run (70 s);
     other profiles: their own hold window (after the ramp)."""
@@ -69,8 +95,9 @@ def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float
     t0, t1 = hold_window(profile, duration_s)
     speed_fn = profile.speed
     out["hold_window_s"] = [t0, t1]
-    x = A["q"][:, 0] if t.size else np.zeros(0)
-    # stride-averaged speed between successive touch-downs of the first leg
+    forward, lateral, yaw = heading_velocity(robot, A["q"], A["v"]) if t.size else (np.zeros(0),) * 3
+    x = heading_distance(robot, A["q"], yaw)
+    # stride-averaged speed (along the heading) between successive touch-downs of the first leg
     errs = []
     td = [s for s in touchdown_times if t0 <= s <= t1]
     if len(td) >= 2:
@@ -89,18 +116,15 @@ def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float
         lim = robot.limits
         ratio = np.where(u >= 0, u / lim.force_max, u / lim.force_min)
         out["max_actuator_force_ratio"] = float(ratio.max())
-        vx_world = np.array(
-            [robot.state_map.to_mujoco(q, v)[1][robot.state_map.v_idx[0]] for q, v in zip(A["q"], A["v"], strict=True)]
-        )
-        out["mean_speed_hold_m_s"] = float(vx_world[w].mean()) if w.any() else None
+        # forward and lateral: along and across the trunk's heading (world x and y when it runs straight)
+        out["mean_speed_hold_m_s"] = float(forward[w].mean()) if w.any() else None
         rk = robot.root_kind
-        lin, ang = zip(*(rk.world_velocity(q, v) for q, v in zip(A["q"], A["v"], strict=True)), strict=True)
-        lin, ang = np.array(lin), np.array(ang)
+        ang = np.array([rk.world_velocity(q, v)[1] for q, v in zip(A["q"], A["v"], strict=True)])
         roll = np.array([rk.tilt(q)[1] for q in A["q"]])
         out["max_abs_roll_rad"] = float(np.abs(roll).max())
         out["mean_yaw_rate_hold_rad_s"] = float(ang[w, 2].mean()) if w.any() else None
-        out["mean_lateral_speed_hold_m_s"] = float(lin[w, 1].mean()) if w.any() else None
-        verdict = speed_verdict(robot, t, vx_world, speed_fn)
+        out["mean_lateral_speed_hold_m_s"] = float(lateral[w].mean()) if w.any() else None
+        verdict = speed_verdict(robot, t, forward, speed_fn)
         out.update(verdict)
         if slog.status == "completed" and verdict["lost_speed"]:
             out["status"] = (
@@ -151,9 +175,9 @@ def plot(robot: Robot, slog: SimLog, path: Path, title: str, speed_fn=None, leg_
         return
     zi = robot.root_kind.height_index
     pitch = np.array([trunk_tilt(robot, q)[0] for q in A["q"]])
-    vx = world_forward_speed(robot, A["q"], A["v"])
+    vx = heading_velocity(robot, A["q"], A["v"])[0]
     fig, ax = plt.subplots(6, 1, figsize=(10, 13), sharex=True)
-    ax[0].plot(t, vx, lw=0.6, label="trunk forward speed")
+    ax[0].plot(t, vx, lw=0.6, label="trunk forward speed (along its heading)")
     if speed_fn is not None:
         ax[0].plot(t, [speed_fn(s) for s in t], "k--", lw=1.0, label="set-point")
     ax[0].set_ylabel("speed [m/s]")

@@ -56,6 +56,8 @@ def _mpc_controller(robot, source, config):
 #: the controllers a run can use: name -> (robot, source, QP config) -> controller
 CONTROLLER_TYPES = {"qp": _qp_controller, "baseline": _baseline_controller, "mpc": _mpc_controller}
 CONTROLLERS = tuple(CONTROLLER_TYPES)
+#: the controllers that can steer (a trunk task that tracks the turned reference; the baseline has none)
+STEERING_CONTROLLERS = ("qp", "mpc")
 #: the longest run ``sim`` accepts (simulated s): the log is preallocated for the whole run
 MAX_DURATION_S = 600.0
 
@@ -77,6 +79,10 @@ class SimRequest:
     seed: int = 0
     #: :mod:`wbc.sim.disturbances` SPECs (``push:t=10,impulse=400``, ``latency:2``, ...) or their values
     disturbances: tuple = ()
+    #: steering (:mod:`wbc.sources.heading`), from when the speed set-point is first reached: yaw rate
+    #: (rad/s, positive left) and lateral speed in the heading frame (m/s, positive left)
+    yaw_rate_rad_s: float = 0.0
+    lateral_speed_m_s: float = 0.0
 
     def validate(self) -> None:
         """Everything that can be checked without loading the robot; raises one-line errors."""
@@ -95,12 +101,47 @@ class SimRequest:
             raise WbcError(f"velocity noise must be a standard deviation >= 0, got {self.velocity_noise!r}")
         if not (isinstance(self.seed, int | np.integer) and 0 <= self.seed < 2**63):
             raise WbcError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        self._validate_steering()
         if self.video is not None:
             from wbc.sim.report import check_video_writer
 
             check_video_writer(Path(self.video))
         parse_sim_profile(self.profile)
         self.parsed_disturbances()
+
+    def _validate_steering(self) -> None:
+        from robots.roots import ROOTS
+
+        for name, value, unit in (
+            ("yaw rate", self.yaw_rate_rad_s, "rad/s"),
+            ("lateral speed", self.lateral_speed_m_s, "m/s"),
+        ):
+            if not (isinstance(value, int | float | np.floating) and np.isfinite(value)):
+                raise WbcError(f"{name} must be a finite number of {unit}, got {value!r}")
+        if not self.steering().active:
+            return
+        steerable = [name for name, root in ROOTS.items() if root.lateral_axes]
+        root = ROOTS.get(self.root)
+        if root is not None and not root.lateral_axes:
+            raise WbcError(
+                f"steering (yaw rate, lateral speed) needs a root with lateral axes: root {self.root!r} holds y, "
+                f"roll and yaw; use root {', '.join(steerable)}"
+            )
+        if self.controller not in STEERING_CONTROLLERS:
+            raise WbcError(
+                f"controller {self.controller!r} cannot steer (it has no trunk task); steering runs with "
+                f"controller {', '.join(STEERING_CONTROLLERS)}"
+            )
+        if self.reference == "template":
+            raise WbcError(
+                "template mode does not steer yet: steering runs in gait mode (reference: a gait file or library)"
+            )
+
+    def steering(self, start_s: float = 0.0):
+        """The steering command (:class:`wbc.sources.heading.Steering`) from ``start_s`` on."""
+        from wbc.sources.heading import Steering
+
+        return Steering(float(self.yaw_rate_rad_s), float(self.lateral_speed_m_s), float(start_s))
 
     def parsed_disturbances(self) -> tuple:
         from wbc.sim.disturbances import parse_all
@@ -164,7 +205,9 @@ def build(request: SimRequest) -> SimSetup:
     else:
         from wbc.sources.gait import gait_source
 
-        setup = gait_source(robot, request.reference, profile, request.gait)
+        # steering from when the speed set-point is first reached (the end of the profile's ramp)
+        steering = request.steering(profile.ramp_end_s)
+        setup = gait_source(robot, request.reference, profile, request.gait, steering if steering.active else None)
     controller = CONTROLLER_TYPES[request.controller](robot, setup.source, setup.config)
     sim_config = SimConfig(
         duration_s=duration,
@@ -199,6 +242,8 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
             "template_preset": request.preset,
             "velocity_noise": request.velocity_noise,
             "seed": int(request.seed),
+            "yaw_rate_command_rad_s": float(request.yaw_rate_rad_s),
+            "lateral_speed_command_m_s": float(request.lateral_speed_m_s),
             "actuator_saturated_ticks": sim.plant.saturated_ticks,
             "disturbances": slog.disturbances,
         }
