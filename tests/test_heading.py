@@ -79,10 +79,10 @@ def test_the_frame_waits_for_a_trunk_that_does_not_turn_and_drags_the_path_along
         frame.update(k * 0.001, np.array([3.0 * k * 0.001, 0.0, 0.6]), 0.0)  # straight on, not turning
     assert frame.yaw_rad == pytest.approx(0.05)
     assert abs(frame.lateral_offset_m(np.array([3.0, 0.0, 0.6]))) <= 0.05 + 1e-12
-    straight = HeadingFrame()
+    straight = HeadingFrame()  # no command: the world's frame, however far the trunk strays
     straight.update(0.0, np.array([0.0, 0.02, 0.6]), 0.0)
-    straight.update(0.001, np.array([0.003, 0.021, 0.6]), 0.0)
-    assert straight.yaw_rad == 0.0 and straight.lateral_offset_m(np.array([0.003, 0.021, 0.6])) == 0.021
+    straight.update(0.001, np.array([0.003, 0.21, 0.6]), 0.3)
+    assert straight.yaw_rad == 0.0 and straight.lateral_offset_m(np.array([0.003, 0.21, 0.6])) == 0.21
 
 
 def test_unwrap_near_a_measured_yaw():

@@ -165,8 +165,9 @@ class HeadingFrame:
     on the path abreast of the measured trunk. :meth:`update` once per tick, before the references
     are rotated.
 
-    The frame is on a leash: its yaw stays within ``max_yaw_lead_rad`` of the trunk's and the trunk
-    within ``max_offset_m`` of the path (the frame waits, or the path shifts, beyond). As in MIT
+    While steering, the frame is on a leash: its yaw stays within ``max_yaw_lead_rad`` of the trunk's
+    and the trunk within ``max_offset_m`` of the path (the frame waits, or the path shifts, beyond);
+    without a command it stays the world's (a straight run's references are today's). As in MIT
     Cheetah 3's reference, which re-starts the yaw from the measured one: without it an error the
     legs cannot take out at once (the legs of the pantograph have no abduction: a front stance can
     yaw the trunk only about its feet, which moves the CoM outwards) grows while the frame turns on,
@@ -222,7 +223,8 @@ class HeadingFrame:
             n = np.array([-h[1], h[0], 0.0])
             self.origin_m = self.origin_m + float((p - self._p) @ h) * h + s.lateral_speed(t - 0.5 * dt) * dt * n
             self.yaw_rad += turn
-        if trunk_yaw_rad is not None:
+        leashed = self.steering.active  # no command: the world's frame, whatever the trunk does
+        if trunk_yaw_rad is not None and leashed:
             lead = (self.yaw_rad - trunk_yaw_rad + math.pi) % (2.0 * math.pi) - math.pi
             self.yaw_rad -= lead - min(max(lead, -self.max_yaw_lead_rad), self.max_yaw_lead_rad)
         self.t = t
@@ -230,7 +232,9 @@ class HeadingFrame:
         self.lateral_speed_m_s = s.lateral_speed(t)
         n = self.left
         d = float((p - self.origin_m) @ n)
-        self.origin_m = p - min(max(d, -self.max_offset_m), self.max_offset_m) * n
+        if leashed:
+            d = min(max(d, -self.max_offset_m), self.max_offset_m)
+        self.origin_m = p - d * n
         self._p = p
 
     def lateral_offset_m(self, position_m: np.ndarray) -> float:
