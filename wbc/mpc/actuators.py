@@ -50,15 +50,18 @@ class LegForceMap:
         the state: ``J_feet``, ``B``, ``h``, ``force_lo``/``force_hi``), the legs' structure cached
         per robot: what :meth:`at_state` computes, without a second pass of Pinocchio."""
         joints, acts = _leg_structure(terms.robot)
-        mats, offsets = [], []
-        for i, (jn, us) in enumerate(zip(joints, acts, strict=True)):
-            Bi = terms.B[np.ix_(jn, us)]
-            rhs = np.concatenate([terms.J_feet[i][:, jn], terms.h[jn][None]], axis=0).T  # (joints, 4)
-            sol = np.linalg.solve(Bi, rhs)
-            mats.append(-sol[:, :3])
-            offsets.append(sol[:, 3])
-        acts_arr = np.array(acts)
-        return cls(np.array(mats), np.array(offsets), terms.force_lo[acts_arr], terms.force_hi[acts_arr], acts_arr)
+        rows, cols = joints[:, :, None], acts[:, None, :]
+        Bi = terms.B[rows, cols]  # (feet, joints, actuators): square, checked once per robot
+        J = np.asarray(terms.J_feet)  # (feet, 3, nv)
+        rhs = np.concatenate(
+            [
+                J[np.arange(len(joints))[:, None, None], np.arange(3)[None, :, None], joints[:, None, :]],
+                terms.h[joints][:, None, :],
+            ],
+            axis=1,
+        ).transpose(0, 2, 1)  # (feet, joints, 4)
+        sol = np.linalg.solve(Bi, rhs)
+        return cls(-sol[:, :, :3], sol[:, :, 3], terms.force_lo[acts], terms.force_hi[acts], acts)
 
     @classmethod
     def at_state(
@@ -106,17 +109,17 @@ class LegForceMap:
         return cls(np.array(mats), np.array(offsets), np.array(los), np.array(his), np.array(acts))
 
 
-_STRUCTURES: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
+_STRUCTURES: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def _leg_structure(robot: Robot) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Per foot: the velocity indices of its leg's joints and the actuators that drive them (checked
-    once per robot: one actuator per joint, the same number on every leg)."""
+def _leg_structure(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """(n_feet, n_per_leg) each: the velocity indices of each leg's joints and the actuators that
+    drive them (checked once per robot: one actuator per joint, the same number on every leg)."""
     key = id(robot)
     if key not in _STRUCTURES:
         probe = LegForceMap.at_state(robot, robot.q_standing)  # raises if the legs do not fit
         nrv = robot.state_map.n_root_v
         mask = robot.foot_joint_mask()
-        joints = [nrv + np.flatnonzero(mask[i]) for i in range(len(robot.feet))]
-        _STRUCTURES[key] = (joints, [np.asarray(a) for a in probe.actuators])
+        joints = np.array([nrv + np.flatnonzero(mask[i]) for i in range(len(robot.feet))])
+        _STRUCTURES[key] = (joints, np.asarray(probe.actuators))
     return _STRUCTURES[key]

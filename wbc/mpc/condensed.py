@@ -41,6 +41,8 @@ class CondensedQp:
     #: the prediction ``X = G U + h`` (unscaled): (N * nx, n) and (N * nx)
     G: np.ndarray
     h: np.ndarray
+    #: (N, n_feet) bool: the contact pattern the blocks come from
+    stance: np.ndarray
 
     @property
     def n(self) -> int:
@@ -51,68 +53,118 @@ class CondensedQp:
         return self.C.shape[0]
 
 
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """What the condensed QP's structure depends on, the contact pattern and the rows per foot,
+    worked out once per pattern (a periodic gait cycles through a few): the stance blocks, where each
+    block's rows go in ``C``, and the unscaled bound templates."""
+
+    #: (N + 1): where step k's variables start and end
+    ends: np.ndarray
+    #: (n_stance,) each: the step and the foot of each stance block
+    steps: np.ndarray
+    feet: np.ndarray
+    #: flat indices into ``C`` (count * rpf, n) of each block's (rpf, nc) entries
+    scatter: np.ndarray
+    #: (n,): index of each variable's column in the stacked all-feet B (N * n_feet * nc)
+    columns: np.ndarray
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+
+
+_LAYOUTS: dict[tuple, _Layout] = {}
+
+
+def _layout(stance: np.ndarray, nc: int, rpf: int, normal_min: float, normal_max: float) -> _Layout:
+    key = (stance.shape, stance.tobytes(), nc, rpf, normal_min, normal_max)
+    layout = _LAYOUTS.get(key)
+    if layout is None:
+        if len(_LAYOUTS) > 256:  # patterns of a few gaits; bounded for a long run of changing ones
+            _LAYOUTS.clear()
+        steps, feet = np.nonzero(stance)
+        count, n = len(steps), len(steps) * nc
+        rows = np.arange(count)[:, None, None] * rpf + np.arange(rpf)[None, :, None]
+        cols = np.arange(count)[:, None, None] * nc + np.arange(nc)[None, None, :]
+        u_lo = np.full(nc, -np.inf)
+        u_hi = np.full(nc, np.inf)
+        u_lo[-1], u_hi[-1] = normal_min, normal_max
+        n_feet = stance.shape[1]
+        layout = _Layout(
+            ends=np.concatenate([[0], np.cumsum(stance.sum(axis=1) * nc)]),
+            steps=steps,
+            feet=feet,
+            scatter=(rows * n + cols).ravel(),
+            columns=((steps * n_feet + feet)[:, None] * nc + np.arange(nc)[None]).ravel(),
+            u_lower=np.tile(u_lo, count),
+            u_upper=np.tile(u_hi, count),
+        )
+        for arr in vars(layout).values():
+            arr.setflags(write=False)
+        _LAYOUTS[key] = layout
+    return layout
+
+
 def condense(problem: HorizonProblem) -> CondensedQp:
     """The condensed, scaled QP of ``problem`` (see the module docstring)."""
     model, plan = problem.model, problem.plan
     N, nx, nc = problem.steps, model.nx, model.nc
-    nuf = model.n_feet * nc
-    n = problem.n_forces
-    var = problem.variables
-    ends = np.concatenate([[0], np.cumsum(plan.stance.sum(axis=1) * nc)])
+    s = model.weight_n
+    rpf = problem.rows_per_foot
+    lay = _layout(plan.stance, nc, rpf, problem.normal_min_n / s, problem.normal_max_n / s)
+    n = len(lay.columns)
+    ends = lay.ends
     A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
-    Bs = B.transpose(1, 0, 2).reshape(nx, N * nuf)[:, var]  # (nx, n): each step's stance columns
+    # (nx, n): each step's stance columns of B
+    Bs = B.transpose(1, 0, 2).reshape(nx, -1)[:, lay.columns]
     G = np.zeros((N, nx, n))
-    h = np.zeros((N, nx))
+    h = np.empty((N, nx))
     x = problem.x0
     for k in range(N):
         lo, hi = ends[k], ends[k + 1]
-        if k:
-            G[k, :, :lo] = A[k] @ G[k - 1, :, :lo]
+        if k and lo:
+            np.matmul(A[k], G[k - 1, :, :lo], out=G[k, :, :lo])
         G[k, :, lo:hi] = Bs[:, lo:hi]
         x = A[k] @ x + c[k]
         h[k] = x
     G = G.reshape(N * nx, n)
     h = h.ravel()
-    s = model.weight_n
     GQ = G.T * np.tile(problem.q, N)
-    H = 2.0 * (GQ @ G)
-    H[np.diag_indices(n)] += 2.0 * problem.r
-    u_nom = problem.u_nom.ravel()[var]
-    g = 2.0 * (GQ @ (h - problem.x_ref.ravel()) - problem.r * u_nom)
+    H = GQ @ G
+    H[np.diag_indices(n)] += problem.r
+    H *= 2.0 * s * s
+    u_nom = problem.u_nom.ravel()[lay.columns]
+    g = (2.0 * s) * (GQ @ (h - problem.x_ref.ravel()) - problem.r * u_nom)
 
-    steps, feet = np.nonzero(plan.stance)
-    count = len(steps)
-    blocks = [np.broadcast_to(problem.pyramid, (count, *problem.pyramid.shape))]
-    lower = [np.full((count, problem.pyramid.shape[0]), -np.inf)]
-    upper = [np.zeros((count, problem.pyramid.shape[0]))]
+    count = len(lay.steps)
+    pyr = problem.pyramid
+    npyr = pyr.shape[0]
+    blocks = np.empty((count, rpf, nc))
+    blocks[:, :npyr] = pyr
+    lower = np.empty((count, rpf))
+    upper = np.empty((count, rpf))
+    lower[:, :npyr] = -np.inf
+    upper[:, :npyr] = 0.0
     if problem.actuator_matrix is not None:
-        blocks.append(problem.actuator_matrix[steps, feet])
-        lower.append(problem.actuator_lower[steps, feet])
-        upper.append(problem.actuator_upper[steps, feet])
-    blocks = np.concatenate(blocks, axis=1) * s  # (count, rows, nc), scaled variables
-    lower = np.concatenate(lower, axis=1)
-    upper = np.concatenate(upper, axis=1)
-    norms = np.linalg.norm(blocks, axis=2)
-    blocks = blocks / norms[:, :, None]
-    rpf = blocks.shape[1]
+        blocks[:, npyr:] = problem.actuator_matrix[lay.steps, lay.feet]
+        lower[:, npyr:] = problem.actuator_lower[lay.steps, lay.feet]
+        upper[:, npyr:] = problem.actuator_upper[lay.steps, lay.feet]
+    # rows of unit norm in the scaled variables (the scale cancels in the norm)
+    norms = np.sqrt(np.einsum("bij,bij->bi", blocks, blocks))
+    blocks /= norms[:, :, None]
     C = np.zeros((count * rpf, n))
-    rows = np.arange(count)[:, None, None] * rpf + np.arange(rpf)[None, :, None]
-    cols = np.arange(count)[:, None, None] * nc + np.arange(nc)[None, None, :]
-    C[np.broadcast_to(rows, blocks.shape).ravel(), np.broadcast_to(cols, blocks.shape).ravel()] = blocks.ravel()
-    u_lo = np.full(nc, -np.inf)
-    u_hi = np.full(nc, np.inf)
-    u_lo[-1], u_hi[-1] = problem.normal_min_n / s, problem.normal_max_n / s
+    C.ravel()[lay.scatter] = blocks.ravel()
     return CondensedQp(
-        H=H * (s * s),
-        g=g * s,
+        H=H,
+        g=g,
         C=C,
-        lower=(lower / norms).ravel(),
-        upper=(upper / norms).ravel(),
-        u_lower=np.tile(u_lo, count),
-        u_upper=np.tile(u_hi, count),
+        lower=(lower / (s * norms)).ravel(),
+        upper=(upper / (s * norms)).ravel(),
+        u_lower=lay.u_lower,
+        u_upper=lay.u_upper,
         scale=s,
-        keys=np.stack([steps, feet], axis=1),
+        keys=np.stack([lay.steps, lay.feet], axis=1),
         rows_per_foot=rpf,
         G=G,
         h=h,
+        stance=plan.stance,
     )

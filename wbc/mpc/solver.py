@@ -90,21 +90,44 @@ class MpcSolution:
         return p.model.accelerations(p.x0, f, p.plan.contact_points_m[0])
 
 
+_BLOCK_MAPS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def block_map(new: np.ndarray, old: np.ndarray, shift: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where each stance block of the plan ``new`` (stance (N, n_feet), blocks in step-then-foot
+    order: the order of :attr:`HorizonProblem.variables` and of the condensed rows) was in the plan
+    ``old`` ``shift`` steps ago: the block of (step k, foot i) is old's (k + shift, i). Returns the
+    blocks of ``new`` that have one (bool mask) and their indices among old's blocks. Cached per pair
+    of patterns: a periodic gait cycles through a few."""
+    key = (new.shape, new.tobytes(), old.shape, old.tobytes(), shift)
+    hit = _BLOCK_MAPS.get(key)
+    if hit is None:
+        if len(_BLOCK_MAPS) > 1024:
+            _BLOCK_MAPS.clear()
+        steps, feet = np.nonzero(new)
+        index = np.full(old.shape, -1)
+        index[old] = np.arange(int(old.sum()))
+        src = np.full(len(steps), -1)
+        inside = steps + shift < old.shape[0]
+        src[inside] = index[steps[inside] + shift, feet[inside]]
+        found = src >= 0
+        hit = (found, src[found])
+        for arr in hit:
+            arr.setflags(write=False)
+        _BLOCK_MAPS[key] = hit
+    return hit
+
+
 def shifted_forces(problem: HorizonProblem, previous: MpcSolution | None, shift: int = 1) -> np.ndarray:
     """A guess of ``problem``'s stacked forces: ``previous``'s plan ``shift`` steps on (a foot's
     force at step k is the previous plan's at step k + shift where that foot was in stance there),
     the nominal forces elsewhere."""
     nc = problem.model.nc
-    guess = problem.u_nom.copy()
+    guess = problem.u_nom.ravel()[problem.variables]
     if previous is not None:
-        old = previous.problem.full(previous.u).reshape(previous.problem.steps, -1)
-        old_stance = previous.problem.plan.stance
-        n = min(problem.steps, old.shape[0] - shift)
-        if n > 0:
-            keep = problem.plan.stance[:n] & old_stance[shift : shift + n]
-            cols = keep.repeat(nc, axis=1)
-            guess[:n][cols] = old[shift : shift + n][cols]
-    return guess.ravel()[problem.variables]
+        found, src = block_map(problem.plan.stance, previous.problem.plan.stance, shift)
+        guess.reshape(-1, nc)[found] = previous.u.reshape(-1, nc)[src]
+    return guess
 
 
 class MpcSolver(ABC):
@@ -119,15 +142,10 @@ class MpcSolver(ABC):
 
 def _map_rows(new: CondensedQp, old: CondensedQp, values: np.ndarray, width: int, shift: int) -> np.ndarray:
     """``values`` laid out per stance block of ``old`` (``width`` entries per block) moved onto the
-    blocks of ``new``: the block of (step k, foot i) takes old's (k + shift, i), zero where none."""
-    feet = int(max(new.keys[:, 1].max(initial=0), old.keys[:, 1].max(initial=0))) + 1
-    steps = int(max(new.keys[:, 0].max(initial=0) + shift, old.keys[:, 0].max(initial=0))) + 1
-    table = np.full(steps * feet, -1)
-    table[old.keys[:, 0] * feet + old.keys[:, 1]] = np.arange(len(old.keys))
-    src = table[(new.keys[:, 0] + shift) * feet + new.keys[:, 1]]
-    out = np.zeros((len(new.keys), width))
-    found = src >= 0
-    out[found] = values.reshape(len(old.keys), width)[src[found]]
+    blocks of ``new`` (:func:`block_map`), zero where a block has no counterpart."""
+    found, src = block_map(new.stance, old.stance, shift)
+    out = np.zeros((len(found), width))
+    out[found] = values.reshape(-1, width)[src]
     return out.ravel()
 
 
@@ -137,12 +155,21 @@ class ProxSuiteDense(MpcSolver):
     The normal-force bounds are rows of ``C`` here, not ProxSuite's box constraints: ProxSuite 0.8
     takes no warm start of the box's multipliers, and warm-started from forces alone with boxes it
     did not converge (200 outer iterations, dual residual stuck at 2 on a bound problem that solves
-    cold in 9)."""
+    cold in 9).
+
+    A new number of stance blocks (the horizon sliding over a stride: a third of the plans of a
+    bound) takes a new workspace, 0.3-0.4 ms more than an update (ProxSuite's ``init`` allocates and
+    equilibrates). Keeping the largest size instead, with the unused blocks as free variables, made
+    every other plan 50 us slower (a larger dense QP, larger arrays to build): the same on average
+    (measured, 150 plans of the free-root bound)."""
 
     name = "proxsuite"
 
     def __init__(self, eps_abs: float = 1e-6, max_iter: int = 200) -> None:
+        import proxsuite
+
         self.eps_abs, self.max_iter = eps_abs, max_iter
+        self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         self._qp = None
         self._dims: tuple[int, int] | None = None
         self._last: CondensedQp | None = None
@@ -186,11 +213,11 @@ class ProxSuiteDense(MpcSolver):
         t2 = time.perf_counter()
         res = self._qp.results
         self._last = cq
-        word = str(res.info.status).rsplit(".", 1)[-1]
+        solved = res.info.status == self._solved
         return MpcSolution(
             problem,
             np.array(res.x) * cq.scale,
-            "solved" if word == "PROXQP_SOLVED" else word,
+            "solved" if solved else str(res.info.status).rsplit(".", 1)[-1],
             int(res.info.iter),
             self.name,
             (t1 - t0) * 1e6,

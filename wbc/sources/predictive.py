@@ -201,7 +201,7 @@ class PredictiveSource(ReferenceSource):
             self.solution = solution
             self._forces = solution.forces_n
             self._stance = plan.stance
-            self._states = solution.states
+            self._states = solution.states if self.settings.trunk_feedforward else None
             self._acc = {}
         self.t_plan = t
 
