@@ -267,6 +267,7 @@ class GaitMode(ReferenceSource):
         footholds where the stance feet are and, for stances to come, where the gait puts the foot
         relative to the trunk at its touch-down, the gait's forces as the nominal."""
         from wbc.mpc.model import euler_zyx
+        from wbc.sources.lookahead import footholds_along, ground_height, ground_points, stance_along
         from wbc.sources.predictive import Horizon
 
         pin = self._pin
@@ -276,8 +277,7 @@ class GaitMode(ReferenceSource):
         ends, table = self.samples(t, end_phases)
         mids, _ = self.samples(t, mid_phases)
         sched = table.schedule
-        stance = ((mid_phases[:, None] - np.asarray(sched.touchdown)[None]) % 1.0) < np.asarray(sched.duty)[None]
-        stance[0] = ref.contact
+        stance = stance_along(sched.touchdown, sched.duty, self.phase, T, dt_s, steps, ref.contact)
         trunk_p = ends["trunk_p"].copy()
         trunk_v = ends["trunk_v"]
         # where the trunk gets to: the measured position carried on at the gait's velocity
@@ -292,21 +292,11 @@ class GaitMode(ReferenceSource):
         omega = trunk_v[:, 3:]
         com_v = trunk_v[:, :3] + np.cross(omega, offset)
         euler = np.array([euler_zyx(Rk) for Rk in R])
-        r = self.robot.foot_radius_m
-        feet_now = np.asarray(terms.p_feet, dtype=float).copy()
-        feet_now[:, 2] -= r
-        ground = float(feet_now[ref.contact, 2].mean()) if ref.contact.any() else 0.0
-        footholds = np.zeros((steps, len(self.robot.feet), 3))
-        for i in range(len(self.robot.feet)):
-            current = feet_now[i] if ref.contact[i] else None
-            for k in range(steps):
-                if not stance[k, i]:
-                    current = None
-                    continue
-                if current is None:  # a touch-down to come: the gait's foothold relative to the trunk
-                    current = carried[k] + mids["feet_rel"][k, i]
-                    current[2] = ground
-                footholds[k, i] = current
+        feet_now = ground_points(terms, self.robot.foot_radius_m)
+        # a touch-down to come: the gait's foothold relative to the trunk, on the ground
+        landing = carried[:steps, None, :] + mids["feet_rel"]
+        landing[..., 2] = ground_height(feet_now, ref.contact)
+        footholds = footholds_along(stance, ref.contact, feet_now, landing)
         forces = mids["forces"] * stance[:, :, None]
         forces[0][ref.contact] = ref.forces_n[ref.contact]
         return Horizon(stance, footholds, com, euler, com_v, omega, forces)

@@ -171,6 +171,9 @@ class PredictiveSource(ReferenceSource):
         steps = self.n_steps
         x0 = model.state_from_terms(terms)
         hz = self.inner.horizon(t, terms, ref, s.dt_s, steps, self.com_offset_m)
+        if not hz.stance.any():  # in flight over the whole horizon: no force to plan
+            self.solution, self.t_plan = None, t
+            return
         com_now = model.unpack(x0)[0]
         points = hz.footholds_m - np.concatenate([com_now[None], hz.com_m[1:steps]])[:, None, :]
         plan = ContactPlan(s.dt_s, hz.stance, points)

@@ -169,6 +169,13 @@ class TemplateMode(ReferenceSource):
             self._foot_max_length[group] = template_model.legs[j].max_length_m + arrest_overrun_m
         self._t_prev = -1.0
         self._heading = (1.0, 0.0)
+        #: per template leg, its last completed stance (s; NaN before the first): the horizon's
+        #: stance time (:meth:`horizon`)
+        self.stance_s = np.full(self.n_legs, math.nan)
+        #: per robot foot: its template leg
+        self._leg_of_foot = np.zeros(len(feet), dtype=int)
+        for j, group in enumerate(self.groups):
+            self._leg_of_foot[group] = j
 
     # -- measurement --
     def _measure(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
@@ -230,6 +237,8 @@ class TemplateMode(ReferenceSource):
         for e in events:
             if e.kind == BOTTOM:
                 continue
+            if e.kind == LIFTOFF:
+                self.stance_s[e.leg] = t - self.t_switch[e.leg]
             self.in_stance[e.leg] = e.kind == TOUCHDOWN
             self.t_switch[e.leg] = t
             self.bottomed[e.leg] = False
@@ -270,6 +279,111 @@ class TemplateMode(ReferenceSource):
             events = self._events(t, meas)
         self.commands = self.controller.update(meas, events, self.speed_setpoint(t))
         return self._to_reference(meas, terms, contact)
+
+    # -- the horizon (the predictive layer, :mod:`wbc.sources.predictive`) --
+    def period_s(self, t: float) -> float:
+        """The template's stride period (its controller's last stride; before the first reference,
+        that of the memory it starts from)."""
+        if self.commands is None and self.start_memory is not None:
+            return float(self.start_memory.stride_period)
+        return float(self.controller.mem.stride_period)
+
+    def use_foot_placement(self) -> bool:
+        """The template places its feet by its own speed law: nothing to switch on."""
+        return False
+
+    def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
+        """What the template expects over the next ``steps`` steps (:class:`wbc.sources.predictive.Horizon`).
+
+        * stance: each template leg's stances continue its last touch-down at the template's stride
+          period, each as long as its last (:func:`template_timing`), for all of its robot feet
+          (this tick's from ``ref``);
+        * footholds: a stance foot where it stands; a stance to come where the template's touch-down
+          angle puts it, a rest length from its hip (the hip carried with the CoM), on the ground;
+        * forces: this tick's the template's (``ref``); a stance to come a half sine over its stance
+          time, vertical impulse ``m g T`` per stride shared by the feet, along the leg (foot to hip);
+        * trunk: the single rigid body's periodic motion under those forces (:func:`periodic_motion`)
+          at the speed set-point, its highest flight apex at the template's apex set-point; pitch
+          the template's set-point, level; lateral position, roll and yaw the QP's references (the
+          template is planar), forward along the heading.
+        """
+        from wbc.mpc.model import euler_zyx
+        from wbc.sources.lookahead import footholds_along, ground_height, ground_points, periodic_motion, stance_along
+        from wbc.sources.predictive import Horizon
+
+        touchdown, stance_time, T = template_timing(self.controller, self.stance_s, t)
+        legs = self._leg_of_foot
+        td, dur = touchdown[legs], stance_time[legs]
+        stance = stance_along((td / T) % 1.0, dur / T, (t / T) % 1.0, T, dt_s, steps, ref.contact)
+        # the feet of a template leg in stance are in stance now, also the pair's second still landing
+        # (else the plan puts the pair's whole force on the first, and the second gets the template's
+        # on top when it lands)
+        stance[0] |= np.asarray(self.in_stance)[legs]
+        n = len(legs)
+        c, s = self._heading
+        heading = np.array([c, s, 0.0])
+        k_end = np.arange(steps + 1) * dt_s
+        mid = t + (np.arange(steps) + 0.5) * dt_s
+        v_set = np.array([float(self.speed_setpoint(t + tk)) for tk in k_end])
+        com_now = np.asarray(terms.com, dtype=float)
+        # the CoM carried at the set-point (the hips and landings ride on it)
+        travel = np.concatenate([[0.0], np.cumsum(0.5 * (v_set[:-1] + v_set[1:]) * dt_s)])
+        carried = com_now[None] + travel[:, None] * heading[None]
+        hips = self._hip_p - com_now  # hips relative to the CoM now (world)
+        feet_now = ground_points(terms, self.robot.foot_radius_m)
+        ground = ground_height(feet_now, ref.contact)
+        reach = np.array(
+            [
+                self.model.legs[j].rest_length_m * math.sin(cmd.touchdown_angle_world_rad)
+                for j, cmd in enumerate(self.commands)
+            ]
+        )
+        landing = carried[:steps, None, :] + hips[None] + reach[legs][None, :, None] * heading[None, None]
+        landing[..., 2] = ground
+        footholds = footholds_along(stance, ref.contact, feet_now, landing)
+        # nominal forces: a half sine over each stance, the weight's impulse per stride shared
+        m, g = self.robot.mass_kg, self.model.body.gravity_m_s2
+        since = (mid[:, None] - td[None]) % T
+        peak = math.pi * m * g * T / (2.0 * n * dur)
+        fz = np.where(stance, peak[None] * np.sin(math.pi * np.clip(since / dur[None], 0.0, 1.0)), 0.0)
+        hip_at = carried[:steps, None, :] + hips[None]
+        lever = hip_at - footholds
+        along = (lever @ heading) / np.maximum(lever[..., 2], 0.05)  # the leg's slope, foot to hip
+        forces = np.zeros((steps, n, 3))
+        forces[..., 2] = fz
+        forces[..., :2] = (fz * along)[..., None] * heading[None, None, :2]
+        forces[0] = 0.0
+        forces[0][ref.contact] = ref.forces_n[ref.contact]
+        # the trunk: the periodic motion under those forces
+        stride_steps = int(round(T / dt_s))
+        total = forces.sum(axis=1)
+        z, vz = periodic_motion(total[:, 2] / m - g, dt_s, stride_steps)
+        _, vx_dot = periodic_motion(total @ heading / m, dt_s, stride_steps)
+        flights = ~stance.any(axis=1)
+        z_apex = z[1:][flights].max() if flights.any() else z.max()
+        z = z + self.model.control.apex_height_m - z_apex
+        com = carried.copy()
+        com[:, 2] = ground + z
+        # pitch: the template's set-point, level. The periodic rocking under the nominal forces as the
+        # reference instead (rocking +-0.2 rad at 3 m/s) held worse: paper bound, free root, 20 s,
+        # velocity noise 0.01, seeds 0 and 1: fell at 6.3 and 19.8 s; level: one completed, one fell
+        # at 8.1 s
+        pitch = np.full(steps + 1, self.model.control.pitch_setpoint_rad)
+        pitch_rate = np.zeros(steps + 1)
+        # forward: the set-point plus the forces' modulation, carried from the measured CoM
+        v_fwd = v_set + vx_dot
+        travel = np.concatenate([[0.0], np.cumsum(0.5 * (v_fwd[:-1] + v_fwd[1:]) * dt_s)])
+        com[:, :2] = com_now[None, :2] + travel[:, None] * heading[None, :2]
+        ref_euler = euler_zyx(ref.trunk_rotation)
+        lateral = np.array([-s, c, 0.0])
+        com += ((ref.trunk_position_m + ref.trunk_rotation @ com_offset_m - com_now) @ lateral) * lateral
+        euler = np.tile(ref_euler, (steps + 1, 1))
+        euler[:, 1] = pitch
+        velocity = np.zeros((steps + 1, 3))
+        velocity[:, :2] = v_fwd[:, None] * heading[None, :2]
+        velocity[:, 2] = vz
+        omega = pitch_rate[:, None] * lateral[None]
+        return Horizon(stance, footholds, com, euler, velocity, omega, forces)
 
     @property
     def leg_names(self) -> list[str]:
@@ -374,6 +488,22 @@ class TemplateMode(ReferenceSource):
             )
             if a > 0.0:
                 ref.feet_acceleration[i] = -a * u[i]
+
+
+def template_timing(controller: TemplateController, stance_s: np.ndarray, t: float) -> tuple:
+    """What the template expects of its legs' timing at ``t``: per template leg its last
+    touch-down time (s; ``t`` for a leg that has not touched down), the stance time it expects (its
+    last completed stance ``stance_s``, else its controller's stance-time estimate of the leg's
+    group), and the stride period of the controller (its last stride). A leg's next stances
+    follow its last touch-down every period: ``(touchdown, stance, period)``."""
+    mem = controller.mem
+    touchdown = np.array([lm.t_td if math.isfinite(lm.t_td) else t for lm in mem.legs])
+    model = controller.model
+    group_of = {name: gi for gi, group in enumerate(model.groups) for name in group.legs}
+    groups = [mem.groups[group_of[leg.name]].ts for leg in model.legs]
+    stance = np.where(np.isfinite(stance_s), stance_s, groups)
+    period = float(mem.stride_period)
+    return touchdown, np.minimum(stance, 0.95 * period), period
 
 
 def foot_speed_limit(robot: Robot) -> float | None:
