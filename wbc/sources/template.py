@@ -169,9 +169,11 @@ class TemplateMode(ReferenceSource):
             self._foot_max_length[group] = template_model.legs[j].max_length_m + arrest_overrun_m
         self._t_prev = -1.0
         self._heading = (1.0, 0.0)
-        #: per template leg, its last completed stance (s; NaN before the first): the horizon's
-        #: stance time (:meth:`horizon`)
+        #: per template leg, its last completed stance and its last touch-down to touch-down
+        #: interval (s; NaN before the first): the horizon's timing (:meth:`horizon`)
         self.stance_s = np.full(self.n_legs, math.nan)
+        self.stride_s = np.full(self.n_legs, math.nan)
+        self._last_touchdown = np.full(self.n_legs, math.nan)
         #: per robot foot: its template leg
         self._leg_of_foot = np.zeros(len(feet), dtype=int)
         for j, group in enumerate(self.groups):
@@ -239,6 +241,9 @@ class TemplateMode(ReferenceSource):
                 continue
             if e.kind == LIFTOFF:
                 self.stance_s[e.leg] = t - self.t_switch[e.leg]
+            else:
+                self.stride_s[e.leg] = t - self._last_touchdown[e.leg]
+                self._last_touchdown[e.leg] = t
             self.in_stance[e.leg] = e.kind == TOUCHDOWN
             self.t_switch[e.leg] = t
             self.bottomed[e.leg] = False
@@ -286,7 +291,7 @@ class TemplateMode(ReferenceSource):
         that of the memory it starts from)."""
         if self.commands is None and self.start_memory is not None:
             return float(self.start_memory.stride_period)
-        return float(self.controller.mem.stride_period)
+        return template_timing(self.controller, self.stance_s, self.stride_s, t)[2]
 
     def use_foot_placement(self) -> bool:
         """The template places its feet by its own speed law: nothing to switch on."""
@@ -311,7 +316,7 @@ class TemplateMode(ReferenceSource):
         from wbc.sources.lookahead import footholds_along, ground_height, ground_points, periodic_motion, stance_along
         from wbc.sources.predictive import Horizon
 
-        touchdown, stance_time, T = template_timing(self.controller, self.stance_s, t)
+        touchdown, stance_time, T = template_timing(self.controller, self.stance_s, self.stride_s, t)
         legs = self._leg_of_foot
         td, dur = touchdown[legs], stance_time[legs]
         stance = stance_along((td / T) % 1.0, dur / T, (t / T) % 1.0, T, dt_s, steps, ref.contact)
@@ -490,19 +495,26 @@ class TemplateMode(ReferenceSource):
                 ref.feet_acceleration[i] = -a * u[i]
 
 
-def template_timing(controller: TemplateController, stance_s: np.ndarray, t: float) -> tuple:
+def template_timing(controller: TemplateController, stance_s: np.ndarray, stride_s: np.ndarray, t: float) -> tuple:
     """What the template expects of its legs' timing at ``t``: per template leg its last
-    touch-down time (s; ``t`` for a leg that has not touched down), the stance time it expects (its
-    last completed stance ``stance_s``, else its controller's stance-time estimate of the leg's
-    group), and the stride period of the controller (its last stride). A leg's next stances
-    follow its last touch-down every period: ``(touchdown, stance, period)``."""
+    touch-down time (s, its controller's; ``t`` for a leg that has not touched down), the stance time
+    it expects (its last completed stance ``stance_s``, else its controller's stance-time estimate of
+    the leg's group), and one stride period: the mean of the legs' last touch-down to touch-down
+    intervals ``stride_s`` (else the controller's stride period). A leg's next stances follow its last
+    touch-down every period: ``(touchdown, stance, period)``.
+
+    The measured intervals and not the controller's ``stride_period``: a periodic orbit's memory
+    keeps the stride period of the search's settling run (3 m/s bound: 0.312 s against the orbit's
+    0.261 s), and a controller restored from it without adaptation never updates it."""
     mem = controller.mem
     touchdown = np.array([lm.t_td if math.isfinite(lm.t_td) else t for lm in mem.legs])
     model = controller.model
     group_of = {name: gi for gi, group in enumerate(model.groups) for name in group.legs}
     groups = [mem.groups[group_of[leg.name]].ts for leg in model.legs]
     stance = np.where(np.isfinite(stance_s), stance_s, groups)
-    period = float(mem.stride_period)
+    measured = np.asarray(stride_s, dtype=float)
+    measured = measured[np.isfinite(measured)]
+    period = float(measured.mean()) if measured.size else float(mem.stride_period)
     return touchdown, np.minimum(stance, 0.95 * period), period
 
 
