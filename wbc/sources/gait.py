@@ -274,6 +274,7 @@ class GaitMode(ReferenceSource):
         nominal."""
         from wbc.mpc.model import euler_zyx
         from wbc.sources.heading import predict_path, rotate, unwrap_near, yaw_matrix
+        from wbc.sources.lookahead import footholds_along, ground_height, ground_points, stance_along
         from wbc.sources.predictive import Horizon
 
         pin = self._pin
@@ -284,8 +285,7 @@ class GaitMode(ReferenceSource):
         ends, table = self.samples(t, end_phases)
         mids, _ = self.samples(t, mid_phases)
         sched = table.schedule
-        stance = ((mid_phases[:, None] - np.asarray(sched.touchdown)[None]) % 1.0) < np.asarray(sched.duty)[None]
-        stance[0] = ref.contact
+        stance = stance_along(sched.touchdown, sched.duty, self.phase, T, dt_s, steps, ref.contact)
         trunk_v = ends["trunk_v"]
         # the heading frame over the horizon: its origin carried on at the gait's forward speed
         forward = 0.5 * (trunk_v[:-1, 0] + trunk_v[1:, 0])
@@ -313,22 +313,11 @@ class GaitMode(ReferenceSource):
         com_v = v_world + np.cross(omega, offset)
         euler = np.array([euler_zyx(Rk) for Rk in R])
         euler[:, 2] = unwrap_near(euler[:, 2], float(euler_zyx(terms.trunk_rotation)[2]))
-        feet_rel = rotate(psi_mid, mids["feet_rel"])
-        r = self.robot.foot_radius_m
-        feet_now = np.asarray(terms.p_feet, dtype=float).copy()
-        feet_now[:, 2] -= r
-        ground = float(feet_now[ref.contact, 2].mean()) if ref.contact.any() else 0.0
-        footholds = np.zeros((steps, len(self.robot.feet), 3))
-        for i in range(len(self.robot.feet)):
-            current = feet_now[i] if ref.contact[i] else None
-            for k in range(steps):
-                if not stance[k, i]:
-                    current = None
-                    continue
-                if current is None:  # a touch-down to come: the gait's foothold relative to the trunk
-                    current = carried[k] + feet_rel[k, i]
-                    current[2] = ground
-                footholds[k, i] = current
+        feet_now = ground_points(terms, self.robot.foot_radius_m)
+        # a touch-down to come: the gait's foothold relative to the trunk (turned with the heading), on the ground
+        landing = carried[:steps, None, :] + rotate(psi_mid, mids["feet_rel"])
+        landing[..., 2] = ground_height(feet_now, ref.contact)
+        footholds = footholds_along(stance, ref.contact, feet_now, landing)
         forces = rotate(psi_mid, mids["forces"]) * stance[:, :, None]
         forces[0][ref.contact] = ref.forces_n[ref.contact]
         return Horizon(stance, footholds, com, euler, com_v, omega, forces)
