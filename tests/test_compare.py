@@ -188,6 +188,24 @@ def test_report_links_point_at_written_files(bound, tmp_path):
     assert (tmp_path / "compare.json").is_file()
 
 
+def test_compare_closed_loop_under_the_mpc_carries_the_weight(bound, gait_file, tmp_path):
+    """``compare --controller mpc``: the closed loop tracks the OCP gait with the MPC planning its
+    forces (a plan every 20 ms), and over its steady strides the measured vertical impulse is the
+    weight times the period (as the OCP's is), within 3 %."""
+    robot, gait, orbit = bound
+    run = C.GaitRun("bound", 3.0, controller="mpc")
+    run.orbit, run.ocp_gait = orbit, gait
+    run.files["gait"] = gait_file("pantograph", "planar", "bound", 3.0)
+    C.sim_step(run, tmp_path, duration_s=3.0)
+    s = run.sim_summary
+    assert s["status"] == "completed" and s["controller"] == "mpc", run.status
+    assert s["mpc_failures"] == 0 and abs(s["mpc_plans"] - 150) <= 2
+    assert "controller mpc" in run.status["closed loop"]
+    C.compare_step(run, tmp_path)
+    assert run.result["closed_loop_controller"] == "mpc"
+    assert run.result["metrics"]["closed loop"]["vertical_impulse_ratio"] == pytest.approx(1.0, abs=0.03)
+
+
 # -- the closed loop adapter on a short real run ------------------------------------------------------
 def test_closed_loop_strides_match_the_state_machine_touchdowns():
     """4 s of the template-mode bound at 1 m/s in MuJoCo: strides found from the measured FL contact

@@ -1,4 +1,5 @@
-"""``cursorial compare --gait GAIT --speed V [--root planar|free] --out DIR`` (GAIT: :func:`ocp.gaits.names`).
+"""``cursorial compare --gait GAIT --speed V [--root planar|free] [--controller qp|mpc|...] --out DIR`` (GAIT:
+:func:`ocp.gaits.names`).
 
 One gait at one speed from three sources, side by side (:mod:`cursorial.compare`): the template's
 periodic orbit, the full-body OCP gait and the MuJoCo closed loop (steady state, strides averaged).
@@ -19,6 +20,7 @@ from robots.errors import CursorialError
 def register(sub: argparse._SubParsersAction) -> None:
     from cursorial.compare import SIM_DURATION_S, SIM_REFERENCES, SPEED_RANGE_M_S
     from ocp import gaits
+    from wbc.sim.run import CONTROLLERS
 
     lo, hi = SPEED_RANGE_M_S
     p = sub.add_parser("compare", help="template orbit vs full-body OCP gait vs closed loop, one gait and speed")
@@ -31,6 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="ocp",
         choices=SIM_REFERENCES,
         help="closed loop tracks the OCP gait (default) or runs the template's controllers",
+    )
+    p.add_argument(
+        "--controller",
+        default="qp",
+        choices=CONTROLLERS,
+        help="the closed loop's controller (mpc: the centroidal MPC above the QP)",
     )
     p.add_argument(
         "--duration", type=float, default=SIM_DURATION_S, help=f"closed-loop seconds (default {SIM_DURATION_S:g})"
@@ -62,7 +70,7 @@ def _run(args: argparse.Namespace) -> int:
     try:
         out = staged.tmp
         t0 = time.perf_counter()
-        run = GaitRun(args.gait, speed, args.robot, args.root, args.sim_reference)
+        run = GaitRun(args.gait, speed, args.robot, args.root, args.sim_reference, controller=args.controller)
         template_step(run, out)
         with progress_bar(f"OCP {args.gait} {speed:g} m/s (IPOPT)") as bar:
             ocp_step(run, out, progress=ipopt_callback(bar))

@@ -46,6 +46,8 @@ class GaitRun:
     root: str = "planar"
     sim_reference: str = "ocp"
     orbit: object = None
+    #: the closed loop's controller (:data:`wbc.sim.run.CONTROLLERS`)
+    controller: str = "qp"
     ocp_gait: object = None
     sim_summary: dict | None = None
     sim_log: dict | None = None
@@ -158,6 +160,7 @@ def sim_step(run: GaitRun, out: Path, duration_s: float = SIM_DURATION_S, progre
         root=run.root,
         profile=f"flying:{run.speed_m_s:g}",
         reference=reference,
+        controller=run.controller,
         duration_s=duration_s,
     )
     sim_dir = out / "sim"
@@ -177,8 +180,8 @@ def sim_step(run: GaitRun, out: Path, duration_s: float = SIM_DURATION_S, progre
     run.files["sim_plots"] = sim_dir / "plots.png"
     state = summary["status"]
     run.status["closed loop"] = (
-        f"{state} ({'tracking the OCP gait' if run.sim_reference == 'ocp' else 'template controllers'}), "
-        f"real-time factor {summary.get('real_time_factor')}"
+        f"{state} ({'tracking the OCP gait' if run.sim_reference == 'ocp' else 'template controllers'}, "
+        f"controller {run.controller}), real-time factor {summary.get('real_time_factor')}"
     )
     run.timings_s["closed loop"] = time.perf_counter() - t0
 
@@ -219,10 +222,21 @@ def compare_step(run: GaitRun, out: Path) -> None:
             "robot": run.robot,
             "root": run.root,
             "closed_loop_reference": run.sim_reference,
+            "closed_loop_controller": run.controller,
             "status": run.status,
             "closed_loop": {
                 k: (run.sim_summary or {}).get(k)
-                for k in ("status", "fell", "sim_time_s", "real_time_factor", "controller_step_us", "qp_failures")
+                for k in (
+                    "status",
+                    "fell",
+                    "sim_time_s",
+                    "real_time_factor",
+                    "controller_step_us",
+                    "qp_failures",
+                    "mpc_plans",
+                    "mpc_failures",
+                    "mpc_solve_us",
+                )
             },
         }
     )
