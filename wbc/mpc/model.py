@@ -98,6 +98,34 @@ def euler_zyx(R: np.ndarray) -> np.ndarray:
     return np.array([roll, pitch, yaw])
 
 
+def euler_zyx_many(R: np.ndarray) -> np.ndarray:
+    """:func:`euler_zyx` of each of the rotations ``R`` (..., 3, 3): (..., 3)."""
+    R = np.asarray(R, dtype=float)
+    out = np.empty(R.shape[:-1])
+    out[..., 0] = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    out[..., 1] = np.arcsin(np.clip(-R[..., 2, 0], -1.0, 1.0))
+    out[..., 2] = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    return out
+
+
+def rotation_from_rotvec(r: np.ndarray) -> np.ndarray:
+    """The rotations (..., 3, 3) of rotation vectors ``r`` (..., 3; axis times angle, rad): Rodrigues'
+    ``I + sin(a)/a [r]x + (1 - cos a)/a^2 [r]x^2`` (Pinocchio's ``exp3``), its coefficients by their
+    series below 1e-4 rad."""
+    r = np.asarray(r, dtype=float)
+    a2 = np.einsum("...i,...i->...", r, r)
+    a = np.sqrt(a2)
+    small = a < 1e-4
+    safe = np.where(small, 1.0, a)
+    sinc = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
+    cosc = np.where(small, 0.5 - a2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
+    K = np.zeros((*r.shape[:-1], 3, 3))
+    K[..., 0, 1], K[..., 0, 2] = -r[..., 2], r[..., 1]
+    K[..., 1, 0], K[..., 1, 2] = r[..., 2], -r[..., 0]
+    K[..., 2, 0], K[..., 2, 1] = -r[..., 1], r[..., 0]
+    return np.eye(3) + sinc[..., None, None] * K + cosc[..., None, None] * (K @ K)
+
+
 def rotation_zyx(euler: np.ndarray) -> np.ndarray:
     """``Rz(yaw) Ry(pitch) Rx(roll)`` of ``euler`` = (roll, pitch, yaw) (rad)."""
     return np.array(_rotation_zyx(np.asarray(euler, dtype=float), np), dtype=float)

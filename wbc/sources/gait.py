@@ -272,12 +272,11 @@ class GaitMode(ReferenceSource):
         footholds where the stance feet are and, for stances to come, where the gait puts the foot
         relative to the trunk at its touch-down (turned with the heading), the gait's forces as the
         nominal."""
-        from wbc.mpc.model import euler_zyx
+        from wbc.mpc.model import euler_zyx, euler_zyx_many, rotation_from_rotvec
         from wbc.sources.heading import predict_path, rotate, unwrap_near, yaw_matrix
         from wbc.sources.lookahead import footholds_along, ground_height, ground_points, stance_along
         from wbc.sources.predictive import Horizon
 
-        pin = self._pin
         hf = self.heading
         T = self.period_s(t)
         end_phases = self.phase + np.arange(steps + 1) * dt_s / T
@@ -292,7 +291,7 @@ class GaitMode(ReferenceSource):
         path = predict_path(hf.steering, t, hf.yaw_rad, hf.origin_m, dt_s, steps, forward)
         psi = path.yaw_rad
         psi_mid = 0.5 * (psi[:-1] + psi[1:])
-        lateral = np.array([hf.steering.lateral_speed(t + k * dt_s) for k in range(steps + 1)])
+        lateral = hf.steering.lateral_speed(t + np.arange(steps + 1) * dt_s)
         v_lin = trunk_v[:, :3].copy()
         v_lin[:, 1] += lateral
         v_world = rotate(psi, v_lin)
@@ -306,12 +305,11 @@ class GaitMode(ReferenceSource):
         side[:, 1] = ends["trunk_p"][:, 1]
         trunk_p = path.origin_m + rotate(psi, side)
         trunk_p[:, 2] = ends["trunk_p"][:, 2]
-        R = np.array([pin.exp3(r) for r in ends["trunk_rotvec"]])
-        R = np.einsum("kij,kjl->kil", yaw_matrix(psi), R)
+        R = yaw_matrix(psi) @ rotation_from_rotvec(ends["trunk_rotvec"])
         offset = R @ com_offset_m
         com = trunk_p + offset
         com_v = v_world + np.cross(omega, offset)
-        euler = np.array([euler_zyx(Rk) for Rk in R])
+        euler = euler_zyx_many(R)
         euler[:, 2] = unwrap_near(euler[:, 2], float(euler_zyx(terms.trunk_rotation)[2]))
         feet_now = ground_points(terms, self.robot.foot_radius_m)
         # a touch-down to come: the gait's foothold relative to the trunk (turned with the heading), on the ground

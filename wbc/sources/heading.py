@@ -57,13 +57,17 @@ class Steering:
         """Anything to steer (False: the heading frame stays the world's)."""
         return self.yaw_rate_rad_s != 0.0 or self.lateral_speed_m_s != 0.0
 
-    def yaw_rate(self, t: float) -> float:
-        """Commanded yaw rate at ``t`` (rad/s)."""
-        return self.yaw_rate_rad_s if t >= self.start_s else 0.0
+    def yaw_rate(self, t: float | np.ndarray) -> float | np.ndarray:
+        """Commanded yaw rate at ``t`` (rad/s; one per entry of an array of times)."""
+        if np.ndim(t) == 0:
+            return self.yaw_rate_rad_s if t >= self.start_s else 0.0
+        return np.where(np.asarray(t) >= self.start_s, self.yaw_rate_rad_s, 0.0)
 
-    def lateral_speed(self, t: float) -> float:
-        """Commanded lateral speed at ``t`` (m/s, heading frame)."""
-        return self.lateral_speed_m_s if t >= self.start_s else 0.0
+    def lateral_speed(self, t: float | np.ndarray) -> float | np.ndarray:
+        """Commanded lateral speed at ``t`` (m/s, heading frame; one per entry of an array of times)."""
+        if np.ndim(t) == 0:
+            return self.lateral_speed_m_s if t >= self.start_s else 0.0
+        return np.where(np.asarray(t) >= self.start_s, self.lateral_speed_m_s, 0.0)
 
     def yaw(self, t: np.ndarray | float) -> np.ndarray | float:
         """The heading's yaw at ``t`` (rad, not wrapped): ``W max(0, t - start_s)``."""
@@ -86,6 +90,8 @@ def rotate(psi: float | np.ndarray, vectors: np.ndarray) -> np.ndarray:
     leading row of ``vectors``; rows of feet: (N, n_feet, 3) with N yaws)."""
     vectors = np.asarray(vectors, dtype=float)
     psi = np.asarray(psi, dtype=float)
+    if not psi.any() and psi.ndim <= vectors.ndim - 1:  # a run that does not turn: exactly the identity
+        return vectors.copy()
     c, s = np.cos(psi), np.sin(psi)
     while c.ndim and c.ndim < vectors.ndim - 1:
         c, s = c[..., None], s[..., None]
@@ -132,12 +138,12 @@ def predict_path(
     ``dt sinc(W dt / 2)`` along the mid-step heading): a constant command gives points on a circle of
     radius ``|v| / W``."""
     ts = t + np.arange(steps + 1) * dt_s
-    turns = np.array([steering.yaw_rate(tk + 0.5 * dt_s) * dt_s for tk in ts[:-1]])
+    turns = steering.yaw_rate(ts[:-1] + 0.5 * dt_s) * dt_s
     yaw = float(yaw_rad) + np.concatenate([[0.0], np.cumsum(turns)])
-    rate = np.array([steering.yaw_rate(tk) for tk in ts])
+    rate = steering.yaw_rate(ts)
     fwd = np.broadcast_to(np.asarray(forward_m_s, dtype=float), (steps,))
     if lateral_m_s is None:
-        lat = np.array([steering.lateral_speed(tk) for tk in ts[:-1] + 0.5 * dt_s])
+        lat = steering.lateral_speed(ts[:-1] + 0.5 * dt_s)
     else:
         lat = np.broadcast_to(np.asarray(lateral_m_s, dtype=float), (steps,))
     turn = np.diff(yaw)  # the yaw each step turns by
