@@ -427,7 +427,7 @@ def check(gait: Gait, robot) -> dict[str, float]:
 
     model, data = robot.model, robot.model.createData()
     n, dt = gait.n_nodes, gait.dt
-    frames = [model.getFrameId(x) for x in robot.feet]
+    frames = [model.getFrameId(x, pin.FrameType.BODY) for x in robot.feet]
     mu = float(robot.friction)
     r = float(robot.foot_radius_m)
     out: dict[str, float] = {}

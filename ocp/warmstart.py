@@ -35,9 +35,9 @@ def _foot_targets(problem) -> np.ndarray:
     robot, n, contact = problem.robot, problem.N, problem.contact
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, robot.q_standing)
-    trunk = data.oMf[robot.model.getFrameId(robot.trunk_frame)]
+    trunk = data.oMf[robot.model.getFrameId(robot.trunk_frame, pin.FrameType.BODY)]
     stand = robot.foot_positions(robot.q_standing)
-    hip_off = np.array([(trunk.inverse() * data.oMf[robot.model.getFrameId(h)]).translation for h in robot.hip_frames])
+    hip_off = np.array([(trunk.inverse() * data.oMf[h]).translation for h in robot.hip_frame_ids])
     t = problem.t
     body_nodes, _ = problem.reference.sample(t)
     out = np.zeros((n + 1, problem.nf, 3))
@@ -178,9 +178,9 @@ def _node_commands(problem, limits, data, q, v, a, f_ref, stance, margin):
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
     cols, idx = [robot.actuation_matrix(q, data) * u_scale / mg], []
-    for i, foot in enumerate(robot.feet):
+    for i, fid in enumerate(robot.foot_frame_ids):
         if stance[i]:
-            jac = pin.getFrameJacobian(model, data, model.getFrameId(foot), pin.LOCAL_WORLD_ALIGNED)[:3]
+            jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
             cols.append(jac[comps].T)
             idx.extend((i, c) for c in comps)
     # unknowns z = [u / u_scale, f_stance / (m g)]; residual M z - tau / (m g)
@@ -313,7 +313,7 @@ def min_acceleration_swings(problem, q: np.ndarray, clearance_margin: float = 0.
         gradient = (d_free.T @ (d_held @ q[held][:, joints])).ravel()
         lo_q = np.tile(np.clip(model.lowerPositionLimit[joints], -1e20, 1e20), m)
         hi_q = np.tile(np.clip(model.upperPositionLimit[joints], -1e20, 1e20), m)
-        frame = model.getFrameId(foot)
+        frame = model.getFrameId(foot, pin.FrameType.BODY)
         x = q[free][:, joints].ravel()
         for _ in range(rounds):
             rows, lower = np.zeros((m, m * nj)), np.zeros(m)

@@ -115,7 +115,15 @@ class JointTorqueActuation(Actuation):
     has_strokes = False
     supports_supply_pressure = False
 
-    def __init__(self, model, joint_names: tuple[str, ...], torque_limit_n_m: float, velocity_limit_rad_s: float):
+    def __init__(
+        self,
+        model,
+        joint_names: tuple[str, ...],
+        torque_limit_n_m: float | tuple[float, ...],
+        velocity_limit_rad_s: float | tuple[float, ...],
+    ):
+        """Motors on ``joint_names`` (in this order); the limits are one number for all joints or
+        one per joint (N m, rad/s)."""
         #: electric joints: the torque is taken as immediate
         self.force_lag_s = 0.0
         self.names = tuple(joint_names)
@@ -128,12 +136,12 @@ class JointTorqueActuation(Actuation):
             jid = model.getJointId(name)
             self.v_index[i] = model.idx_vs[jid]
             self.B[self.v_index[i], i] = 1.0
-        lim = np.full(self.nu, float(torque_limit_n_m))
+        lim = _per_joint(torque_limit_n_m, self.nu, "torque limit (N m)")
         self.limits = ActuatorLimits(
             force_min=-lim,
             force_max=lim.copy(),
             unit="N m",
-            velocity_max=np.full(self.nu, velocity_limit_rad_s),
+            velocity_max=_per_joint(velocity_limit_rad_s, self.nu, "velocity limit (rad/s)"),
         )
 
     def matrix(self, model, data, q: np.ndarray) -> np.ndarray:
@@ -162,6 +170,16 @@ class JointTorqueActuation(Actuation):
 
     def signature(self) -> str:
         return repr((self.names, self.v_index.tolist()))
+
+
+def _per_joint(value, n: int, what: str) -> np.ndarray:
+    """One positive finite number per joint from one number or ``n`` of them."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise RobotError(f"{what} must be one positive number or {n} of them, not {value!r}")
+    return arr
 
 
 class CylinderActuation(Actuation):

@@ -141,9 +141,9 @@ class CylinderTransmission:
         self.spec = spec
         self.n = float(magnification)
         self._pin = pin
-        self._trunk = _frame_id(model, trunk_frame)
-        self._hip = [_frame_id(model, u.hip_frame) for u in units]
-        self._foot = [_frame_id(model, u.foot_frame) for u in units]
+        self._trunk = _frame_id(model, trunk_frame, "BODY")
+        self._hip = [_frame_id(model, u.hip_frame, "JOINT") for u in units]
+        self._foot = [_frame_id(model, u.foot_frame, "BODY") for u in units]
         # axis in the trunk frame and sign: h -> +x, v -> -z
         self._axis = np.array([u.axis for u in units])
         self.nu = len(units)
@@ -298,7 +298,11 @@ def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _frame_id(model, name: str) -> int:
-    if not model.existFrame(name):
-        raise RobotError(f"frame {name!r} not in the model")
-    return model.getFrameId(name)
+def _frame_id(model, name: str, kind: str) -> int:
+    """The frame ``name`` of Pinocchio type ``kind`` ("BODY": a link, "JOINT": a joint)."""
+    import pinocchio as pin
+
+    ftype = getattr(pin.FrameType, kind)
+    if not model.existFrame(name, ftype):
+        raise RobotError(f"frame {name!r} ({'link' if kind == 'BODY' else 'joint'}) not in the model")
+    return model.getFrameId(name, ftype)

@@ -42,7 +42,7 @@ def composite_inertia(robot: Robot, q: np.ndarray | None = None) -> CompositeIne
     total = pin.Inertia.Zero()
     for j in range(1, model.njoints):
         total += data.oMi[j].act(model.inertias[j])
-    trunk = data.oMf[model.getFrameId(robot.trunk_frame)]
+    trunk = data.oMf[model.getFrameId(robot.trunk_frame, pin.FrameType.BODY)]
     R, p = trunk.rotation, trunk.translation
     com = np.array(total.lever)
     inertia_world = np.array(total.inertia)

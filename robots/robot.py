@@ -118,6 +118,28 @@ class Robot:
             data = self.update_kinematics(q)
         return self.actuation.force_bounds(self.model, data, v)
 
+    # -- frames (typed: a URDF may give a link and a joint one name) --
+    @property
+    def trunk_frame_id(self) -> int:
+        """Pinocchio frame id of the trunk (its link)."""
+        import pinocchio as pin
+
+        return self.model.getFrameId(self.trunk_frame, pin.FrameType.BODY)
+
+    @property
+    def foot_frame_ids(self) -> tuple[int, ...]:
+        """Pinocchio frame ids of the foot-sphere centres (body frames), order FL, FR, HL, HR."""
+        import pinocchio as pin
+
+        return tuple(self.model.getFrameId(f, pin.FrameType.BODY) for f in self.feet)
+
+    @property
+    def hip_frame_ids(self) -> tuple[int, ...]:
+        """Pinocchio frame ids of the hips (joint frames), order FL, FR, HL, HR."""
+        import pinocchio as pin
+
+        return tuple(self.model.getFrameId(h, pin.FrameType.JOINT) for h in self.hip_frames)
+
     # -- feet --
     def foot_positions(self, q: np.ndarray, data=None) -> np.ndarray:
         """World positions of the foot-sphere centres (4 x 3), order FL, FR, HL, HR."""
@@ -125,7 +147,7 @@ class Robot:
 
         data = self.data if data is None else data
         pin.framesForwardKinematics(self.model, data, q)
-        return np.array([data.oMf[self.model.getFrameId(f)].translation for f in self.feet])
+        return np.array([data.oMf[self.model.getFrameId(f, pin.FrameType.BODY)].translation for f in self.feet])
 
     def feet_inverse_kinematics(self, q: np.ndarray, targets: np.ndarray, iterations: int = 30) -> np.ndarray:
         """Joint coordinates putting the feet at ``targets`` (feet x 3, world), the root of ``q``
@@ -134,7 +156,7 @@ class Robot:
 
         model, data = self.model, self.model.createData()
         nrq, nrv = self.state_map.n_root_q, self.state_map.n_root_v
-        frames = [model.getFrameId(f) for f in self.feet]
+        frames = [model.getFrameId(f, pin.FrameType.BODY) for f in self.feet]
         lo, hi = model.lowerPositionLimit[nrq:], model.upperPositionLimit[nrq:]
         q = q.copy()
         for _ in range(iterations):
@@ -159,8 +181,8 @@ class Robot:
         self.update_kinematics(self.q_standing, data)
         nr = self.state_map.n_root_v
         rows = []
-        for f in self.feet:
-            J = pin.getFrameJacobian(self.model, data, self.model.getFrameId(f), pin.LOCAL_WORLD_ALIGNED)[:3, nr:]
+        for fid in self.foot_frame_ids:
+            J = pin.getFrameJacobian(self.model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3, nr:]
             rows.append(np.abs(J).max(axis=0) > 1e-12)
         return np.array(rows)
 

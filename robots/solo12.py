@@ -59,6 +59,5 @@ SOLO12 = register(
         standing_joints=_standing,
         actuation=_actuation,
         trunk_box_m=(0.39, 0.16, 0.06),
-        mj_motor_ctrl_limit=TORQUE_LIMIT_N_M,
     )
 )

@@ -20,7 +20,7 @@ def static_actuator_forces(
     g = pin.computeGeneralizedGravity(model, data, q)
     B = robot.actuation.matrix(model, data, q)
     legs = [i for i, s in enumerate(stance) if s]
-    J = [pin.getFrameJacobian(model, data, model.getFrameId(robot.feet[i]), pin.LOCAL_WORLD_ALIGNED)[:3] for i in legs]
+    J = [pin.getFrameJacobian(model, data, robot.foot_frame_ids[i], pin.LOCAL_WORLD_ALIGNED)[:3] for i in legs]
     A = np.hstack([B, *[j.T for j in J]])
     weight = robot.mass_kg * 9.81
     x0 = np.concatenate([np.zeros(robot.nu), np.tile([0.0, 0.0, weight / len(legs)], len(legs))])

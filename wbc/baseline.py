@@ -47,13 +47,13 @@ class BaselineController:
         nr = robot.state_map.n_root_v
         B = robot.actuation_matrix(robot.q_standing, data)
         self.leg_joints, self.leg_actuators = [], []
-        for foot in robot.feet:
-            J = pin.getFrameJacobian(model, data, model.getFrameId(foot), pin.LOCAL_WORLD_ALIGNED)[:3]
+        for fid in robot.foot_frame_ids:
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
             cols = np.flatnonzero(np.abs(J[:, nr:]).max(axis=0) > 1e-12) + nr
             acts = np.flatnonzero(np.abs(B[cols]).max(axis=0) > 1e-12)
             self.leg_joints.append(cols)
             self.leg_actuators.append(acts)
-        self.hip_ids = [model.getFrameId(h) for h in robot.hip_frames]
+        self.hip_ids = list(robot.hip_frame_ids)
 
     def reset(self, t, q, v, u0=None) -> None:
         self.source.reset(t, q, v)

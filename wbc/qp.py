@@ -161,9 +161,7 @@ def contact_structure(robot: Robot, samples: int = 3) -> tuple[np.ndarray, bool]
         nr = robot.state_map.n_root_q
         q[nr:] += rng.normal(scale=0.1, size=model.nq - nr)
         robot.update_kinematics(q, data)
-        J = np.array(
-            [pin.getFrameJacobian(model, data, model.getFrameId(f), pin.LOCAL_WORLD_ALIGNED)[:3] for f in robot.feet]
-        )
+        J = np.array([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3] for f in robot.foot_frame_ids])
         moving |= np.abs(J).max(axis=2) > 1e-12
         rows = J.reshape(-1, model.nv)[moving.reshape(-1)]
         deficient |= np.linalg.matrix_rank(rows) < rows.shape[0]

@@ -40,7 +40,7 @@ def benchmark(model: pin.Model, repeats: int = 2000, frame: str | None = None) -
     upper = np.minimum(model.upperPositionLimit, 1.0)
     q = pin.randomConfiguration(model, lower, upper)
     v, a = rng.normal(size=model.nv), rng.normal(size=model.nv)
-    fid = model.getFrameId(frame)
+    fid = next(i for i, f in enumerate(model.frames) if f.name == frame)  # the first of a name, as the tree's
 
     def pin_jacobian() -> None:
         pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)

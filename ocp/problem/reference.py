@@ -109,8 +109,8 @@ def robot_body(robot) -> RobotBody:
     pin.ccrba(model, data, q, np.zeros(model.nv))
     pin.framesForwardKinematics(model, data, q)
     com = pin.centerOfMass(model, data, q)
-    hips = [data.oMf[model.getFrameId(h)].translation[0] - com[0] for h in robot.hip_frames]
-    trunk = data.oMf[model.getFrameId(robot.trunk_frame)].translation
+    hips = [data.oMf[model.getFrameId(h, pin.FrameType.JOINT)].translation[0] - com[0] for h in robot.hip_frames]
+    trunk = data.oMf[model.getFrameId(robot.trunk_frame, pin.FrameType.BODY)].translation
     return RobotBody(
         mass_kg=float(data.Ig.mass),
         pitch_inertia_kg_m2=float(data.Ig.inertia[1, 1]),

@@ -47,9 +47,9 @@ def hips_from_robot(robot) -> dict[str, float]:
     pin.framesForwardKinematics(model, data, q)
     out = {}
     for name, frame in zip(LEG_ORDER, robot.hip_frames, strict=True):
-        fid = model.getFrameId(frame)
-        if fid >= model.nframes:
-            raise OcpError(f"robot has no hip frame {frame!r}")
+        if not model.existFrame(frame, pin.FrameType.JOINT):
+            raise OcpError(f"robot has no hip joint {frame!r}")
+        fid = model.getFrameId(frame, pin.FrameType.JOINT)
         out[name] = float(data.oMf[fid].translation[0] - com[0])
     return out
 

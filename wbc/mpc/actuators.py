@@ -94,7 +94,7 @@ class LegForceMap:
                     f"{robot.name}: the leg of {foot} has {len(joints)} joints and {len(used)} actuators "
                     f"(rank {np.linalg.matrix_rank(Bi)}); the MPC's actuator rows need one actuator per joint"
                 )
-            J = pin.getFrameJacobian(model, data, model.getFrameId(foot), pin.LOCAL_WORLD_ALIGNED)[:3, joints]
+            J = pin.getFrameJacobian(model, data, robot.foot_frame_ids[i], pin.LOCAL_WORLD_ALIGNED)[:3, joints]
             mats.append(-np.linalg.solve(Bi, J.T))
             offsets.append(np.linalg.solve(Bi, h[joints]))
             los.append(np.asarray(lower)[used])

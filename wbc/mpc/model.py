@@ -248,7 +248,7 @@ class RigidBodyModel:
         data = model.createData() if data is None else data
         pin.centerOfMass(model, data, q, v)
         pin.updateFramePlacements(model, data)
-        fid = model.getFrameId(robot.trunk_frame)
+        fid = model.getFrameId(robot.trunk_frame, pin.FrameType.BODY)
         R = data.oMf[fid].rotation
         omega = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).angular
         return self.state(data.com[0], euler_zyx(R), data.vcom[0], omega)

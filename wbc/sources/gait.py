@@ -55,8 +55,8 @@ class GaitTable:
         self.period_s = gait.period_s
         self.speed_m_s = gait.speed_m_s
         self.N = N
-        tid = model.getFrameId(robot.trunk_frame)
-        fids = [model.getFrameId(f) for f in robot.feet]
+        tid = model.getFrameId(robot.trunk_frame, pin.FrameType.BODY)
+        fids = [model.getFrameId(f, pin.FrameType.BODY) for f in robot.feet]
         self.trunk_p = np.zeros((N + 1, 3))
         self.trunk_rotvec = np.zeros((N + 1, 3))
         self.trunk_v = np.zeros((N + 1, 6))

@@ -140,7 +140,7 @@ class PredictiveSource(ReferenceSource):
         model, data, q = self.robot.model, self._data, self.robot.q_standing
         com = pin.centerOfMass(model, data, q)
         pin.updateFramePlacements(model, data)
-        M = data.oMf[model.getFrameId(self.robot.trunk_frame)]
+        M = data.oMf[model.getFrameId(self.robot.trunk_frame, pin.FrameType.BODY)]
         return M.rotation.T @ (com - M.translation)
 
     # -- the source's interface, delegated --

@@ -20,7 +20,7 @@ class StandingReference(ReferenceSource):
         self.ref.joint_positions = self.q_stand[nr:].copy()
         data = robot.model.createData()
         robot.update_kinematics(self.q_stand, data)
-        tid = robot.model.getFrameId(robot.trunk_frame)
+        tid = robot.trunk_frame_id
         self.ref.trunk_position_m = data.oMf[tid].translation.copy()
         self.ref.trunk_rotation = data.oMf[tid].rotation.copy()
 

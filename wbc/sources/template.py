@@ -130,7 +130,7 @@ class TemplateMode(ReferenceSource):
         self.groups = [[order.index(r) for r in legs_of.get(leg.name, ())] for leg in template_model.legs]
         if any(not g for g in self.groups):
             raise ValueError(f"template {template_model.name!r} has no robot legs for every leg: {legs_of}")
-        self.hip_ids = [robot.model.getFrameId(h) for h in robot.hip_frames]
+        self.hip_ids = list(robot.hip_frame_ids)
         self.n_legs = len(template_model.legs)
         self.meas = MeasuredState(
             0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, legs=[LegMeasurement() for _ in range(self.n_legs)]
@@ -155,7 +155,7 @@ class TemplateMode(ReferenceSource):
         # hip pivots in the trunk frame (constant) and the averaging matrix of the virtual legs
         data = robot.model.createData()
         robot.update_kinematics(robot.q_standing, data)
-        oMt = data.oMf[robot.model.getFrameId(robot.trunk_frame)]
+        oMt = data.oMf[robot.trunk_frame_id]
         self._hips_in_trunk = np.array([(oMt.inverse() * data.oMf[h]).translation for h in self.hip_ids])
         self._group_mean = np.zeros((self.n_legs, 4))
         #: per robot foot: the length the arrest stops it at (its template leg's maximum length plus
@@ -442,8 +442,8 @@ def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitc
     robot.root_kind.set_pitch(q, pitch)
     order = LEG_ORDER
     legs_of = template_model.robot_legs or {}
-    foot_ids = [model.getFrameId(f) for f in robot.feet]
-    hip_ids = [model.getFrameId(h) for h in robot.hip_frames]
+    foot_ids = [model.getFrameId(f, pin.FrameType.BODY) for f in robot.feet]
+    hip_ids = [model.getFrameId(h, pin.FrameType.JOINT) for h in robot.hip_frames]
     pin.framesForwardKinematics(model, data, q)
     target = np.array([data.oMf[f].translation for f in foot_ids])
     for j, leg in enumerate(template_model.legs):
