@@ -13,6 +13,7 @@ import argparse
 import time
 from pathlib import Path
 
+from cursorial.commands.robots import ROBOT_HELP, robot_argument
 from robots.errors import CursorialError
 
 
@@ -24,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="template orbit vs full-body OCP gait vs closed loop, one gait and speed")
     p.add_argument("--gait", required=True, choices=gaits.names())
     p.add_argument("--speed", type=float, required=True, help=f"forward speed, m/s ({lo:g} to {hi:g})")
-    p.add_argument("--robot", default="pantograph")
+    p.add_argument("--robot", default="pantograph", type=robot_argument, help=ROBOT_HELP)
     p.add_argument("--root", default="planar", choices=("planar", "free"))
     p.add_argument(
         "--sim-reference",

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 
+from cursorial.commands.robots import ROBOT_HELP, robot_argument
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from ocp import gaits
@@ -26,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("gait", help="periodic full-body gait by multiple-shooting OCP -> gait file (.npz)")
     p.add_argument("gait", choices=gaits.names())
     p.add_argument("--speed", type=float, required=True, help=f"mean forward speed, m/s ({lo:g} to {hi:g})")
-    p.add_argument("--robot", default="pantograph")
+    p.add_argument("--robot", default="pantograph", type=robot_argument, help=ROBOT_HELP)
     p.add_argument("--root", default="planar", help="planar | free")
     p.add_argument("--out", required=True, help="gait file to write (.npz)")
     p.add_argument("--reference", default="auto", choices=REFERENCE_SOURCES, help="template stride source")

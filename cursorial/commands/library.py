@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 
+from cursorial.commands.robots import ROBOT_HELP, robot_argument
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from ocp import gaits
@@ -20,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gait", required=True, choices=gaits.names())
     p.add_argument("--speeds", required=True, help="start:stop:step (stop included) or a list 1,3,5 (m/s, 0 to 20)")
     p.add_argument("--out", required=True, help="library directory")
-    p.add_argument("--robot", default="pantograph")
+    p.add_argument("--robot", default="pantograph", type=robot_argument, help=ROBOT_HELP)
     p.add_argument("--root", default="planar", help="planar | free")
     p.add_argument("--workers", type=int, default=2, help="parallel seeds / local processes")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786)")

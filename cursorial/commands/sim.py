@@ -12,6 +12,8 @@ import json
 import sys
 from pathlib import Path
 
+from cursorial.commands.robots import ROBOT_HELP, robot_argument
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from wbc.sim.disturbances import forms
@@ -24,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("gait", choices=GAITS)
-    p.add_argument("--robot", default="pantograph")
+    p.add_argument("--robot", default="pantograph", type=robot_argument, help=ROBOT_HELP)
     p.add_argument("--root", default="planar", choices=("planar", "free"))
     p.add_argument(
         "--profile", default="paper", help="paper | const:V (in place, ramp to V m/s) | flying:V (start at V m/s)"

@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from cursorial.commands.robots import ROBOT_HELP, robot_argument
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from wbc.sim.run import CONTROLLERS, GAITS
@@ -24,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "within 10 s of the disturbance and the speed back within 10 %% of the set-point.",
     )
     p.add_argument("gait", choices=GAITS)
-    p.add_argument("--robot", default="pantograph")
+    p.add_argument("--robot", default="pantograph", type=robot_argument, help=ROBOT_HELP)
     p.add_argument("--root", default="planar", choices=("planar", "free"))
     p.add_argument("--reference", default="template", help="template | a gait file (.npz) | a gait library folder")
     p.add_argument("--speed", type=float, default=3.0, help="set-point speed, m/s (default 3)")

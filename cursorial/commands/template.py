@@ -23,6 +23,7 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
+from cursorial.commands.robots import ROBOT_HELP, robot_argument
 from robots.errors import CursorialError
 from robots.files import atomic_path, atomic_write_json, atomic_write_npz, check_output_folder
 
@@ -38,7 +39,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--periodic", action="store_true", help="find the periodic stride instead of a run")
     p.add_argument("--speed", type=float, default=3.0, help="target speed of --periodic (m/s, 0 to 20)")
     p.add_argument(
-        "--robot", default=None, help="take mass, pitch inertia, hips and leg length from this robot (planar)"
+        "--robot",
+        default=None,
+        type=robot_argument,
+        help="take mass, pitch inertia, hips and leg length from this robot (planar); " + ROBOT_HELP,
     )
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_run)
