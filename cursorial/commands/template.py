@@ -5,7 +5,9 @@ Scenario: ``--preset paper|tuned --profile paper|const:V --duration S --out DIR`
 ``DIR/log.npz`` (1 kHz arrays), ``DIR/summary.json`` and ``DIR/<template>.png`` (speed, height,
 pitch with set-points; leg forces). Periodic orbit: ``--periodic --speed V --out DIR`` writes
 ``DIR/orbit.json`` and ``DIR/orbit.npz`` (see :mod:`ocp.templates.periodic`); ``V`` from 0 to 20
-m/s (:data:`ocp.gait.SPEED_RANGE_M_S`, the ``const:V`` profile's range).
+m/s (:data:`ocp.gait.SPEED_RANGE_M_S`, the ``const:V`` profile's range). When Newton does not
+converge (residual above :data:`ORBIT_RESIDUAL_MAX`) it is one error line with the residual and
+the iteration count, exit code 2, and nothing written.
 
 Every argument (template, preset, robot, profile, duration, speed) and the output folder's
 writability are checked before any work, and ``DIR`` is created only once there is something to
@@ -26,6 +28,10 @@ from pathlib import Path
 from cursorial.commands.robots import ROBOT_HELP, robot_argument
 from robots.errors import CursorialError
 from robots.files import atomic_path, atomic_write_json, atomic_write_npz, check_output_folder
+
+#: largest fixed-point residual of an orbit ``--periodic`` writes (max |P(y) - y|, |speed error|; SI
+#: units): Newton stops at 1e-10 when it converges (ocp.templates.periodic.find_orbit)
+ORBIT_RESIDUAL_MAX = 1e-6
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -103,6 +109,12 @@ def _run(args: argparse.Namespace) -> int:
     out = check_output_folder(args.out)
     if args.periodic:
         orbit = periodic.find_orbit(model, speed)
+        if not orbit.fixed_point_residual <= ORBIT_RESIDUAL_MAX:
+            raise CursorialError(
+                f"no periodic stride of {model.name} at {speed:g} m/s: Newton stopped at residual "
+                f"{orbit.fixed_point_residual:.3g} after {orbit.newton_iterations} iterations (at most "
+                f"{ORBIT_RESIDUAL_MAX:g} needed); no orbit written"
+            )
         info, arrays = periodic.export(orbit)
         with _writing(out):
             atomic_write_npz(out / "orbit.npz", arrays)
