@@ -76,10 +76,21 @@ class Described:
     trunk_box_m: tuple[float, float, float]
     trunk_box_note: str
     limits: dict[str, JointLimit] = field(default_factory=dict)
+    #: what replaced the URDF's placeholder limits (the describe command's options), for the file's comment
+    limits_note: str = ""
 
 
-def describe(urdf: Path, srdf: Path | None = None, name: str | None = None, pose: str | None = None) -> Described:
-    """Derive a quadruped's description from ``urdf`` (and ``srdf``; ``pose`` picks its group state)."""
+def describe(
+    urdf: Path,
+    srdf: Path | None = None,
+    name: str | None = None,
+    pose: str | None = None,
+    placeholder_torque_n_m: float | None = None,
+    placeholder_velocity_rad_s: float | None = None,
+) -> Described:
+    """Derive a quadruped's description from ``urdf`` (and ``srdf``; ``pose`` picks its group state).
+    ``placeholder_torque_n_m`` / ``placeholder_velocity_rad_s`` replace the URDF's limits that look
+    like placeholders (missing, or 1000 and more), when the user knows the real ones."""
     import pinocchio as pin
 
     text = read_urdf(urdf)
@@ -119,7 +130,7 @@ def describe(urdf: Path, srdf: Path | None = None, name: str | None = None, pose
         radius = round(DEFAULT_FOOT_RADIUS_PER_LEG * rest, 4)
         radius_note = f"no collision sphere on the feet: {DEFAULT_FOOT_RADIUS_PER_LEG:.3g} of the leg rest length"
     box, box_note = _trunk_box(model, data, links[trunk], legs)
-    limits = _limits(text.root, legs)
+    limits = _limits(text.root, legs, placeholder_torque_n_m, placeholder_velocity_rad_s)
     mass = float(pin.computeTotalMass(model))
     name = name or Path(urdf).stem
     n_joints = sum(len(leg.joints) for leg in legs.values())
@@ -140,6 +151,11 @@ def describe(urdf: Path, srdf: Path | None = None, name: str | None = None, pose
         trunk_box_m=box,
         trunk_box_note=box_note,
         limits=limits,
+        limits_note=", ".join(
+            f"{what} {value:g} for the URDF's placeholders"
+            for what, value in (("torque", placeholder_torque_n_m), ("velocity", placeholder_velocity_rad_s))
+            if value is not None
+        ),
     )
 
 
@@ -366,18 +382,27 @@ def _trunk_box(model, data, trunk_link: ET.Element, legs) -> tuple[tuple[float, 
     return (round(1.2 * length, 3), round(width, 3), round(0.4 * width, 3)), "the hips' span (no collision box)"
 
 
-def _limits(root: ET.Element, legs) -> dict[str, JointLimit]:
+def _limits(root: ET.Element, legs, torque: float | None, velocity: float | None) -> dict[str, JointLimit]:
+    for value, what in ((torque, "torque limit (N m)"), (velocity, "velocity limit (rad/s)")):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise RobotError(f"placeholder {what} {value!r} must be a positive number")
     joints = {j.get("name"): j for j in root.findall("joint")}
     out = {}
     for leg in legs.values():
         for name in leg.joints:
             lim = joints[name].find("limit")
             effort = float(lim.get("effort", "0")) if lim is not None else 0.0
-            velocity = float(lim.get("velocity", "0")) if lim is not None else 0.0
+            speed = float(lim.get("velocity", "0")) if lim is not None else 0.0
             notes = []
             if not effort > 0 or effort >= PLACEHOLDER_EFFORT_N_M:
-                notes.append(f"URDF effort {effort:g} looks like a placeholder")
-            if not velocity > 0 or velocity >= PLACEHOLDER_VELOCITY_RAD_S:
-                notes.append(f"URDF velocity {velocity:g} looks like a placeholder")
-            out[name] = JointLimit(effort, velocity, "; ".join(notes))
+                if torque is None:
+                    notes.append(f"URDF effort {effort:g} looks like a placeholder")
+                else:
+                    effort = float(torque)  # the user's number, said in the file's header comment
+            if not speed > 0 or speed >= PLACEHOLDER_VELOCITY_RAD_S:
+                if velocity is None:
+                    notes.append(f"URDF velocity {speed:g} looks like a placeholder")
+                else:
+                    speed = float(velocity)
+            out[name] = JointLimit(effort, speed, "; ".join(notes))
     return out

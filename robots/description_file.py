@@ -318,6 +318,10 @@ def write_description(described, out: str | Path) -> Path:
         "",
         "# One motor per joint, in this order: torque limit (N m) and speed limit (rad/s), from the URDF's",
         "# effort and velocity (a number left out is the URDF's).",
+    ]
+    if d.limits_note:
+        lines.append(f"# Given to describe: {d.limits_note}.")
+    lines += [
         "[actuation.joints]",
     ]
     for jname, lim in d.limits.items():

@@ -191,7 +191,7 @@ class Robot:
         from); ``robots.loader.compile_spec(spec, robot.description)`` compiles it."""
         from robots.loader import mj_spec_for
 
-        return mj_spec_for(self.description, self.root)
+        return mj_spec_for(self.description, self.root, self.actuation)
 
     # -- conventions --
     def to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

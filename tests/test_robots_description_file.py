@@ -184,3 +184,16 @@ def test_template_periodic_without_an_orbit_fails_plainly(tmp_path):
     proc = _cli("template", "bound", "--periodic", "--robot", str(path), "--speed", "1", "--out", str(out))
     _one_line(proc, "residual", "iterations", "no orbit written")
     assert not out.exists()
+
+
+def test_placeholder_limits_are_flagged_or_replaced():
+    """solo12's URDF says effort="1000" velocity="1000" on every joint: describe flags them, or puts
+    the user's numbers in their place, and leaves real URDF limits (go1's) alone."""
+    urdf = resolve_urdf("solo12")
+    flagged = describe(urdf, srdf_for(urdf))
+    assert all("placeholder" in lim.note and lim.torque_n_m == 1000.0 for lim in flagged.limits.values())
+    given = describe(urdf, srdf_for(urdf), placeholder_torque_n_m=2.7, placeholder_velocity_rad_s=50.0)
+    assert {(lim.torque_n_m, lim.velocity_rad_s, lim.note) for lim in given.limits.values()} == {(2.7, 50.0, "")}
+    go1 = resolve_urdf("go1")
+    kept = describe(go1, srdf_for(go1), placeholder_torque_n_m=1.0)
+    assert sorted({lim.torque_n_m for lim in kept.limits.values()}) == [23.7, 35.55]

@@ -33,6 +33,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--srdf", default=None, help="SRDF with the standing pose (default: example-robot-data's own)")
     d.add_argument("--pose", default=None, help="the SRDF's group state to stand in (default: the most upright)")
     d.add_argument("--name", default=None, help="robot name (default: the URDF's file name)")
+    d.add_argument(
+        "--torque-limit", type=float, default=None, help="N m for the URDF's placeholder efforts (missing, >= 1000)"
+    )
+    d.add_argument(
+        "--velocity-limit", type=float, default=None, help="rad/s for the URDF's placeholder velocities (>= 1000)"
+    )
     d.add_argument("--out", required=True, help="description file to write (.toml)")
     d.set_defaults(func=_describe)
 
@@ -52,7 +58,14 @@ def _describe(args: argparse.Namespace) -> int:
             raise CursorialError(f"--urdf {args.urdf!r}: file not found")
         urdf = resolve_urdf(args.urdf)
     srdf = Path(args.srdf) if args.srdf else srdf_for(urdf)
-    described = describe(urdf, srdf, name=name, pose=args.pose)
+    described = describe(
+        urdf,
+        srdf,
+        name=name,
+        pose=args.pose,
+        placeholder_torque_n_m=args.torque_limit,
+        placeholder_velocity_rad_s=args.velocity_limit,
+    )
     path = write_description(described, out)
     load_description(path)  # what it wrote, the stack reads
     legs = ", ".join(f"{k} {leg.foot_link}/{leg.hip}" for k, leg in described.legs.items())
@@ -62,7 +75,7 @@ def _describe(args: argparse.Namespace) -> int:
     if placeholders:
         print(
             f"cursorial: warning: the URDF's limits of {', '.join(placeholders)} look like placeholders "
-            f"(kept in {path.name}: set the real ones)",
+            f"(kept in {path.name}: set the real ones, or give --torque-limit / --velocity-limit)",
             file=sys.stderr,
         )
     print(f"  wrote {path}")

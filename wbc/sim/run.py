@@ -212,7 +212,7 @@ def run(request: SimRequest, out_dir: Path, progress=None) -> dict:
         robot,
         slog,
         out_dir / "plots.png",
-        f"{request.robot} {request.root} {request.gait}, {request.controller}",
+        f"{robot.name} {request.root} {request.gait}, {request.controller}",
         profile.speed,
         source.leg_names,
     )
