@@ -68,6 +68,21 @@ def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
     }
 
 
+def solve_case(robot_name: str, root: str, gait: str, speed_m_s: float) -> dict:
+    """One solve of ``gait`` at ``speed_m_s`` on ``robot_name`` (impulse reference, template start):
+    IPOPT's wall time and iterations, the one-time builds, the problem's size (what ``cursorial bench
+    --peers`` sets against Crocoddyl's FDDP)."""
+    import robots
+
+    case = _case(robots.load(robot_name, root), gait, speed_m_s, "template", 1)
+    solution = case.pop("solution")
+    case.pop("guess_violation")
+    case.update(
+        {"robot": robot_name, "root": root, "nodes": int(solution.problem.N), "variables": int(solution.x.size)}
+    )
+    return case
+
+
 def _optimum_as_primal_start(solution) -> dict:
     """IPOPT's iterations when started at the solved optimum itself without its multipliers, under the
     template start's options and under IPOPT's defaults: the fewest any primal guess can need."""

@@ -48,6 +48,37 @@ def test_unknown_benchmark():
     assert proc.stdout == ""
 
 
+@pytest.mark.parametrize(
+    "make, args, words",
+    [
+        (lambda d: d / "nope", [], ["nope", "does not exist", "run_all.sh"]),
+        (lambda d: d, [], ["none of the peers' venvs", "venv_croc", "venv_tsid"]),
+        (lambda d: d, ["--rounds", "2"], ["rounds", ">= 3", "2"]),
+    ],
+)
+def test_bench_peers_bad_folder_or_rounds_fail_before_any_bench(tmp_path, make, args, words):
+    proc = cursorial("bench", "template", "--quick", "--peers", str(make(tmp_path)), *args)
+    assert_one_line_error(proc, *words)
+    assert proc.stdout == ""
+
+
+def test_bench_peers_reports_each_missing_peer(tmp_path):
+    """A folder with one peer's venv and script: the others are missing (reported, not an error)."""
+    from cursorial.peers import PEERS, check_dir
+    from robots.errors import CursorialError
+
+    croc = PEERS["crocoddyl"]
+    (tmp_path / croc.venv / "bin").mkdir(parents=True)
+    (tmp_path / croc.venv / "bin" / "python").symlink_to(sys.executable)
+    (tmp_path / "scripts").mkdir()
+    with pytest.raises(CursorialError, match="none of the peers"):  # a venv without its script is no peer
+        check_dir(tmp_path)
+    (tmp_path / "scripts" / croc.script).write_text("")
+    missing = check_dir(tmp_path)
+    assert set(missing) == {"tsid", "placo"}
+    assert "venv_tsid" in missing["tsid"] and "venv_placo" in missing["placo"]
+
+
 def test_sim_rejects_negative_velocity_noise(tmp_path):
     out = tmp_path / "run"
     proc = cursorial("sim", "bound", "--velocity-noise", "-0.1", "--out", str(out))

@@ -1,4 +1,6 @@
-"""``cursorial bench wbc``: controller step (median, p99, breakdown) and closed-loop real-time factor.
+"""``cursorial bench wbc``: controller step (median, p99, breakdown) and closed-loop real-time factor;
+one QP step on solo12 standing with a trunk sway (:func:`stance_sway_step`, the scenario the peers'
+whole-body QPs are timed on by ``cursorial bench --peers``).
 
 What the same tick costs without code generation (the readable Pinocchio terms and numpy assembly
 the tests check the generated ones against) is measured by ``python tests/reference_wbc.py``."""
@@ -8,6 +10,106 @@ from __future__ import annotations
 import time
 
 import numpy as np
+
+#: the sway of :func:`stance_sway_step`: trunk height +-2 cm at 1 Hz, roll +-0.1 rad at 0.5 Hz
+SWAY_HEIGHT_M, SWAY_HEIGHT_HZ = 0.02, 1.0
+SWAY_ROLL_RAD, SWAY_ROLL_HZ = 0.1, 0.5
+
+
+def _percentile(values: list[float], p: float) -> float:
+    return float(np.percentile(np.asarray(values), p))
+
+
+def stance_sway_step(robot_name: str = "solo12", steps: int = 1000, warmup: int = 50, dt_s: float = 0.001) -> dict:
+    """One whole-body QP step per 1 ms on ``robot_name`` (free root) standing on its four feet while
+    the trunk tracks a sway (:data:`SWAY_HEIGHT_M` at :data:`SWAY_HEIGHT_HZ`, :data:`SWAY_ROLL_RAD`
+    at :data:`SWAY_ROLL_HZ`, with its velocity and acceleration as feed-forward), posture and forces
+    from the standing reference. The state is integrated from the QP's accelerations (semi-implicit
+    Euler on the configuration manifold), no simulator. Timed per step: the tick terms at (q, v),
+    the assembly and the warm-started solve, i.e. what the peers' scripts time (TSID's
+    ``computeProblemData`` + solve, placo's solve + kinematics); the sway reference is computed
+    outside. Times in microseconds (median, p99 over ``steps`` after ``warmup``)."""
+    import pinocchio as pin
+
+    import robots
+    from wbc.qp import WholeBodyQP
+    from wbc.sources.standing import StandingReference
+
+    robot = robots.load(robot_name, "free")
+    qp = WholeBodyQP(robot)
+    source = StandingReference(robot)
+    q, v = robot.q_standing.copy(), np.zeros(robot.nv)
+    source.reset(0.0, q, v)
+    ref = source.ref
+    p0, R0 = ref.trunk_position_m.copy(), ref.trunk_rotation.copy()
+    wz, wr = 2 * np.pi * SWAY_HEIGHT_HZ, 2 * np.pi * SWAY_ROLL_HZ
+    step_us, solve_us, fails, iterations = [], [], 0, []
+    z, roll = [], []
+    for k in range(warmup + steps):
+        t = k * dt_s
+        sz, cz, sr, cr = np.sin(wz * t), np.cos(wz * t), np.sin(wr * t), np.cos(wr * t)
+        ref.trunk_position_m = p0 + np.array([0.0, 0.0, SWAY_HEIGHT_M * sz])
+        ref.trunk_rotation = R0 @ pin.rpy.rpyToMatrix(SWAY_ROLL_RAD * sr, 0.0, 0.0)
+        ref.trunk_velocity = np.array([0.0, 0.0, SWAY_HEIGHT_M * wz * cz, SWAY_ROLL_RAD * wr * cr, 0.0, 0.0])
+        ref.trunk_acceleration = np.array(
+            [0.0, 0.0, -SWAY_HEIGHT_M * wz**2 * sz, -SWAY_ROLL_RAD * wr**2 * sr, 0.0, 0.0]
+        )
+        t0 = time.perf_counter()
+        qp.terms.update(q, v)
+        qp.assemble(ref)
+        sol = qp.solve()
+        t1 = time.perf_counter()
+        v = v + dt_s * sol.a
+        q = pin.integrate(robot.model, q, dt_s * v)
+        if k >= warmup:
+            step_us.append((t1 - t0) * 1e6)
+            solve_us.append(sol.solve_us)
+            iterations.append(sol.iterations)
+            fails += not sol.ok
+            z.append(robot.root_kind.position(q)[2])
+            roll.append(robot.root_kind.tilt(q)[1])
+    H, _, A, _, C, _, _ = qp.problem
+    return {
+        "robot": robot_name,
+        "steps": steps,
+        "dt_s": dt_s,
+        "step_median_us": float(np.median(step_us)),
+        "step_p99_us": _percentile(step_us, 99),
+        "solve_median_us": float(np.median(solve_us)),
+        "solve_p99_us": _percentile(solve_us, 99),
+        "iterations_median": float(np.median(iterations)),
+        "qp_failures": fails,
+        "variables": int(H.shape[0]),
+        "equalities": int(A.shape[0]),
+        "inequalities": int(C.shape[0]),
+        "trunk_height_range_m": round(max(z) - min(z), 5),
+        "trunk_roll_range_rad": round(max(roll) - min(roll), 5),
+    }
+
+
+class _Timed:
+    """Wall time spent inside one callable (seconds, summed), for the closed loop's breakdown."""
+
+    def __init__(self, fn) -> None:
+        self.fn, self.s = fn, 0.0
+
+    def __call__(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            self.s += time.perf_counter() - t0
+
+
+class _TimedMujoco:
+    """The ``mujoco`` module with ``mj_step`` timed (what the harness calls once per tick)."""
+
+    def __init__(self, mujoco) -> None:
+        self._module = mujoco
+        self.mj_step = _Timed(mujoco.mj_step)
+
+    def __getattr__(self, name: str):
+        return getattr(self._module, name)
 
 
 def run(quick: bool = False) -> dict:
@@ -19,9 +121,14 @@ def run(quick: bool = False) -> dict:
         # the paper's start (bounding in place): the closed loop does not yet hold a flying 3 m/s start
         req = SimRequest(gait="bound", root=root, profile="paper", duration_s=duration)
         robot, controller, sim, *_ = build(req)
+        # per tick: the controller's step and MuJoCo's physics, each timed around its call; the
+        # rest of the wall time is the harness's own (measure, clip, log, checks)
+        controller.step = step = _Timed(controller.step)
+        sim._mujoco = physics = _TimedMujoco(sim._mujoco)
         t0 = time.perf_counter()
         slog = sim.run()
         wall = time.perf_counter() - t0
+        ticks = max(len(slog.t), 1)
         times = controller.times.summary()
         sim_time = float(slog.t[-1]) if len(slog.t) else 0.0
         step = times.get("total_us", {})
@@ -31,6 +138,14 @@ def run(quick: bool = False) -> dict:
             "breakdown_us": {k: v for k, v in times.items() if k != "total_us"},
             "step_over_budget": round(step.get("median", np.nan) / 1000.0, 4),
             "real_time_factor": round(sim_time / wall, 3),
+            "per_tick_us": {
+                "wall": round(wall / ticks * 1e6, 2),
+                "controller": round(step.s / ticks * 1e6, 2),
+                "mujoco": round(physics.mj_step.s / ticks * 1e6, 2),
+                "harness": round((wall - step.s - physics.mj_step.s) / ticks * 1e6, 2),
+            },
+            # MuJoCo's steps alone along the same run: the ceiling of the closed loop's real-time factor
+            "mujoco_only_real_time_factor": round(sim.config.control_dt_s * ticks / max(physics.mj_step.s, 1e-12), 1),
             "qp_failures": controller.failures,
             "qp_cold_retries": controller.qp.retries,
         }
@@ -53,4 +168,5 @@ def run(quick: bool = False) -> dict:
             "inequalities": int(qp.problem[4].shape[0]),
             "actuators_eliminated": qp.elimination is not None,
         }
+    out["solo12_free_stance_sway_step"] = stance_sway_step(steps=300 if quick else 1000)
     return out
