@@ -99,6 +99,79 @@ class SimLog:
         raise AttributeError(name)
 
 
+class TickLogger:
+    """Writes one tick into a :class:`SimLog`: the harness's channels (state, commands, contacts,
+    the measured state when the sensing is not ideal, the actuators' state when a disturbance changes
+    their gain) and the controller's ``tick_info``. The first tick allocates each channel through
+    :meth:`SimLog.put` (shape and dtype of its first value); later ticks write straight into the
+    arrays. A ``tick_info`` key first seen later is allocated then, as :meth:`SimLog.put` would."""
+
+    def __init__(self, sim: Simulation, slog: SimLog) -> None:
+        self.sim, self.slog = sim, slog
+        self.actuator_force = sim.d.actuator_force  # a view into MjData
+        self.measured = sim._log_measured
+        self.activation = sim._log_activation
+        self.info = getattr(sim.controller, "tick_info", None)
+        self.base: tuple[np.ndarray, ...] | None = None
+        self.measured_arrays: tuple[np.ndarray, ...] = ()
+
+    def tick(self, t, q, v, u_cmd, contact, forces, qm, vm, cm) -> None:
+        slog = self.slog
+        n = slog.n
+        if self.base is None:
+            self._first(t, q, v, u_cmd, contact, forces, qm, vm, cm)
+        else:
+            a_t, a_q, a_v, a_ucmd, a_u, a_contact, a_forces = self.base
+            a_t[n] = t
+            a_q[n] = q
+            a_v[n] = v
+            a_ucmd[n] = u_cmd
+            a_u[n] = self.actuator_force
+            a_contact[n] = contact
+            a_forces[n] = forces
+            if self.measured:
+                a_qm, a_vm, a_cm = self.measured_arrays
+                a_qm[n] = qm
+                a_vm[n] = vm
+                a_cm[n] = cm
+            if self.activation:
+                self._activation(slog.put)
+            if self.info is not None:
+                data = slog._data
+                for key, val in self.info().items():
+                    arr = data.get(key)
+                    if arr is None:
+                        slog.put(key, val)
+                    else:
+                        arr[n] = val
+        slog.n = n + 1
+
+    def _first(self, t, q, v, u_cmd, contact, forces, qm, vm, cm) -> None:
+        slog, put = self.slog, self.slog.put
+        for name, value in zip(SimLog.BASE, (t, q, v, u_cmd, self.actuator_force, contact, forces), strict=True):
+            put(name, value)
+        self.base = tuple(slog._data[name] for name in SimLog.BASE)
+        if self.measured:
+            put("q_measured", qm)
+            put("v_measured", vm)
+            put("contact_measured", cm)
+            self.measured_arrays = tuple(slog._data[k] for k in ("q_measured", "v_measured", "contact_measured"))
+        if self.activation:
+            self._activation(put)
+        if self.info is not None:
+            for key, val in self.info().items():
+                put(key, val)
+
+    def _activation(self, put) -> None:
+        """The actuators' state and the force MuJoCo delivers from it, both now."""
+        sim = self.sim
+        mujoco, sc, m = sim._mujoco, sim._scratch, sim.m
+        mujoco.mj_copyData(sc, m, sim.d)
+        mujoco.mj_forward(m, sc)
+        put("actuator_activation", sc.act if m.na else sc.ctrl)
+        put("actuator_force_now", sc.actuator_force)
+
+
 def trunk_tilt(robot: Robot, q: np.ndarray) -> tuple[float, float]:
     """(pitch, roll) of the trunk (rad)."""
     return robot.root_kind.tilt(q)
@@ -205,32 +278,50 @@ class Simulation:
         return z - float(self.terrain.height(x, y))
 
     def run(self, progress=None) -> SimLog:
+        """Simulate ``config.duration_s``: per 1 ms tick measure, disturb, control, log, step.
+
+        The loop's own cost is kept to a few microseconds: MuJoCo's arrays are bound once (each
+        ``d.qpos`` through the bindings makes a new view), the log writes into its preallocated
+        arrays (:class:`TickLogger`), and the disturbances' and sensors' hooks run only when a run
+        has them."""
         mujoco, m, d, robot, cfg = self._mujoco, self.m, self.d, self.robot, self.config
         n_ticks = int(round(cfg.duration_s / cfg.control_dt_s))
         slog = SimLog(capacity=-(-n_ticks // cfg.log_every_ticks))
         z_stand = robot.q_standing[robot.root_kind.height_index]
         plant, pushes, onsets = self.plant, self._pushes, list(self._onsets)
-        q, v = robot.from_mujoco(d.qpos, d.qvel)
-        self.controller.reset(d.time, q, v, u0=d.act.copy() if m.na else None)
+        qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl  # views into MjData, valid for the whole run
+        warnings = d.warning.number
+        bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        from_mujoco, measure_contacts, controller = robot.from_mujoco, self.contacts.measure, self.controller
+        tilt, position = robot.root_kind.tilt, robot.root_kind.position
+        fall_height = cfg.fall_height_fraction * z_stand
+        fall_tilt, log_every, substeps = cfg.fall_tilt_rad, cfg.log_every_ticks, self.substeps
+        observers, perturbations = self.observers, self.perturbations
+        logger = TickLogger(self, slog)
+        own_envelope = plant.own_envelope  # changes only at a disturbance's onset
+        q, v = from_mujoco(qpos, qvel)
+        controller.reset(d.time, q, v, u0=d.act.copy() if m.na else None)
         t_wall = time.perf_counter()
         try:
             for k in range(n_ticks):
                 t = d.time
-                q, v = robot.from_mujoco(d.qpos, d.qvel)
+                q, v = from_mujoco(qpos, qvel)
                 if not math.isfinite(float(q.sum() + v.sum())):  # a NaN or inf anywhere shows in the sum
                     slog.status = f"diverged: non-finite state at t={t:.4f} s"
                     log.error("simulation %s; keeping the log so far", slog.status)
                     break
-                contact, forces = self.contacts.measure(m, d)
-                while onsets and t >= onsets[0].onset_s - 1e-9:
-                    x = onsets.pop(0)
-                    x.apply(self)
-                    self.onset_times[x.spec()] = float(t)
-                    log.info("disturbance %s from t=%.3f s", x.spec(), t)
+                contact, forces = measure_contacts(m, d)
+                if onsets and t >= onsets[0].onset_s - 1e-9:
+                    while onsets and t >= onsets[0].onset_s - 1e-9:
+                        x = onsets.pop(0)
+                        x.apply(self)
+                        self.onset_times[x.spec()] = float(t)
+                        log.info("disturbance %s from t=%.3f s", x.spec(), t)
+                    own_envelope = plant.own_envelope
                 qm, vm, cm = plant.measure(q, v, contact)
-                u_cmd = self.controller.step(t, qm, vm, cm)
-                terms = getattr(self.controller, "terms", None)
-                if plant.own_envelope or terms is None:
+                u_cmd = controller.step(t, qm, vm, cm)
+                terms = getattr(controller, "terms", None)
+                if own_envelope or terms is None:
                     rates = self.actuator_rates()
                     lo, hi = plant.envelope(rates)
                     if plant.supply_factor != 1.0:
@@ -238,24 +329,24 @@ class Simulation:
                         plant.supply_clipped_ticks += bool((np.clip(nominal, lo, hi) != nominal).any())
                 else:  # the controller measured the true state: its envelope is the plant's
                     lo, hi = terms.force_lo, terms.force_hi
-                u = plant.clip(u_cmd, lo, hi)
-                d.ctrl[:] = u
-                self._apply_pushes(t)
-                if pushes:
+                ctrl[:] = plant.clip(u_cmd, lo, hi)
+                if perturbations or pushes:
+                    self._apply_pushes(t)
                     for p in pushes:
                         p.tick(k, t, contact, forces)
-                if k % cfg.log_every_ticks == 0:
-                    self._log_tick(slog, t, q, v, u_cmd, contact, forces, qm, vm, cm)
-                for obs in self.observers:
-                    obs(self, t)
-                mujoco.mj_step(m, d, nstep=self.substeps)
-                if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+                if k % log_every == 0:
+                    logger.tick(t, q, v, u_cmd, contact, forces, qm, vm, cm)
+                if observers:
+                    for obs in observers:
+                        obs(self, t)
+                mujoco.mj_step(m, d, nstep=substeps)
+                if warnings[bad_qacc]:
                     slog.status = f"diverged: MuJoCo reported bad accelerations at t={d.time:.4f} s"
                     log.error("simulation %s; keeping the log so far", slog.status)
                     break
-                pitch, roll = trunk_tilt(robot, q)
-                low = self.height_above_ground(q) < cfg.fall_height_fraction * z_stand
-                if low or max(abs(pitch), abs(roll)) > cfg.fall_tilt_rad:
+                pitch, roll = tilt(q)
+                height = position(q)[2] if self.terrain is FLAT else self.height_above_ground(q)
+                if height < fall_height or max(abs(pitch), abs(roll)) > fall_tilt:
                     slog.fell = True
                     slog.fall_time_s = float(t)
                     slog.status = f"fell at t={t:.3f} s"
@@ -272,31 +363,6 @@ class Simulation:
         arrays = slog.arrays()
         slog.disturbances = [x.report(self, arrays) for x in self.disturbances]
         return slog
-
-    def _log_tick(self, slog: SimLog, t, q, v, u_cmd, contact, forces, qm, vm, cm) -> None:
-        put = slog.put
-        put("t", t)
-        put("q", q)
-        put("v", v)
-        put("u_cmd", u_cmd)
-        put("u", self.d.actuator_force)
-        put("contact", contact)
-        put("foot_forces", forces)
-        if self._log_measured:
-            put("q_measured", qm)
-            put("v_measured", vm)
-            put("contact_measured", cm)
-        if self._log_activation:  # the actuators' state and the force MuJoCo delivers from it, both now
-            mujoco, sc = self._mujoco, self._scratch
-            mujoco.mj_copyData(sc, self.m, self.d)
-            mujoco.mj_forward(self.m, sc)
-            put("actuator_activation", sc.act if self.m.na else sc.ctrl)
-            put("actuator_force_now", sc.actuator_force)
-        info = getattr(self.controller, "tick_info", None)
-        if info is not None:
-            for key, val in info().items():
-                put(key, val)
-        slog.advance()
 
     def _apply_pushes(self, t: float) -> None:
         if not self.perturbations and not self._pushes:
