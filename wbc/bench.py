@@ -123,7 +123,7 @@ def run(quick: bool = False) -> dict:
         robot, controller, sim, *_ = build(req)
         # per tick: the controller's step and MuJoCo's physics, each timed around its call; the
         # rest of the wall time is the harness's own (measure, clip, log, checks)
-        controller.step = step = _Timed(controller.step)
+        controller.step = timed_step = _Timed(controller.step)
         sim._mujoco = physics = _TimedMujoco(sim._mujoco)
         t0 = time.perf_counter()
         slog = sim.run()
@@ -140,9 +140,9 @@ def run(quick: bool = False) -> dict:
             "real_time_factor": round(sim_time / wall, 3),
             "per_tick_us": {
                 "wall": round(wall / ticks * 1e6, 2),
-                "controller": round(step.s / ticks * 1e6, 2),
+                "controller": round(timed_step.s / ticks * 1e6, 2),
                 "mujoco": round(physics.mj_step.s / ticks * 1e6, 2),
-                "harness": round((wall - step.s - physics.mj_step.s) / ticks * 1e6, 2),
+                "harness": round((wall - timed_step.s - physics.mj_step.s) / ticks * 1e6, 2),
             },
             # MuJoCo's steps alone along the same run: the ceiling of the closed loop's real-time factor
             "mujoco_only_real_time_factor": round(sim.config.control_dt_s * ticks / max(physics.mj_step.s, 1e-12), 1),
