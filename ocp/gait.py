@@ -16,6 +16,9 @@ from ocp import OcpError
 from robots.errors import choices_message
 
 STARTS = ("template", "naive")
+#: IPOPT's iteration budget for the energy objective from the smooth optimum (IPOPT's defaults): the
+#: 3 m/s planar bound took 418, and 772 with a third of the power smoothing
+ENERGY_MAX_ITER = 1500
 
 #: mean forward speeds (m/s, both ends included) a stride can be asked for: 0 is a bound or gallop
 #: in place; the upper end is the templates' ``const:V`` profile's. Whether the robot can run that
@@ -36,15 +39,39 @@ def check_speed(speed_m_s: float, what: str = "speed") -> float:
     return value
 
 
-def problem_options(gait: str, nodes: int | None = None):
+def problem_options(
+    gait: str,
+    nodes: int | None = None,
+    objective: str = "smooth",
+    period: str = "fixed",
+    period_bounds: tuple[float, float] = (0.5, 2.0),
+):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
-    the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`); an unknown gait or a bad count raises
-    :class:`OcpError` (the minimum is :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
+    the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``) and
+    the ``period`` (``fixed`` or ``free`` within ``period_bounds`` times the template's); an unknown
+    gait, a bad count, objective, period or an empty period range raises :class:`OcpError` (the minimum
+    is :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
     from ocp import gaits
     from ocp.problem import ProblemOptions
 
     spec = gaits.get(gait)
-    return ProblemOptions(nodes=spec.nodes if nodes is None else nodes)
+    return ProblemOptions(
+        nodes=spec.nodes if nodes is None else nodes,
+        objective=objective,
+        period=period,
+        period_bounds=period_bounds,
+    )
+
+
+def parse_period_bounds(text: str) -> tuple[float, float]:
+    """``"0.5:2"`` -> (0.5, 2.0), multiples of the template's period; else :class:`OcpError` naming it."""
+    try:
+        lo, hi = (float(x) for x in str(text).split(":"))
+    except ValueError:
+        raise OcpError(f"period bounds {text!r}: expected LOWER:UPPER in template periods, e.g. 0.5:2") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
+        raise OcpError(f"period bounds {text!r} are empty or invalid; valid: 0 < LOWER < UPPER, e.g. 0.5:2")
+    return lo, hi
 
 
 @dataclass
@@ -54,14 +81,15 @@ class GaitResult:
     problem: object  # ocp.problem.PeriodicGaitProblem
 
 
-def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", nodes: int | None = None):
+def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", nodes: int | None = None, **options):
     """The :class:`~ocp.problem.PeriodicGaitProblem` of ``gait`` at ``speed_m_s`` for ``robot``
-    (speed and node count are checked first: :func:`check_speed`, :func:`problem_options`)."""
+    (speed and node count are checked first: :func:`check_speed`, :func:`problem_options`, which
+    takes ``options``: objective, period, period_bounds)."""
     from ocp import gaits
     from ocp.problem import PeriodicGaitProblem, template_reference
 
     speed_m_s = check_speed(speed_m_s)
-    options = problem_options(gait, nodes)
+    options = problem_options(gait, nodes, **options)
     if speed_m_s == 0.0 and reference in ("auto", "impulse"):
         # in place only the template orbit can give the stride: the impulse reference needs a speed > 0
         if reference == "impulse":
@@ -96,35 +124,51 @@ def generate(
     nodes: int | None = None,
     progress: Callable[[int, float, float], None] | None = None,
     settings=None,
+    **options,
 ) -> GaitResult:
     """Solve one stride. ``neighbour`` (a :class:`~ocp.gaitfile.Gait` at another speed) overrides
     ``start`` with a resampled warm start; ``multipliers`` (:func:`multipliers_of` of the neighbour's
     solution) make it a primal-dual warm start when the problems have the same structure. With
     ``reference="auto"`` a failed solve on the template orbit's stride is retried once on the impulse
-    reference (``gait.meta["reference"]`` tells which one was used)."""
+    reference (``gait.meta["reference"]`` tells which one was used). ``options`` go to
+    :func:`problem_options` (objective, period, period_bounds)."""
     from ocp import gaitfile, warmstart
     from ocp.problem import SolveError, SolverSettings, solve
 
     if start not in STARTS:
         raise OcpError(choices_message("start", start, STARTS))
-    problem = build_problem(robot, gait, speed_m_s, reference, nodes)
+    problem = build_problem(robot, gait, speed_m_s, reference, nodes, **options)
+    asked = start
     warm = None
     if neighbour is not None:
         x0, start = warmstart.neighbour_guess(problem, neighbour), "neighbour"
         warm = compatible_multipliers(problem, multipliers)
         if warm is not None:
             start = "neighbour+multipliers"
+    elif problem.energy:
+        # the energy objective starts from the smooth objective's optimum (from the template guess, it
+        # did not converge in 360 iterations on the 3 m/s bound); the smooth solve is not reported
+        smooth = generate(robot, gait, speed_m_s, reference, start, None, None, nodes, None, None)
+        if smooth.problem.reference.source != problem.reference.source:  # "auto" fell back to the impulse
+            problem = build_problem(robot, gait, speed_m_s, smooth.problem.reference.source, nodes, **options)
+        arrays = smooth.problem.unpack(smooth.solution.x)
+        x0, start = problem.pack(**arrays, period_s=smooth.gait.period_s), "smooth optimum"
     elif start == "template":
         x0 = warmstart.template_guess(problem)
     else:
         x0 = warmstart.naive_guess(problem)
+    if problem.energy and settings is None:
+        kwargs = {"max_iter": ENERGY_MAX_ITER}
+        settings = SolverSettings.for_start(start, **kwargs) if warm is not None else SolverSettings(**kwargs)
     try:
         solution = solve(problem, x0, settings or SolverSettings.for_start(start), progress, start, warm)
     except SolveError as exc:
         if reference != "auto" or problem.reference.source != "template":
             raise
         # "auto": the template orbit's stride may not suit the robot; retry on the impulse reference
-        result = generate(robot, gait, speed_m_s, "impulse", start, neighbour, multipliers, nodes, progress, settings)
+        result = generate(
+            robot, gait, speed_m_s, "impulse", asked, neighbour, multipliers, nodes, progress, settings, **options
+        )
         result.gait.meta["reference_note"] = (
             f"impulse reference: the OCP on the {gait} template orbit's stride did not solve ({exc})"
         )

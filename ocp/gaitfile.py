@@ -9,7 +9,11 @@ Contents:
   ``schedule`` (the contact schedule the OCP solved: ``{"touchdown": [...], "duty": [...]}``,
   fractions of the stride per foot in ``feet`` order, :meth:`ocp.schedule.ContactSchedule.to_meta`;
   its stance table on the N intervals is ``contact``). Files written before ``schedule`` existed
-  are read with the schedule of their ``contact`` table (:attr:`Gait.schedule`);
+  are read with the schedule of their ``contact`` table (:attr:`Gait.schedule`). Written by the OCP
+  since the energy objective, and optional on reading: ``period`` (``mode`` fixed or free,
+  ``reference_period_s``, a free period's ``bounds_s``), ``cost`` (``objective``, ``total``, ``terms``:
+  each term's share of the optimum) and ``energy`` (:func:`ocp.energy.stride_energy`: positive
+  actuator work per stride and cost of transport);
 * arrays ``t`` (N+1) s, ``q`` (N+1, nq), ``v`` (N+1, nv), ``a`` (N, nv), ``u`` (N, nu),
   ``f`` (N, feet, 3) world-frame contact forces on the feet (zero in swing), ``contact`` (N, feet) bool.
 
@@ -187,14 +191,15 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
     p = solution.problem
     arr = solution.arrays()
     robot = p.robot
+    timing = p.timing(solution.x)
     meta = {
         "schema": SCHEMA,
         "robot": robot.name,
         "root": robot.root,
         "gait": p.reference.gait,
         "speed_m_s": float(p.speed_m_s),
-        "period_s": float(p.period_s),
-        "stride_length_m": float(p.stride_length_m),
+        "period_s": float(timing["period_s"]),
+        "stride_length_m": float(timing["stride_length_m"]),
         "feet": list(robot.feet),
         "actuators": list(robot.actuator_names),
         "actuation": str(robot.actuation.kind),
@@ -207,9 +212,24 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         "friction": float(p.mu),
         "foot_radius_m": float(p.foot_radius),
     }
+    lo, hi = p.options.period_bounds
+    meta["period"] = {
+        "mode": p.options.period,
+        "reference_period_s": float(p.period_s),
+        **({"bounds_s": [lo * p.period_s, hi * p.period_s]} if p.free_period else {}),
+    }
+    meta["cost"] = {
+        "objective": p.options.objective,
+        "total": float(solution.objective),
+        "terms": p.cost_breakdown(solution.x),
+    }
     f = arr["f"].copy()
     f[~p.contact] = 0.0
-    return Gait(_snap_in_place(meta), p.t.copy(), arr["q"], arr["v"], arr["a"], arr["u"], f, p.contact.copy())
+    gait = Gait(_snap_in_place(meta), timing["t"], arr["q"], arr["v"], arr["a"], arr["u"], f, p.contact.copy())
+    from ocp.energy import stride_energy
+
+    gait.meta["energy"] = stride_energy(gait, robot)
+    return gait
 
 
 def check_output_path(path: str | os.PathLike) -> Path:

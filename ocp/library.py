@@ -114,10 +114,17 @@ def gait_from_bytes(blob: bytes, robot=None):
 
 
 def solve_speed(
-    robot_name: str, root: str, gait: str, speed_m_s: float, reference: str, neighbour: tuple | None
+    robot_name: str,
+    root: str,
+    gait: str,
+    speed_m_s: float,
+    reference: str,
+    neighbour: tuple | None,
+    options: dict | None = None,
 ) -> dict:
     """One library entry (runs on a worker). ``neighbour``: (gait file bytes, multipliers) of a solved
-    speed. Returns status, timings, the gait file as bytes and the multipliers."""
+    speed; ``options``: the OCP's objective, period and period bounds (:func:`ocp.gait.problem_options`).
+    Returns status, timings, the gait file as bytes and the multipliers."""
     from ocp.gait import generate, multipliers_of
     from ocp.problem import SolveError
 
@@ -127,7 +134,13 @@ def solve_speed(
         neighbour_gait, multipliers = gait_from_bytes(neighbour[0], robot), neighbour[1]
     try:
         result = generate(
-            robot, gait, speed_m_s, reference=reference, neighbour=neighbour_gait, multipliers=multipliers
+            robot,
+            gait,
+            speed_m_s,
+            reference=reference,
+            neighbour=neighbour_gait,
+            multipliers=multipliers,
+            **(options or {}),
         )
     except SolveError as exc:
         sol = exc.solution
@@ -165,6 +178,10 @@ def solve_speed(
         "start": s.start,
         "reference": result.gait.meta["reference"],
         "reference_note": result.gait.meta.get("reference_note", ""),
+        "objective": result.gait.meta["cost"]["objective"],
+        "period_mode": result.gait.meta["period"]["mode"],
+        "positive_work_j": result.gait.meta["energy"]["positive_work_j"],
+        "cost_of_transport": result.gait.meta["energy"]["cost_of_transport"],
         "gait": (gait_to_bytes(result.gait), multipliers_of(s)),
     }
 
@@ -207,12 +224,13 @@ def build_library(
     workers: int = 2,
     reference: str = "auto",
     on_entry: Callable[[dict], None] | None = None,
+    options: dict | None = None,
 ) -> dict:
-    """Solve ``speeds`` through ``executor`` and write the library to ``out_dir`` (module docstring)."""
-    from ocp import gaits
-    from ocp.gait import check_speed
+    """Solve ``speeds`` through ``executor`` and write the library to ``out_dir`` (module docstring);
+    ``options`` (objective, period, period_bounds) go to every solve."""
+    from ocp.gait import check_speed, problem_options
 
-    gaits.get(gait)  # validates the name
+    problem_options(gait, **(options or {}))  # validates the name and the options
     _robot(robot_name, root)  # validates robot and root on the client
     speeds = [check_speed(s) for s in speeds]
     out = check_out_dir(out_dir)
@@ -230,7 +248,7 @@ def build_library(
 
     def submit(chain: _Chain) -> None:
         speed = chain.speeds.pop(0)
-        fut = executor.submit(solve_speed, robot_name, root, gait, speed, reference, chain.anchor)
+        fut = executor.submit(solve_speed, robot_name, root, gait, speed, reference, chain.anchor, options)
         running[fut] = (chain, speed)
 
     for up, _ in plan:

@@ -7,9 +7,12 @@ minimum), the robot and root, and the output (a ``.npz`` name, not a folder, in 
 or can be created and is writable: :func:`ocp.gaitfile.check_output_path`). A missing folder is
 created only when the gait is written.
 
-A live progress line (IPOPT iteration, objective, constraint violation) on a terminal, nothing on
-a pipe; then a summary. A failed solve (e.g. a speed the robot cannot reach) is one error line with
-IPOPT's status, exit code 2, and no file.
+``--objective energy`` minimises the actuators' positive work per distance (starting from the smooth
+objective's optimum); ``--period free`` lets the OCP pick the stride period within ``--period-bounds``
+(an empty range is an input error). A live progress line (IPOPT iteration, objective, constraint
+violation) on a terminal, nothing on a pipe; then a summary with the cost per term, the positive
+actuator work per stride and the cost of transport. A failed solve (e.g. a speed the robot cannot
+reach) is one error line with IPOPT's status, exit code 2, and no file.
 """
 
 from __future__ import annotations
@@ -32,7 +35,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reference", default="auto", choices=REFERENCE_SOURCES, help="template stride source")
     p.add_argument("--start", default="template", choices=("template", "naive"), help="initial guess")
     p.add_argument("--nodes", type=int, default=None, help="shooting intervals per stride (default: the gait's)")
+    add_objective_arguments(p)
     p.set_defaults(func=_run)
+
+
+def add_objective_arguments(p: argparse.ArgumentParser) -> None:
+    """``--objective``, ``--period`` and ``--period-bounds`` (shared with ``library``)."""
+    from ocp.problem import OBJECTIVES, PERIODS
+
+    p.add_argument(
+        "--objective",
+        default="smooth",
+        choices=OBJECTIVES,
+        help="smooth: track the template, least joint acceleration (default); energy: least positive actuator "
+        "work per distance",
+    )
+    p.add_argument("--period", default="fixed", choices=PERIODS, help="stride period: the template's, or free")
+    p.add_argument(
+        "--period-bounds", default="0.5:2", help="a free period's bounds, LOWER:UPPER template periods (0.5:2)"
+    )
+
+
+def objective_options(args: argparse.Namespace) -> dict:
+    """The OCP options of the parsed ``--objective``, ``--period`` and ``--period-bounds`` (checked)."""
+    from ocp.gait import parse_period_bounds
+
+    return {
+        "objective": args.objective,
+        "period": args.period,
+        "period_bounds": parse_period_bounds(args.period_bounds),
+    }
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -42,7 +74,8 @@ def _run(args: argparse.Namespace) -> int:
     from ocp.gait import check_speed, generate, problem_options
 
     speed = check_speed(args.speed)
-    problem_options(args.gait, args.nodes)
+    options = objective_options(args)
+    problem_options(args.gait, args.nodes, **options)
     out = gaitfile.check_output_path(args.out)
     robot = robots.load(args.robot, args.root)
     with progress_bar(f"{args.gait} {speed:g} m/s (IPOPT)") as bar:
@@ -54,6 +87,7 @@ def _run(args: argparse.Namespace) -> int:
             start=args.start,
             nodes=args.nodes,
             progress=ipopt_callback(bar),
+            **options,
         )
     residuals = gaitfile.check(result.gait, robot)
     bad = gaitfile.failures(residuals)
@@ -71,6 +105,23 @@ def _run(args: argparse.Namespace) -> int:
         f"start {s.start}, reference {meta['reference']}"
     )
     print(f"  reference: {meta['reference_note']}")
+    period = meta["period"]
+    if period["mode"] == "free":
+        lo, hi = period["bounds_s"]
+        ref = period["reference_period_s"]
+        print(
+            f"  period free in [{lo:.4f}, {hi:.4f}] s: {meta['period_s']:.4f} s "
+            f"({meta['period_s'] / ref:.3f} of the template's {ref:.4f} s)"
+        )
+    cost = meta["cost"]
+    shares = ", ".join(f"{k} {v:.4g}" for k, v in cost["terms"].items())
+    print(f"  cost ({cost['objective']}): {cost['total']:.4g} = {shares}")
+    e = meta["energy"]
+    cot = "" if e["cost_of_transport"] is None else f", cost of transport {e['cost_of_transport']:.3f}"
+    print(
+        f"  actuators per stride: positive work {e['positive_work_j']:.1f} J (rates at v_k+1; "
+        f"{e['positive_work_vk_j']:.1f} J at v_k){cot}, supply energy {e['supply_energy_j']:.0f} J"
+    )
     print(
         f"  check: dynamics {residuals['dynamics_rel']:.1e} of max |tau| {residuals['max_generalised_force']:.0f}, "
         f"periodic {max(residuals['periodic_q'], residuals['periodic_v']):.1e}, "

@@ -13,6 +13,7 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from cursorial.commands.gait import add_objective_arguments
     from ocp import gaits
     from ocp.problem import REFERENCE_SOURCES
 
@@ -25,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=2, help="parallel seeds / local processes")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786)")
     p.add_argument("--reference", default="auto", choices=REFERENCE_SOURCES)
+    add_objective_arguments(p)
     p.set_defaults(func=_run)
 
 
@@ -32,10 +34,12 @@ def _run(args: argparse.Namespace) -> int:
     import time
 
     import robots
+    from cursorial.commands.gait import objective_options
     from ocp.library import build_library, check_out_dir, make_executor, parse_speeds
 
     # arguments and the output folder first: no process pool, no cluster connection, no folder before
     speeds = parse_speeds(args.speeds)
+    options = objective_options(args)
     robots.load(args.robot, args.root)
     check_out_dir(args.out)
     executor, close = make_executor(args.workers, args.scheduler)
@@ -45,9 +49,12 @@ def _run(args: argparse.Namespace) -> int:
         if entry.get("file"):
             warm = entry.get("warm_from_m_s")
             start = f"from {warm:g} m/s" if warm is not None else f"from the {entry.get('start')}"
+            cot = entry.get("cost_of_transport")
             print(
                 f"{entry['speed_m_s']:6.3f} m/s  {entry['status']}  {entry['iterations']:3d} it  "
-                f"{entry['wall_s']:.2f} s  {start}, {entry.get('reference')} reference  -> {entry['file']}",
+                f"{entry['wall_s']:.2f} s  {start}, {entry.get('reference')} reference, period "
+                f"{entry['period_s']:.4f} s, positive work {entry['positive_work_j']:.1f} J"
+                f"{'' if cot is None else f', CoT {cot:.3f}'}  -> {entry['file']}",
                 flush=True,
             )
         else:
@@ -55,7 +62,7 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         index = build_library(
-            args.robot, args.root, args.gait, speeds, args.out, executor, args.workers, args.reference, report
+            args.robot, args.root, args.gait, speeds, args.out, executor, args.workers, args.reference, report, options
         )
     finally:
         close()

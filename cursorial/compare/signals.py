@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ocp.energy import actuator_powers  # noqa: F401  (the one definition; the adapters import it from here)
+
 
 def body_signals(robot, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
     """CoM height, trunk pitch and CoM forward speed along a trajectory (Pinocchio, world frame)."""
@@ -18,30 +20,6 @@ def body_signals(robot, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
         z[k], vx[k] = data.com[0][2], data.vcom[0][0]
         pitch[k] = trunk_tilt(robot, q)[0]
     return {"com_z_m": z, "vx_m_s": vx, "pitch_rad": pitch}
-
-
-def actuator_powers(robot, Q: np.ndarray, V: np.ndarray, U: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-sample actuator powers summed over actuators (W).
-
-    ``power_w`` = sum u_i sdot_i (u cylinder force, sdot rod speed from ``robot.actuator_rates``);
-    ``positive_power_w`` = sum max(u_i sdot_i, 0) (cylinders do not regenerate, so negative work is
-    lost); ``abs_power_w`` = sum |u_i sdot_i|, the hydraulic power proxy of the comparison (what a
-    supply would deliver if every watt of absorbed work also had to be driven by the valve);
-    ``supply_power_w`` = sum F_stall,i |sdot_i| with F_stall the actuator's force limit on the side u
-    pushes (= p_supply * chamber area for a cylinder): the flow a constant-pressure supply delivers
-    through a valve-controlled cylinder, an upper bound without regeneration or leakage.
-    """
-    lim = robot.limits
-    data = robot.model.createData()
-    n = len(U)
-    net, pos, ab, sup = (np.empty(n) for _ in range(4))
-    for k in range(n):
-        sd = robot.actuator_rates(Q[k], V[k], robot.update_kinematics(Q[k], data))
-        p = U[k] * sd
-        net[k], pos[k], ab[k] = p.sum(), np.maximum(p, 0.0).sum(), np.abs(p).sum()
-        stall = np.where(U[k] >= 0.0, lim.force_max, -lim.force_min)
-        sup[k] = float(np.sum(stall * np.abs(sd)))
-    return {"power_w": net, "positive_power_w": pos, "abs_power_w": ab, "supply_power_w": sup}
 
 
 def template_leg_power(orbit) -> dict[str, np.ndarray]:

@@ -11,7 +11,15 @@
 :func:`build_gait` does the three steps for a gait name and a speed.
 """
 
-from ocp.problem.builder import INTEGRATOR, CostWeights, PeriodicGaitProblem, ProblemOptions
+from ocp.problem.builder import (
+    INTEGRATOR,
+    OBJECTIVE_WEIGHTS,
+    OBJECTIVES,
+    PERIODS,
+    CostWeights,
+    PeriodicGaitProblem,
+    ProblemOptions,
+)
 from ocp.problem.reference import (
     REFERENCE_SOURCES,
     TemplateReference,
@@ -24,6 +32,9 @@ from ocp.problem.solve import GaitSolution, SolveError, SolverSettings, solve
 
 __all__ = [
     "INTEGRATOR",
+    "OBJECTIVES",
+    "OBJECTIVE_WEIGHTS",
+    "PERIODS",
     "REFERENCE_SOURCES",
     "CostWeights",
     "GaitSolution",

@@ -42,8 +42,15 @@ class PathConstraint:
     upper: np.ndarray
 
 
-def _smooth_positive(x: ca.SX, eps: float) -> ca.SX:
+def smooth_positive(x: ca.SX, eps: float) -> ca.SX:
+    """``(x + sqrt(x^2 + eps^2)) / 2``: smooth, above ``max(x, 0)`` by at most ``eps / 2`` (at 0)."""
     return 0.5 * (x + ca.sqrt(x * x + eps * eps))
+
+
+def smooth_max(x: ca.SX, y: ca.SX, eps: float) -> ca.SX:
+    """``(x + y) / 2 + sqrt(((x - y) / 2)^2 + eps^2)``: smooth, above ``max(x, y)`` by at most ``eps``."""
+    half = 0.5 * (x - y)
+    return 0.5 * (x + y) + ca.sqrt(half * half + eps * eps)
 
 
 class CylinderSX:
@@ -89,6 +96,10 @@ class CylinderSX:
         """Rod speeds ``s_dot = (ds/dq) v`` (m/s)."""
         return ca.mtimes(self.stroke_jacobian(q), v)
 
+    def power(self, q: ca.SX, v: ca.SX, u: ca.SX) -> ca.SX:
+        """Each cylinder's mechanical power ``F s_dot`` (W; positive: the cylinder does work)."""
+        return u * self.rates(q, v)
+
     def force_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return -self.pull_n, self.push_n
 
@@ -96,8 +107,8 @@ class CylinderSX:
         s = self.strokes(q)
         sd = self.rates(q, v)
         eps = ENVELOPE_SMOOTHING_M_S
-        pos = _smooth_positive(sd, eps) / self.rod_speed_max
-        neg = _smooth_positive(-sd, eps) / self.rod_speed_max
+        pos = smooth_positive(sd, eps) / self.rod_speed_max
+        neg = smooth_positive(-sd, eps) / self.rod_speed_max
         push = (u - self.push_n * (1.0 - pos * pos)) / self.push_n
         pull = (-u - self.pull_n * (1.0 - neg * neg)) / self.pull_n
         inf = np.full(self.nu, np.inf)
@@ -133,6 +144,10 @@ class JointTorqueSX:
 
     def rates(self, q: ca.SX, v: ca.SX) -> ca.SX:
         return ca.mtimes(ca.DM(self.B.T), v)
+
+    def power(self, q: ca.SX, v: ca.SX, u: ca.SX) -> ca.SX:
+        """Each motor's shaft power ``tau omega`` (W; positive: the motor does work)."""
+        return u * self.rates(q, v)
 
     def force_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(self.limits.force_min, float), np.asarray(self.limits.force_max, float)

@@ -25,9 +25,23 @@ Transcription (multiple shooting, inverse-dynamics form), nodes ``k = 0..N`` wit
   vector part, its norm fixed at node 0), ``v_N = v_0``; with ``x_0 = 0`` this makes the mean speed the
   target; a free root also starts with ``y = 0`` and no roll or yaw.
 
-Cost (mean over the nodes): actuator effort (hydraulic-power proxy for cylinders) + weighted tracking
-of the reference's trunk x, z, pitch and foot forces + a small joint-acceleration term; free roots
-also penalise lateral position, roll and yaw.
+Cost (mean over the nodes), by :attr:`ProblemOptions.objective`:
+
+* ``"smooth"`` (the default, :data:`OBJECTIVE_WEIGHTS`): actuator effort (hydraulic-power proxy for
+  cylinders) + weighted tracking of the reference's trunk x, z, pitch and foot forces + a small
+  joint-acceleration term; free roots also penalise lateral position, roll and yaw;
+* ``"energy"``: the actuators' positive work per distance, the cost of transport
+  ``sum_i max(0, u_i sdot_i) / (m g v)`` averaged over the nodes (``sdot`` the actuator rate, rod
+  speed or joint speed: :meth:`~ocp.problem.actuation.CylinderSX.power`), the rate read at both
+  ``v_k`` and ``v_{k+1}`` and the larger power costed (neither reading can be exploited alone),
+  ``max`` smoothed (:data:`POWER_SMOOTHING`), plus a small joint-acceleration and force regulariser
+  and, for free roots, the lateral term. ``v`` is the target speed, at least :data:`IN_PLACE_SPEED_FROUDE`
+  ``sqrt(g l0)`` (a gait in place is costed per that distance).
+
+Period (:attr:`ProblemOptions.period`): ``"fixed"`` at the reference's, or ``"free"``: ``dt`` is a
+decision variable within :attr:`ProblemOptions.period_bounds` times the reference's (the contact
+schedule's phase fractions stay fixed: the stance table is on the nodes), the stride length
+``speed x N dt`` in the periodicity constraint.
 
 Decision variables are scaled (forces by ``m g``, cylinder forces by their push force, root
 accelerations by ``g``, joint accelerations by ``g / l0``) so IPOPT sees numbers of order one;
@@ -37,17 +51,28 @@ accelerations by ``g``, joint accelerations by ``g / l0``) so IPOPT sees numbers
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ocp import OcpError
 from ocp.dynamics import SymbolicDynamics
-from ocp.problem.actuation import symbolic_actuation
+from ocp.problem.actuation import smooth_max, smooth_positive, symbolic_actuation
 from ocp.problem.reference import TemplateReference
+from robots.errors import choices_message
 
 INTEGRATOR = "semi_implicit_euler"
+
+
+#: the objectives (:attr:`ProblemOptions.objective`) and the period modes (:attr:`ProblemOptions.period`)
+OBJECTIVES = ("smooth", "energy")
+PERIODS = ("fixed", "free")
+#: smoothing of max(P, 0) in the energy objective, in units of the body's power m g sqrt(g l0) (the
+#: smooth ``(P + sqrt(P^2 + eps^2)) / 2`` is at most eps/2 above max(P, 0) per actuator and node)
+POWER_SMOOTHING = 3e-3
+#: the energy objective's speed floor in Froude units sqrt(g l0): a gait in place is costed per that distance
+IN_PLACE_SPEED_FROUDE = 0.1
 
 
 @dataclass(frozen=True)
@@ -62,6 +87,25 @@ class CostWeights:
     force: float = 1.0  # per (m g)^2
     lateral: float = 10.0  # free root: y per (0.05 m)^2, roll and yaw per (0.1 rad)^2
     joint_acceleration: float = 1e-3  # per (g / l0)^2
+    positive_work: float = 0.0  # per unit cost of transport (positive actuator work / (m g distance))
+
+
+#: each objective's weights. ``energy``: the cost of transport alone among the physical terms, the
+#: regularisers (joint acceleration, force effort) small enough to stay under a tenth of the optimum
+#: (measured in docs/gaits.md); no tracking of the template's trunk path or forces
+OBJECTIVE_WEIGHTS = {
+    "smooth": CostWeights(),
+    "energy": CostWeights(
+        effort_force=1e-3,
+        effort_power=0.0,
+        body_x=0.0,
+        body_z=0.0,
+        pitch=0.0,
+        force=0.0,
+        joint_acceleration=1e-5,
+        positive_work=1.0,
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -72,13 +116,36 @@ class ProblemOptions:
     clearance_leg_lengths: float = 0.08  # swing apex clearance, in leg rest lengths
     #: a foot touches down at zero velocity (no impact: the model has none)
     soft_touchdown: bool = True
-    weights: CostWeights = field(default_factory=CostWeights)
+    #: what the cost says the gait is for (:data:`OBJECTIVES`; module docstring)
+    objective: str = "smooth"
+    #: the cost's weights; None: the objective's (:data:`OBJECTIVE_WEIGHTS`)
+    weights: CostWeights | None = None
+    #: "fixed" (the reference's stride period) or "free" (a decision variable, :data:`PERIODS`)
+    period: str = "fixed"
+    #: a free period's bounds, in multiples of the reference's period (lower < upper, lower > 0)
+    period_bounds: tuple[float, float] = (0.5, 2.0)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.nodes, int) and self.nodes >= 8):
             raise OcpError(f"nodes must be an integer >= 8, got {self.nodes!r}")
         if not (math.isfinite(self.clearance_leg_lengths) and self.clearance_leg_lengths >= 0):
             raise OcpError(f"clearance_leg_lengths must be >= 0, got {self.clearance_leg_lengths!r}")
+        if self.objective not in OBJECTIVES:
+            raise OcpError(choices_message("objective", self.objective, OBJECTIVES))
+        if self.period not in PERIODS:
+            raise OcpError(choices_message("period", self.period, PERIODS))
+        try:
+            lo, hi = (float(x) for x in self.period_bounds)
+        except (TypeError, ValueError):
+            lo, hi = math.nan, math.nan
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
+            raise OcpError(
+                f"period bounds {self.period_bounds!r} are empty or invalid; valid: 0 < lower < upper, in multiples "
+                "of the template's period (e.g. 0.5:2)"
+            )
+        object.__setattr__(self, "period_bounds", (lo, hi))
+        if self.weights is None:
+            object.__setattr__(self, "weights", OBJECTIVE_WEIGHTS[self.objective])
 
 
 @dataclass
@@ -106,8 +173,11 @@ class PeriodicGaitProblem:
         if reference.n_feet != len(self.feet):
             raise OcpError(f"reference has {reference.n_feet} feet, robot {robot.name!r} has {len(self.feet)}")
         self.N = n = opts.nodes
+        #: the reference's period and interval (a free period's solved values: :meth:`timing`)
         self.period_s = reference.period_s
         self.dt = reference.period_s / n
+        self.free_period = opts.period == "free"
+        self.energy = opts.objective == "energy"
         self.stride_length_m = reference.stride_length_m
         self.speed_m_s = reference.speed_m_s
         self.schedule = reference.schedule()
@@ -129,7 +199,10 @@ class PeriodicGaitProblem:
     def _layout(self) -> None:
         n, nq, nv, nu, nf = self.N, self.nq, self.nv, self.nu, self.nf
         blocks, start = {}, 0
-        for name, rows, cols in (("q", n + 1, nq), ("v", n + 1, nv), ("a", n, nv), ("u", n, nu), ("f", n, 3 * nf)):
+        shapes = [("q", n + 1, nq), ("v", n + 1, nv), ("a", n, nv), ("u", n, nu), ("f", n, 3 * nf)]
+        if self.free_period:
+            shapes.append(("dt", 1, 1))
+        for name, rows, cols in shapes:
             blocks[name] = _Block(name, start, rows * cols)
             start += rows * cols
         self.blocks = blocks
@@ -146,6 +219,8 @@ class PeriodicGaitProblem:
         scale[self._sl("a")] = np.tile(a_scale, n)
         scale[self._sl("u")] = np.tile(u_scale, n)
         scale[self._sl("f")] = self.mass_kg * self.gravity
+        if self.free_period:
+            scale[self._sl("dt")] = self.dt
         self.scale = scale
 
     def _sl(self, name: str) -> slice:
@@ -153,25 +228,43 @@ class PeriodicGaitProblem:
         return slice(b.start, b.start + b.size)
 
     def _shape(self, name: str) -> tuple[int, int]:
-        cols = {"q": self.nq, "v": self.nv, "a": self.nv, "u": self.nu, "f": 3 * self.nf}[name]
+        cols = {"q": self.nq, "v": self.nv, "a": self.nv, "u": self.nu, "f": 3 * self.nf, "dt": 1}[name]
         return self.blocks[name].size // cols, cols
 
     def unpack(self, x: np.ndarray) -> dict[str, np.ndarray]:
-        """SI arrays ``q (N+1, nq), v (N+1, nv), a (N, nv), u (N, nu), f (N, feet, 3)`` of a scaled point."""
+        """SI arrays ``q (N+1, nq), v (N+1, nv), a (N, nv), u (N, nu), f (N, feet, 3)`` of a scaled point
+        (and, with a free period, ``period_s``, a 0-d array)."""
         x = np.asarray(x, dtype=float).ravel() * self.scale
-        out = {name: x[self._sl(name)].reshape(self._shape(name)) for name in self.blocks}
+        out = {name: x[self._sl(name)].reshape(self._shape(name)) for name in self.blocks if name != "dt"}
         out["f"] = out["f"].reshape(self.N, self.nf, 3)
+        if self.free_period:
+            out["period_s"] = np.asarray(x[self._sl("dt")][0] * self.N)
         return out
 
-    def pack(self, q, v, a, u, f) -> np.ndarray:
-        """Scaled decision vector from SI arrays (the inverse of :meth:`unpack`)."""
+    def pack(self, q, v, a, u, f, period_s=None) -> np.ndarray:
+        """Scaled decision vector from SI arrays (the inverse of :meth:`unpack`); ``period_s`` (a free
+        period's, default the reference's) is ignored when the period is fixed."""
         x = np.empty(self.nw)
         for name, arr in (("q", q), ("v", v), ("a", a), ("u", u), ("f", f)):
             arr = np.asarray(arr, dtype=float).reshape(-1)
             if arr.size != self.blocks[name].size:
                 raise OcpError(f"{name}: {arr.size} values given, the problem has {self.blocks[name].size}")
             x[self._sl(name)] = arr
+        if self.free_period:
+            x[self._sl("dt")] = (self.period_s if period_s is None else float(period_s)) / self.N
         return x / self.scale
+
+    def timing(self, x: np.ndarray | None = None) -> dict[str, float | np.ndarray]:
+        """``period_s``, ``dt``, ``stride_length_m`` and the node times ``t`` (N+1) of the scaled point
+        ``x`` (the reference's when the period is fixed or ``x`` is None)."""
+        period = self.period_s
+        if self.free_period and x is not None:
+            period = (
+                float(np.asarray(x, dtype=float).ravel()[self._sl("dt")][0] * self.scale[self._sl("dt")][0]) * self.N
+            )
+        dt = period / self.N
+        stride = self.stride_length_m if not self.free_period else self.speed_m_s * period
+        return {"period_s": period, "dt": dt, "stride_length_m": stride, "t": np.arange(self.N + 1) * dt}
 
     # ------------------------------------------------------------------ building
     def _build(self) -> None:
@@ -187,7 +280,9 @@ class PeriodicGaitProblem:
         q, v, a, u = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("a", nv), ca.SX.sym("u", nu)
         f = ca.SX.sym("f", 3 * nf)
         q1, v1 = ca.SX.sym("q1", nq), ca.SX.sym("v1", nv)
-        ref = ca.SX.sym("ref", 3 + 3 * nf)  # trunk x, z, pitch; forces
+        # trunk x, z, pitch; forces; for the energy objective 1 / (m g v) of the cost of transport
+        n_ref = 3 + 3 * nf + (1 if self.energy else 0)
+        ref = ca.SX.sym("ref", n_ref)
         dt = ca.SX.sym("dt")
         jac_t_f = ca.SX.zeros(nv)
         feet_pos, feet_vel = [], []
@@ -232,16 +327,36 @@ class PeriodicGaitProblem:
         self.trunk_pose = ca.Function("trunk_pose", [q], [ca.vertcat(pos[0], pos[2], pitch)])
         joint_v = list(range(self.robot.state_map.n_root_v, nv))
         acc_scale = self.joint_acceleration_unit
-        term = self.act.effort(q, v, u, wts.effort_power, wts.effort_force)
-        term += wts.body_x * ((pos[0] - ref[0]) / 0.05) ** 2
-        term += wts.body_z * ((pos[2] - ref[1]) / 0.05) ** 2
-        term += wts.pitch * ((pitch - ref[2]) / 0.1) ** 2
-        term += wts.force * ca.sumsqr((f - ref[3:]) / mg)
-        term += wts.joint_acceleration * ca.sumsqr(a[joint_v] / acc_scale)
-        if self.lateral_forces:
+        # the cost's terms at one node, by name (summed in this order; zero weights left out)
+        terms: list[tuple[str, ca.SX]] = []
+        if wts.effort_power or wts.effort_force:
+            terms.append(("effort", self.act.effort(q, v, u, wts.effort_power, wts.effort_force)))
+        if wts.positive_work:
+            eps = POWER_SMOOTHING * mg * math.sqrt(self.gravity * self.leg_length)
+            # the larger of the two readings of the interval's rate (at v_k and v_k+1): neither alone can
+            # be exploited (their mean, and the mean velocity's reading, let IPOPT chatter: no convergence)
+            larger = smooth_max(self.act.power(q, v, u), self.act.power(q, v1, u), eps)
+            positive = ca.sum1(smooth_positive(larger, eps))
+            terms.append(("positive_work", wts.positive_work * positive * ref[n_ref - 1]))
+        tracking = (
+            ("body_x", wts.body_x * ((pos[0] - ref[0]) / 0.05) ** 2),
+            ("body_z", wts.body_z * ((pos[2] - ref[1]) / 0.05) ** 2),
+            ("pitch", wts.pitch * ((pitch - ref[2]) / 0.1) ** 2),
+            ("force", wts.force * ca.sumsqr((f - ref[3 : 3 + 3 * nf]) / mg)),
+            ("joint_acceleration", wts.joint_acceleration * ca.sumsqr(a[joint_v] / acc_scale)),
+        )
+        terms += [(name, expr) for name, expr in tracking if getattr(wts, name)]
+        if self.lateral_forces and wts.lateral:
             lateral = ca.vertcat(pos[1] / 0.05, rot[1, 0] / 0.1, rot[1, 2] / 0.1, rot[0, 1] / 0.1)
-            term += wts.lateral * ca.sumsqr(lateral)
-        node_fun = ca.Function("node", [q, v, a, u, f, q1, v1, ref, dt], ca.cse([node_g, term / n]))
+            terms.append(("lateral", wts.lateral * ca.sumsqr(lateral)))
+        term = terms[0][1]
+        for _, expr in terms[1:]:
+            term += expr
+        self.cost_terms = tuple(name for name, _ in terms)
+        node_args = [q, v, a, u, f, q1, v1, ref, dt]
+        #: one node's cost terms (not divided by N): :meth:`cost_breakdown`
+        self.node_terms = ca.Function("node_terms", node_args, [ca.vertcat(*[x for _, x in terms])])
+        node_fun = ca.Function("node", node_args, ca.cse([node_g, term / n]))
         self.node_function = node_fun
 
         # ---- the stride: N mapped nodes on MX, plus periodicity
@@ -255,17 +370,23 @@ class PeriodicGaitProblem:
         Q, V, A, U, F = (matrix(x) for x in ("q", "v", "a", "u", "f"))
         ref_body, ref_force = self.reference.sample(self.t[:-1])
         self.ref_body, self.ref_force = ref_body, ref_force
-        # parameters (so one built solver serves every speed): dt, stride length, reference rows
-        n_ref = 3 + 3 * nf
+        # parameters (so one built solver serves every speed): dt, stride length (a free period: the
+        # speed), reference rows
         par = ca.MX.sym("p", 2 + n * n_ref)
         R = ca.reshape(par[2:], n_ref, n)
-        self.parameters = np.concatenate(
-            [[self.dt, self.stride_length_m], np.column_stack([ref_body[:, :3], ref_force.reshape(n, -1)]).ravel()]
-        )
+        rows = [ref_body[:, :3], ref_force.reshape(n, -1)]
+        if self.energy:
+            speed_floor = IN_PLACE_SPEED_FROUDE * math.sqrt(self.gravity * self.leg_length)
+            rows.append(np.full((n, 1), 1.0 / (mg * max(self.speed_m_s, speed_floor))))
+        length = self.speed_m_s if self.free_period else self.stride_length_m
+        self.parameters = np.concatenate([[self.dt, length], np.column_stack(rows).ravel()])
+        #: the interval: a variable with a free period, else the parameter
+        self._dt = wp[self._sl("dt")][0] if self.free_period else par[0]
         mapped = node_fun.map(n)
-        G, C = mapped(Q[:, :n], V[:, :n], A, U, F, Q[:, 1:], V[:, 1:], R, par[0])
+        G, C = mapped(Q[:, :n], V[:, :n], A, U, F, Q[:, 1:], V[:, 1:], R, self._dt)
         keep = [i for i in range(nq) if not (self.lateral_forces and i == self.n_root_q - 1)]
-        shifted = ca.vertcat(Q[0, 0] + par[1], Q[1:, 0])
+        stride = par[1] * n * self._dt if self.free_period else par[1]
+        shifted = ca.vertcat(Q[0, 0] + stride, Q[1:, 0])
         tail = [(Q[:, n] - shifted)[keep], V[:, n] - V[:, 0]]
         tail_names = [("periodic_q", len(keep)), ("periodic_v", nv)]
         if self.lateral_forces:
@@ -302,6 +423,8 @@ class PeriodicGaitProblem:
             round(self.foot_radius, 12),
             self.options.soft_touchdown,
         )
+        if self.free_period:  # the default's key as before; the free period's bounds are in lbw/ubw
+            self.structure_key += ("free_period",)
 
     # ------------------------------------------------------------------ derivatives
     def derivative_functions(self) -> tuple[ca.Function, ca.Function]:
@@ -314,11 +437,14 @@ class PeriodicGaitProblem:
         return self._derivatives
 
     def _z_index(self) -> np.ndarray:
-        """(nz, N): indices in w of node k's inputs (q_k, v_k, a_k, u_k, f_k, q_k+1, v_k+1)."""
+        """(nz, N): indices in w of node k's inputs (q_k, v_k, a_k, u_k, f_k, q_k+1, v_k+1, and a free dt)."""
         cols = []
         for k in range(self.N):
             parts = []
-            for name, kk in (("q", k), ("v", k), ("a", k), ("u", k), ("f", k), ("q", k + 1), ("v", k + 1)):
+            inputs = [("q", k), ("v", k), ("a", k), ("u", k), ("f", k), ("q", k + 1), ("v", k + 1)]
+            if self.free_period:
+                inputs.append(("dt", 0))
+            for name, kk in inputs:
                 width = self._shape(name)[1]
                 start = self.blocks[name].start + kk * width
                 parts.append(np.arange(start, start + width))
@@ -329,13 +455,16 @@ class PeriodicGaitProblem:
         nf_, n, ngn, nw = self.node_function, self.N, self.ng_node, self.nw
         ins = [ca.SX.sym(nf_.name_in(i), nf_.sparsity_in(i)) for i in range(nf_.n_in())]
         g_node, c_node = nf_(*ins)
-        z, ref, dt = ca.vertcat(*ins[:7]), ins[7], ins[8]
+        # with a free period dt is a variable: the last entry of z (one column of w for every node)
+        free = self.free_period
+        z, ref = ca.vertcat(*ins[:7], *(ins[8:9] if free else [])), ins[7]
+        fixed = [] if free else [ins[8]]
         lam = ca.SX.sym("lam", ngn)
         sigma = ca.SX.sym("sigma")
         jac = ca.jacobian(g_node, z)
         hess = ca.triu(ca.hessian(sigma * c_node + ca.dot(lam, g_node), z)[0])
-        jac_fun = ca.Function("node_jac", [z, ref, dt], [ca.cse(jac)])
-        hess_fun = ca.Function("node_hess", [z, ref, dt, lam, sigma], [ca.cse(hess)])
+        jac_fun = ca.Function("node_jac", [z, ref, *fixed], [ca.cse(jac)])
+        hess_fun = ca.Function("node_hess", [z, ref, *fixed, lam, sigma], [ca.cse(hess)])
         idx = self._z_index()
         scale = self.scale
         jr, jc = (np.asarray(x) for x in jac.sparsity().get_triplet())
@@ -349,12 +478,13 @@ class PeriodicGaitProblem:
         h_sp, h_map = _scatter(nw, nw, np.minimum(h_a, h_b), np.maximum(h_a, h_b))
         Q, V, A, U, F, R = self._node_inputs
         w, par = self.w, self.p
-        Z = ca.vertcat(Q[:, :n], V[:, :n], A, U, F, Q[:, 1:], V[:, 1:])
-        jac_nodes = jac_fun.map(n)(Z, R, par[0])
+        Z = ca.vertcat(Q[:, :n], V[:, :n], A, U, F, Q[:, 1:], V[:, 1:], *([ca.repmat(self._dt, 1, n)] if free else []))
+        dt_in = [] if free else [par[0]]
+        jac_nodes = jac_fun.map(n)(Z, R, *dt_in)
         j_vals = ca.mtimes(j_map, jac_nodes.nz[:] * ca.DM(scale[j_cols]))
         jac_g = ca.vertcat(ca.MX(j_sp, j_vals), ca.jacobian(self._g_tail, w))
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.g.shape[0])
-        hess_nodes = hess_fun.map(n)(Z, R, par[0], ca.reshape(lam_g[: n * ngn], ngn, n), lam_f)
+        hess_nodes = hess_fun.map(n)(Z, R, *dt_in, ca.reshape(lam_g[: n * ngn], ngn, n), lam_f)
         h_vals = ca.mtimes(h_map, hess_nodes.nz[:] * ca.DM(scale[h_a] * scale[h_b]))
         tail_h = ca.triu(ca.hessian(ca.dot(lam_g[n * ngn :], self._g_tail), w)[0])
         hess_l = ca.MX(h_sp, h_vals) + tail_h
@@ -451,6 +581,9 @@ class PeriodicGaitProblem:
                     fhi[k, i] = [np.inf, np.inf if self.lateral_forces else 0.0, np.inf]
         b = self.blocks["f"].start
         lo[b : b + flo.size], hi[b : b + fhi.size] = flo.ravel(), fhi.ravel()
+        if self.free_period:
+            lo_t, hi_t = self.options.period_bounds
+            lo[self._sl("dt")], hi[self._sl("dt")] = lo_t * self.dt, hi_t * self.dt
         q0 = self.blocks["q"].start
         lo[q0], hi[q0] = 0.0, 0.0  # x_0 = 0
         if self.lateral_forces:  # y_0 = 0, no roll or yaw at node 0 (quaternion x, z), w > 0
@@ -485,6 +618,27 @@ class PeriodicGaitProblem:
 
     def objective(self, x: np.ndarray) -> float:
         return float(self._f_fun(np.asarray(x, dtype=float).ravel(), self.parameters))
+
+    def cost_breakdown(self, x: np.ndarray) -> dict[str, float]:
+        """Each cost term's share of :meth:`objective` at the scaled point ``x`` (they sum to it)."""
+        arr = self.unpack(x)
+        timing = self.timing(x)
+        n = self.N
+        ref = self.parameters[2:].reshape(n, -1).T
+        f = arr["f"].reshape(n, -1).T
+        values = self.node_terms.map(n)(
+            arr["q"][:n].T,
+            arr["v"][:n].T,
+            arr["a"].T,
+            arr["u"].T,
+            f,
+            arr["q"][1:].T,
+            arr["v"][1:].T,
+            ref,
+            timing["dt"],
+        )
+        total = np.asarray(values).sum(axis=1) / n
+        return {name: float(v) for name, v in zip(self.cost_terms, total, strict=True)}
 
 
 def _scatter(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray) -> tuple[ca.Sparsity, ca.DM]:
