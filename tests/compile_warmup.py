@@ -25,7 +25,7 @@ from pathlib import Path
 SIM_DURATION_S = 1.0  # the warm-up builds the runs, it does not run them
 
 #: (entry, the test files that build it), in the order the suite first needs them. Entries:
-#: ``["template", robot, root]`` the template-mode run of ``cursorial sim bound``; ``["gait", robot,
+#: ``["template", robot, root(, controller)]`` the template-mode run of ``cursorial sim bound``; ``["gait", robot,
 #: root, gait, speed]`` the session's gait file (``conftest.gait_file``) and gait mode's run of it;
 #: ``["qp", robot, root]`` the default WholeBodyQP; ``["terms", robot, root]`` the tick terms alone.
 PLAN = (
@@ -41,6 +41,7 @@ PLAN = (
         ),
     ),
     (["gait", "pantograph", "planar", "bound", 3.0], ("test_compare.py", "test_wbc_gait_mode.py")),
+    (["template", "pantograph", "free", "mpc"], ("test_wbc_template_horizon.py",)),
     (["gait", "solo12", "planar", "bound", 1.0], ("test_wbc_gait_mode_robots.py",)),
     (["gait", "pantograph", "free", "bound", 3.0], ("test_wbc_gait_mode_robots.py",)),
     *((["qp", name, root], ("test_wbc_qp.py",)) for name in ("pantograph", "solo12") for root in ("planar", "free")),
@@ -102,7 +103,12 @@ def build(entry: list, gaits: Path) -> None:
     elif what == "qp":
         WholeBodyQP(robots.load(name, root))
     elif what == "template":
-        build_run(SimRequest(gait="bound", robot=name, root=root, profile="paper", duration_s=SIM_DURATION_S))
+        controller = rest[0] if rest else "qp"
+        build_run(
+            SimRequest(
+                gait="bound", robot=name, root=root, profile="paper", controller=controller, duration_s=SIM_DURATION_S
+            )
+        )
     elif what == "gait":
         gait, speed = rest
         path = gait_path(gaits, name, root, gait, speed)
