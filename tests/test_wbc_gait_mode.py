@@ -172,3 +172,25 @@ def test_speed_loop_moves_only_swing_feet_fore_aft_by_the_raibert_offset(load_ro
         expected = min(loop.kp_s * e, loop.max_offset_m) * min(done / span, 1.0)
         assert d[i, 0] == pytest.approx(expected, abs=1e-12), i
     assert np.any(d[swing, 0] > 0.0), "fast: the swing feet land further forward"
+
+
+def test_the_mpc_controller_tracks_its_forces_at_one_weight_for_every_source(gait_file):
+    """Under ``--controller mpc`` the QP weighs the plan's forces by ``MpcSettings.qp_force_weight``
+    (per newton, over m g), whatever the source's own QP weight: gait mode's 3 left the free-root
+    bound's plan unmet (docs/mpc.md); with the QP alone gait mode keeps its own."""
+    from wbc.sim.run import SimRequest, build
+    from wbc.sources.predictive import MpcSettings
+    from wbc.tasks.contact_force import ContactForceTask
+
+    path = str(gait_file("pantograph", "planar", "bound", SPEED))
+    weights = {}
+    for controller in ("qp", "mpc"):
+        setup = build(SimRequest(gait="bound", profile="flying:3", reference=path, controller=controller))
+        qp = setup.controller.qp
+        (task,) = [t for t in qp.tasks if isinstance(t, ContactForceTask)]
+        weights[controller] = task.weight * qp.setup.weight_n
+    from wbc.sources.gait import gait_mode_config
+
+    assert weights["qp"] == pytest.approx(gait_mode_config().force_weight)
+    assert weights["mpc"] == pytest.approx(MpcSettings().qp_force_weight)
+    assert MpcSettings().qp_force_weight != gait_mode_config().force_weight

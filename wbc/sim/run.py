@@ -42,15 +42,18 @@ def _baseline_controller(robot, source, config):
 
 
 def _mpc_controller(robot, source, config):
-    """The centroidal MPC (:mod:`wbc.mpc`) planning the source's forces, above the whole-body QP;
-    a gait source holds its speed by foot placement on every gait and root, with the actuators'
-    full strokes (free-root 3 m/s bound, 10 s: 2.80 m/s, against 2.65 with the gait's stroke range)."""
+    """The centroidal MPC (:mod:`wbc.mpc`) planning the source's forces, above the whole-body QP,
+    which tracks them with ``MpcSettings.qp_force_weight`` whatever the source's own; a gait source
+    holds its speed by foot placement on every gait and root, with the actuators' full strokes
+    (free-root 3 m/s bound, 10 s: 2.80 m/s, against 2.65 with the gait's stroke range)."""
     from wbc.controller import WholeBodyController
-    from wbc.sources.predictive import PredictiveSource
+    from wbc.sources.predictive import MpcSettings, PredictiveSource
 
     if source.use_foot_placement():
         config = replace(config, stroke_range_m=None)
-    return WholeBodyController(robot, PredictiveSource(robot, source), config)
+    settings = MpcSettings()
+    config = replace(config, force_weight=settings.qp_force_weight)
+    return WholeBodyController(robot, PredictiveSource(robot, source, settings), config)
 
 
 #: the controllers a run can use: name -> (robot, source, QP config) -> controller

@@ -75,6 +75,12 @@ class MpcSettings:
     #: free-root 3 m/s gait-mode bound fell at 5.2-9.0 s (10 s runs), without it it completed; the
     #: planned forces alone carry the plan (the QP's trunk task then tracks the source's trajectory)
     trunk_feedforward: bool = False
+    #: the whole-body QP's force-tracking weight under the MPC (``WbcConfig.force_weight``: per
+    #: newton, relative to 1 m/s^2 of trunk error, times m g), for every source: the plan's forces
+    #: are the references the QP must meet. At gait mode's own 3 the QP did not follow them (free-root
+    #: 3 m/s bound: the plan asked for +156-268 N forward per stance foot, the QP gave -33 to +15 N),
+    #: so the plan could not hold the speed (see docs/mpc.md)
+    qp_force_weight: float = 10.0
 
 
 @dataclass
