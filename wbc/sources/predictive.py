@@ -79,8 +79,11 @@ class MpcSettings:
     #: newton, relative to 1 m/s^2 of trunk error, times m g), for every source: the plan's forces
     #: are the references the QP must meet. At gait mode's own 3 the QP did not follow them (free-root
     #: 3 m/s bound: the plan asked for +156-268 N forward per stance foot, the QP gave -33 to +15 N),
-    #: so the plan could not hold the speed (see docs/mpc.md)
-    qp_force_weight: float = 10.0
+    #: so the plan could not hold the speed (see docs/mpc.md). 30 against 10, same session, free root
+    #: with ``--velocity-noise 0.01``: gait mode's 20 s bound 4 of 4 seeds complete at 2.95-3.01 m/s
+    #: (10: 2 of 4, 2.52-2.71); template mode's paper profile with the issue's noise falls at
+    #: 33.5-46.0 s (10: 1.9-25.4 s); noise-free runs the same or closer to their set-points
+    qp_force_weight: float = 30.0
 
 
 @dataclass
