@@ -34,8 +34,6 @@ class CondensedQp:
     u_upper: np.ndarray
     #: force scale (N): the robot's weight
     scale: float
-    #: (n_stance, 2): the step and the foot of each block of ``nc`` variables (and of each block of rows)
-    keys: np.ndarray
     #: rows per stance foot
     rows_per_foot: int
     #: the prediction ``X = G U + h`` (unscaled): (N * nx, n) and (N * nx)
@@ -162,7 +160,6 @@ def condense(problem: HorizonProblem) -> CondensedQp:
         u_lower=lay.u_lower,
         u_upper=lay.u_upper,
         scale=s,
-        keys=np.stack([lay.steps, lay.feet], axis=1),
         rows_per_foot=rpf,
         G=G,
         h=h,

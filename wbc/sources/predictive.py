@@ -168,7 +168,7 @@ class PredictiveSource(ReferenceSource):
 
     def tick_info(self) -> dict:
         info = self.inner.tick_info() if hasattr(self.inner, "tick_info") else {}
-        info["mpc_forces_n"] = self.planned_forces_n.copy()
+        info["mpc_forces_n"] = self.planned_forces_n  # the log copies it into its own row
         return info
 
     # -- the plan --
