@@ -1,4 +1,5 @@
-"""The simulation log's preallocated rows (:mod:`wbc.ticklog`) hold exactly the readable per-tick values.
+"""The simulation log's preallocated rows (:mod:`wbc.ticklog`) hold exactly the readable per-tick values, in both
+harness loops (the compiled tick of wbc/sim/fast_tick.c and the readable one).
 
 A short closed loop of each controller and source kind runs with an observer that computes, every
 tick, what the log used to be filled with: a dict of copies of the controller's and the source's
@@ -98,10 +99,24 @@ def readable_tick(sim) -> dict:
 
 
 @pytest.mark.parametrize(
-    "controller,reference", [("qp", "template"), ("baseline", "template"), ("mpc", "template"), ("qp", "gait")]
+    "controller,reference,tick",
+    [
+        ("qp", "template", "compiled"),
+        ("baseline", "template", "compiled"),
+        ("mpc", "template", "compiled"),
+        ("qp", "gait", "compiled"),
+        ("qp", "template", "readable"),
+    ],
 )
-def test_log_rows_equal_the_readable_values(gait_file, controller, reference):
+def test_log_rows_equal_the_readable_values(gait_file, controller, reference, tick):
+    """Both harness loops (``SimConfig.compiled_tick``: wbc/sim/fast_tick.c, or the readable one)."""
+    import dataclasses
+
+    from wbc.sim import fast_tick
     from wbc.sim.run import SimRequest, build
+
+    if tick == "compiled" and fast_tick.library() is None:
+        pytest.skip("no C compiler or no MuJoCo headers: the readable loop only")
 
     if reference == "gait":
         path = str(gait_file("pantograph", "planar", "bound", 3.0))
@@ -109,10 +124,12 @@ def test_log_rows_equal_the_readable_values(gait_file, controller, reference):
     else:
         request = SimRequest(gait="bound", profile="paper", controller=controller, duration_s=DURATION_S)
     robot, ctrl, sim, *_ = build(request)
+    sim.config = dataclasses.replace(sim.config, compiled_tick=tick == "compiled")
     ticks: list[dict] = []
     sim.observers.append(lambda s, t: ticks.append(readable_tick(s)))
     slog = sim.run()
     A = slog.arrays()
+    assert slog.tick_kind == tick
     assert slog.status == "completed" and len(ticks) == len(A["t"]) == round(DURATION_S * 1000)
     assert list(A) == list(ticks[0]), "channels and their order"
     assert any(row["contact"].any() for row in ticks) and any(row["foot_forces"].any() for row in ticks)

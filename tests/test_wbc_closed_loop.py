@@ -5,7 +5,6 @@ import pytest
 from conftest import standing_config
 
 from robots.statics import static_actuator_forces
-from wbc.compiled_terms import CompiledTickTerms
 from wbc.controller import WholeBodyController
 from wbc.sim import SimConfig, Simulation
 from wbc.sources.standing import StandingReference
@@ -49,24 +48,29 @@ def test_bad_state_falls_back_and_counts(load_robot):
     assert ctrl.failures == 1 and np.allclose(u, u_good), "the safe command is the last good one"
 
 
-def test_diverging_simulation_stops_with_a_message_and_keeps_the_log(load_robot, tmp_path, monkeypatch, caplog):
+@pytest.mark.parametrize("compiled_tick", [True, False])
+def test_diverging_simulation_stops_with_a_message_and_keeps_the_log(
+    load_robot, tmp_path, monkeypatch, caplog, compiled_tick
+):
     robot = load_robot("pantograph", "planar")
     monkeypatch.chdir(tmp_path)
 
+    class Unbounded:  # an envelope that lets everything through: MuJoCo must blow up
+        force_lo = np.full(robot.nu, -np.inf)
+        force_hi = np.full(robot.nu, np.inf)
+
     class Wild:
-        terms = CompiledTickTerms(robot)
+        terms = Unbounded()
         failures = 0
 
         def reset(self, *a, **k):
             pass
 
         def step(self, t, q, v, contact):
-            self.terms.update(q, v)
             return np.full(robot.nu, 1e12)
 
-    sim = Simulation(robot, Wild(), SimConfig(duration_s=1.0))
+    sim = Simulation(robot, Wild(), SimConfig(duration_s=1.0, compiled_tick=compiled_tick))
     sim.m.actuator_ctrllimited[:] = 0
-    sim.plant.clip = lambda u, lo, hi: u  # bypass the plant: MuJoCo must blow up
     sim.set_state(robot.q_standing, np.zeros(robot.nv))
     slog = sim.run()
     sim.m.actuator_ctrllimited[:] = 1

@@ -22,6 +22,7 @@ import numpy as np
 from robots.robot import Robot
 from wbc.sim.contacts import FootContacts
 from wbc.sim.disturbances import FLAT, TOUCHDOWN_MIN_AIR_S, Push, check_robot, check_together, terrain_of
+from wbc.sim.fast_tick import FALLEN, NONFINITE, FastTick
 from wbc.sim.plant import Plant
 from wbc.sim.sensors import SensorModel
 from wbc.ticklog import writer_of
@@ -55,6 +56,10 @@ class SimConfig:
     disturbances: tuple = ()
     #: terrain is built up to this x (m); None: 200 m
     track_length_m: float | None = None
+    #: the harness's own per-tick work (state read, finite check, foot contacts, fall check, clip,
+    #: its log row) in compiled C (:mod:`wbc.sim.fast_tick`) when it can be built; False: the
+    #: readable Python loop it reproduces bit for bit (the tests' reference)
+    compiled_tick: bool = True
 
 
 class SimLog:
@@ -73,6 +78,8 @@ class SimLog:
         self.fall_time_s: float | None = None
         self.wall_s = 0.0
         self.interrupted = False
+        #: which loop ran: "compiled" (:mod:`wbc.sim.fast_tick`) or "readable"
+        self.tick_kind = ""
         #: what each disturbance did to the plant (``report`` of :mod:`wbc.sim.disturbances`)
         self.disturbances: list[dict] = []
 
@@ -123,6 +130,8 @@ class TickLogger:
         activation = self._activation_writer() if sim._log_activation else None
         controller = writer_of(sim.controller, slog)
         actuator_force = sim.d.actuator_force  # a view into MjData
+        #: the harness's own channels, which the compiled tick writes (:mod:`wbc.sim.fast_tick`)
+        self.base = (slog._data["t"], a_q, a_v, a_ucmd, a_u, a_contact, a_forces)
 
         def tick(t, q, v, u_cmd, contact, forces, qm, vm, cm) -> None:
             n = slog.n
@@ -143,7 +152,20 @@ class TickLogger:
                 controller(n)
             slog.n = n + 1
 
+        def rest(n, qm, vm, cm) -> None:
+            if measured:
+                a_qm[n] = qm
+                a_vm[n] = vm
+                a_cm[n] = cm
+            if activation is not None:
+                activation(n)
+            if controller is not None:
+                controller(n)
+
         self.tick = tick
+        #: what the compiled tick leaves to Python: the measured state, the actuators' state, the
+        #: controller's channels (None when there are none)
+        self.rest = rest if measured or activation is not None or controller is not None else None
 
     def _activation_writer(self):
         """The actuators' state and the force MuJoCo delivers from it, both now."""
@@ -270,13 +292,68 @@ class Simulation:
     def run(self, progress=None) -> SimLog:
         """Simulate ``config.duration_s``: per 1 ms tick measure, disturb, control, log, step.
 
-        The loop's own cost is kept low (docs/bench.md has what it costs): MuJoCo's arrays are
-        bound once (each ``d.qpos`` through the bindings makes a new view), the log writes into its
-        preallocated arrays (:class:`TickLogger`, :mod:`wbc.ticklog`), and the disturbances' and
-        sensors' hooks run only when a run has them."""
-        mujoco, m, d, robot, cfg = self._mujoco, self.m, self.d, self.robot, self.config
+        The loop's own cost is kept low (docs/bench.md has what it costs): the state read, the
+        finite check, the foot contacts, the fall check, the clip and the harness's log row are two
+        compiled calls per tick over preallocated arrays (:mod:`wbc.sim.fast_tick`,
+        ``SimConfig.compiled_tick``); the readable loop (:meth:`_loop_readable`) does the same in
+        Python and numpy, bit for bit. The log writes into its preallocated arrays
+        (:class:`TickLogger`, :mod:`wbc.ticklog`), and the disturbances' and sensors' hooks run only
+        when a run has them."""
+        m, d, cfg = self.m, self.d, self.config
         n_ticks = int(round(cfg.duration_s / cfg.control_dt_s))
         slog = SimLog(capacity=-(-n_ticks // cfg.log_every_ticks))
+        logger = TickLogger(self, slog)
+        fast = FastTick.of(self, check_height=self.terrain is FLAT) if cfg.compiled_tick else None
+        #: the run's compiled tick (None: the readable loop), e.g. for an observer to read
+        self.fast_tick = fast
+        q, v = self.robot.from_mujoco(d.qpos, d.qvel)
+        self.controller.reset(d.time, q, v, u0=d.act.copy() if m.na else None)
+        t_wall = time.perf_counter()
+        try:
+            slog.tick_kind = "readable" if fast is None else "compiled"
+            if fast is None:
+                self._loop_readable(slog, logger, n_ticks, progress)
+            else:
+                self._loop_compiled(fast, slog, logger, n_ticks, progress)
+        except KeyboardInterrupt:
+            slog.status = f"interrupted at t={d.time:.3f} s"
+            slog.interrupted = True
+            log.warning("simulation %s; keeping the log so far", slog.status)
+        slog.wall_s = time.perf_counter() - t_wall
+        arrays = slog.arrays()
+        slog.disturbances = [x.report(self, arrays) for x in self.disturbances]
+        return slog
+
+    def _onsets_due(self, t: float, onsets: list) -> None:
+        """Apply the disturbances whose onset is ``t`` (or passed), in order."""
+        while onsets and t >= onsets[0].onset_s - 1e-9:
+            x = onsets.pop(0)
+            x.apply(self)
+            self.onset_times[x.spec()] = float(t)
+            log.info("disturbance %s from t=%.3f s", x.spec(), t)
+
+    def _plant_envelope(self, u_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's force bounds at the true actuator rates (and the reduced supply's count)."""
+        plant = self.plant
+        rates = self.actuator_rates()
+        lo, hi = plant.envelope(rates)
+        if plant.supply_factor != 1.0:
+            nominal = np.clip(u_cmd, *self.robot.actuation.bounds_at_rates(rates))
+            plant.supply_clipped_ticks += bool((np.clip(nominal, lo, hi) != nominal).any())
+        return lo, hi
+
+    def _diverged(self, slog: SimLog, why: str) -> None:
+        slog.status = f"diverged: {why}"
+        log.error("simulation %s; keeping the log so far", slog.status)
+
+    def _fell(self, slog: SimLog, t: float) -> None:
+        slog.fell = True
+        slog.fall_time_s = float(t)
+        slog.status = f"fell at t={t:.3f} s"
+
+    def _loop_readable(self, slog: SimLog, logger: TickLogger, n_ticks: int, progress) -> None:
+        """The tick in Python and numpy: the reference of :meth:`_loop_compiled`."""
+        mujoco, m, d, robot, cfg = self._mujoco, self.m, self.d, self.robot, self.config
         z_stand = robot.q_standing[robot.root_kind.height_index]
         plant, pushes, onsets = self.plant, self._pushes, list(self._onsets)
         qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl  # views into MjData, valid for the whole run
@@ -288,75 +365,116 @@ class Simulation:
         fall_height = cfg.fall_height_fraction * z_stand
         fall_tilt, log_every, substeps = cfg.fall_tilt_rad, cfg.log_every_ticks, self.substeps
         observers, perturbations = self.observers, self.perturbations
-        log_tick = TickLogger(self, slog).tick
+        log_tick = logger.tick
         clip = plant.clip
         flat = self.terrain is FLAT
         # both change only at a disturbance's onset
         own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
-        q, v = from_mujoco(qpos, qvel)
-        controller.reset(d.time, q, v, u0=d.act.copy() if m.na else None)
-        t_wall = time.perf_counter()
-        try:
-            for k in range(n_ticks):
-                t = d.time
-                q, v = from_mujoco(qpos, qvel)
-                if not isfinite(sum(q.tolist()) + sum(v.tolist())):  # a NaN or inf anywhere shows in the sum
-                    slog.status = f"diverged: non-finite state at t={t:.4f} s"
-                    log.error("simulation %s; keeping the log so far", slog.status)
-                    break
-                contact, forces = measure_contacts(m, d)
-                if onsets and t >= onsets[0].onset_s - 1e-9:
-                    while onsets and t >= onsets[0].onset_s - 1e-9:
-                        x = onsets.pop(0)
-                        x.apply(self)
-                        self.onset_times[x.spec()] = float(t)
-                        log.info("disturbance %s from t=%.3f s", x.spec(), t)
-                    own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
-                qm, vm, cm = (q, v, contact) if exact_sensing else plant.measure(q, v, contact)
-                u_cmd = controller.step(t, qm, vm, cm)
-                terms = getattr(controller, "terms", None)
-                if own_envelope or terms is None:
-                    rates = self.actuator_rates()
-                    lo, hi = plant.envelope(rates)
-                    if plant.supply_factor != 1.0:
-                        nominal = np.clip(u_cmd, *robot.actuation.bounds_at_rates(rates))
-                        plant.supply_clipped_ticks += bool((np.clip(nominal, lo, hi) != nominal).any())
-                else:  # the controller measured the true state: its envelope is the plant's
-                    lo, hi = terms.force_lo, terms.force_hi
-                ctrl[:] = clip(u_cmd, lo, hi)
-                if perturbations or pushes:
-                    self._apply_pushes(t)
-                    for p in pushes:
-                        p.tick(k, t, contact, forces)
-                if k % log_every == 0:
-                    log_tick(t, q, v, u_cmd, contact, forces, qm, vm, cm)
-                if observers:
-                    for obs in observers:
-                        obs(self, t)
-                mujoco.mj_step(m, d, nstep=substeps)
-                if warnings[bad_qacc]:
-                    slog.status = f"diverged: MuJoCo reported bad accelerations at t={d.time:.4f} s"
-                    log.error("simulation %s; keeping the log so far", slog.status)
-                    break
-                pitch, roll = tilt(q)
-                height = position(q)[2] if flat else self.height_above_ground(q)
-                if height < fall_height or max(abs(pitch), abs(roll)) > fall_tilt:
-                    slog.fell = True
-                    slog.fall_time_s = float(t)
-                    slog.status = f"fell at t={t:.3f} s"
-                    break
-                if progress is not None:
-                    progress(k, n_ticks, t)
+        for k in range(n_ticks):
+            t = d.time
+            q, v = from_mujoco(qpos, qvel)
+            if not isfinite(sum(q.tolist()) + sum(v.tolist())):  # a NaN or inf anywhere shows in the sum
+                self._diverged(slog, f"non-finite state at t={t:.4f} s")
+                return
+            contact, forces = measure_contacts(m, d)
+            if onsets and t >= onsets[0].onset_s - 1e-9:
+                self._onsets_due(t, onsets)
+                own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
+            qm, vm, cm = (q, v, contact) if exact_sensing else plant.measure(q, v, contact)
+            u_cmd = controller.step(t, qm, vm, cm)
+            terms = getattr(controller, "terms", None)
+            if own_envelope or terms is None:
+                lo, hi = self._plant_envelope(u_cmd)
+            else:  # the controller measured the true state: its envelope is the plant's
+                lo, hi = terms.force_lo, terms.force_hi
+            ctrl[:] = clip(u_cmd, lo, hi)
+            if perturbations or pushes:
+                self._apply_pushes(t)
+                for p in pushes:
+                    p.tick(k, t, contact, forces)
+            if k % log_every == 0:
+                log_tick(t, q, v, u_cmd, contact, forces, qm, vm, cm)
+            if observers:
+                for obs in observers:
+                    obs(self, t)
+            mujoco.mj_step(m, d, nstep=substeps)
+            if warnings[bad_qacc]:
+                self._diverged(slog, f"MuJoCo reported bad accelerations at t={d.time:.4f} s")
+                return
+            pitch, roll = tilt(q)
+            height = position(q)[2] if flat else self.height_above_ground(q)
+            if height < fall_height or max(abs(pitch), abs(roll)) > fall_tilt:
+                self._fell(slog, t)
+                return
+            if progress is not None:
+                progress(k, n_ticks, t)
+        slog.status = "completed"
+
+    def _loop_compiled(self, fast: FastTick, slog: SimLog, logger: TickLogger, n_ticks: int, progress) -> None:
+        """:meth:`_loop_readable` with its state read, finite check, contacts, fall check, clip and
+        log row in two C calls per tick (:mod:`wbc.sim.fast_tick`); the controller gets copies of
+        the state and the contact flags, as it gets new arrays there."""
+        mujoco, m, d, robot, cfg = self._mujoco, self.m, self.d, self.robot, self.config
+        z_stand = robot.q_standing[robot.root_kind.height_index]
+        plant, pushes, onsets = self.plant, self._pushes, list(self._onsets)
+        warnings = d.warning.number
+        bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        controller = self.controller
+        fall_height = cfg.fall_height_fraction * z_stand  # the C code checks it too, on flat ground
+        log_every, substeps = cfg.log_every_ticks, self.substeps
+        observers, perturbations = self.observers, self.perturbations
+        fast.log_into(*logger.base)
+        log_rest = logger.rest
+        measure, command, ctx, bounds = fast.measure_c, fast.command_c, fast.context, fast.bounds
+        q_now, v_now, contact_now, forces, u_in = fast.q, fast.v, fast.contact, fast.forces, fast.u_cmd
+        lo_held = hi_held = None
+        flat = self.terrain is FLAT
+        own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
+        for k in range(n_ticks):
+            t = d.time
+            measured = measure(ctx)
+            if measured & NONFINITE:
+                self._diverged(slog, f"non-finite state at t={t:.4f} s")
+                return
+            q, v, contact = q_now.copy(), v_now.copy(), contact_now.copy()
+            if onsets and t >= onsets[0].onset_s - 1e-9:
+                self._onsets_due(t, onsets)
+                own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
+            qm, vm, cm = (q, v, contact) if exact_sensing else plant.measure(q, v, contact)
+            u_cmd = controller.step(t, qm, vm, cm)
+            terms = getattr(controller, "terms", None)
+            if own_envelope or terms is None:
+                lo, hi = self._plant_envelope(u_cmd)
             else:
-                slog.status = "completed"
-        except KeyboardInterrupt:
-            slog.status = f"interrupted at t={d.time:.3f} s"
-            slog.interrupted = True
-            log.warning("simulation %s; keeping the log so far", slog.status)
-        slog.wall_s = time.perf_counter() - t_wall
-        arrays = slog.arrays()
-        slog.disturbances = [x.report(self, arrays) for x in self.disturbances]
-        return slog
+                lo, hi = terms.force_lo, terms.force_hi
+            if lo is not lo_held or hi is not hi_held:
+                bounds(lo, hi)
+                lo_held, hi_held = lo, hi
+            u_in[:] = u_cmd
+            row = slog.n if k % log_every == 0 else -1
+            if command(ctx, row):  # MuJoCo's ctrl, and the harness's log row when row >= 0
+                plant.saturated_ticks += 1
+            if perturbations or pushes:
+                self._apply_pushes(t)
+                for p in pushes:
+                    p.tick(k, t, contact, forces)
+            if row >= 0:
+                if log_rest is not None:
+                    log_rest(row, qm, vm, cm)
+                slog.n = row + 1
+            if observers:
+                for obs in observers:
+                    obs(self, t)
+            mujoco.mj_step(m, d, nstep=substeps)
+            if warnings[bad_qacc]:
+                self._diverged(slog, f"MuJoCo reported bad accelerations at t={d.time:.4f} s")
+                return
+            if measured & FALLEN or (not flat and self.height_above_ground(q) < fall_height):
+                self._fell(slog, t)
+                return
+            if progress is not None:
+                progress(k, n_ticks, t)
+        slog.status = "completed"
 
     def _apply_pushes(self, t: float) -> None:
         if not self.perturbations and not self._pushes:
