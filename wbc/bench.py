@@ -112,40 +112,101 @@ class _TimedMujoco:
         return getattr(self._module, name)
 
 
-def run(quick: bool = False) -> dict:
+def _closed_loop(root: str, duration_s: float, compiled_tick: bool):
+    """One closed-loop run of the in-place bound with the controller's step and MuJoCo's step timed
+    around their calls: (figures, the controller)."""
+    import dataclasses
+
     from wbc.sim.run import SimRequest, build
 
+    # the paper's start (bounding in place): the closed loop does not yet hold a flying 3 m/s start
+    req = SimRequest(gait="bound", root=root, profile="paper", duration_s=duration_s)
+    robot, controller, sim, *_ = build(req)
+    sim.config = dataclasses.replace(sim.config, compiled_tick=compiled_tick)
+    # per tick: the controller's step, MuJoCo's physics and the controller's log row (its
+    # producers' writers), each timed around its call; the rest of the wall time is the harness's
+    # own (state read, contacts, clip, its log row, checks, the loop)
+    controller.step = timed_step = _Timed(controller.step)
+    sim._mujoco = physics = _TimedMujoco(sim._mujoco)
+    # the controller's and its source's log rows (their ``log_writer``, wbc/ticklog.py), timed apart
+    make_writer, writers = controller.log_writer, []
+
+    def timed_writer(log):
+        writers.append(_Timed(make_writer(log)))
+        return writers[-1]
+
+    controller.log_writer = timed_writer
+    t0 = time.perf_counter()
+    slog = sim.run()
+    wall = time.perf_counter() - t0
+    ticks = max(len(slog.t), 1)
+    sim_time = float(slog.t[-1]) if len(slog.t) else 0.0
+    producers = sum(w.s for w in writers)
+    harness = wall - timed_step.s - physics.mj_step.s - producers
+    figures = {
+        "status": slog.status,
+        "tick": slog.tick_kind,
+        "real_time_factor": sim_time / wall,
+        "per_tick_us": {
+            "wall": wall / ticks * 1e6,
+            "controller": timed_step.s / ticks * 1e6,
+            "mujoco": physics.mj_step.s / ticks * 1e6,
+            "producers_log": producers / ticks * 1e6,
+            "harness": harness / ticks * 1e6,
+        },
+        "harness_over_mujoco": harness / max(physics.mj_step.s, 1e-12),
+        # MuJoCo's steps alone along the same run: the ceiling of the closed loop's real-time factor
+        "mujoco_only_real_time_factor": sim.config.control_dt_s * ticks / max(physics.mj_step.s, 1e-12),
+    }
+    return figures, controller
+
+
+def _median_of(runs: list[dict]) -> dict:
+    """The rounds' median of every number (nested), the first run's strings."""
+    out: dict = {}
+    for key, first in runs[0].items():
+        if isinstance(first, dict):
+            out[key] = _median_of([r[key] for r in runs])
+        elif isinstance(first, (int, float)) and not isinstance(first, bool):
+            out[key] = round(float(np.median([r[key] for r in runs])), 3)
+        else:
+            out[key] = first
+    return out
+
+
+def run(quick: bool = False) -> dict:
     duration = 2.0 if quick else 5.0
+    rounds = 1 if quick else 3
     out: dict = {"budget_us": 1000.0}
     for root in ("planar",) if quick else ("planar", "free"):
-        # the paper's start (bounding in place): the closed loop does not yet hold a flying 3 m/s start
-        req = SimRequest(gait="bound", root=root, profile="paper", duration_s=duration)
-        robot, controller, sim, *_ = build(req)
-        # per tick: the controller's step and MuJoCo's physics, each timed around its call; the
-        # rest of the wall time is the harness's own (measure, clip, log, checks)
-        controller.step = timed_step = _Timed(controller.step)
-        sim._mujoco = physics = _TimedMujoco(sim._mujoco)
-        t0 = time.perf_counter()
-        slog = sim.run()
-        wall = time.perf_counter() - t0
-        ticks = max(len(slog.t), 1)
+        # the harness's compiled tick and its readable loop, interleaved (alternating which goes first)
+        compiled, readable = [], []
+        for r in range(rounds):
+            for kind in (True, False) if r % 2 == 0 else (False, True):
+                figures, ctrl = _closed_loop(root, duration, compiled_tick=kind)
+                (compiled if kind else readable).append(figures)
+                if kind:
+                    controller = ctrl
         times = controller.times.summary()
-        sim_time = float(slog.t[-1]) if len(slog.t) else 0.0
         step = times.get("total_us", {})
-        out[f"pantograph_{root}_bound_in_place"] = {
-            "status": slog.status,
+        entry = out[f"pantograph_{root}_bound_in_place"] = {
+            "rounds": rounds,
             "controller_step_us": step,
             "breakdown_us": {k: v for k, v in times.items() if k != "total_us"},
             "step_over_budget": round(step.get("median", np.nan) / 1000.0, 4),
-            "real_time_factor": round(sim_time / wall, 3),
-            "per_tick_us": {
-                "wall": round(wall / ticks * 1e6, 2),
-                "controller": round(timed_step.s / ticks * 1e6, 2),
-                "mujoco": round(physics.mj_step.s / ticks * 1e6, 2),
-                "harness": round((wall - timed_step.s - physics.mj_step.s) / ticks * 1e6, 2),
-            },
-            # MuJoCo's steps alone along the same run: the ceiling of the closed loop's real-time factor
-            "mujoco_only_real_time_factor": round(sim.config.control_dt_s * ticks / max(physics.mj_step.s, 1e-12), 1),
+            **_median_of(compiled),
+            "readable_tick": _median_of(readable),
+            "readable_over_compiled_harness": round(
+                float(
+                    np.median(
+                        [
+                            b["per_tick_us"]["harness"] / a["per_tick_us"]["harness"]
+                            for a, b in zip(compiled, readable, strict=True)
+                        ]
+                    )
+                ),
+                3,
+            ),
             "qp_failures": controller.failures,
             "qp_cold_retries": controller.qp.retries,
         }
@@ -160,7 +221,6 @@ def run(quick: bool = False) -> dict:
             qp._new_solver(warm_start=False).solve()  # a fresh solver: setup, preconditioner, cold start
             cold.append(time.perf_counter() - t)
         w, c = float(np.median(warm) * 1e6), float(np.median(cold) * 1e6)
-        entry = out[f"pantograph_{root}_bound_in_place"]
         entry["qp_solve_us"] = {"warm_median": w, "cold_median": c, "warm_over_cold": round(w / c, 3)}
         entry["qp_dimensions"] = {
             "variables": int(qp.problem[0].shape[0]),
