@@ -54,6 +54,8 @@ def test_measure_equals_the_readable_state_contacts_and_tilt(root):
 def test_clip_is_numpys_with_nan_and_saturation():
     robot, sim = _build("planar")
     fast = fast_tick.FastTick.of(sim, check_height=True)
+    sim.d.ctrl[:] = 7.0
+    assert fast.command_c(fast.context, -1) == fast_tick.UNSET and np.all(sim.d.ctrl == 7.0)  # no bounds yet
     rng = np.random.default_rng(3)
     nu = robot.nu
     lo, hi = -rng.uniform(1, 2, nu), rng.uniform(1, 2, nu)
@@ -64,6 +66,7 @@ def test_clip_is_numpys_with_nan_and_saturation():
         expected = np.minimum(np.maximum(u, lo), hi)
         assert sim.d.ctrl.tobytes() == expected.tobytes()
         assert bool(saturated) == bool((expected != u).any())
+    assert fast.command_c(fast.context, 0) == fast_tick.UNSET  # no log arrays: no row written
     lo[0] = np.nan  # the envelope's arrays are read where they are: a NaN bound propagates, as in numpy
     fast.u_cmd[:] = 0.0
     fast.command_c(fast.context, -1)

@@ -26,6 +26,7 @@ typedef void (*contact_force_fn)(const mjModel *, const mjData *, int, mjtNum *)
 #define FT_FALLEN 2
 /* return bits of ft_command */
 #define FT_SATURATED 1
+#define FT_UNSET 2 /* the command's or the log's arrays are not set: nothing written */
 
 /* tilt kinds (wbc/sim/fast_tick.py TILT_*) */
 #define TILT_PITCH_COORDINATE 0 /* pitch is one coordinate of q, no roll */
@@ -147,6 +148,7 @@ static void measure_contacts(ft_ctx *c) {
   for (int k = 0; k < d->ncon; k++) {
     const mjContact *con = d->contact + k;
     int g1 = con->geom[0], g2 = con->geom[1];
+    /* a flex's contact has geom -1: no foot (the readable code has no flexes to meet) */
     long i = (g1 >= 0 && g1 < c->ngeom) ? c->foot_of_geom[g1] : -1;
     if (i < 0) {
       i = (g2 >= 0 && g2 < c->ngeom) ? c->foot_of_geom[g2] : -1;
@@ -211,6 +213,8 @@ int ft_command(void *ctx, long row) {
   const double *u = c->u_cmd;
   mjtNum *ctrl = c->d->ctrl;
   int saturated = 0;
+  if (!u || !c->lo || !c->hi) return FT_UNSET; /* ft_set_command not called: nothing written */
+  if (row >= 0 && !c->log_t) return FT_UNSET;  /* ft_set_log not called */
   for (int i = 0; i < c->nu; i++) {
     double o = np_minimum(np_maximum(u[i], c->lo[i]), c->hi[i]);
     ctrl[i] = o;

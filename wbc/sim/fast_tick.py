@@ -34,8 +34,9 @@ SOURCE = Path(__file__).with_name("fast_tick.c")
 C_FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math")
 #: ft_measure's return bits
 NONFINITE, FALLEN = 1, 2
-#: ft_command's return bit
-SATURATED = 1
+#: ft_command's return bits: the clip changed the command; the command's or the log's arrays
+#: were not set (:meth:`FastTick.bounds`, :meth:`FastTick.log_into`), nothing was written
+SATURATED, UNSET = 1, 2
 #: how the C code reads the trunk's tilt: one coordinate of q is the pitch (no roll) / the unit
 #: quaternion's Z-Y-X angles (robots/roots.py ``tilt``)
 TILT_PITCH_COORDINATE, TILT_QUATERNION = 0, 1

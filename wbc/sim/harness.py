@@ -453,7 +453,7 @@ class Simulation:
             u_in[:] = u_cmd
             row = slog.n if k % log_every == 0 else -1
             if command(ctx, row):  # MuJoCo's ctrl, and the harness's log row when row >= 0
-                plant.saturated_ticks += 1
+                plant.saturated_ticks += 1  # (its other bit, arrays not set, cannot be: both set above)
             if perturbations or pushes:
                 self._apply_pushes(t)
                 for p in pushes:
