@@ -88,17 +88,42 @@ def stance_sway_step(robot_name: str = "solo12", steps: int = 1000, warmup: int 
 
 
 class _Timed:
-    """Wall time spent inside one callable (seconds, summed), for the closed loop's breakdown."""
+    """Wall time spent inside one callable (seconds: summed, and per call), for the closed loop's
+    breakdown."""
 
     def __init__(self, fn) -> None:
-        self.fn, self.s = fn, 0.0
+        self.fn, self.s, self.calls = fn, 0.0, []
 
     def __call__(self, *args, **kwargs):
         t0 = time.perf_counter()
         try:
             return self.fn(*args, **kwargs)
         finally:
-            self.s += time.perf_counter() - t0
+            dt = time.perf_counter() - t0
+            self.s += dt
+            self.calls.append(dt)
+
+
+def _tick_medians(stamps: list[float], step: _Timed, physics: _Timed, writers: list[_Timed]) -> dict:
+    """Per-tick medians (us) from the ticks' time stamps (an observer's, one per tick before
+    ``mj_step``) and each part's per-call times. A tick in which another process had the core is an
+    outlier here and drops out of the median, which the totals (``per_tick_us``) keep."""
+    n = len(stamps) - 1
+    if n < 1:
+        return {}
+    tick = np.diff(stamps)
+    parts = {
+        "controller": np.asarray(step.calls[1 : n + 1]),  # tick k + 1's step follows tick k's stamp
+        "mujoco": np.asarray(physics.calls[:n]),
+        "producers_log": np.asarray(writers[0].calls[1 : n + 1]) if writers else np.zeros(n),
+    }
+    if any(len(x) != n for x in parts.values()):
+        return {}
+    harness = tick - sum(parts.values())
+    out = {"tick": tick, **parts, "harness": harness}
+    medians = {k: round(float(np.median(x)) * 1e6, 3) for k, x in out.items()}
+    medians["harness_over_mujoco"] = round(float(np.median(harness / np.maximum(parts["mujoco"], 1e-12))), 3)
+    return medians
 
 
 class _TimedMujoco:
@@ -125,7 +150,8 @@ def _closed_loop(root: str, duration_s: float, compiled_tick: bool):
     sim.config = dataclasses.replace(sim.config, compiled_tick=compiled_tick)
     # per tick: the controller's step, MuJoCo's physics and the controller's log row (its
     # producers' writers), each timed around its call; the rest of the wall time is the harness's
-    # own (state read, contacts, clip, its log row, checks, the loop)
+    # own (state read, contacts, clip, its log row, checks, the loop; and the bench's time stamp,
+    # ~0.3 us)
     controller.step = timed_step = _Timed(controller.step)
     sim._mujoco = physics = _TimedMujoco(sim._mujoco)
     # the controller's and its source's log rows (their ``log_writer``, wbc/ticklog.py), timed apart
@@ -136,6 +162,8 @@ def _closed_loop(root: str, duration_s: float, compiled_tick: bool):
         return writers[-1]
 
     controller.log_writer = timed_writer
+    stamps: list[float] = []
+    sim.observers.append(lambda s, t: stamps.append(time.perf_counter()))  # one stamp per tick
     t0 = time.perf_counter()
     slog = sim.run()
     wall = time.perf_counter() - t0
@@ -155,6 +183,8 @@ def _closed_loop(root: str, duration_s: float, compiled_tick: bool):
             "harness": harness / ticks * 1e6,
         },
         "harness_over_mujoco": harness / max(physics.mj_step.s, 1e-12),
+        # the same split as medians over the ticks: robust to the ticks another process took
+        "per_tick_median_us": _tick_medians(stamps, timed_step, physics.mj_step, writers),
         # MuJoCo's steps alone along the same run: the ceiling of the closed loop's real-time factor
         "mujoco_only_real_time_factor": sim.config.control_dt_s * ticks / max(physics.mj_step.s, 1e-12),
     }
