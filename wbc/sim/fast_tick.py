@@ -179,7 +179,7 @@ class FastTick:
                 m.nu,
                 nf,
                 m.ngeom,
-                int(smap._free),
+                int(robot.root_kind.quaternion is not None),  # MuJoCo's free joint (StateMap checks it)
                 tilt[0],
                 tilt[1],
                 robot.root_kind.height_index,
