@@ -10,7 +10,13 @@ The rate of interval ``k`` is read two ways, which differ by ``dt`` times the ac
 is the work of ``u_k`` along the interval's motion to first order: the headline reading) and at
 ``v_k``. A gait that resolves its power finely has the two close. The *chord* reading is exact on the
 integrator's path: each actuator's travel over the interval (:func:`actuator_travel`: a cylinder's
-stroke change, a joint's ``dt v_{k+1}``) times ``u_k``; the least-energy objectives cost it.
+stroke change, a joint's ``dt v_{k+1}``) times ``u_k``. The chord *behind* node ``k``
+(:func:`actuator_travel_behind`: what ``v_k`` moved the actuator along) read with ``u_k`` is the other
+integrator-consistent reading; the mean of the two (``positive_work_chords_j``) is the work of the node's
+impulse ``dt u_k`` (semi-implicit Euler applies the force between the two intervals), what the
+``energy`` objective costs (:mod:`ocp.problem.objectives`). The one-sided readings differ from it by
+``dt u_k`` times half the rod's speed change at the node: their spread falls with the grid as ``dt``
+(docs/gaits.md), the mean is converged where they are not.
 
 :func:`supply_powers` is the one numpy definition of what a supply pays: a constant-pressure
 supply ``F_stall |sdot|`` (the stall force on the side ``u`` pushes: ``p_s`` times the chamber's
@@ -83,6 +89,27 @@ def actuator_travel(robot, Q: np.ndarray, step: np.ndarray, dt: float) -> np.nda
     )
 
 
+def actuator_travel_behind(robot, Q: np.ndarray, V: np.ndarray, dt: float) -> np.ndarray:
+    """(n, nu) each actuator's travel over the interval *behind* each node ``k`` of ``Q`` (n rows),
+    from ``q_k-1 = integrate(q_k, -dt v_k)`` to ``q_k``: what semi-implicit Euler moved it along with
+    ``v_k`` (exact for that integrator, at node 0 too: a periodic stride's ``q_-1`` is ``q_N-1``
+    shifted along x)."""
+    import pinocchio as pin
+
+    model = robot.model
+    behind = np.array([pin.integrate(model, Q[k], -dt * V[k]) for k in range(len(Q))])
+    data = model.createData()
+    if robot.actuation.has_strokes:
+        out = []
+        for q0, q1 in zip(behind, Q, strict=True):
+            pin.framesForwardKinematics(model, data, q1)
+            s1 = robot.actuation.strokes(data)
+            pin.framesForwardKinematics(model, data, q0)
+            out.append(s1 - robot.actuation.strokes(data))
+        return np.array(out)
+    return np.array([dt * robot.actuator_rates(Q[k], V[k], robot.update_kinematics(Q[k], data)) for k in range(len(Q))])
+
+
 def stride_energy(gait, robot) -> dict[str, float | None]:
     """Work per stride of a gait file (:class:`ocp.gaitfile.Gait`) on ``robot`` (J), and per metre.
 
@@ -94,7 +121,11 @@ def stride_energy(gait, robot) -> dict[str, float | None]:
 
     On the chord reading (each actuator's exact travel, :func:`actuator_travel`):
     ``positive_work_chord_j`` and the supplies of :func:`supply_powers`, ``supply_cp_j`` and
-    ``supply_ls_j`` (None for motors without a motor constant), with their per-metre figures."""
+    ``supply_ls_j`` (None for motors without a motor constant), with their per-metre figures; on the
+    chord behind each node (:func:`actuator_travel_behind`) ``positive_work_back_chord_j``, their mean
+    ``positive_work_chords_j`` (the node impulses' positive work, the ``energy`` objective's reading),
+    ``chord_reading_spread`` (the two chords' difference over their mean) and ``net_work_chords_j``
+    (the net work of the node impulses: about 0 on a periodic stride without losses)."""
     n, dt = gait.n_nodes, gait.dt
     late = actuator_powers(robot, gait.q[:n], gait.v[1 : n + 1], gait.u)
     early = actuator_powers(robot, gait.q[:n], gait.v[:n], gait.u)
@@ -110,6 +141,12 @@ def stride_energy(gait, robot) -> dict[str, float | None]:
     step = 0.5 * (v[:n] + v[1 : n + 1]) if gait.meta.get("integrator") == "trapezoidal" else v[1 : n + 1]
     travel = actuator_travel(robot, gait.q[: n + 1], step, dt)
     chord_work = float(np.maximum(gait.u * travel, 0.0).sum())
+    if gait.meta.get("integrator") == "trapezoidal":  # no exact chord behind a node: the previous interval's
+        behind = np.roll(travel, 1, axis=0)
+    else:
+        behind = actuator_travel_behind(robot, gait.q[:n], v[:n], dt)
+    back_work = float(np.maximum(gait.u * behind, 0.0).sum())
+    chords_work = 0.5 * (chord_work + back_work)
     chord = supply_powers(robot, gait.u, travel / dt)
     cp = None if chord["constant_pressure"] is None else float(chord["constant_pressure"].sum() * dt)
     ls = None if chord["load_sensing"] is None else float(chord["load_sensing"].sum() * dt)
@@ -131,6 +168,10 @@ def stride_energy(gait, robot) -> dict[str, float | None]:
         "positive_work_j_per_m": pos1 / length if moving else None,
         "supply_energy_j_per_m": supply / length if moving else None,
         "positive_work_chord_j": chord_work,
+        "positive_work_back_chord_j": back_work,
+        "positive_work_chords_j": chords_work,
+        "chord_reading_spread": abs(chord_work - back_work) / chords_work if chords_work > 0 else 0.0,
+        "net_work_chords_j": float(0.5 * (gait.u * (travel + behind)).sum()),
         "supply_cp_j": cp,
         "supply_ls_j": ls,
         "supply_cp_j_per_m": per_metre(cp),

@@ -3,8 +3,10 @@
 Cheap: the energy cost's gradient against central differences, the assembled derivatives of the
 energy problem with a free period against CasADi's AD of the whole NLP, the positive-work integral
 of :func:`ocp.energy.stride_energy` against its closed form on constructed trajectories, the cost
-breakdown of a default gait, bad period bounds. ``-m slow``: the least-energy bound at 3 m/s, a
-free-period solve that passes the independent check.
+breakdown of a default gait, bad period bounds, the chord behind a node against the previous
+interval's and the node impulses' energy balance, the ``chords`` cost against its numpy reading.
+``-m slow``: the least-energy bound at 3 m/s and its grid convergence (40 and 80 nodes), a free-period
+solve that passes the independent check.
 """
 
 import casadi as ca
@@ -12,9 +14,9 @@ import numpy as np
 import pytest
 
 from ocp import OcpError, gaitfile, warmstart
-from ocp.energy import stride_energy
+from ocp.energy import actuator_travel, actuator_travel_behind, stride_energy
 from ocp.gait import build_problem, generate, parse_period_bounds
-from ocp.problem import ProblemOptions
+from ocp.problem import PeriodicGaitProblem, ProblemOptions
 
 
 def _energy_problem(robot, period="fixed"):
@@ -149,6 +151,55 @@ def test_default_gait_meta_holds_its_cost_breakdown_and_energy(solved_gait, load
     assert meta["period_s"] == pytest.approx(result.problem.reference.period_s, rel=1e-12)
     robot = load_robot("pantograph", "planar")
     assert meta["energy"] == stride_energy(result.gait, robot)
+
+
+def test_the_chord_behind_a_node_is_the_previous_intervals(solved_gait, load_robot):
+    """On a solved periodic stride (semi-implicit Euler), the travel read behind node k from
+    ``integrate(q_k, -dt v_k)`` is interval k-1's chord (at node 0: the last interval's, the stride
+    being periodic); and the node impulses' net work (the mean of the two chords' readings) closes the
+    energy balance of a stride without losses, where the one-sided reading ahead nets a first-order
+    surplus of the grid."""
+    result = solved_gait("pantograph", "planar", "bound", 3.0, "impulse")
+    robot, g = load_robot("pantograph", "planar"), result.gait
+    n, dt = g.n_nodes, g.dt
+    ahead = actuator_travel(robot, g.q[: n + 1], g.v[1 : n + 1], dt)
+    behind = actuator_travel_behind(robot, g.q[:n], g.v[:n], dt)
+    assert np.abs(ahead).max() > 1e-3  # the rods move
+    np.testing.assert_allclose(behind, np.roll(ahead, 1, axis=0), rtol=0, atol=1e-9)
+    e = g.meta["energy"]
+    assert e["positive_work_chords_j"] == pytest.approx(
+        0.5 * (e["positive_work_chord_j"] + e["positive_work_back_chord_j"]), rel=1e-12
+    )
+    assert abs(e["net_work_chords_j"]) < 0.01 * e["positive_work_chords_j"]
+    assert e["net_work_j"] > 0.1 * e["positive_work_chords_j"]
+
+
+def test_energy_cost_is_the_mean_of_the_two_chords(load_robot):
+    """The ``energy`` objective's costed power (CasADi, one node's SX) equals the numpy reading of
+    :mod:`ocp.energy` at a point off the solution: per node and cylinder the smoothed positive power
+    of ``u_k`` on the chord ahead and on the chord behind, averaged, over ``m g v``; and the reading
+    needs the semi-implicit Euler integrator (another is refused by name)."""
+    from ocp.problem.actuation import smooth_positive
+    from ocp.problem.builder import POWER_SMOOTHING
+
+    robot = load_robot("pantograph", "planar")
+    problem = _energy_problem(robot)
+    assert problem.objective_spec.reading == "chords"
+    x = warmstart.template_guess(problem)
+    arr = problem.unpack(x)
+    n, dt = problem.N, problem.dt
+    ahead = actuator_travel(robot, arr["q"], arr["v"][1:], dt) / dt
+    behind = actuator_travel_behind(robot, arr["q"][:n], arr["v"][:n], dt) / dt
+    assert np.abs(ahead - behind).max() > 1e-3  # the readings differ at this point
+    mg = problem.mass_kg * problem.gravity
+    eps = POWER_SMOOTHING * mg * np.sqrt(problem.gravity * problem.leg_length)
+    pos = np.vectorize(lambda p: float(smooth_positive(ca.DM(p), eps)))
+    power = 0.5 * (pos(arr["u"] * ahead) + pos(arr["u"] * behind)).sum(axis=1)
+    expected = power.mean() / (mg * problem.speed_m_s)
+    assert problem.cost_breakdown(x)["positive_work"] == pytest.approx(expected, rel=1e-9)
+    options = ProblemOptions(nodes=10, objective="energy", integrator="trapezoidal")
+    with pytest.raises(OcpError, match="needs the semi-implicit Euler integrator"):
+        PeriodicGaitProblem(robot, problem.reference, options)
 
 
 def test_bad_period_bounds_are_one_line_errors(tmp_path, capsys):

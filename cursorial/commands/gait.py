@@ -155,6 +155,12 @@ def _run(args: argparse.Namespace) -> int:
         f"{e['positive_work_vk_j']:.1f} J at v_k; {e['positive_work_chord_j']:.1f} J on the actuators' travel)"
         f"{cot}, supply energy {e['supply_energy_j']:.0f} J"
     )
+    if e.get("positive_work_chords_j") is not None:
+        print(
+            f"  node impulses per stride: positive work {e['positive_work_chords_j']:.1f} J (the mean of the chords "
+            f"ahead, {e['positive_work_chord_j']:.1f} J, and behind, {e['positive_work_back_chord_j']:.1f} J), "
+            f"net {e['net_work_chords_j']:.1f} J"
+        )
     if e.get("supply_cp_j") is not None:
         print(
             f"  supply per stride on the actuators' travel: constant-pressure {e['supply_cp_j']:.0f} J, "

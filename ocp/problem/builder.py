@@ -45,9 +45,12 @@ Cost (mean over the nodes), by :attr:`ProblemOptions.objective`:
   ``max(0, u_i sdot_i)``, a constant-pressure supply's ``F_stall,i |sdot_i|`` or a load-sensing one's
   ``|u_i sdot_i|`` (joint motors: positive work plus Joule losses for either supply;
   :meth:`~ocp.problem.actuation.CylinderSX.cost_power`), ``max`` and ``|.|`` smoothed
-  (:data:`POWER_SMOOTHING`). The interval's rate is the objective's reading: ``chord``, each
+  (:data:`POWER_SMOOTHING`). The interval's rate is the objective's reading
+  (:data:`ocp.problem.objectives.POWER_READINGS`): ``chord``, each
   actuator's exact travel ``s(q_k+1) - s(q_k)`` over ``dt`` (:meth:`~ocp.problem.actuation.CylinderSX.displacements`),
-  or ``larger``, the larger of the readings at ``v_k`` and ``v_k+1``. Plus a small joint-acceleration
+  ``chords``, the mean of that and of the chord behind node ``k`` (from ``integrate(q_k, -dt v_k)`` to
+  ``q_k``: the work of the node's impulse; semi-implicit Euler only), ``larger-chord`` the larger of the
+  two, or ``larger``, the larger of the readings at ``v_k`` and ``v_k+1``. Plus a small joint-acceleration
   and force regulariser and, for free roots, the lateral term. ``v`` is the target speed, at least
   :data:`IN_PLACE_SPEED_FROUDE` ``sqrt(g l0)`` (a gait in place is costed per that distance).
 
@@ -72,8 +75,14 @@ import numpy as np
 from ocp import OcpError
 from ocp.dynamics import SymbolicDynamics
 from ocp.problem.actuation import smooth_max, smooth_positive, symbolic_actuation
+from ocp.problem.objectives import (
+    BACKWARD_CHORD_READINGS,
+    CostWeights,
+    check_force_rise,
+    check_limit_margin,
+    objective,
+)
 from ocp.problem.objectives import OBJECTIVES as OBJECTIVE_REGISTRY
-from ocp.problem.objectives import CostWeights, check_force_rise, check_limit_margin, objective
 from ocp.problem.reference import TemplateReference
 from robots.errors import choices_message
 
@@ -262,6 +271,12 @@ class PeriodicGaitProblem:
         #: the objective (:class:`ocp.problem.objectives.Objective`); ``energy``: it costs a power per distance
         self.objective_spec = objective(opts.objective)
         self.energy = self.objective_spec.power is not None
+        if self.energy and self.trapezoidal and self.objective_spec.reading in BACKWARD_CHORD_READINGS:
+            raise OcpError(
+                f"power reading {self.objective_spec.reading!r} needs the semi-implicit Euler integrator (it reads "
+                f"the chord behind node k from q_k and v_k); integrator {opts.integrator!r} takes the readings "
+                "chord, larger"
+            )
         self.stride_length_m = reference.stride_length_m
         self.speed_m_s = reference.speed_m_s
         if boundary is None:
@@ -572,7 +587,16 @@ class PeriodicGaitProblem:
             return ca.sum1(smooth_max(p0, p1, eps))
         step = 0.5 * (v + v1) if self.trapezoidal else v1  # the integrator's step velocity
         rate = self.act.displacements(q, q1, step, dt) / dt  # chord: the exact travel over the interval
-        return ca.sum1(self.act.cost_power(spec.power, u, rate, eps))
+        ahead = self.act.cost_power(spec.power, u, rate, eps)
+        if spec.reading == "chord":
+            return ca.sum1(ahead)
+        # the chord v_k moved the actuators along, from q_k-1 = integrate(q_k, -dt v_k) (exact for
+        # semi-implicit Euler) to q_k
+        behind = self.act.displacements(self.dyn.expressions.integrate(q, -dt * v), q, v, dt) / dt
+        back = self.act.cost_power(spec.power, u, behind, eps)
+        if spec.reading == "chords":
+            return ca.sum1(0.5 * (back + ahead))
+        return ca.sum1(smooth_max(back, ahead, eps))
 
     # ------------------------------------------------------------------ derivatives
     def derivative_functions(self) -> tuple[ca.Function, ca.Function]:

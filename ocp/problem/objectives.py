@@ -7,6 +7,17 @@ power of an interval is read (:data:`POWER_READINGS`):
 * ``chord``: the actuator's exact travel over the interval, ``s(q_k+1) - s(q_k)`` (a cylinder's
   stroke change; a joint's ``dt v_k+1``), times the interval's command ``u_k``: the work of ``u_k``
   along the integrator's path, which no grid can make cheaper than it is;
+* ``chords`` (the ``energy`` objective's): the mean of the positive powers of ``u_k`` on the two chords
+  around node ``k``: the one ahead (as ``chord``) and the one behind, from ``q_k-1 = integrate(q_k, -dt v_k)``
+  to ``q_k`` (the travel ``v_k`` moved the actuator along; exact for semi-implicit Euler). That integrator
+  applies ``u_k`` as an impulse ``dt u_k`` at ``t_k``, between the interval ``v_k`` moves and the one
+  ``v_k+1`` moves; the impulse's work is ``dt u_k`` times the mean of the rod speeds before and after
+  (for a constant effective mass exactly the kinetic energy it gives), so this reading's net work closes
+  the stride's energy balance (docs/gaits.md: -0.2 J per stride on the smooth bound, where the one-sided
+  readings net +44 J). The mean of the positive parts is never below the positive part of the mean: the
+  reading cannot be cheated by a sign change within a node. Its two halves are the gait's two rod-speed
+  readings; they differ by ``dt u_k`` times the rod's speed change, a first-order term of the grid;
+* ``larger-chord``: the larger of the two chords' positive powers (the mean plus half their difference);
 * ``larger``: the larger of the rod-speed readings ``J(q_k) v_k`` and ``J(q_k) v_k+1`` (the first
   energy objective's; kept to compare, docs/gaits.md).
 
@@ -23,8 +34,10 @@ from ocp import OcpError
 from ocp.problem.actuation import POWER_MODELS
 from robots.errors import choices_message
 
-#: how an interval's power is read (module docstring)
-POWER_READINGS = ("chord", "larger")
+#: how an interval's power is read (module docstring); the default is ``chord``
+POWER_READINGS = ("chord", "larger", "chords", "larger-chord")
+#: the readings that also read the chord behind a node (semi-implicit Euler only)
+BACKWARD_CHORD_READINGS = ("chords", "larger-chord")
 
 
 def check_limit_margin(value) -> float:
@@ -118,7 +131,7 @@ OBJECTIVES: dict[str, Objective] = {
             "track the template, least joint acceleration (default)",
             CostWeights(),
         ),
-        Objective("energy", "least positive actuator work per distance", _LEAST, power="positive"),
+        Objective("energy", "least positive actuator work per distance", _LEAST, power="positive", reading="chords"),
         Objective(
             "supply-cp",
             "least constant-pressure supply energy per distance (stall force x |rod speed|; motors: "
