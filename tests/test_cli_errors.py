@@ -117,6 +117,17 @@ def test_sim_rejects_a_gait_file_of_another_gait(tmp_path, gait_file):
     assert not out.exists()
 
 
+def test_gait_rejects_a_warm_start_of_another_gait(tmp_path, gait_file):
+    """`gait bound --warm-start` a gallop gait file, or a file that does not exist: one line, exit 2,
+    nothing written (checked before the solve)."""
+    path = gait_file("pantograph", "planar", "gallop", 3.0)
+    out = tmp_path / "b.npz"
+    for warm, words in ((path, ["gallop", "bound"]), (tmp_path / "none.npz", ["none.npz", "no such gait file"])):
+        proc = cursorial("gait", "bound", "--speed", "3", "--warm-start", str(warm), "--out", str(out))
+        assert_one_line_error(proc, *words)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_sim_interrupted_keeps_its_log(tmp_path):
     """Ctrl-C during a long run: exit 130, and log.npz and summary.json hold the run so far."""
     import json

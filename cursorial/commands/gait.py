@@ -13,7 +13,10 @@ motors: positive work plus Joule losses), each starting from the smooth objectiv
 ``--period free`` lets the OCP pick the stride period within ``--period-bounds``
 (an empty range is an input error); ``--limit-margin F`` lets the OCP use F of each actuator's force
 bound and force-velocity envelope, ``--share-pairs`` gives synchronous feet equal forces and
-``--force-rise T`` bounds each command's step between nodes (docs/gaits.md, "Limit margin"). A live
+``--force-rise T`` bounds each command's step between nodes (docs/gaits.md, "Limit margin");
+``--warm-start FILE`` starts from a solved gait file of the same gait, robot and root, resampled onto
+this problem's nodes (a mesh refinement: the least-energy 80-node bound from the 40-node one, docs/gaits.md,
+"Grid"; a file of another gait, robot or root is one error line). A live
 progress line (IPOPT iteration, objective, constraint violation) on a terminal, nothing on a pipe;
 then a summary with the cost per term, the positive actuator work per stride and the cost of
 transport. A failed solve (e.g. a speed the robot cannot
@@ -42,6 +45,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reference", default="auto", choices=REFERENCE_SOURCES, help="template stride source")
     p.add_argument("--start", default="template", choices=("template", "naive"), help="initial guess")
     p.add_argument("--nodes", type=int, default=None, help="shooting intervals per stride (default: the gait's)")
+    p.add_argument(
+        "--warm-start",
+        default=None,
+        metavar="FILE",
+        help="start from this gait file (same gait, robot and root; any node count or speed), resampled onto "
+        "this one's nodes: e.g. a 40-node least-energy gait refined to --nodes 80",
+    )
     add_objective_arguments(p)
     p.set_defaults(func=_run)
 
@@ -110,6 +120,9 @@ def _run(args: argparse.Namespace) -> int:
     problem_options(args.gait, args.nodes, **options)
     out = gaitfile.check_output_path(args.out)
     robot = robots.load(args.robot, args.root)
+    warm = None if args.warm_start is None else gaitfile.load(args.warm_start, robot, args.gait)
+    if warm is not None and warm.kind != "periodic":
+        raise OcpError(f"warm start {args.warm_start} is a {warm.kind}, not a periodic stride; valid: a gait file")
     with progress_bar(f"{args.gait} {speed:g} m/s (IPOPT)") as bar:
         result = generate(
             robot,
@@ -118,6 +131,7 @@ def _run(args: argparse.Namespace) -> int:
             reference=args.reference,
             start=args.start,
             nodes=args.nodes,
+            neighbour=warm,
             progress=ipopt_callback(bar),
             **options,
         )
