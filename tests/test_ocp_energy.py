@@ -236,15 +236,24 @@ def test_free_period_gait_passes_the_independent_check(load_robot):
 
 
 @pytest.mark.slow
-def test_least_energy_bound_does_less_positive_work(load_robot):
+def test_least_energy_bound_does_less_positive_work_and_converges_with_the_grid(load_robot):
     """The energy objective's 3 m/s bound: at least 35 % less positive actuator work per stride than
-    the default objective's (195.6 J), the regulariser a small share of the optimum, the check passes."""
+    the default objective's (195.6 J linearised at v_k+1, 172.7 J on the mean of the chords), the
+    regulariser at most a tenth of the optimum, the node impulses' net work near 0, the check passes;
+    refined onto 80 nodes from it, it solves and the node impulses' work moves by little (measured
+    23.7 -> 22.5 J, 5.4 %: about the smooth gait's own 4.2 % between those grids, docs/gaits.md)."""
     robot = load_robot("pantograph", "planar")
-    result = generate(robot, "bound", 3.0, objective="energy")
-    meta = result.gait.meta
-    assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
-    assert meta["energy"]["positive_work_j"] < 0.65 * 195.6
-    assert meta["cost"]["terms"]["joint_acceleration"] < 0.2 * meta["cost"]["total"]
+    coarse = generate(robot, "bound", 3.0, objective="energy")
+    fine = generate(robot, "bound", 3.0, objective="energy", nodes=80, neighbour=coarse.gait)
+    for result in (coarse, fine):
+        meta = result.gait.meta
+        e, cost = meta["energy"], meta["cost"]
+        assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
+        assert e["positive_work_j"] < 0.65 * 195.6 and e["positive_work_chords_j"] < 0.65 * 172.7
+        assert cost["terms"]["joint_acceleration"] + cost["terms"]["effort"] <= 0.1 * cost["total"] + 1e-12
+        assert abs(e["net_work_chords_j"]) < 0.15 * e["positive_work_chords_j"]
+    w40, w80 = (r.gait.meta["energy"]["positive_work_chords_j"] for r in (coarse, fine))
+    assert abs(w40 - w80) < 0.06 * w80
 
 
 def test_free_period_solves_at_two_speeds_in_one_process(load_robot):

@@ -28,7 +28,7 @@ distance) and averaged over the nodes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ocp import OcpError
 from ocp.problem.actuation import POWER_MODELS
@@ -122,6 +122,10 @@ _LEAST = CostWeights(
     positive_work=1.0,
 )
 
+#: the ``energy`` objective's: its ``chords`` reading costs less than the chord ahead, so at 3e-6 the
+#: joint-acceleration term was 11-12 % of the bound's optimum; at 2e-6 9.4 % (40 nodes) and 10.0 % (80)
+_ENERGY = replace(_LEAST, joint_acceleration=2e-6)
+
 #: every objective, by name: the one list (the CLI's choices, the builder's cost, the gait file's meta)
 OBJECTIVES: dict[str, Objective] = {
     o.name: o
@@ -131,7 +135,7 @@ OBJECTIVES: dict[str, Objective] = {
             "track the template, least joint acceleration (default)",
             CostWeights(),
         ),
-        Objective("energy", "least positive actuator work per distance", _LEAST, power="positive", reading="chords"),
+        Objective("energy", "least positive actuator work per distance", _ENERGY, power="positive", reading="chords"),
         Objective(
             "supply-cp",
             "least constant-pressure supply energy per distance (stall force x |rod speed|; motors: "
