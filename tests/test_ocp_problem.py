@@ -330,3 +330,24 @@ def test_bench_ocp_starts_reach_one_optimum():
     ratio = out["bound_3_template"]["iterations"] / out["bound_3_naive"]["iterations"]
     assert out["template_over_naive_iterations"] == pytest.approx(ratio, abs=1e-3)
     assert out["bound_3.25_from_3_primal_dual"]["status"] == "Solve_Succeeded"
+
+
+def test_active_rows_reach_the_optimum_of_every_row(bound3, load_robot):
+    """IPOPT on the rows with a finite bound only (the default) and on every row: one optimum, the
+    left-out rows hold at it (they bound nothing) and carry no multiplier; fewer rows, no more iterations."""
+    from ocp.problem.solve import active_rows
+
+    problem = bound3.solution.problem
+    rows = active_rows(problem)
+    assert 0 < rows.size < problem.g.shape[0]  # touch-down velocity and swing friction rows bound nothing
+    x0 = warmstart.template_guess(problem)
+    every = solve(problem, x0, SolverSettings.for_start("template", rows="all"), start="template")
+    active = bound3.solution
+    assert active.objective == pytest.approx(every.objective, rel=1e-6)
+    np.testing.assert_allclose(active.x, every.x, atol=1e-5)
+    left_out = np.setdiff1d(np.arange(problem.g.shape[0]), rows)
+    assert np.all(active.lam_g[left_out] == 0.0)
+    np.testing.assert_allclose(active.lam_g[rows], every.lam_g[rows], rtol=1e-3, atol=1e-6)
+    assert max(problem.residuals(active.x).values()) < 1e-6
+    with pytest.raises(OcpError, match="all"):
+        solve(problem, x0, SolverSettings(rows="some"), start="template")

@@ -4,8 +4,13 @@ IPOPT runs with the exact Hessian, MUMPS, silent (``print_level 0``, ``sb yes``)
 Jacobian and the Hessian of the Lagrangian come from
 :meth:`~ocp.problem.builder.PeriodicGaitProblem.derivative_functions` (one node differentiated in
 SX, mapped and scattered: built in about a second) or, with ``derivatives="expand"``, from CasADi
-expanding the whole NLP to SX (same numbers, several times slower to build). Built solvers are cached
-per problem structure, so every further speed of a gait reuses one.
+expanding the whole NLP to SX (same numbers, several times slower to build). IPOPT sees only the
+constraint rows that bound something (``rows="active"``, the default): a row with both bounds infinite
+(a touch-down velocity row away from a touch-down, a friction row in swing: a quarter of the rows)
+constrains nothing but still costs a slack and a row of every KKT system (``rows="all"`` keeps them,
+as before); the solution's ``lam_g`` has every row (zero on the left-out ones). Built solvers are
+cached per problem structure and set of active rows, the derivative functions per structure, so every
+further speed of a gait reuses them.
 
 ``progress`` (a callable ``(iteration, objective, infeasibility)``) is called from IPOPT's
 intermediate callback. A return status other than success raises :class:`SolveError` (an
@@ -27,6 +32,8 @@ from robots.errors import choices_message
 
 #: how the NLP derivatives are built (see SolverSettings.derivatives)
 DERIVATIVES = ("assembled", "expand")
+#: which constraint rows IPOPT sees (see SolverSettings.rows)
+ROWS = ("active", "all")
 #: IPOPT statuses accepted as a solved problem
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -111,6 +118,8 @@ class SolverSettings:
     max_wall_time_s: float = 600.0
     #: "assembled" (node derivatives mapped and scattered, fast to build) or "expand" (whole NLP in SX)
     derivatives: str = "assembled"
+    #: "active" (the rows with a finite bound, the default) or "all" (every row of ``problem.g``)
+    rows: str = "active"
     extra: dict = field(default_factory=dict)
     #: settings to solve again with, from the same start, when this solve does not succeed
     fallback: SolverSettings | None = None
@@ -186,11 +195,11 @@ class GaitSolution:
 class _Progress(ca.Callback):
     """IPOPT intermediate callback -> ``progress(iteration, objective, infeasibility)``."""
 
-    def __init__(self, problem, progress: Callable[[int, float, float], None]) -> None:
+    def __init__(self, problem, progress: Callable[[int, float, float], None], rows: np.ndarray) -> None:
         ca.Callback.__init__(self)
-        self._nx, self._ng = problem.nw, problem.g.shape[0]
+        self._nx, self._ng = problem.nw, rows.size
         self._progress = progress
-        self._lbg, self._ubg = problem.lbg, problem.ubg
+        self._lbg, self._ubg = problem.lbg[rows], problem.ubg[rows]
         self._iteration = 0
         self.construct("progress", {"enable_fd": False})
 
@@ -224,35 +233,90 @@ class _Progress(ca.Callback):
         return [0]
 
 
-#: built IPOPT solvers by problem structure and settings (one build serves every speed of a gait)
-_SOLVERS: dict[tuple, ca.Function] = {}
+#: built IPOPT solvers by problem structure, active rows and settings (one build serves every speed of a gait)
+_SOLVERS: dict[tuple, tuple[ca.Function, np.ndarray]] = {}
+#: the assembled derivative functions by problem structure (they do not depend on the bounds)
+_DERIVATIVES: dict[tuple, tuple[ca.Function, ca.Function]] = {}
 _CACHE_SIZE = 8
 
 
-def _solver(problem, settings: SolverSettings, progress) -> ca.Function:
-    """The nlpsol of ``problem``'s structure (cached; with a progress callback never cached)."""
+def active_rows(problem) -> np.ndarray:
+    """Indices of ``problem.g``'s rows with a finite lower or upper bound."""
+    return np.flatnonzero(np.isfinite(problem.lbg) | np.isfinite(problem.ubg))
+
+
+def _remember(cache: dict, key, value) -> None:
+    if len(cache) >= _CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
+
+
+def _derivatives(problem) -> tuple[ca.Function, ca.Function]:
+    """``problem.derivative_functions()``, shared by every problem of the same structure."""
+    key = problem.structure_key
+    if key not in _DERIVATIVES:
+        _remember(_DERIVATIVES, key, problem.derivative_functions())
+    return _DERIVATIVES[key]
+
+
+def _row_subset(problem, rows: np.ndarray) -> tuple[ca.MX, ca.Function, ca.Function]:
+    """``g``, ``jac_g`` and ``hess_lag`` of ``problem`` on the constraint rows ``rows`` only."""
+    jac, hess = _derivatives(problem)
+    ng = problem.g.shape[0]
+    if rows.size == ng:
+        return problem.g, jac, hess
+    sel = rows.tolist()
+    w, p = problem.w, problem.p
+    g, jac_g = jac(w, p)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", rows.size)
+    scatter = ca.DM(ca.Sparsity.triplet(ng, rows.size, sel, list(range(rows.size))), 1.0)
+    return (
+        problem.g[sel],
+        ca.Function("jac_g", [w, p], [g[sel], jac_g[sel, :]], ["x", "p"], ["g", "jac_g_x"]),
+        ca.Function(
+            "hess_lag",
+            [w, p, lam_f, lam_g],
+            [hess(w, p, lam_f, ca.mtimes(scatter, lam_g))],
+            ["x", "p", "lam_f", "lam_g"],
+            ["hess"],
+        ),
+    )
+
+
+def _solver(problem, settings: SolverSettings, progress) -> tuple[ca.Function, np.ndarray]:
+    """The nlpsol of ``problem``'s structure and the ``problem.g`` rows it sees (cached; with a progress
+    callback never cached)."""
     if settings.derivatives not in DERIVATIVES:
         raise OcpError(choices_message("derivatives", settings.derivatives, DERIVATIVES))
+    if settings.rows not in ROWS:
+        raise OcpError(choices_message("rows", settings.rows, ROWS))
+    rows = active_rows(problem) if settings.rows == "active" else np.arange(problem.g.shape[0])
     opts = {"ipopt": settings.ipopt_options(), "print_time": False, "error_on_fail": False}
-    key = (problem.structure_key, settings.derivatives, repr(sorted(opts["ipopt"].items())))
+    key = (
+        problem.structure_key,
+        settings.derivatives,
+        settings.rows,
+        hash(rows.tobytes()),
+        repr(sorted(opts["ipopt"].items())),
+    )
     if progress is None and key in _SOLVERS:
         return _SOLVERS[key]
+    g = problem.g
     if settings.derivatives == "expand":
         opts["expand"] = True
+        g = g[rows.tolist()] if rows.size < problem.g.shape[0] else g
     else:
-        opts["jac_g"], opts["hess_lag"] = problem.derivative_functions()
+        g, opts["jac_g"], opts["hess_lag"] = _row_subset(problem, rows)
     callback = None
     if progress is not None:
-        callback = _Progress(problem, progress)
+        callback = _Progress(problem, progress, rows)
         opts["iteration_callback"] = callback
-    nlp = {"x": problem.w, "p": problem.p, "f": problem.cost, "g": problem.g}
+    nlp = {"x": problem.w, "p": problem.p, "f": problem.cost, "g": g}
     solver = ca.nlpsol("gait", "ipopt", nlp, opts)
     solver.progress_callback = callback  # IPOPT calls it: it must live as long as the solver
     if progress is None:
-        if len(_SOLVERS) >= _CACHE_SIZE:
-            _SOLVERS.pop(next(iter(_SOLVERS)))
-        _SOLVERS[key] = solver
-    return solver
+        _remember(_SOLVERS, key, (solver, rows))
+    return solver, rows
 
 
 def solve(
@@ -291,15 +355,21 @@ def solve(
 def _attempt(problem, x0, settings: SolverSettings, progress, start: str, multipliers) -> GaitSolution:
     """One IPOPT run with ``settings`` (its result, successful or not)."""
     t0 = time.perf_counter()
-    solver = _solver(problem, settings, progress)
+    solver, rows = _solver(problem, settings, progress)
     build_s = time.perf_counter() - t0
     x0 = np.clip(np.asarray(x0, dtype=float), problem.lbw, problem.ubw)
     t1 = time.perf_counter()
     warm = {}
     if multipliers is not None:
-        warm = {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
+        warm = {"lam_x0": multipliers[0], "lam_g0": np.asarray(multipliers[1], dtype=float)[rows]}
     res = solver(
-        x0=x0, p=problem.parameters, lbx=problem.lbw, ubx=problem.ubw, lbg=problem.lbg, ubg=problem.ubg, **warm
+        x0=x0,
+        p=problem.parameters,
+        lbx=problem.lbw,
+        ubx=problem.ubw,
+        lbg=problem.lbg[rows],
+        ubg=problem.ubg[rows],
+        **warm,
     )
     wall = time.perf_counter() - t1
     stats = solver.stats()
@@ -315,5 +385,12 @@ def _attempt(problem, x0, settings: SolverSettings, progress, start: str, multip
         objective=float(res["f"]),
         start=start,
         lam_x=np.array(res["lam_x"]).ravel(),
-        lam_g=np.array(res["lam_g"]).ravel(),
+        lam_g=_full_rows(problem, rows, np.array(res["lam_g"]).ravel()),
     )
+
+
+def _full_rows(problem, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` of the rows ``rows`` as a vector over every row of ``problem.g`` (zero elsewhere)."""
+    out = np.zeros(problem.g.shape[0])
+    out[rows] = values
+    return out
