@@ -433,3 +433,22 @@ def test_project_robots_match_pinocchio(name, root):
             drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
             _close(values[3 * k + 2], drift)
         _close(dyn.integrate(q, 0.3 * v), pin.integrate(model, q, 0.3 * v))
+
+
+def test_shared_instance_follows_the_model_content():
+    """``SymbolicDynamics.of``: one instance per model content; a changed model gets its own, whose RNEA
+    follows the change (the cache cannot hand out stale dynamics)."""
+    model = pin.buildSampleModelHumanoidRandom()
+    model.lowerPositionLimit[:7] = -1.0
+    model.upperPositionLimit[:7] = 1.0
+    first = SymbolicDynamics.of(model)
+    assert SymbolicDynamics.of(model) is first
+    heavier = model.copy()
+    heavier.inertias[1].mass = heavier.inertias[1].mass * 2.0
+    other = SymbolicDynamics.of(heavier)
+    assert other is not first
+    q = pin.randomConfiguration(heavier)
+    v, a = np.ones(heavier.nv) * 0.3, np.ones(heavier.nv) * 0.2
+    expected = pin.rnea(heavier, heavier.createData(), q, v, a)
+    np.testing.assert_allclose(np.array(other.rnea(q, v, a)).ravel(), expected, atol=1e-9)
+    assert not np.allclose(np.array(first.rnea(q, v, a)).ravel(), expected, atol=1e-6)

@@ -44,6 +44,23 @@ class SymbolicDynamics:
     ``frame_acceleration_drift(name)(q, v) -> J̇v[3]``.
     """
 
+    #: built instances by the model's serialisation (:meth:`of`), at most :data:`_CACHE_SIZE`
+    _built: dict[str, SymbolicDynamics] = {}
+    _CACHE_SIZE = 8
+
+    @classmethod
+    def of(cls, model: pin.Model) -> SymbolicDynamics:
+        """The instance of ``model`` built once per process and shared (keyed by the model's content, so
+        a changed model builds its own); building one takes ~0.5-1.7 s for solo12, two thirds of an OCP's build."""
+        import hashlib
+
+        key = hashlib.sha256(model.saveToString().encode()).hexdigest()
+        if key not in cls._built:
+            if len(cls._built) >= cls._CACHE_SIZE:
+                cls._built.pop(next(iter(cls._built)))
+            cls._built[key] = cls(model)
+        return cls._built[key]
+
     def __init__(self, model: pin.Model) -> None:
         self.model = model
         self.tree = KinematicTree.from_model(model)

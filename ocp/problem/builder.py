@@ -248,7 +248,7 @@ class PeriodicGaitProblem:
                 )
             if boundary.q_initial.size != robot.nq or boundary.q_final.size != robot.nq:
                 raise OcpError(f"the boundary's states have nq {boundary.q_initial.size}, robot {robot.nq}")
-        self.dyn = SymbolicDynamics(robot.model)
+        self.dyn = SymbolicDynamics.of(robot.model)  # shared by every problem of this model
         self.act = symbolic_actuation(robot, self.dyn, opts.limit_margin)
         self.feet = tuple(robot.feet)
         if reference.n_feet != len(self.feet):
