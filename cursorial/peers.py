@@ -150,6 +150,19 @@ RATIOS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         "crocoddyl",
         ("fddp", "solve_s"),
     ),
+    # the same solves with the NLP's derivatives compiled (ocp.problem.compiled_nlp, not the default)
+    "ocp_solo12_free_bound_compiled_over_fddp": (
+        "ocp_solo12_free_bound_1",
+        "compiled_solve_wall_s",
+        "crocoddyl",
+        ("fddp", "solve_s"),
+    ),
+    "ocp_pantograph_gallop_compiled_over_fddp": (
+        "ocp_pantograph_planar_gallop_3",
+        "compiled_solve_wall_s",
+        "crocoddyl",
+        ("fddp", "solve_s"),
+    ),
 }
 
 

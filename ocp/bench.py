@@ -71,12 +71,32 @@ def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
 def solve_case(robot_name: str, root: str, gait: str, speed_m_s: float) -> dict:
     """One solve of ``gait`` at ``speed_m_s`` on ``robot_name`` (impulse reference, template start):
     IPOPT's wall time and iterations, the one-time builds, the problem's size (what ``cursorial bench
-    --peers`` sets against Crocoddyl's FDDP)."""
+    --peers`` sets against Crocoddyl's FDDP); ``compiled_*`` the same solve with the derivatives compiled
+    (``SolverSettings(compiled=True)``; ``compiled_build_s`` includes compiling them when the cache lacks them)."""
     import robots
+    from ocp import warmstart
+    from ocp.problem import SolverSettings, solve
 
     case = _case(robots.load(robot_name, root), gait, speed_m_s, "template", 1)
     solution = case.pop("solution")
     case.pop("guess_violation")
+    # the same solve with the derivatives compiled (ocp.problem.compiled_nlp; compiled on the first call
+    # in a fresh cache, loaded afterwards): what the solve costs once its functions are machine code
+    problem = solution.problem
+    compiled = solve(
+        problem,
+        warmstart.template_guess(problem),
+        SolverSettings.for_start("template", compiled=True),
+        start="template",
+    )
+    case.update(
+        {
+            "compiled_solve_wall_s": round(compiled.wall_s, 3),
+            "compiled_iterations": int(compiled.iterations),
+            "compiled_build_s": round(compiled.build_s, 3),
+            "compiled_objective_rel_diff": float(f"{abs(compiled.objective / solution.objective - 1.0):.2g}"),
+        }
+    )
     case.update(
         {"robot": robot_name, "root": root, "nodes": int(solution.problem.N), "variables": int(solution.x.size)}
     )
