@@ -333,8 +333,8 @@ def test_bench_ocp_starts_reach_one_optimum():
 
 
 def test_active_rows_reach_the_optimum_of_every_row(bound3, load_robot):
-    """IPOPT on the rows with a finite bound only (the default) and on every row: one optimum, the
-    left-out rows hold at it (they bound nothing) and carry no multiplier; fewer rows, no more iterations."""
+    """IPOPT on the rows with a finite bound only (the warm starts' default) and on every row: one optimum,
+    the left-out rows hold at it (they bound nothing) and carry no multiplier."""
     from ocp.problem.solve import active_rows
 
     problem = bound3.solution.problem
@@ -351,3 +351,59 @@ def test_active_rows_reach_the_optimum_of_every_row(bound3, load_robot):
     assert max(problem.residuals(active.x).values()) < 1e-6
     with pytest.raises(OcpError, match="all"):
         solve(problem, x0, SolverSettings(rows="some"), start="template")
+
+
+@pytest.mark.slow
+def test_compiled_derivatives_give_the_virtual_machines_solve(load_robot, tmp_path, monkeypatch):
+    """The NLP's derivatives compiled to C (``SolverSettings(compiled=True)``, ~30 s to compile): the
+    same IPOPT run, iterate for iterate (the same bits), and a second problem loads the cached library."""
+    from ocp.problem import compiled_nlp
+
+    monkeypatch.setenv("CURSORIAL_CACHE", str(tmp_path))
+    robot = load_robot("pantograph", "planar")
+    problem = build_problem(robot, "bound", 3.0, reference="impulse", nodes=10)
+    x0 = warmstart.template_guess(problem)
+    vm = solve(problem, x0, SolverSettings.for_start("template"), start="template")
+    compiled = solve(problem, x0, SolverSettings.for_start("template", compiled=True), start="template")
+    assert list((tmp_path / "ocp_nlp").glob("*.so"))
+    assert compiled.iterations == vm.iterations
+    np.testing.assert_array_equal(compiled.x, vm.x)
+    import importlib
+
+    solve_module = importlib.import_module("ocp.problem.solve")  # the module (``ocp.problem.solve`` is the function)
+    compiled_nlp._LOADED.clear()  # as in a new process: the library is on disk
+    solve_module._SOLVERS.clear()
+    again = solve(problem, x0, SolverSettings.for_start("template", compiled=True), start="template")
+    assert again.build_s < 10.0  # loaded (compiling took ~30 s)
+    np.testing.assert_array_equal(again.x, vm.x)
+
+
+def test_stage_ordered_nlp_is_the_same_problem(load_robot):
+    """:class:`ocp.problem.staged.StagedNLP` (FATROP's form, measured and not adopted): at IPOPT's optimum
+    of the problem its rows hold and its cost is the problem's; the point maps back exactly; FATROP
+    accepts its declared stage structure; a point off the dynamics violates its gap rows."""
+    import casadi as ca
+
+    from ocp.problem.staged import StagedNLP, unsupported
+
+    robot = load_robot("pantograph", "free")
+    problem = build_problem(robot, "bound", 3.0, reference="impulse", nodes=10)
+    solution = solve(problem, warmstart.template_guess(problem), start="template")
+    assert unsupported(problem) is None
+    staged = StagedNLP(problem)
+    z = staged.from_w(solution.x)
+    np.testing.assert_array_equal(staged.to_w(z), solution.x)
+    values = ca.Function("gf", [staged.z, staged.nlp["p"]], [staged.nlp["g"], staged.nlp["f"]])
+    g, f = values(z, problem.parameters)
+    g = np.array(g).ravel()
+    assert np.max(np.maximum(staged.lbg - g, 0) + np.maximum(g - staged.ubg, 0)) < 1e-7
+    assert float(f) == pytest.approx(solution.objective, rel=1e-9)
+    assert staged.nx[1] == problem.nq + 2 * problem.nv + problem.nq - 1  # q, v and the copies of q_0 (no w), v_0
+    assert sum(staged.nx) + sum(staged.nu) == staged.nz and len(staged.ng) == problem.N + 1
+    assert np.all(staged.lbz <= z + 1e-12) and np.all(z <= staged.ubz + 1e-12)
+    off = z.copy()
+    off[staged.nx[0] + staged.nu[0] + problem.nq] += 0.1  # v_1 off the integrator
+    g_off = np.array(values(off, problem.parameters)[0]).ravel()
+    assert g_off[problem.nq] - g[problem.nq] == pytest.approx(0.1, rel=1e-9)  # stage 0's gap row of v_1
+    np.testing.assert_array_equal(g_off[: problem.nq], g[: problem.nq])  # q_1's does not read v_1
+    ca.nlpsol("staged", "fatrop", staged.nlp, {**staged.fatrop_options(), "print_time": False})

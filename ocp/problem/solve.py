@@ -5,12 +5,17 @@ Jacobian and the Hessian of the Lagrangian come from
 :meth:`~ocp.problem.builder.PeriodicGaitProblem.derivative_functions` (one node differentiated in
 SX, mapped and scattered: built in about a second) or, with ``derivatives="expand"``, from CasADi
 expanding the whole NLP to SX (same numbers, several times slower to build). IPOPT sees only the
-constraint rows that bound something (``rows="active"``, the default): a row with both bounds infinite
-(a touch-down velocity row away from a touch-down, a friction row in swing: a quarter of the rows)
-constrains nothing but still costs a slack and a row of every KKT system (``rows="all"`` keeps them,
-as before); the solution's ``lam_g`` has every row (zero on the left-out ones). Built solvers are
+constraint rows that bound something when it starts warm (``rows="active"``, see
+:data:`WARM_START_LINEAR_OPTIONS`): a row with both bounds infinite (a touch-down velocity row away
+from a touch-down, a friction row in swing: a quarter of the rows) constrains nothing but still costs
+a slack and a row of every KKT system (``rows="all"``, the naive start's and the fallback's, keeps
+them); the solution's ``lam_g`` has every row (zero on the left-out ones). Built solvers are
 cached per problem structure and set of active rows, the derivative functions per structure, so every
-further speed of a gait reuses them.
+further speed of a gait reuses them. With ``compiled=True`` the derivatives are generated as C,
+compiled once and cached across processes (:mod:`ocp.problem.compiled_nlp`: the same iterates, each
+call several times faster; compiling takes tens of seconds, so it is asked for, not the default).
+FATROP (CasADi's structure-exploiting interior-point solver) was measured on the stage-ordered form of
+the same NLP (:mod:`ocp.problem.staged`) and not adopted: docs/bench.md.
 
 ``progress`` (a callable ``(iteration, objective, infeasibility)``) is called from IPOPT's
 intermediate callback. A return status other than success raises :class:`SolveError` (an
@@ -108,6 +113,21 @@ PRIMAL_WARM_START_OPTIONS = {
 WARM_START_MAX_ITER = 60
 
 
+#: what the warm starts (template, neighbour, neighbour+multipliers) solve with besides their barrier
+#: options: IPOPT sees only the active rows (:func:`active_rows`) and MUMPS orders the KKT system with
+#: METIS (``mumps_pivot_order`` 5; MUMPS's default 7 chooses an ordering itself). Measured interleaved in
+#: one process (CPU time, median of 4 rounds, against every row with the default ordering): solo12
+#: free-root bound 1 m/s 0.72x with both, 1.39x with the active rows alone (17 iterations instead of 11:
+#: without METIS its count moved between 11 and 14 when the guess moved by 1e-10), 0.83x with METIS
+#: alone; pantograph gallop 3 m/s 0.83x, 0.82x, 1.07x. Same optimum (1e-12 relative), same iterations
+#: (11, 10; the pantograph bounds 8 and 7, solo12's planar bound 11, each under 1e-10 perturbations).
+#: The naive start and the fallback keep IPOPT's defaults on every row: at an unreachable speed (the
+#: planar bound at 12 m/s) they detect the infeasibility (212 iterations), where either change alone ran
+#: into the 300-iteration limit.
+WARM_START_ROWS = "active"
+WARM_START_LINEAR_OPTIONS = {"mumps_pivot_order": 5}
+
+
 @dataclass
 class SolverSettings:
     """IPOPT settings that matter here (``extra`` goes to IPOPT as is)."""
@@ -118,8 +138,10 @@ class SolverSettings:
     max_wall_time_s: float = 600.0
     #: "assembled" (node derivatives mapped and scattered, fast to build) or "expand" (whole NLP in SX)
     derivatives: str = "assembled"
-    #: "active" (the rows with a finite bound, the default) or "all" (every row of ``problem.g``)
-    rows: str = "active"
+    #: "all" (every row of ``problem.g``) or "active" (the rows with a finite bound; the warm starts')
+    rows: str = "all"
+    #: the derivatives compiled to C and cached across processes (:mod:`ocp.problem.compiled_nlp`)
+    compiled: bool = False
     extra: dict = field(default_factory=dict)
     #: settings to solve again with, from the same start, when this solve does not succeed
     fallback: SolverSettings | None = None
@@ -129,13 +151,18 @@ class SolverSettings:
         """Settings for a start. The naive start keeps IPOPT's defaults; the template and the primal
         neighbour start add :data:`PRIMAL_WARM_START_OPTIONS` for at most
         :data:`WARM_START_MAX_ITER` iterations, then fall back to IPOPT's defaults; a primal-dual
-        start (``"neighbour+multipliers"``) starts the barrier at 1e-8 with small pushes."""
+        start (``"neighbour+multipliers"``) starts the barrier at 1e-8 with small pushes. The warm
+        starts solve on the active rows with METIS (:data:`WARM_START_LINEAR_OPTIONS`), the fallback on
+        every row."""
         settings = cls(**kwargs)
+        warm = start in ("neighbour+multipliers", "template", "neighbour")
+        if warm and "rows" not in kwargs:
+            settings.rows = WARM_START_ROWS
         if start == "neighbour+multipliers":
-            settings.extra = {**PRIMAL_DUAL_WARM_START_OPTIONS, **settings.extra}
+            settings.extra = {**PRIMAL_DUAL_WARM_START_OPTIONS, **WARM_START_LINEAR_OPTIONS, **settings.extra}
         elif start in ("template", "neighbour"):
             settings.fallback = cls(**kwargs)
-            settings.extra = {**PRIMAL_WARM_START_OPTIONS, **settings.extra}
+            settings.extra = {**PRIMAL_WARM_START_OPTIONS, **WARM_START_LINEAR_OPTIONS, **settings.extra}
             settings.max_iter = min(settings.max_iter, WARM_START_MAX_ITER)
         return settings
 
@@ -296,6 +323,7 @@ def _solver(problem, settings: SolverSettings, progress) -> tuple[ca.Function, n
         problem.structure_key,
         settings.derivatives,
         settings.rows,
+        settings.compiled,
         hash(rows.tobytes()),
         repr(sorted(opts["ipopt"].items())),
     )
@@ -307,6 +335,12 @@ def _solver(problem, settings: SolverSettings, progress) -> tuple[ca.Function, n
         g = g[rows.tolist()] if rows.size < problem.g.shape[0] else g
     else:
         g, opts["jac_g"], opts["hess_lag"] = _row_subset(problem, rows)
+        if settings.compiled:
+            from ocp.problem.compiled_nlp import compiled_derivatives
+
+            loaded = compiled_derivatives(problem, rows, opts["jac_g"], opts["hess_lag"])
+            if loaded is not None:
+                opts["jac_g"], opts["hess_lag"], opts["grad_f"] = loaded
     callback = None
     if progress is not None:
         callback = _Progress(problem, progress, rows)
