@@ -10,7 +10,7 @@ a third of an iteration of the solo12 bound. :func:`compiled_derivatives` writes
 The library is keyed by everything the generated code depends on: the robot's digest, the problem's
 structure key, its variable scaling, the rows, the source of the modules that build the NLP and the
 CasADi version. Compiling takes a while (about 15-35 s for the solo12 free-root bound on a busy
-core), so it is asked for (``SolverSettings(compiled=True)``, ``cursorial gait --compiled``), never
+core), so it is asked for (``SolverSettings(compiled=True)``; ``cursorial bench`` reports it), never
 implied; once compiled, every later process loads it in milliseconds. Without a C compiler, or
 when compiling fails, the caller keeps the virtual machine's functions.
 """
