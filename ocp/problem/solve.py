@@ -4,8 +4,18 @@ IPOPT runs with the exact Hessian, MUMPS, silent (``print_level 0``, ``sb yes``)
 Jacobian and the Hessian of the Lagrangian come from
 :meth:`~ocp.problem.builder.PeriodicGaitProblem.derivative_functions` (one node differentiated in
 SX, mapped and scattered: built in about a second) or, with ``derivatives="expand"``, from CasADi
-expanding the whole NLP to SX (same numbers, several times slower to build). Built solvers are cached
-per problem structure, so every further speed of a gait reuses one.
+expanding the whole NLP to SX (same numbers, several times slower to build). IPOPT sees only the
+constraint rows that bound something when it starts warm (``rows="active"``, see
+:data:`WARM_START_LINEAR_OPTIONS`): a row with both bounds infinite (a touch-down velocity row away
+from a touch-down, a friction row in swing: a quarter of the rows) constrains nothing but still costs
+a slack and a row of every KKT system (``rows="all"``, the naive start's and the fallback's, keeps
+them); the solution's ``lam_g`` has every row (zero on the left-out ones). Built solvers are
+cached per problem structure and set of active rows, the derivative functions per structure, so every
+further speed of a gait reuses them. With ``compiled=True`` the derivatives are generated as C,
+compiled once and cached across processes (:mod:`ocp.problem.compiled_nlp`: the same iterates, each
+call several times faster; compiling takes tens of seconds, so it is asked for, not the default).
+FATROP (CasADi's structure-exploiting interior-point solver) was measured on the stage-ordered form of
+the same NLP (:mod:`ocp.problem.staged`) and not adopted: docs/bench.md.
 
 ``progress`` (a callable ``(iteration, objective, infeasibility)``) is called from IPOPT's
 intermediate callback. A return status other than success raises :class:`SolveError` (an
@@ -27,6 +37,8 @@ from robots.errors import choices_message
 
 #: how the NLP derivatives are built (see SolverSettings.derivatives)
 DERIVATIVES = ("assembled", "expand")
+#: which constraint rows IPOPT sees (see SolverSettings.rows)
+ROWS = ("active", "all")
 #: IPOPT statuses accepted as a solved problem
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -101,6 +113,21 @@ PRIMAL_WARM_START_OPTIONS = {
 WARM_START_MAX_ITER = 60
 
 
+#: what the warm starts (template, neighbour, neighbour+multipliers) solve with besides their barrier
+#: options: IPOPT sees only the active rows (:func:`active_rows`) and MUMPS orders the KKT system with
+#: METIS (``mumps_pivot_order`` 5; MUMPS's default 7 chooses an ordering itself). Measured interleaved in
+#: one process (CPU time, median of 4 rounds, against every row with the default ordering): solo12
+#: free-root bound 1 m/s 0.72x with both, 1.39x with the active rows alone (17 iterations instead of 11:
+#: without METIS its count moved between 11 and 14 when the guess moved by 1e-10), 0.83x with METIS
+#: alone; pantograph gallop 3 m/s 0.83x, 0.82x, 1.07x. Same optimum (1e-12 relative), same iterations
+#: (11, 10; the pantograph bounds 8 and 7, solo12's planar bound 11, each under 1e-10 perturbations).
+#: The naive start and the fallback keep IPOPT's defaults on every row: at an unreachable speed (the
+#: planar bound at 12 m/s) they detect the infeasibility (212 iterations), where either change alone ran
+#: into the 300-iteration limit.
+WARM_START_ROWS = "active"
+WARM_START_LINEAR_OPTIONS = {"mumps_pivot_order": 5}
+
+
 @dataclass
 class SolverSettings:
     """IPOPT settings that matter here (``extra`` goes to IPOPT as is)."""
@@ -111,6 +138,10 @@ class SolverSettings:
     max_wall_time_s: float = 600.0
     #: "assembled" (node derivatives mapped and scattered, fast to build) or "expand" (whole NLP in SX)
     derivatives: str = "assembled"
+    #: "all" (every row of ``problem.g``) or "active" (the rows with a finite bound; the warm starts')
+    rows: str = "all"
+    #: the derivatives compiled to C and cached across processes (:mod:`ocp.problem.compiled_nlp`)
+    compiled: bool = False
     extra: dict = field(default_factory=dict)
     #: settings to solve again with, from the same start, when this solve does not succeed
     fallback: SolverSettings | None = None
@@ -120,13 +151,18 @@ class SolverSettings:
         """Settings for a start. The naive start keeps IPOPT's defaults; the template and the primal
         neighbour start add :data:`PRIMAL_WARM_START_OPTIONS` for at most
         :data:`WARM_START_MAX_ITER` iterations, then fall back to IPOPT's defaults; a primal-dual
-        start (``"neighbour+multipliers"``) starts the barrier at 1e-8 with small pushes."""
+        start (``"neighbour+multipliers"``) starts the barrier at 1e-8 with small pushes. The warm
+        starts solve on the active rows with METIS (:data:`WARM_START_LINEAR_OPTIONS`), the fallback on
+        every row."""
         settings = cls(**kwargs)
+        warm = start in ("neighbour+multipliers", "template", "neighbour")
+        if warm and "rows" not in kwargs:
+            settings.rows = WARM_START_ROWS
         if start == "neighbour+multipliers":
-            settings.extra = {**PRIMAL_DUAL_WARM_START_OPTIONS, **settings.extra}
+            settings.extra = {**PRIMAL_DUAL_WARM_START_OPTIONS, **WARM_START_LINEAR_OPTIONS, **settings.extra}
         elif start in ("template", "neighbour"):
             settings.fallback = cls(**kwargs)
-            settings.extra = {**PRIMAL_WARM_START_OPTIONS, **settings.extra}
+            settings.extra = {**PRIMAL_WARM_START_OPTIONS, **WARM_START_LINEAR_OPTIONS, **settings.extra}
             settings.max_iter = min(settings.max_iter, WARM_START_MAX_ITER)
         return settings
 
@@ -186,11 +222,11 @@ class GaitSolution:
 class _Progress(ca.Callback):
     """IPOPT intermediate callback -> ``progress(iteration, objective, infeasibility)``."""
 
-    def __init__(self, problem, progress: Callable[[int, float, float], None]) -> None:
+    def __init__(self, problem, progress: Callable[[int, float, float], None], rows: np.ndarray) -> None:
         ca.Callback.__init__(self)
-        self._nx, self._ng = problem.nw, problem.g.shape[0]
+        self._nx, self._ng = problem.nw, rows.size
         self._progress = progress
-        self._lbg, self._ubg = problem.lbg, problem.ubg
+        self._lbg, self._ubg = problem.lbg[rows], problem.ubg[rows]
         self._iteration = 0
         self.construct("progress", {"enable_fd": False})
 
@@ -224,35 +260,97 @@ class _Progress(ca.Callback):
         return [0]
 
 
-#: built IPOPT solvers by problem structure and settings (one build serves every speed of a gait)
-_SOLVERS: dict[tuple, ca.Function] = {}
+#: built IPOPT solvers by problem structure, active rows and settings (one build serves every speed of a gait)
+_SOLVERS: dict[tuple, tuple[ca.Function, np.ndarray]] = {}
+#: the assembled derivative functions by problem structure (they do not depend on the bounds)
+_DERIVATIVES: dict[tuple, tuple[ca.Function, ca.Function]] = {}
 _CACHE_SIZE = 8
 
 
-def _solver(problem, settings: SolverSettings, progress) -> ca.Function:
-    """The nlpsol of ``problem``'s structure (cached; with a progress callback never cached)."""
+def active_rows(problem) -> np.ndarray:
+    """Indices of ``problem.g``'s rows with a finite lower or upper bound."""
+    return np.flatnonzero(np.isfinite(problem.lbg) | np.isfinite(problem.ubg))
+
+
+def _remember(cache: dict, key, value) -> None:
+    if len(cache) >= _CACHE_SIZE:
+        cache.pop(next(iter(cache)))
+    cache[key] = value
+
+
+def _derivatives(problem) -> tuple[ca.Function, ca.Function]:
+    """``problem.derivative_functions()``, shared by every problem of the same structure."""
+    key = problem.structure_key
+    if key not in _DERIVATIVES:
+        _remember(_DERIVATIVES, key, problem.derivative_functions())
+    return _DERIVATIVES[key]
+
+
+def _row_subset(problem, rows: np.ndarray) -> tuple[ca.MX, ca.Function, ca.Function]:
+    """``g``, ``jac_g`` and ``hess_lag`` of ``problem`` on the constraint rows ``rows`` only."""
+    jac, hess = _derivatives(problem)
+    ng = problem.g.shape[0]
+    if rows.size == ng:
+        return problem.g, jac, hess
+    sel = rows.tolist()
+    w, p = problem.w, problem.p
+    g, jac_g = jac(w, p)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", rows.size)
+    scatter = ca.DM(ca.Sparsity.triplet(ng, rows.size, sel, list(range(rows.size))), 1.0)
+    return (
+        problem.g[sel],
+        ca.Function("jac_g", [w, p], [g[sel], jac_g[sel, :]], ["x", "p"], ["g", "jac_g_x"]),
+        ca.Function(
+            "hess_lag",
+            [w, p, lam_f, lam_g],
+            [hess(w, p, lam_f, ca.mtimes(scatter, lam_g))],
+            ["x", "p", "lam_f", "lam_g"],
+            ["hess"],
+        ),
+    )
+
+
+def _solver(problem, settings: SolverSettings, progress) -> tuple[ca.Function, np.ndarray]:
+    """The nlpsol of ``problem``'s structure and the ``problem.g`` rows it sees (cached; with a progress
+    callback never cached)."""
     if settings.derivatives not in DERIVATIVES:
         raise OcpError(choices_message("derivatives", settings.derivatives, DERIVATIVES))
+    if settings.rows not in ROWS:
+        raise OcpError(choices_message("rows", settings.rows, ROWS))
+    rows = active_rows(problem) if settings.rows == "active" else np.arange(problem.g.shape[0])
     opts = {"ipopt": settings.ipopt_options(), "print_time": False, "error_on_fail": False}
-    key = (problem.structure_key, settings.derivatives, repr(sorted(opts["ipopt"].items())))
+    key = (
+        problem.structure_key,
+        settings.derivatives,
+        settings.rows,
+        settings.compiled,
+        hash(rows.tobytes()),
+        repr(sorted(opts["ipopt"].items())),
+    )
     if progress is None and key in _SOLVERS:
         return _SOLVERS[key]
+    g = problem.g
     if settings.derivatives == "expand":
         opts["expand"] = True
+        g = g[rows.tolist()] if rows.size < problem.g.shape[0] else g
     else:
-        opts["jac_g"], opts["hess_lag"] = problem.derivative_functions()
+        g, opts["jac_g"], opts["hess_lag"] = _row_subset(problem, rows)
+        if settings.compiled:
+            from ocp.problem.compiled_nlp import compiled_derivatives
+
+            loaded = compiled_derivatives(problem, rows, opts["jac_g"], opts["hess_lag"])
+            if loaded is not None:
+                opts["jac_g"], opts["hess_lag"], opts["grad_f"] = loaded
     callback = None
     if progress is not None:
-        callback = _Progress(problem, progress)
+        callback = _Progress(problem, progress, rows)
         opts["iteration_callback"] = callback
-    nlp = {"x": problem.w, "p": problem.p, "f": problem.cost, "g": problem.g}
+    nlp = {"x": problem.w, "p": problem.p, "f": problem.cost, "g": g}
     solver = ca.nlpsol("gait", "ipopt", nlp, opts)
     solver.progress_callback = callback  # IPOPT calls it: it must live as long as the solver
     if progress is None:
-        if len(_SOLVERS) >= _CACHE_SIZE:
-            _SOLVERS.pop(next(iter(_SOLVERS)))
-        _SOLVERS[key] = solver
-    return solver
+        _remember(_SOLVERS, key, (solver, rows))
+    return solver, rows
 
 
 def solve(
@@ -291,15 +389,21 @@ def solve(
 def _attempt(problem, x0, settings: SolverSettings, progress, start: str, multipliers) -> GaitSolution:
     """One IPOPT run with ``settings`` (its result, successful or not)."""
     t0 = time.perf_counter()
-    solver = _solver(problem, settings, progress)
+    solver, rows = _solver(problem, settings, progress)
     build_s = time.perf_counter() - t0
     x0 = np.clip(np.asarray(x0, dtype=float), problem.lbw, problem.ubw)
     t1 = time.perf_counter()
     warm = {}
     if multipliers is not None:
-        warm = {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
+        warm = {"lam_x0": multipliers[0], "lam_g0": np.asarray(multipliers[1], dtype=float)[rows]}
     res = solver(
-        x0=x0, p=problem.parameters, lbx=problem.lbw, ubx=problem.ubw, lbg=problem.lbg, ubg=problem.ubg, **warm
+        x0=x0,
+        p=problem.parameters,
+        lbx=problem.lbw,
+        ubx=problem.ubw,
+        lbg=problem.lbg[rows],
+        ubg=problem.ubg[rows],
+        **warm,
     )
     wall = time.perf_counter() - t1
     stats = solver.stats()
@@ -315,5 +419,12 @@ def _attempt(problem, x0, settings: SolverSettings, progress, start: str, multip
         objective=float(res["f"]),
         start=start,
         lam_x=np.array(res["lam_x"]).ravel(),
-        lam_g=np.array(res["lam_g"]).ravel(),
+        lam_g=_full_rows(problem, rows, np.array(res["lam_g"]).ravel()),
     )
+
+
+def _full_rows(problem, rows: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` of the rows ``rows`` as a vector over every row of ``problem.g`` (zero elsewhere)."""
+    out = np.zeros(problem.g.shape[0])
+    out[rows] = values
+    return out
