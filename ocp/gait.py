@@ -48,6 +48,9 @@ def problem_options(
     limit_margin: float | None = None,
     share_pairs: bool = False,
     force_rise_s: float | None = None,
+    skim_time_s: float | None = None,
+    ground_force_rise_s: float | None = None,
+    stroke_margin: float = 0.0,
 ):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),
@@ -67,6 +70,9 @@ def problem_options(
         limit_margin=limit_margin,
         share_pairs=share_pairs,
         force_rise_s=force_rise_s,
+        skim_time_s=skim_time_s,
+        ground_force_rise_s=ground_force_rise_s,
+        stroke_margin=stroke_margin,
     )
 
 

@@ -20,6 +20,10 @@ Limit margin (``ProblemOptions.limit_margin``, m in (0, 1]): the one place the O
 are scaled. Its force (torque) bounds are m times the robot's and its envelope is m times the one
 above (``F <= m F_push (1 - ...)``); the supplies' stall force, the effort's normalisation and the
 rod and joint speed limits stay the robot's.
+
+Stroke margin (``ProblemOptions.stroke_margin``, f in [0, 0.5)): the OCP's cylinders keep f of their
+stroke range free at each end (a plan that rests a leg on a cylinder's end stop leaves the closed
+loop no travel to absorb a touch-down); joint motors have no strokes.
 """
 
 from __future__ import annotations
@@ -81,11 +85,12 @@ class CylinderSX:
 
     kind = ActuationKind.HYDRAULIC_CYLINDER
 
-    def __init__(self, robot, dyn, margin: float = 1.0) -> None:
+    def __init__(self, robot, dyn, margin: float = 1.0, stroke_margin: float = 0.0) -> None:
         act = robot.actuation
         t = act.transmission
         self.robot, self.dyn = robot, dyn
         self.margin = float(margin)
+        self.stroke_margin = float(stroke_margin)
         self.nu = act.nu
         self.n = float(t.n)
         self.units = t.units
@@ -160,8 +165,10 @@ class CylinderSX:
         push = (u - m * self.push_n * (1.0 - pos * pos)) / self.push_n
         pull = (-u - m * self.pull_n * (1.0 - neg * neg)) / self.pull_n
         inf = np.full(self.nu, np.inf)
+        lo, hi = np.asarray(self.limits.stroke_min_m, dtype=float), np.asarray(self.limits.stroke_max_m, dtype=float)
+        keep = self.stroke_margin * (hi - lo)
         return [
-            PathConstraint("stroke", s, self.limits.stroke_min_m, self.limits.stroke_max_m),
+            PathConstraint("stroke", s, lo + keep, hi - keep),
             PathConstraint("rod_speed", sd / self.rod_speed_max, -np.ones(self.nu), np.ones(self.nu)),
             PathConstraint("push_envelope", push, -inf, np.zeros(self.nu)),
             PathConstraint("pull_envelope", pull, -inf, np.zeros(self.nu)),
@@ -179,9 +186,9 @@ class JointTorqueSX:
 
     kind = ActuationKind.JOINT_TORQUE
 
-    def __init__(self, robot, dyn, margin: float = 1.0) -> None:
+    def __init__(self, robot, dyn, margin: float = 1.0, stroke_margin: float = 0.0) -> None:
         act = robot.actuation
-        self.margin = float(margin)
+        self.margin = float(margin)  # stroke_margin: joint motors have no strokes
         self.nu = act.nu
         self.B = np.asarray(act.B, dtype=float)
         self.v_index = np.asarray(act.v_index, dtype=int)
@@ -241,9 +248,10 @@ class JointTorqueSX:
 SYMBOLIC_ACTUATION = {CylinderSX.kind: CylinderSX, JointTorqueSX.kind: JointTorqueSX}
 
 
-def symbolic_actuation(robot, dyn, margin: float = 1.0) -> CylinderSX | JointTorqueSX:
-    """The symbolic actuation model of ``robot`` (by its actuation kind), its limits scaled by ``margin``."""
+def symbolic_actuation(robot, dyn, margin: float = 1.0, stroke_margin: float = 0.0) -> CylinderSX | JointTorqueSX:
+    """The symbolic actuation model of ``robot`` (by its actuation kind), its limits scaled by ``margin``,
+    ``stroke_margin`` of each cylinder's stroke range kept free at each end."""
     kind = robot.actuation.kind
     if kind not in SYMBOLIC_ACTUATION:
         raise OcpError(choices_message("actuation kind", kind, sorted(SYMBOLIC_ACTUATION)))
-    return SYMBOLIC_ACTUATION[kind](robot, dyn, margin)
+    return SYMBOLIC_ACTUATION[kind](robot, dyn, margin, stroke_margin)

@@ -97,6 +97,34 @@ POWER_SMOOTHING = 3e-3
 IN_PLACE_SPEED_FROUDE = 0.1
 #: each objective's weights
 OBJECTIVE_WEIGHTS = {name: o.weights for name, o in OBJECTIVE_REGISTRY.items()}
+#: the speed (each velocity component, Froude units sqrt(g l0)) a swing foot may have at the ground
+#: under ``skim_time_s``
+SKIM_SPEED_FROUDE = 0.1
+
+
+def check_skim_time(value) -> float:
+    """``value`` as a skim time, seconds > 0 (:class:`OcpError` naming it)."""
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        t = math.nan
+    if isinstance(value, bool) or not (math.isfinite(t) and t > 0.0):
+        raise OcpError(f"skim time {value!r} is invalid; valid: a time T > 0 s (e.g. 0.01)")
+    return t
+
+
+def check_stroke_margin(value) -> float:
+    """``value`` as a stroke margin, a fraction in [0, 0.5) of the stroke range (:class:`OcpError` naming it)."""
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        f = math.nan
+    if isinstance(value, bool) or not (math.isfinite(f) and 0.0 <= f < 0.5):
+        raise OcpError(
+            f"stroke margin {value!r} is invalid; valid: a fraction 0 <= F < 0.5 of each cylinder's stroke range "
+            "(e.g. 0.2)"
+        )
+    return f
 
 
 @dataclass(frozen=True)
@@ -125,6 +153,17 @@ class ProblemOptions:
     #: the shortest time (s) in which an actuator's command may sweep its (margined) force bound:
     #: ``|u_k+1 - u_k| <= F dt / force_rise_s`` between neighbouring nodes; None: no limit
     force_rise_s: float | None = None
+    #: a swing foot near the ground moves slowly: at every swing node each component of its velocity
+    #: relative to the ground is at most ``h / skim_time_s + v0`` in size (``h`` its height above the
+    #: ground, ``v0`` :data:`SKIM_SPEED_FROUDE` ``sqrt(g l0)``); None: no bound
+    skim_time_s: float | None = None
+    #: the shortest time (s) in which a foot's ground force may change by the body's weight m g:
+    #: ``|f_k+1 - f_k| <= m g dt / ground_force_rise_s`` per component between neighbouring nodes (cyclic
+    #: when periodic), a swing's zero included: a stance's force rises from and falls to zero; None: no limit
+    ground_force_rise_s: float | None = None
+    #: the fraction [0, 0.5) of each cylinder's stroke range the OCP keeps free at each end
+    #: (:mod:`ocp.problem.actuation`): travel left to the closed loop; 0: the robot's whole range
+    stroke_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.nodes, int) and self.nodes >= 8):
@@ -152,6 +191,11 @@ class ProblemOptions:
             raise OcpError(choices_message("integrator", self.integrator, INTEGRATORS))
         if self.force_rise_s is not None:
             object.__setattr__(self, "force_rise_s", check_force_rise(self.force_rise_s))
+        if self.skim_time_s is not None:
+            object.__setattr__(self, "skim_time_s", check_skim_time(self.skim_time_s))
+        if self.ground_force_rise_s is not None:
+            object.__setattr__(self, "ground_force_rise_s", check_force_rise(self.ground_force_rise_s))
+        object.__setattr__(self, "stroke_margin", check_stroke_margin(self.stroke_margin))
         if self.limit_margin is None:
             object.__setattr__(self, "limit_margin", objective(self.objective).limit_margin)
         object.__setattr__(self, "limit_margin", check_limit_margin(self.limit_margin))
@@ -249,7 +293,7 @@ class PeriodicGaitProblem:
             if boundary.q_initial.size != robot.nq or boundary.q_final.size != robot.nq:
                 raise OcpError(f"the boundary's states have nq {boundary.q_initial.size}, robot {robot.nq}")
         self.dyn = SymbolicDynamics(robot.model)
-        self.act = symbolic_actuation(robot, self.dyn, opts.limit_margin)
+        self.act = symbolic_actuation(robot, self.dyn, opts.limit_margin, opts.stroke_margin)
         self.feet = tuple(robot.feet)
         if reference.n_feet != len(self.feet):
             raise OcpError(f"reference has {reference.n_feet} feet, robot {robot.name!r} has {len(self.feet)}")
@@ -400,6 +444,13 @@ class PeriodicGaitProblem:
         path = self.act.path_constraints(q, v, u)
         self.path_names = [p.name for p in path]
         share = [(f[3 * i : 3 * i + 3] - f[3 * j : 3 * j + 3]) / mg for i, j in self.shared_pairs]
+        skim = []
+        if self.options.skim_time_s is not None:  # h / T + v0 -+ v_c >= 0 (c = x, z; y), in units of sqrt(g l0)
+            unit = math.sqrt(self.gravity * self.leg_length)
+            for i in range(nf):
+                room = (pk[2, i] - r) / self.options.skim_time_s + SKIM_SPEED_FROUDE * unit
+                for c in (0, 1, 2) if self.lateral_forces else (0, 2):
+                    skim += [(room - feet_vel[i][c]) / unit, (room + feet_vel[i][c]) / unit]
         pieces = [
             ("dynamics", residual / mg),
             ("integrator_v", v1 - v - dt * a),
@@ -409,6 +460,7 @@ class PeriodicGaitProblem:
             ("touchdown_velocity", ca.vertcat(*feet_vel)),
             ("friction", ca.vertcat(*cone)),
             *([("pair_share", ca.vertcat(*share))] if share else []),
+            *([("skim", ca.vertcat(*skim))] if skim else []),
         ] + [(f"actuator_{p.name}", p.expr) for p in path]
         node_g = ca.densify(ca.vertcat(*[x for _, x in pieces]))
         self._node_layout = []
@@ -503,6 +555,12 @@ class PeriodicGaitProblem:
             steps = ca.reshape(ca.mtimes(ca.diag(1.0 / per_dt), nxt - cur), -1, 1) / self._dt
             tail.append(steps)
             tail_names.append(("force_rate", int(steps.shape[0])))
+        if self.options.ground_force_rise_s is not None:  # (f_k+1 - f_k) / (m g dt / T) in [-1, 1]
+            nxt = ca.horzcat(F[:, 1:], F[:, :1]) if self.boundary is None else F[:, 1:]
+            cur = F if self.boundary is None else F[:, :-1]
+            steps = ca.reshape(nxt - cur, -1, 1) * (self.options.ground_force_rise_s / mg) / self._dt
+            tail.append(steps)
+            tail_names.append(("ground_force_rate", int(steps.shape[0])))
         self.w = w
         self.p = par
         self._node_inputs = (Q, V, A, U, F, R)
@@ -510,8 +568,9 @@ class PeriodicGaitProblem:
         self.g = ca.vertcat(ca.reshape(G, -1, 1), self._g_tail)
         self.cost = ca.sum2(C)
         lbg, ubg = self._node_bounds(path, n_cone)
-        tail_lo = [np.full(size, -1.0 if name == "force_rate" else 0.0) for name, size in tail_names]
-        tail_hi = [np.full(size, 1.0 if name == "force_rate" else 0.0) for name, size in tail_names]
+        rates = ("force_rate", "ground_force_rate")
+        tail_lo = [np.full(size, -1.0 if name in rates else 0.0) for name, size in tail_names]
+        tail_hi = [np.full(size, 1.0 if name in rates else 0.0) for name, size in tail_names]
         self.lbg = np.concatenate([lbg.ravel(), *tail_lo])
         self.ubg = np.concatenate([ubg.ravel(), *tail_hi])
         blocks = []
@@ -547,6 +606,10 @@ class PeriodicGaitProblem:
             self.structure_key += ("pair_share", self.shared_pairs)
         if self.options.force_rise_s is not None:
             self.structure_key += ("force_rise_s", float(self.options.force_rise_s))
+        if self.options.skim_time_s is not None:
+            self.structure_key += ("skim_time_s", float(self.options.skim_time_s))
+        if self.options.ground_force_rise_s is not None:
+            self.structure_key += ("ground_force_rise_s", float(self.options.ground_force_rise_s))
         if self.options.limit_margin != 1.0:  # the envelope's constants are in the compiled constraints
             self.structure_key += ("limit_margin", self.options.limit_margin)
         spec = self.objective_spec
@@ -674,6 +737,12 @@ class PeriodicGaitProblem:
                     lo[k, off : off + 2] = hi[k, off : off + 2] = 0.0
                     off = layout["friction"][0] + n_cone * i
                     lo[k, off : off + n_cone] = 0.0
+        if "skim" in layout:  # every swing node: a foot near the ground moves slowly over it
+            off, size = layout["skim"]
+            per_foot = size // nf
+            for i in range(nf):
+                swing = ~(self.contact[:, i] | before[:, i])
+                lo[swing, off + per_foot * i : off + per_foot * (i + 1)] = 0.0
         for m, (i, _) in enumerate(self.shared_pairs):  # equal forces over the pair's stance intervals
             off = layout["pair_share"][0] + 3 * m
             stance = self.contact[:, i]

@@ -1,0 +1,128 @@
+"""What keeps a least-energy plan followable (``ProblemOptions.skim_time_s``, ``ground_force_rise_s``).
+
+Cheap: solved smooth 3 m/s bounds (impulse reference, a few IPOPT iterations each) with each bound
+binding; the feet's velocities and the ground forces recomputed from the gait file with Pinocchio;
+bad values are one-line errors.
+"""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ocp import OcpError, gaitfile
+from ocp.gait import generate
+from ocp.problem import ProblemOptions
+from ocp.problem.builder import SKIM_SPEED_FROUDE
+
+
+def _feet_motion(robot, gait):
+    """(N+1, feet) heights above the ground and (N+1, feet, 3) world velocities of the feet."""
+    model, data = robot.model, robot.model.createData()
+    fids = [model.getFrameId(f, pin.FrameType.BODY) for f in robot.feet]
+    h = np.zeros((gait.n_nodes + 1, len(fids)))
+    vel = np.zeros((gait.n_nodes + 1, len(fids), 3))
+    for k in range(gait.n_nodes + 1):
+        pin.forwardKinematics(model, data, gait.q[k], gait.v[k])
+        pin.updateFramePlacements(model, data)
+        for i, fid in enumerate(fids):
+            h[k, i] = data.oMf[fid].translation[2] - robot.foot_radius_m
+            vel[k, i] = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+    return h, vel
+
+
+def test_skim_time_slows_a_swing_foot_near_the_ground(load_robot, solved_gait):
+    """``skim_time_s`` T: at every swing node each velocity component of a foot is at most h / T + v0
+    (h its height above the ground); the free smooth bound breaks that (its feet land at 0.5 m/s
+    within a millimetre of the ground), the bounded one meets it, with the bound reached, and passes
+    the independent check."""
+    robot = load_robot("pantograph", "planar")
+    t_skim = 0.01
+    v0 = SKIM_SPEED_FROUDE * math.sqrt(9.81 * robot.leg_rest_length_m)
+
+    def excess(gait):
+        h, vel = _feet_motion(robot, gait)
+        c = gait.contact.astype(bool)
+        swing = ~(c | np.roll(c, 1, axis=0))  # nodes 0..N-1 neither in stance nor just landed
+        room = h[:-1] / t_skim + v0
+        comps = np.abs(vel[:-1][:, :, [0, 2]])
+        return (comps - room[:, :, None])[swing]
+
+    free = solved_gait("pantograph", "planar", "bound", 3.0, "impulse")
+    assert excess(free.gait).max() > 0.1  # m/s over the bound: it binds
+    result = generate(robot, "bound", 3.0, reference="impulse", skim_time_s=t_skim)
+    over = excess(result.gait)
+    assert over.max() <= 1e-3
+    assert over.max() > -1e-2  # reached somewhere
+    assert result.gait.meta["skim_time_s"] == t_skim
+    assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
+    for bad in (0.0, -1.0, float("nan"), "x", True):
+        with pytest.raises(OcpError, match="skim time"):
+            ProblemOptions(skim_time_s=bad)
+
+
+def test_ground_force_rise_ramps_each_stance_from_and_to_zero(load_robot, solved_gait):
+    """``ground_force_rise_s`` T: each ground force component changes by at most m g dt / T between
+    neighbouring nodes (cyclic), so a stance's first and last forces are at most that (its neighbours
+    in swing carry none); the free smooth bound steps 0.44 m g in a node, the bounded one meets the
+    bound, reaches it, still carries the weight over the stride and passes the independent check."""
+    robot = load_robot("pantograph", "planar")
+    t_rise = 0.03
+    free = solved_gait("pantograph", "planar", "bound", 3.0, "impulse")
+    result = generate(robot, "bound", 3.0, reference="impulse", ground_force_rise_s=t_rise)
+    g = result.gait
+    mg = robot.mass_kg * 9.81
+    limit = mg * g.dt / t_rise
+
+    def steps(gait):
+        f = np.asarray(gait.f)
+        return np.abs(np.vstack([f[1:], f[:1]]) - f)
+
+    assert steps(free.gait).max() > 1.5 * limit
+    s = steps(g)
+    assert s.max() <= limit * (1 + 1e-6) and s.max() == pytest.approx(limit, rel=1e-3)
+    c = g.contact.astype(bool)
+    for i in range(c.shape[1]):
+        first = np.flatnonzero(c[:, i] & ~np.roll(c[:, i], 1))
+        last = np.flatnonzero(c[:, i] & ~np.roll(c[:, i], -1))
+        assert np.all(np.abs(g.f[first, i, 2]) <= limit * (1 + 1e-6))
+        assert np.all(np.abs(g.f[last, i, 2]) <= limit * (1 + 1e-6))
+    impulse = float(np.sum(g.f[:, :, 2]) * g.dt)
+    assert impulse == pytest.approx(mg * g.period_s, rel=0.02)
+    assert g.meta["ground_force_rise_s"] == t_rise
+    assert gaitfile.failures(gaitfile.check(g, robot)) == {}
+    with pytest.raises(OcpError, match="force rise time"):
+        ProblemOptions(ground_force_rise_s=0.0)
+
+
+def test_stroke_margin_keeps_the_cylinders_off_their_end_stops(load_robot, solved_gait):
+    """``stroke_margin`` f: every node's strokes (recomputed with Pinocchio) lie within the robot's
+    range shrunk by f of it at each end; the free smooth bound's fore-aft strokes reach 0.086 m, beyond
+    the 0.3 margin's 0.056 m, the bounded one stays inside with the bound reached, and passes the
+    independent check (which checks the robot's own range); bad margins are one line."""
+    robot = load_robot("pantograph", "planar")
+    lim = robot.actuation.limits
+    lo, hi = np.asarray(lim.stroke_min_m), np.asarray(lim.stroke_max_m)
+    f = 0.3
+    keep_lo, keep_hi = lo + f * (hi - lo), hi - f * (hi - lo)
+    data = robot.model.createData()
+
+    def strokes(gait):
+        out = []
+        for q in gait.q:
+            pin.framesForwardKinematics(robot.model, data, q)
+            out.append(robot.actuation.strokes(data))
+        return np.array(out)
+
+    free = strokes(solved_gait("pantograph", "planar", "bound", 3.0, "impulse").gait)
+    assert np.any(free > keep_hi + 0.02)
+    result = generate(robot, "bound", 3.0, reference="impulse", stroke_margin=f)
+    s = strokes(result.gait)
+    assert np.all(s >= keep_lo - 1e-6) and np.all(s <= keep_hi + 1e-6)
+    assert np.max(s - keep_hi) > -1e-4  # reached
+    assert result.gait.meta["stroke_margin"] == f
+    assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
+    for bad in (-0.1, 0.5, float("nan"), "x", True):
+        with pytest.raises(OcpError, match="stroke margin"):
+            ProblemOptions(stroke_margin=bad)
