@@ -50,7 +50,7 @@ def problem_options(
     force_rise_s: float | None = None,
     skim_time_s: float | None = None,
     ground_force_rise_s: float | None = None,
-    stroke_margin: float = 0.0,
+    stroke_margin: float | None = None,
 ):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),

@@ -126,3 +126,12 @@ def test_stroke_margin_keeps_the_cylinders_off_their_end_stops(load_robot, solve
     for bad in (-0.1, 0.5, float("nan"), "x", True):
         with pytest.raises(OcpError, match="stroke margin"):
             ProblemOptions(stroke_margin=bad)
+
+
+def test_bad_stroke_margin_on_the_command_line_is_one_line(tmp_path, capsys):
+    from cursorial.cli import main
+
+    out = tmp_path / "g.npz"
+    assert main(["gait", "bound", "--speed", "3", "--stroke-margin", "0.5", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'0.5'" in err and "0 <= F < 0.5" in err and not out.exists()

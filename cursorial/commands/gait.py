@@ -81,13 +81,21 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         metavar="T",
         help="shortest time (s) in which an actuator's command may sweep its force bound (default: no limit)",
     )
+    strokes = ", ".join(f"{o.name} {o.stroke_margin:g}" for o in OBJECTIVES.values())
+    p.add_argument(
+        "--stroke-margin",
+        default=None,
+        metavar="F",
+        help=f"fraction 0 <= F < 0.5 of each cylinder's stroke range the OCP keeps free at each end "
+        f"(default: the objective's: {strokes})",
+    )
 
 
 def objective_options(args: argparse.Namespace) -> dict:
     """The OCP options of the parsed ``--objective``, ``--period``, ``--period-bounds``,
     ``--limit-margin``, ``--share-pairs`` and ``--force-rise`` (checked)."""
     from ocp.gait import parse_period_bounds
-    from ocp.problem.objectives import check_force_rise, check_limit_margin
+    from ocp.problem.objectives import check_force_rise, check_limit_margin, check_stroke_margin
 
     return {
         "objective": args.objective,
@@ -96,6 +104,7 @@ def objective_options(args: argparse.Namespace) -> dict:
         "limit_margin": None if args.limit_margin is None else check_limit_margin(args.limit_margin),
         "share_pairs": bool(args.share_pairs),
         "force_rise_s": None if args.force_rise is None else check_force_rise(args.force_rise),
+        "stroke_margin": None if args.stroke_margin is None else check_stroke_margin(args.stroke_margin),
     }
 
 

@@ -73,7 +73,13 @@ from ocp import OcpError
 from ocp.dynamics import SymbolicDynamics
 from ocp.problem.actuation import smooth_max, smooth_positive, symbolic_actuation
 from ocp.problem.objectives import OBJECTIVES as OBJECTIVE_REGISTRY
-from ocp.problem.objectives import CostWeights, check_force_rise, check_limit_margin, objective
+from ocp.problem.objectives import (
+    CostWeights,
+    check_force_rise,
+    check_limit_margin,
+    check_stroke_margin,
+    objective,
+)
 from ocp.problem.reference import TemplateReference
 from robots.errors import choices_message
 
@@ -113,20 +119,6 @@ def check_skim_time(value) -> float:
     return t
 
 
-def check_stroke_margin(value) -> float:
-    """``value`` as a stroke margin, a fraction in [0, 0.5) of the stroke range (:class:`OcpError` naming it)."""
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        f = math.nan
-    if isinstance(value, bool) or not (math.isfinite(f) and 0.0 <= f < 0.5):
-        raise OcpError(
-            f"stroke margin {value!r} is invalid; valid: a fraction 0 <= F < 0.5 of each cylinder's stroke range "
-            "(e.g. 0.2)"
-        )
-    return f
-
-
 @dataclass(frozen=True)
 class ProblemOptions:
     """Discretisation and modelling choices of the OCP."""
@@ -162,8 +154,8 @@ class ProblemOptions:
     #: when periodic), a swing's zero included: a stance's force rises from and falls to zero; None: no limit
     ground_force_rise_s: float | None = None
     #: the fraction [0, 0.5) of each cylinder's stroke range the OCP keeps free at each end
-    #: (:mod:`ocp.problem.actuation`): travel left to the closed loop; 0: the robot's whole range
-    stroke_margin: float = 0.0
+    #: (:mod:`ocp.problem.actuation`): travel left to the closed loop; None: the objective's
+    stroke_margin: float | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.nodes, int) and self.nodes >= 8):
@@ -195,6 +187,8 @@ class ProblemOptions:
             object.__setattr__(self, "skim_time_s", check_skim_time(self.skim_time_s))
         if self.ground_force_rise_s is not None:
             object.__setattr__(self, "ground_force_rise_s", check_force_rise(self.ground_force_rise_s))
+        if self.stroke_margin is None:
+            object.__setattr__(self, "stroke_margin", objective(self.objective).stroke_margin)
         object.__setattr__(self, "stroke_margin", check_stroke_margin(self.stroke_margin))
         if self.limit_margin is None:
             object.__setattr__(self, "limit_margin", objective(self.objective).limit_margin)

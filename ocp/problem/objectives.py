@@ -40,6 +40,20 @@ def check_limit_margin(value) -> float:
     return m
 
 
+def check_stroke_margin(value) -> float:
+    """``value`` as a stroke margin, a fraction in [0, 0.5) of the stroke range (:class:`OcpError` naming it)."""
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        f = math.nan
+    if isinstance(value, bool) or not (math.isfinite(f) and 0.0 <= f < 0.5):
+        raise OcpError(
+            f"stroke margin {value!r} is invalid; valid: a fraction 0 <= F < 0.5 of each cylinder's stroke range "
+            "(e.g. 0.2)"
+        )
+    return f
+
+
 def check_force_rise(value) -> float:
     """``value`` as a force rise time, seconds > 0 (:class:`OcpError` naming it)."""
     try:
@@ -82,6 +96,9 @@ class Objective:
     #: the fraction of each actuator's force (torque) bound and force-velocity envelope the OCP may use
     #: (:attr:`ocp.problem.ProblemOptions.limit_margin`; measured in docs/gaits.md, "Limit margin")
     limit_margin: float = 1.0
+    #: the fraction of each cylinder's stroke range the OCP keeps free at each end
+    #: (:attr:`ocp.problem.ProblemOptions.stroke_margin`; measured in docs/gaits.md, "Followable")
+    stroke_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.power is not None and self.power not in POWER_MODELS:
@@ -89,6 +106,7 @@ class Objective:
         if self.reading not in POWER_READINGS:
             raise OcpError(choices_message("power reading", self.reading, POWER_READINGS))
         check_limit_margin(self.limit_margin)
+        check_stroke_margin(self.stroke_margin)
 
     @property
     def term(self) -> str:
