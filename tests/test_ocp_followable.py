@@ -128,10 +128,15 @@ def test_stroke_margin_keeps_the_cylinders_off_their_end_stops(load_robot, solve
             ProblemOptions(stroke_margin=bad)
 
 
-def test_bad_stroke_margin_on_the_command_line_is_one_line(tmp_path, capsys):
+def test_bad_followability_options_on_the_command_line_are_one_line(tmp_path, capsys):
     from cursorial.cli import main
 
     out = tmp_path / "g.npz"
-    assert main(["gait", "bound", "--speed", "3", "--stroke-margin", "0.5", "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "'0.5'" in err and "0 <= F < 0.5" in err and not out.exists()
+    for option, value, valid in (
+        ("--stroke-margin", "0.5", "0 <= F < 0.5"),
+        ("--ground-force-rise", "0", "T > 0"),
+        ("--skim-time", "-1", "T > 0"),
+    ):
+        assert main(["gait", "bound", "--speed", "3", option, value, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"'{value}'" in err and valid in err and not out.exists()

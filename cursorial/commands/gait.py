@@ -81,6 +81,19 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         metavar="T",
         help="shortest time (s) in which an actuator's command may sweep its force bound (default: no limit)",
     )
+    p.add_argument(
+        "--ground-force-rise",
+        default=None,
+        metavar="T",
+        help="shortest time (s) in which a foot's ground force may change by the body's weight, from and to a "
+        "swing's zero (default: no limit)",
+    )
+    p.add_argument(
+        "--skim-time",
+        default=None,
+        metavar="T",
+        help="a swing foot at height h moves at most h / T + 0.1 sqrt(g l0) in each direction (s; default: no bound)",
+    )
     strokes = ", ".join(f"{o.name} {o.stroke_margin:g}" for o in OBJECTIVES.values())
     p.add_argument(
         "--stroke-margin",
@@ -93,8 +106,10 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
 
 def objective_options(args: argparse.Namespace) -> dict:
     """The OCP options of the parsed ``--objective``, ``--period``, ``--period-bounds``,
-    ``--limit-margin``, ``--share-pairs`` and ``--force-rise`` (checked)."""
+    ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``
+    and ``--skim-time`` (checked)."""
     from ocp.gait import parse_period_bounds
+    from ocp.problem.builder import check_skim_time
     from ocp.problem.objectives import check_force_rise, check_limit_margin, check_stroke_margin
 
     return {
@@ -105,6 +120,8 @@ def objective_options(args: argparse.Namespace) -> dict:
         "share_pairs": bool(args.share_pairs),
         "force_rise_s": None if args.force_rise is None else check_force_rise(args.force_rise),
         "stroke_margin": None if args.stroke_margin is None else check_stroke_margin(args.stroke_margin),
+        "ground_force_rise_s": None if args.ground_force_rise is None else check_force_rise(args.ground_force_rise),
+        "skim_time_s": None if args.skim_time is None else check_skim_time(args.skim_time),
     }
 
 
