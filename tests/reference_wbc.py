@@ -258,7 +258,8 @@ class ReferenceQP:
 
     ``full``: the scaled problem over x_hat = [a, f, u] / D. ``problem``: what the solver sees, the
     full one, or with the actuators eliminated (``qp.elimination``) the one over z = [a, f_free]
-    with x_hat = T z + t, u from the joint rows of the dynamics."""
+    with x_hat = T z + t, u from the joint rows of the dynamics, and with the contacts eliminated
+    too (``qp.elimination.legs``) the one over z = [joints of no leg, y] without equalities."""
 
     def __init__(self, qp, terms: TickTerms | None = None) -> None:
         self.qp = qp
@@ -313,14 +314,15 @@ class ReferenceQP:
             self.u[r : r + k] = c.u
             r += k
         if self.qp.elimination is not None:
-            self._eliminate()
+            self._eliminate(ref)
 
-    def _eliminate(self) -> None:
+    def _eliminate(self, ref) -> None:
         """u = B_j^{-1} (M_j a + h_j - J_j^T f) from the joint rows of the dynamics, forces only along
         the directions a foot can move in: x_hat = T z + t, z = [a, f_free] (scaled)."""
         qp, terms = self.qp, self.terms
         el, L = qp.elimination, qp.layout
-        nrv, free, nz = el.n_root_v, el.free_forces, el.nz
+        nrv, free = el.n_root_v, el.free_forces
+        nz = L.nv + free.size  # z1 = [a, f_free]
         Jt = terms.J_feet.reshape(-1, L.nv)[free, nrv:].T
         rhs = np.hstack([terms.M[nrv:], -qp.f_scale * Jt, terms.h[nrv:, None]])
         X = np.linalg.solve(terms.B[nrv:], rhs) / qp.u_scale
@@ -331,8 +333,12 @@ class ReferenceQP:
         t = np.zeros(L.n)
         t[L.u] = X[:, nz]
         H, g, A, b, C, lo, hi = self.full
+        if el.legs is not None:
+            T, t = self._eliminate_contacts(ref, T, t)
         keep = el.kept_equalities
         Ct = C @ t
+        if el.legs is not None:  # z = diag(s) z' with s = diag(T^T H T)^(-1/2): unit curvatures
+            T = T / np.sqrt(np.diag(T.T @ H @ T))
         self.T, self.t = T, t
         self.problem = (
             T.T @ H @ T,
@@ -343,6 +349,43 @@ class ReferenceQP:
             lo - Ct,
             hi - Ct,
         )
+
+    def _eliminate_contacts(self, ref, T1: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """From z1 = [a, f_free] to z = [joints of no leg, y]: per foot, its contact rows give its
+        leg's joint accelerations in stance (a_leg = J_leg^{-1} (rhs - J_rest a_rest)) and its
+        forces in swing (f = 0); y_i is the other of the two. Then the root's dynamics give the
+        root's accelerations. Returns (T, t) of x_hat = T z + t."""
+        qp = self.qp
+        el, L = qp.elimination, qp.layout
+        nrv = el.n_root_v
+        _, _, A, b, *_ = self.full
+        force_col = {int(r): L.nv + k for k, r in enumerate(el.free_forces)}
+        leg_joints = {int(j) for _, joints in el.legs for j in joints}
+        kept = [j for j in range(L.nv) if j not in leg_joints]
+        nz2 = len(kept) + sum(rows.size for rows, _ in el.legs)
+        cs = slice(L.nv, L.nv + 3 * L.nf)
+        E, e = A[cs] @ T1, b[cs] - A[cs] @ t1
+        T2, t2 = np.zeros((T1.shape[1], nz2)), np.zeros(T1.shape[1])
+        T2[kept, np.arange(len(kept))] = 1.0
+        col = len(kept)
+        for i, (rows, joints) in enumerate(el.legs):
+            fc = [force_col[int(r)] for r in rows]
+            k = rows.size
+            y = slice(col, col + k)
+            if ref.contact[i]:  # J_leg a_leg = rhs - J_kept a_kept; y: the forces
+                d = np.linalg.solve(E[np.ix_(rows, joints)], np.column_stack([-E[np.ix_(rows, kept)], e[rows]]))
+                T2[joints, : len(kept)] = d[:, :-1]
+                t2[joints] = d[:, -1]
+                T2[fc, y] = np.eye(k)
+            else:  # m g f_hat = 0; y: the leg's joint accelerations
+                T2[joints, y] = np.eye(k)
+            col += k
+        T12, t12 = T1 @ T2, T1 @ t2 + t1
+        Ar, br = A[:nrv] @ T12, b[:nrv] - A[:nrv] @ t12
+        root = np.linalg.solve(Ar[:, :nrv], np.column_stack([-Ar[:, nrv:], br]))
+        T3 = np.vstack([root[:, :-1], np.eye(nz2 - nrv)])
+        t3 = np.concatenate([root[:, -1], np.zeros(nz2 - nrv)])
+        return T12 @ T3, T12 @ t3 + t12
 
     def solve(self) -> tuple[bool, np.ndarray]:
         """ProxSuite on :attr:`problem` from a cold start, with the controller's settings: (solved,
@@ -355,6 +398,7 @@ class ReferenceQP:
         st = solver.settings
         st.eps_abs, st.eps_rel, st.max_iter, st.verbose = self.qp.config.eps_abs, 0.0, self.qp.config.max_iter, False
         st.eps_primal_inf = st.eps_dual_inf = 1e-9
+        st.default_rho = self.qp.config.proximal_rho
         solver.init(H, g, A, b, C, lo, hi)
         solver.solve()
         z = solver.results.x.copy()

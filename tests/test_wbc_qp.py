@@ -87,8 +87,12 @@ def solve_with_quadprog(qp):
     H, g, A, b, C, lo, hi = qp.problem
     # linearly dependent (consistent) equality rows, e.g. four feet on legs without abduction: keep
     # an independent subset (rank-revealing QR), as an active-set method requires
-    _, R, piv = scipy.linalg.qr(A.T, pivoting=True)
-    rank = int(np.sum(np.abs(np.diag(R)) > 1e-9 * np.abs(R[0, 0])))
+    rank = 0
+    if A.shape[0]:  # none when the contacts are eliminated
+        _, R, piv = scipy.linalg.qr(A.T, pivoting=True)
+        rank = int(np.sum(np.abs(np.diag(R)) > 1e-9 * np.abs(R[0, 0])))
+    else:
+        piv = np.zeros(0, dtype=int)
     eq = np.sort(piv[:rank])
     C_rows, b_rows = [A[eq]], [b[eq]]
     single = (np.count_nonzero(A, axis=1) == 1) & (b == 0)
@@ -161,37 +165,78 @@ def test_generated_assembly_equals_the_numpy_assembly(load_robot, name, root, so
         reference = slow.problem
         for key, a, b in zip("H g A b C l u".split(), reference, fast.problem, strict=True):
             assert a.shape == b.shape, key
-            assert np.abs(a - b).max() <= 1e-11 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
+            assert np.abs(a - b).max(initial=0.0) <= 1e-11 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
 
 
 @pytest.mark.parametrize("name,root", ROBOT_ROOTS)
-def test_eliminating_the_actuators_keeps_the_optimum(load_robot, name, root):
-    """The QP over [a, f_free] (u from the joint rows of the dynamics) and the full QP over
-    [a, f, u] have the same solution; the reduced one satisfies the joint dynamics exactly."""
+def test_eliminating_the_actuators_and_the_contacts_keeps_the_optimum(load_robot, name, root):
+    """The QP over [a, f, u], the one over [a, f_free] (u from the joint rows of the dynamics) and,
+    where every leg has as many joints as its foot has force directions, the one over y (a stance
+    leg's forces, a swing leg's joint accelerations; the legs' and the root's accelerations from the
+    contact rows and the root's dynamics, no equality left) have the same solution; the reduced
+    ones satisfy the eliminated rows to round-off."""
     from wbc.qp import WbcConfig
 
     robot = load_robot(name, root)
     tight = dict(eps_abs=1e-10, max_iter=1000)
     reduced = WholeBodyQP(robot, WbcConfig(**tight))
+    actuators = WholeBodyQP(robot, WbcConfig(eliminate_contacts=False, **tight), terms=reduced.terms)
     # the full QP runs nowhere else: its generated assembly runs in CasADi's virtual machine
     full = WholeBodyQP(robot, WbcConfig(eliminate_actuators=False, backend="casadi-vm", **tight))
     assert reduced.elimination is not None and full.elimination is None
-    assert reduced.problem[0].shape[0] < full.problem[0].shape[0]
+    legs = reduced.elimination.legs is not None
+    # legs without abduction on a free root: two joints for three force directions
+    assert legs == (name == "solo12" or root == "planar")
+    sizes = [qp.problem[0].shape[0] for qp in (reduced, actuators, full)]
+    assert sizes[0] < sizes[1] < sizes[2] if legs else sizes[0] == sizes[1] < sizes[2]
+    if legs:
+        assert reduced.problem[2].shape[0] == 0, "no equality left"
     rng = np.random.default_rng(14)
     compared = 0
     for _ in range(20):
         q, v, ref = random_instance(robot, rng)
-        a, b = reduced.step(q, v, ref), full.step(q, v, ref)
-        if not (a.ok and b.ok):
+        a, b, c = reduced.step(q, v, ref), actuators.step(q, v, ref), full.step(q, v, ref)
+        if not (a.ok and b.ok and c.ok):
             continue
         compared += 1
         scale = 1.0 + np.abs(full.x_scaled).max()
         assert np.abs(reduced.x_scaled - full.x_scaled).max() < 1e-5 * scale
+        assert np.abs(actuators.x_scaled - full.x_scaled).max() < 1e-5 * scale
         t = reduced.terms
-        nrv = robot.state_map.n_root_v
         tau = t.M @ a.a + t.h - sum(t.J_feet[i].T @ a.f[i] for i in range(4))
-        assert np.abs((tau - t.B @ a.u)[nrv:]).max() < 1e-9 * (1.0 + np.abs(tau).max())
+        residual = tau - t.B @ a.u
+        assert np.abs(residual).max() < 1e-9 * (1.0 + np.abs(tau).max()), "dynamics residual"
+        for i in range(4):  # the contact rows: stance feet do not accelerate, swing feet do not push
+            if ref.contact[i]:
+                acc = t.J_feet[i] @ a.a + t.dJv_feet[i] + reduced.config.stance_drift_kd * t.v_feet[i]
+                moving = ~reduced.setup.fixed_directions[i]
+                assert np.abs(acc[moving]).max() < 1e-8 * (1.0 + np.abs(a.a).max())
+            else:
+                assert np.abs(a.f[i]).max() < 1e-9 * reduced.f_scale
     assert compared >= 14
+
+
+@pytest.mark.parametrize("name,root", ROBOT_ROOTS)
+def test_structural_zeros_of_the_terms_are_zero_everywhere(load_robot, name, root):
+    """The entries of the tick terms the generated assembly treats as structurally zero (found at
+    three random states) are zero in the readable Pinocchio terms at other random states (to
+    Pinocchio's round-off: it computes some of them, the generated code knows they vanish)."""
+    from reference_terms import TickTerms
+
+    from wbc.symbolic import structural_zeros
+
+    robot = load_robot(name, root)
+    qp = WholeBodyQP(robot)
+    zeros = structural_zeros(qp.terms)
+    assert "M" in zeros and "J_feet" in zeros, "a tree's mass matrix and the feet's Jacobians have structural zeros"
+    terms = TickTerms(robot)
+    rng = np.random.default_rng(18)
+    for _ in range(5):
+        q = pin.integrate(robot.model, robot.q_standing, rng.normal(scale=0.5, size=robot.nv))
+        terms.update(q, rng.normal(size=robot.nv))
+        for key, mask in zeros.items():
+            value = np.asarray(terms.B.T if key == "stroke_jacobian" else getattr(terms, key)).reshape(mask.shape)
+            assert np.abs(value[mask]).max() <= 1e-12 * (1.0 + np.abs(value).max()), key
 
 
 @pytest.mark.parametrize("name,root", ROBOT_ROOTS)
@@ -215,7 +260,7 @@ def test_generated_and_reference_qp_are_one_problem_with_one_solution(load_robot
         slow.update(q, v, ref)
         for key, a, b in zip("H g A b C l u".split(), slow.problem, qp.problem, strict=True):
             assert a.shape == b.shape, key
-            assert np.abs(a - b).max() <= 1e-10 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
+            assert np.abs(a - b).max(initial=0.0) <= 1e-10 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
         sol = qp.solve(warm_start=False)
         ok, x_ref = slow.solve()
         if not (ok and sol.ok):
@@ -241,7 +286,7 @@ def test_the_assembly_in_casadis_virtual_machine_equals_the_compiled_one(load_ro
         vm.update(q, v, ref)
         compiled.update(q, v, ref)
         for key, a, b in zip("H g A b C l u".split(), vm.problem, compiled.problem, strict=True):
-            assert np.abs(a - b).max() <= 1e-12 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
+            assert np.abs(a - b).max(initial=0.0) <= 1e-12 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), key
 
 
 @pytest.mark.parametrize("name,root", ROBOT_ROOTS)
@@ -280,7 +325,7 @@ def test_every_task_and_constraint_equals_its_numpy_twin(load_robot, name, root)
                 if a is None:
                     assert b is None, (type(part).__name__, key)
                     continue
-                assert np.abs(a - b).max() <= 1e-10 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), (
+                assert np.abs(a - b).max(initial=0.0) <= 1e-10 * (1.0 + np.abs(a[np.abs(a) < 1e19]).max(initial=0.0)), (
                     type(part).__name__,
                     key,
                 )

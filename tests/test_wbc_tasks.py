@@ -63,10 +63,14 @@ def _off_centre_state(robot, rng):
 def test_a_task_defined_here_enters_the_generated_qp_and_pulls_the_solution_its_way(load_robot):
     robot = load_robot("pantograph", "planar")
     q, v = _off_centre_state(robot, np.random.default_rng(3))
-    vm = WbcConfig(backend="casadi-vm")  # a task of its own: no compiled library for it
+    # a task of its own: no compiled library for it. The QP over [a, f_free] (the contacts kept),
+    # whose first nv variables are the accelerations, so that the task's blocks can be read off
+    vm = WbcConfig(backend="casadi-vm", eliminate_contacts=False)
     plain = WholeBodyController(robot, Airborne(robot, q), vm)
     centred = WholeBodyController(
-        robot, Airborne(robot, q), WbcConfig(backend="casadi-vm", tasks=(*TASKS, JointCentering))
+        robot,
+        Airborne(robot, q),
+        WbcConfig(backend="casadi-vm", eliminate_contacts=False, tasks=(*TASKS, JointCentering)),
     )
     (task,) = [t for t in centred.qp.tasks if isinstance(t, JointCentering)]
     assert [type(t) for t in centred.qp.tasks] == [type(t) for t in plain.qp.tasks] + [JointCentering]

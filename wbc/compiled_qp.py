@@ -19,10 +19,10 @@ import sys
 import numpy as np
 
 from wbc.compiled_terms import cached_function, flat_views, source_digest
-from wbc.symbolic import SymbolicTick
+from wbc.symbolic import SymbolicTick, structural_zeros
 
 
-def _fingerprint(qp) -> str:
+def _fingerprint(qp, zeros: dict[str, np.ndarray]) -> str:
     """Robot terms, the code that generates the function, the scales, the elimination and every
     task's and constraint's parameters."""
     import wbc.constraints.base
@@ -35,12 +35,16 @@ def _fingerprint(qp) -> str:
     classes = {c for p in parts for c in type(p).__mro__ if c is not object}
     h.update(source_digest(sys.modules[__name__], wbc.symbolic, wbc.tasks.base, wbc.constraints.base, *classes))
     h.update(qp.D.tobytes())
+    for name in sorted(zeros):
+        h.update(name.encode() + np.packbits(zeros[name]).tobytes())
     el = qp.elimination
     if el is None:
         h.update(b"full")
     else:
         for arr in (el.free_forces, el.kept_equalities, el.actuation_pattern, el.actuation_constant):
             h.update(b"-" if arr is None else arr.tobytes())
+        for rows, joints in el.legs or ():
+            h.update(rows.tobytes() + b"/" + joints.tobytes())
     for part in [*qp.tasks, "|", *qp.equalities, "|", *qp.inequalities]:
         if isinstance(part, str):
             h.update(part.encode())
@@ -81,14 +85,17 @@ def _build(qp, sym: SymbolicTick):
     hi = ca.vertcat(*[x for _, _, x in ins])
     parts = [H, g, A, b, C, lo, hi]
     if qp.elimination is not None:
-        parts = _eliminate(qp, T, parts)
+        parts = _eliminate(qp, T, R, parts)
     flat = ca.densify(ca.vertcat(*[ca.vec(ca.SX(p).T) for p in parts]))
     return ca.Function("cursorial_qp_assembly", sym.inputs, [flat], {"cse": True})
 
 
-def _eliminate(qp, T, parts):
-    """The problem over z = [a, f_free] with u = B_j^{-1} (M_j a + h_j - J_j^T f): x_hat = T z + t
-    (scaled). Returns the reduced (H, g, A, b, C, l, u) followed by T and t."""
+def _eliminate(qp, T, R, parts):
+    """The problem over the solver's variables z, x_hat = T z + t (scaled): z = [a, f_free] with
+    u = B_j^{-1} (M_j a + h_j - J_j^T f) and, with the contacts eliminated, the legs' and the root's
+    accelerations and the forces from the contact rows and the root's dynamics
+    (:class:`wbc.qp.Elimination`). Returns the reduced (H, g, A, b, C, l, u) followed by the T
+    and t of x = T z + t (SI units)."""
     import casadi as ca
 
     H, g, A, b, C, lo, hi = parts
@@ -113,20 +120,90 @@ def _eliminate(qp, T, parts):
     Tm[L.u, :] = X[:, :nz]
     t = ca.SX.zeros(L.n, 1)
     t[L.u] = X[:, nz]
+    if el.legs is not None:
+        Tm, t = _eliminate_contacts(qp, R, A, b, Tm, t)
+    H, A, C = ca.sparsify(H), ca.sparsify(A), ca.sparsify(C)
     keep = el.kept_equalities.tolist()
     Ak = A[keep, :]
     Ct = ca.mtimes(C, t)
+    Hz = _symmetric_product(Tm, ca.mtimes(H, Tm))
+    gz = ca.mtimes(Tm.T, ca.mtimes(H, t) + g)
+    Az, Cz = ca.mtimes(Ak, Tm), ca.mtimes(C, Tm)
+    if el.legs is not None:
+        # z = diag(s) z', s = diag(H_z)^(-1/2): a stance leg's forces move the root through its
+        # dynamics (curvatures ~1e4 where a swing leg's accelerations have ~1), and ProxSuite's
+        # absolute tolerance applies to the problem as given, not as it preconditions it
+        s = 1.0 / ca.sqrt(ca.diag(Hz))
+        Hz, gz = Hz * ca.mtimes(s, s.T), gz * s
+        Az, Cz, Tm = (M * ca.repmat(s.T, M.shape[0], 1) for M in (Az, Cz, Tm))
     return [
-        ca.mtimes(Tm.T, ca.mtimes(H, Tm)),
-        ca.mtimes(Tm.T, ca.mtimes(H, t) + g),
-        ca.mtimes(Ak, Tm),
+        Hz,
+        gz,
+        Az,
         b[keep] - ca.mtimes(Ak, t),
-        ca.mtimes(C, Tm),
+        Cz,
         lo - Ct,
         hi - Ct,
-        Tm,
-        t,
+        Tm * ca.repmat(ca.DM(qp.D), 1, Tm.shape[1]),  # x = D x_hat in SI units: T and t give x itself
+        t * ca.DM(qp.D),
     ]
+
+
+def _symmetric_product(T, HT):
+    """T^T (H T) for a symmetric H: the upper triangle's dot products, mirrored."""
+    import casadi as ca
+
+    nz = T.shape[1]
+    out = ca.SX.zeros(nz, nz)
+    for i in range(nz):
+        for j in range(i, nz):
+            out[i, j] = out[j, i] = ca.dot(T[:, i], HT[:, j])
+    return out
+
+
+def _eliminate_contacts(qp, R, A, b, T1, t1):
+    """x_hat = T1 z1 + t1 over z1 = [a, f_free] to x_hat = T z + t over z = [other joints, y]: the
+    contact rows of each foot (rows nv + 3 i + k of the scaled equalities A x_hat = b) fix its
+    leg's joint accelerations in stance, its forces in swing; y_i is the other of the two. Then the
+    root's dynamics (rows 0..n_root_v) fix the root's accelerations."""
+    import casadi as ca
+
+    el, L = qp.elimination, qp.layout
+    nrv, nz1 = el.n_root_v, T1.shape[1]
+    force_col = {int(r): L.nv + k for k, r in enumerate(el.free_forces)}  # stacked force row -> z1 column
+    leg_joints = {int(j) for _, joints in el.legs for j in joints}
+    kept = [j for j in range(L.nv) if j not in leg_joints]  # the root, then joints of no leg
+    nz2 = len(kept) + sum(rows.size for rows, _ in el.legs)
+    cs = slice(L.nv, L.nv + 3 * L.nf)
+    E = ca.mtimes(A[cs, :], T1)  # the contact rows over z1
+    e = b[cs] - ca.mtimes(A[cs, :], t1)
+    T2 = ca.SX.zeros(nz1, nz2)
+    t2 = ca.SX.zeros(nz1, 1)
+    for k, j in enumerate(kept):
+        T2[j, k] = 1.0
+    col = len(kept)
+    for i, (rows, joints) in enumerate(el.legs):
+        r, lj, fc = rows.tolist(), joints.tolist(), [force_col[int(x)] for x in rows]
+        # stance: J_leg a_leg = rhs - J_kept a_kept (no other leg's joint moves this foot); swing:
+        # m g f_hat = 0. Only one of the two blocks is non-zero, so their sum is the pivot block
+        G = E[r, lj] + E[r, fc]
+        d = ca.solve(G, ca.horzcat(-E[r, kept], e[r]))  # the pivot variables, affine in z_kept
+        c, y = R.contact[i], ca.DM.eye(len(r))
+        T2[lj, : len(kept)] = c * d[:, : len(kept)]
+        T2[fc, : len(kept)] = (1.0 - c) * d[:, : len(kept)]
+        T2[lj, col : col + len(r)] = (1.0 - c) * y
+        T2[fc, col : col + len(r)] = c * y
+        t2[lj] = c * d[:, -1]
+        t2[fc] = (1.0 - c) * d[:, -1]
+        col += len(r)
+    T12, t12 = ca.mtimes(T1, T2), ca.mtimes(T1, t2) + t1
+    # the root's dynamics over z2 = [a_root, rest]: a_root = -A_root^{-1} (A_rest z_rest - b)
+    Ar = ca.mtimes(A[:nrv, :], T12)
+    br = b[:nrv] - ca.mtimes(A[:nrv, :], t12)
+    sol = ca.solve(Ar[:, :nrv], ca.horzcat(-Ar[:, nrv:], br))
+    T3 = ca.vertcat(sol[:, :-1], ca.DM.eye(nz2 - nrv))
+    t3 = ca.vertcat(sol[:, -1], ca.DM.zeros(nz2 - nrv, 1))
+    return ca.mtimes(T12, T3), ca.mtimes(T12, t3) + t12
 
 
 class CompiledAssembly:
@@ -136,9 +213,13 @@ class CompiledAssembly:
 
     def __init__(self, qp) -> None:
         self.qp = qp
-        self.sym = SymbolicTick(qp.robot)
+        #: entries of the tick terms that are structurally zero: the generated code skips them
+        self.zeros = structural_zeros(qp.terms)
+        self.sym = SymbolicTick(qp.robot, self.zeros)
         compiled = qp.config.backend == "compiled"
-        fn = cached_function(_fingerprint(qp), "qp", "cursorial_qp_assembly", lambda: _build(qp, self.sym), compiled)
+        fn = cached_function(
+            _fingerprint(qp, self.zeros), "qp", "cursorial_qp_assembly", lambda: _build(qp, self.sym), compiled
+        )
         self.function = fn
         n, ne, ni = qp.n, qp.n_eq, qp.n_in
         el = qp.elimination
@@ -150,7 +231,7 @@ class CompiledAssembly:
         if self._out.size != fn.nnz_out(0):
             raise RuntimeError(f"QP assembly function writes {fn.nnz_out(0)} values, expected {self._out.size}")
         self.problem = tuple(views[:7])
-        #: x_hat = T z + t when the actuator commands are eliminated (None otherwise)
+        #: x = T z + t (SI units) when variables are eliminated (None otherwise: x = D z)
         self.T, self.t = (views[7], views[8]) if el is not None else (None, None)
         self._ref = np.zeros(self.sym.n_ref)
         buf, self._eval = fn.buffer()
@@ -161,8 +242,8 @@ class CompiledAssembly:
         self._buffer = buf  # keeps the bindings alive
 
     def expand(self, z: np.ndarray) -> np.ndarray:
-        """The full scaled variables x_hat from the solver's z."""
-        return z if self.T is None else self.T @ z + self.t
+        """The variables x = [a, f, u] (SI units, a new array) from the solver's z."""
+        return z * self.qp.D if self.T is None else self.T @ z + self.t
 
     def assemble(self, ref) -> None:
         self.sym.pack(ref, self._ref)

@@ -24,7 +24,7 @@ import numpy as np
 
 from robots.robot import Robot
 from wbc.compiled_terms import CompiledTickTerms
-from wbc.constraints import CONSTRAINTS, Constraint, Equality, Inequality
+from wbc.constraints import CONSTRAINTS, Constraint, ContactState, Dynamics, Equality, Inequality
 from wbc.layout import Layout
 from wbc.reference import WbcReference
 from wbc.setup import QpSetup
@@ -64,6 +64,9 @@ class WbcConfig:
     #: problem has directions of curvature ~regularisation^2, where 1e-6 leaves errors of ~1 m/s^2
     eps_abs: float = 1e-9
     max_iter: int = 200
+    #: ProxSuite's proximal parameter (its default 1e-6 is the size of the weakest curvatures here,
+    #: the regularisation's squared, and slows the warm-started solves: see docs/bench.md)
+    proximal_rho: float = 1e-9
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False
     soft_contact_weight: float = 30.0
@@ -72,6 +75,10 @@ class WbcConfig:
     #: solve over [a, f] with u eliminated through the joint rows of the dynamics when every joint
     #: has one actuator (see :class:`Elimination`)
     eliminate_actuators: bool = True
+    #: with the actuators eliminated, also eliminate the contact rows (a stance leg's joint
+    #: accelerations, a swing foot's forces) and the root's dynamics (the root's accelerations)
+    #: when every leg has as many joints as its foot has force directions (see :class:`Elimination`)
+    eliminate_contacts: bool = True
     #: the task and constraint types the QP is built from, in order (each one's ``from_setup``)
     tasks: tuple[type[Task], ...] = TASKS
     constraints: tuple[type[Constraint], ...] = CONSTRAINTS
@@ -93,12 +100,22 @@ class WbcConfig:
 class Elimination:
     """Which variables and rows the generated assembly eliminates (:func:`wbc.compiled_qp._eliminate`).
 
-    When every joint has one actuator (B_j square and invertible: solo12's motors, the pantograph's
-    two cylinders per leg), the joint rows of the dynamics give u = B_j^{-1} (M_j a + h_j - J_j^T f),
-    and forces along directions a foot cannot move in are zero: ProxSuite solves over
-    z = [a, f_free], a much smaller KKT system, for the same optimum (the same strictly convex
-    problem restricted to the affine set the dropped rows define). The joint dynamics then hold to
-    round-off by construction."""
+    Actuators: when every joint has one actuator (B_j square and invertible: solo12's motors, the
+    pantograph's two cylinders per leg), the joint rows of the dynamics give
+    u = B_j^{-1} (M_j a + h_j - J_j^T f), and forces along directions a foot cannot move in are
+    zero: z1 = [a, f_free].
+
+    Contacts (``legs``): when, besides, each foot's free force directions are as many as the joints
+    that move it (solo12's three, the planar pantograph's two; legs without abduction on a free root
+    have fewer and keep the contact rows), the contact rows of foot i fix either its leg's joint
+    accelerations (stance: a_leg = J_leg^{-1} (rhs - J_rest a)) or its forces (swing: f = 0). Each
+    leg keeps one variable per direction, y_i: the foot's (scaled) forces in stance, the leg's joint
+    accelerations in swing (the contact flag chooses, so the dimensions never change). Then the
+    root's dynamics fix the root's accelerations: ProxSuite solves over
+    z = [other joints' accelerations, y] with no equality at all.
+
+    Each step restricts the same strictly convex problem to the affine set the dropped rows define,
+    so the optimum is the same; the dropped rows hold to round-off by construction."""
 
     n_root_v: int
     free_forces: np.ndarray  # indices into the stacked forces (3 per foot) that are kept
@@ -108,12 +125,26 @@ class Elimination:
     actuation_pattern: np.ndarray
     #: B_j itself when it does not depend on q (joint motors), else None
     actuation_constant: np.ndarray | None
+    #: per foot: (its free force directions as rows of the stacked 3 nf, its leg's joints as
+    #: velocity indices), both in increasing order; None: the contact rows and the root's dynamics
+    #: are kept as equalities
+    legs: tuple[tuple[np.ndarray, np.ndarray], ...] | None = None
 
     @staticmethod
-    def build(robot: Robot, layout: Layout, fixed: np.ndarray, soft_contacts: bool, n_eq: int, samples: int = 3):
+    def build(
+        robot: Robot,
+        layout: Layout,
+        fixed: np.ndarray,
+        soft_contacts: bool,
+        n_eq: int,
+        contacts: bool = True,
+        samples: int = 3,
+    ):
         """The elimination for ``robot`` (None when a joint has no actuator of its own): B_j must be
         square and invertible at the standing pose; its structural pattern and, if it does not
-        change, its value come from the standing pose and ``samples`` perturbed ones."""
+        change, its value come from the standing pose and ``samples`` perturbed ones. ``contacts``:
+        eliminate the contact rows and the root's dynamics too where the legs allow it (see the
+        class); the equalities must be the dynamics' nv rows, then the contact rows (3 per foot)."""
         nrv, nr = robot.state_map.n_root_v, robot.state_map.n_root_q
         if robot.nv - nrv != robot.nu:
             return None
@@ -131,8 +162,38 @@ class Elimination:
         if not soft_contacts:  # zero-force rows of the directions a foot cannot move in
             dropped += [layout.nv + 3 * i + k for i, k in zip(*np.nonzero(fixed), strict=True)]
         free = np.nonzero(~fixed.reshape(-1))[0]
+        legs = _legs(robot, fixed) if contacts and not soft_contacts else None
+        nz = layout.nv + free.size
+        if legs is not None:  # every contact row and the root's dynamics go; the root's accelerations too
+            dropped = list(range(n_eq))
+            nz -= sum(rows.size for rows, _ in legs) + nrv
         kept = np.setdiff1d(np.arange(n_eq), dropped)
-        return Elimination(nrv, free, kept, layout.nv + free.size, pattern, constant)
+        return Elimination(nrv, free, kept, nz, pattern, constant, legs)
+
+
+def _legs(robot: Robot, fixed: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray], ...] | None:
+    """Per foot (its free force rows, its leg's joints) when every foot has as many free directions
+    as joints that move it, no joint moves two feet, and each leg's Jacobian (free rows, its joints)
+    is well conditioned at the standing pose; else None."""
+    import pinocchio as pin
+
+    nrv = robot.state_map.n_root_v
+    mask = robot.foot_joint_mask()
+    if np.any(mask.sum(axis=0) > 1):
+        return None
+    data = robot.model.createData()
+    robot.update_kinematics(robot.q_standing, data)
+    legs = []
+    for i, fid in enumerate(robot.foot_frame_ids):
+        rows = np.nonzero(~fixed[i])[0]
+        joints = nrv + np.nonzero(mask[i])[0]
+        if rows.size != joints.size or rows.size == 0:
+            return None
+        J = pin.getFrameJacobian(robot.model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        if not np.linalg.cond(J[np.ix_(rows, joints)]) < 1e6:
+            return None
+        legs.append((3 * i + rows, joints))
+    return tuple(legs)
 
 
 @dataclass
@@ -194,7 +255,13 @@ class WholeBodyQP:
         self.terms = terms if terms is not None else CompiledTickTerms(robot, compiled=cfg.backend == "compiled")
         self.elimination: Elimination | None = None
         if cfg.eliminate_actuators:
-            self.elimination = Elimination.build(robot, L, setup.fixed_directions, cfg.soft_contacts, self.n_eq)
+            # the contact elimination reads the equalities as [Dynamics, ContactState] (a projected
+            # right-hand side, for legs that can lose rank, is not a leg's own rows)
+            contacts = cfg.eliminate_contacts and not setup.rank_deficient
+            contacts &= [type(c) for c in self.equalities] == [Dynamics, ContactState]
+            self.elimination = Elimination.build(
+                robot, L, setup.fixed_directions, cfg.soft_contacts, self.n_eq, contacts
+            )
         from wbc.compiled_qp import CompiledAssembly
 
         #: the generated assembly; its ``problem`` is what ProxSuite sees
@@ -203,6 +270,12 @@ class WholeBodyQP:
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         self.retries = 0  # cold re-solves after a failed warm-started one
         self.last_solution: WbcSolution | None = None
+        #: with the contacts eliminated a leg's variables are its forces in stance and its joint
+        #: accelerations in swing, and the problem's scaling changes with the contacts: on a tick
+        #: whose contacts changed, neither the previous solution nor the preconditioner fits (a
+        #: warm-started solve then stops as "primal infeasible" after an iteration): a new solver
+        self._contacts_key: bytes | None = None
+        self._restart = False
 
     # -- build --
     def update(self, q: np.ndarray, v: np.ndarray, ref: WbcReference) -> None:
@@ -213,12 +286,17 @@ class WholeBodyQP:
     @property
     def problem(self) -> tuple[np.ndarray, ...]:
         """The scaled problem of the last :meth:`assemble`: (H, g, A, b, C, l, u) over the solver's
-        variables z: x_hat = z, or x_hat = T z + t with the actuators eliminated (x = D x_hat)."""
+        variables z: x_hat = z, or with eliminations x_hat = T z + t (x = D x_hat; the assembly's
+        ``T`` and ``t`` give x itself)."""
         return self._assembly.problem
 
     def assemble(self, ref: WbcReference) -> None:
         """The problem for ``ref`` at the terms' current state (one generated call)."""
         self._assembly.assemble(ref)
+        if self.elimination is not None and self.elimination.legs is not None:
+            key = ref.contact.tobytes()
+            if key != self._contacts_key:
+                self._contacts_key, self._restart = key, True
 
     # -- solve --
     def _new_solver(self, warm_start: bool):
@@ -234,45 +312,53 @@ class WholeBodyQP:
         # these well-scaled but degenerate (swing feet: many active bounds) problems
         st.eps_primal_inf = 1e-9
         st.eps_dual_inf = 1e-9
+        st.default_rho = self.config.proximal_rho
         st.initial_guess = (
             px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT if warm_start else px.InitialGuess.NO_INITIAL_GUESS
         )
         qp.init(H, g, A, b, C, l, u)
+        self._qp = qp
+        res = qp.results
+        self._z, self._info = res.x, res.info  # views the solver updates in place
         return qp
 
     def solve(self, warm_start: bool = True) -> WbcSolution:
         """Warm-started update of the persistent solver (the preconditioner is kept: recomputing it
         costs ~20x a solve). If that fails, one cold solve with a fresh preconditioner follows."""
         t0 = time.perf_counter()
-        if self._qp is None or not warm_start:
-            self._qp = self._new_solver(warm_start)
+        qp = self._qp
+        if qp is None or not warm_start or self._restart:
+            qp = self._new_solver(warm_start)
         else:
-            self._qp.update(*self.problem)
-        self._qp.solve()
-        ok, status = self._status()
+            qp.update(*self.problem)
+        qp.solve()
+        self._restart = False
+        ok = self._ok()
         if not ok and warm_start:
             self.retries += 1
-            self._qp = self._new_solver(warm_start=True)
-            self._qp.solve()
-            ok, status = self._status()
+            qp = self._new_solver(warm_start=True)
+            qp.solve()
+            ok = self._ok()
         solve_us = (time.perf_counter() - t0) * 1e6
-        res = self._qp.results
-        #: the solution in the full scaled variables x_hat (x = D x_hat)
-        self.x_scaled = self._assembly.expand(res.x)
-        x = self.x_scaled * self.D  # a new array: the views below are not shared with the solver
+        x = self._assembly.expand(self._z)  # SI units, a new array: the views below are not the solver's
         a, f, u = self.layout.split(x)
-        sol = WbcSolution(a, f, u, ok, status, int(res.info.iter), solve_us, 0.0)
+        status = "PROXQP_SOLVED" if ok else str(self._info.status).split(".")[-1]
+        sol = WbcSolution(a, f, u, ok, status, self._info.iter, solve_us, 0.0)
         if not ok:
             self._qp = None  # the next tick starts cold
         self.last_solution = sol
         return sol
 
-    def _status(self) -> tuple[bool, str]:
-        res = self._qp.results
-        status = res.info.status
-        if status == self._solved and math.isfinite(float(res.x.sum())):  # a NaN or inf anywhere shows in the sum
-            return True, "PROXQP_SOLVED"
-        return False, str(status).split(".")[-1]
+    @property
+    def x_scaled(self) -> np.ndarray:
+        """The last solution in the full scaled variables x_hat (x = D x_hat)."""
+        sol = self.last_solution
+        return np.concatenate([sol.a, sol.f.reshape(-1), sol.u]) / self.D
+
+    def _ok(self) -> bool:
+        """Solved, and finite (a NaN or inf anywhere shows in the dot product)."""
+        z = self._z
+        return self._info.status == self._solved and math.isfinite(z @ z)
 
     def step(self, q: np.ndarray, v: np.ndarray, ref: WbcReference) -> WbcSolution:
         t0 = time.perf_counter()

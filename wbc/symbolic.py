@@ -44,7 +44,11 @@ class SymbolicTick:
     absent feed-forwards (ones for an absent joint weight scale), ``posture_on`` (0 without a
     posture target), ``trunk_weight_scale`` and ``trunk_heading`` (cos, sin of the trunk task's yaw)."""
 
-    def __init__(self, robot) -> None:
+    def __init__(self, robot, zeros: dict[str, np.ndarray] | None = None) -> None:
+        """``zeros``: term name -> bool array of its shape, entries that are structurally zero
+        (:func:`structural_zeros`); they become structural zeros of the SX stand-ins, so that the
+        generated code skips every product with them (a tree's mass matrix, a foot's Jacobian on
+        the other legs' joints, the trunk's on every joint)."""
         import casadi as ca
 
         nf = len(robot.feet)
@@ -59,7 +63,10 @@ class SymbolicTick:
         for name, shape in self.term_layout:
             k = int(np.prod(shape))
             seg = self.terms[r : r + k]
-            setattr(T, name, seg if name in _STACKED else _rows(seg, shape))
+            mat = seg if name in _STACKED else _rows(seg, shape)
+            if zeros is not None and name in zeros:
+                mat = ca.sparsify(mat * ca.DM(np.where(zeros[name], 0.0, 1.0).reshape(mat.shape)))
+            setattr(T, name, mat)
             r += k
         T.B = T.stroke_jacobian.T
         T.q, T.v, T.nv = self.q, self.v, robot.nv
@@ -128,6 +135,25 @@ class SymbolicTick:
             return terms.B.T if name == "stroke_jacobian" else getattr(terms, name)
 
         return np.concatenate([np.asarray(array(name), dtype=float).reshape(-1) for name, _ in self.term_layout])
+
+
+def structural_zeros(terms, samples: int = 3) -> dict[str, np.ndarray]:
+    """Term name -> bool array of its shape: the entries that are exactly zero at ``samples``
+    random states (configurations moved from standing along a random tangent of 0.3 per
+    coordinate, the root's orientation included; random velocities), i.e. structurally zero.
+    ``terms``: a :class:`~wbc.compiled_terms.CompiledTickTerms`; it is left at the last state."""
+    import pinocchio as pin
+
+    robot = terms.robot
+    rng = np.random.default_rng(0)
+    layout = term_layout(robot)
+    zero = {name: np.ones(shape, dtype=bool) for name, shape in layout}
+    for _ in range(samples):
+        q = pin.integrate(robot.model, robot.q_standing, rng.normal(scale=0.3, size=robot.nv))
+        terms.update(q, rng.normal(scale=0.5, size=robot.nv))
+        for name, _ in layout:
+            zero[name] &= np.asarray(getattr(terms, name)) == 0.0
+    return {name: z for name, z in zero.items() if z.any()}
 
 
 def evaluate(robot, exprs, terms, ref) -> list[np.ndarray]:
