@@ -317,9 +317,14 @@ class WholeBodyQP:
             px.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT if warm_start else px.InitialGuess.NO_INITIAL_GUESS
         )
         qp.init(H, g, A, b, C, l, u)
+        return qp
+
+    def _use(self, qp):
+        """``qp`` becomes the persistent solver; its solution and info are read through its own
+        views (the solver updates them in place)."""
         self._qp = qp
         res = qp.results
-        self._z, self._info = res.x, res.info  # views the solver updates in place
+        self._z, self._info = res.x, res.info
         return qp
 
     def solve(self, warm_start: bool = True) -> WbcSolution:
@@ -328,7 +333,7 @@ class WholeBodyQP:
         t0 = time.perf_counter()
         qp = self._qp
         if qp is None or not warm_start or self._restart:
-            qp = self._new_solver(warm_start)
+            qp = self._use(self._new_solver(warm_start))
         else:
             qp.update(*self.problem)
         qp.solve()
@@ -336,7 +341,7 @@ class WholeBodyQP:
         ok = self._ok()
         if not ok and warm_start:
             self.retries += 1
-            qp = self._new_solver(warm_start=True)
+            qp = self._use(self._new_solver(warm_start=True))
             qp.solve()
             ok = self._ok()
         solve_us = (time.perf_counter() - t0) * 1e6
