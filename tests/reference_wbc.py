@@ -340,14 +340,21 @@ class ReferenceQP:
         if el.legs is not None:  # z = diag(s) z' with s = diag(T^T H T)^(-1/2): unit curvatures
             T = T / np.sqrt(np.diag(T.T @ H @ T))
         self.T, self.t = T, t
+        Cz, lz, uz = C @ T, lo - Ct, hi - Ct
+        if el.legs is not None:  # inequality rows of unit length, absent bounds left as they are
+            norm = np.linalg.norm(Cz, axis=1)
+            norm[norm == 0.0] = 1.0
+            Cz = Cz / norm[:, None]
+            lz = np.where(lz > -0.1 * INF, lz / norm, lz)
+            uz = np.where(uz < 0.1 * INF, uz / norm, uz)
         self.problem = (
             T.T @ H @ T,
             T.T @ (H @ t + g),
             A[keep] @ T,
             b[keep] - A[keep] @ t,
-            C @ T,
-            lo - Ct,
-            hi - Ct,
+            Cz,
+            lz,
+            uz,
         )
 
     def _eliminate_contacts(self, ref, T1: np.ndarray, t1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -129,6 +129,7 @@ def _eliminate(qp, T, R, parts):
     Hz = _symmetric_product(Tm, ca.mtimes(H, Tm))
     gz = ca.mtimes(Tm.T, ca.mtimes(H, t) + g)
     Az, Cz = ca.mtimes(Ak, Tm), ca.mtimes(C, Tm)
+    lo, hi = lo - Ct, hi - Ct
     if el.legs is not None:
         # z = diag(s) z', s = diag(H_z)^(-1/2): a stance leg's forces move the root through its
         # dynamics (curvatures ~1e4 where a swing leg's accelerations have ~1), and ProxSuite's
@@ -136,17 +137,34 @@ def _eliminate(qp, T, R, parts):
         s = 1.0 / ca.sqrt(ca.diag(Hz))
         Hz, gz = Hz * ca.mtimes(s, s.T), gz * s
         Az, Cz, Tm = (M * ca.repmat(s.T, M.shape[0], 1) for M in (Az, Cz, Tm))
+        # inequality rows of unit length (an actuator's ~200 against a friction face's ~1, and zero
+        # for a swing foot's): without it a warm-started solve now and then takes 50-4000 iterations
+        Cz, lo, hi = _unit_rows(Cz, lo, hi)
     return [
         Hz,
         gz,
         Az,
         b[keep] - ca.mtimes(Ak, t),
         Cz,
-        lo - Ct,
-        hi - Ct,
+        lo,
+        hi,
         Tm * ca.repmat(ca.DM(qp.D), 1, Tm.shape[1]),  # x = D x_hat in SI units: T and t give x itself
         t * ca.DM(qp.D),
     ]
+
+
+def _unit_rows(C, lo, hi):
+    """``l <= C z <= u`` with every non-zero row of C scaled to unit length (absent bounds, beyond
+    +-INF / 10, stay as they are)."""
+    import casadi as ca
+
+    from wbc.constraints import INF
+
+    norm = ca.sqrt(ca.sum2(C * C))
+    norm = ca.if_else(norm > 0.0, norm, 1.0)
+    lo = ca.if_else(lo > -0.1 * INF, lo / norm, lo)
+    hi = ca.if_else(hi < 0.1 * INF, hi / norm, hi)
+    return C / ca.repmat(norm, 1, C.shape[1]), lo, hi
 
 
 def _symmetric_product(T, HT):

@@ -329,7 +329,8 @@ class WholeBodyQP:
 
     def solve(self, warm_start: bool = True) -> WbcSolution:
         """Warm-started update of the persistent solver (the preconditioner is kept: recomputing it
-        costs ~20x a solve). If that fails, one cold solve with a fresh preconditioner follows."""
+        costs ~20x a solve); a new solver when the contacts changed and the contacts are
+        eliminated. If that fails, one cold solve with a fresh preconditioner follows."""
         t0 = time.perf_counter()
         qp = self._qp
         if qp is None or not warm_start or self._restart:
