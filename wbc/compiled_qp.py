@@ -120,16 +120,28 @@ def _eliminate(qp, T, R, parts):
     Tm[L.u, :] = X[:, :nz]
     t = ca.SX.zeros(L.n, 1)
     t[L.u] = X[:, nz]
-    if el.legs is not None:
-        Tm, t = _eliminate_contacts(qp, R, A, b, Tm, t)
+    stages = [(Tm, t)]
+    if el.legs is not None:  # x_hat = T1 (T2 z2 + t2) + t1, z2 = T3 z + t3: two more stages
+        stages = _eliminate_contacts(qp, R, A, b, Tm, t)
     H, A, C = ca.sparsify(H), ca.sparsify(A), ca.sparsify(C)
     keep = el.kept_equalities.tolist()
+    # the problem over the first stage's variables, then each next stage's: the first maps are
+    # sparse and the last one small, cheaper than the products with the full (dense) map
+    Tm, t = stages[0]
     Ak = A[keep, :]
-    Ct = ca.mtimes(C, t)
     Hz = _symmetric_product(Tm, ca.mtimes(H, Tm))
     gz = ca.mtimes(Tm.T, ca.mtimes(H, t) + g)
-    Az, Cz = ca.mtimes(Ak, Tm), ca.mtimes(C, Tm)
+    Az, bz, Cz = ca.mtimes(Ak, Tm), b[keep] - ca.mtimes(Ak, t), ca.mtimes(C, Tm)
+    Ct = ca.mtimes(C, t)
     lo, hi = lo - Ct, hi - Ct
+    for Ts, ts in stages[1:]:
+        gz = ca.mtimes(Ts.T, ca.mtimes(Hz, ts) + gz)
+        Hz = _symmetric_product(Ts, ca.mtimes(Hz, Ts))
+        bz = bz - ca.mtimes(Az, ts)
+        Ct = ca.mtimes(Cz, ts)
+        lo, hi = lo - Ct, hi - Ct
+        Az, Cz = ca.mtimes(Az, Ts), ca.mtimes(Cz, Ts)
+        Tm, t = ca.mtimes(Tm, Ts), ca.mtimes(Tm, ts) + t
     if el.legs is not None:
         # z = diag(s) z', s = diag(H_z)^(-1/2): a stance leg's forces move the root through its
         # dynamics (curvatures ~1e4 where a swing leg's accelerations have ~1), and ProxSuite's
@@ -144,7 +156,7 @@ def _eliminate(qp, T, R, parts):
         Hz,
         gz,
         Az,
-        b[keep] - ca.mtimes(Ak, t),
+        bz,
         Cz,
         lo,
         hi,
@@ -180,7 +192,8 @@ def _symmetric_product(T, HT):
 
 
 def _eliminate_contacts(qp, R, A, b, T1, t1):
-    """x_hat = T1 z1 + t1 over z1 = [a, f_free] to x_hat = T z + t over z = [other joints, y]: the
+    """x_hat = T1 z1 + t1 over z1 = [a, f_free] to x_hat = T12 z2 + t12 over z2 = [root, other
+    joints, y] and z2 = T3 z + t3 over z = [other joints, y], returned as [(T12, t12), (T3, t3)]: the
     contact rows of each foot (rows nv + 3 i + k of the scaled equalities A x_hat = b) fix its
     leg's joint accelerations in stance, its forces in swing; y_i is the other of the two. Then the
     root's dynamics (rows 0..n_root_v) fix the root's accelerations."""
@@ -221,7 +234,7 @@ def _eliminate_contacts(qp, R, A, b, T1, t1):
     sol = ca.solve(Ar[:, :nrv], ca.horzcat(-Ar[:, nrv:], br))
     T3 = ca.vertcat(sol[:, :-1], ca.DM.eye(nz2 - nrv))
     t3 = ca.vertcat(sol[:, -1], ca.DM.zeros(nz2 - nrv, 1))
-    return ca.mtimes(T12, T3), ca.mtimes(T12, t3) + t12
+    return [(T12, t12), (T3, t3)]
 
 
 class CompiledAssembly:
