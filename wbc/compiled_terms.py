@@ -51,22 +51,10 @@ PORTABLE_C_FLAGS = ("-O2",)
 
 
 def _generator_modules():
-    import ocp.dynamics.joints
-    import ocp.dynamics.lie_group
-    import ocp.dynamics.spatial
-    import ocp.dynamics.symbolic_model
-    import ocp.dynamics.tree
+    import ocp.dynamics
     import ocp.problem.actuation
 
-    return (
-        sys.modules[__name__],
-        ocp.dynamics.joints,
-        ocp.dynamics.lie_group,
-        ocp.dynamics.spatial,
-        ocp.dynamics.symbolic_model,
-        ocp.dynamics.tree,
-        ocp.problem.actuation,
-    )
+    return (sys.modules[__name__], *ocp.dynamics.generator_modules(), ocp.problem.actuation)
 
 
 @functools.cache

@@ -14,4 +14,23 @@ from ocp.dynamics.symbolic_dynamics import SymbolicDynamics
 from ocp.dynamics.symbolic_model import SymbolicModel
 from ocp.dynamics.tree import KinematicTree
 
-__all__ = ["KinematicTree", "SymbolicDynamics", "SymbolicModel", "supported_joint_names"]
+
+def generator_modules() -> tuple:
+    """The modules whose source decides the generated dynamics expressions: a cache of code compiled
+    from them (the WBC's tick terms, the OCP's derivatives) hashes their source into its key."""
+    import ocp.dynamics.joints
+    import ocp.dynamics.lie_group
+    import ocp.dynamics.spatial
+    import ocp.dynamics.symbolic_model
+    import ocp.dynamics.tree
+
+    return (
+        ocp.dynamics.joints,
+        ocp.dynamics.lie_group,
+        ocp.dynamics.spatial,
+        ocp.dynamics.symbolic_model,
+        ocp.dynamics.tree,
+    )
+
+
+__all__ = ["KinematicTree", "SymbolicDynamics", "SymbolicModel", "generator_modules", "supported_joint_names"]

@@ -43,11 +43,7 @@ _LOADED: dict[str, tuple[ca.Function, ca.Function, ca.Function]] = {}
 
 
 def _generator_modules():
-    import ocp.dynamics.joints
-    import ocp.dynamics.lie_group
-    import ocp.dynamics.spatial
-    import ocp.dynamics.symbolic_model
-    import ocp.dynamics.tree
+    import ocp.dynamics
     import ocp.problem.actuation
     import ocp.problem.builder
     import ocp.problem.objectives
@@ -55,11 +51,7 @@ def _generator_modules():
     return (
         sys.modules[__name__],
         sys.modules["ocp.problem.solve"],
-        ocp.dynamics.joints,
-        ocp.dynamics.lie_group,
-        ocp.dynamics.spatial,
-        ocp.dynamics.symbolic_model,
-        ocp.dynamics.tree,
+        *ocp.dynamics.generator_modules(),
         ocp.problem.actuation,
         ocp.problem.builder,
         ocp.problem.objectives,

@@ -133,25 +133,6 @@ class TickLogger:
         #: the harness's own channels, which the compiled tick writes (:mod:`wbc.sim.fast_tick`)
         self.base = (slog._data["t"], a_q, a_v, a_ucmd, a_u, a_contact, a_forces)
 
-        def tick(t, q, v, u_cmd, contact, forces, qm, vm, cm) -> None:
-            n = slog.n
-            a_t[n] = t
-            a_q[n] = q
-            a_v[n] = v
-            a_ucmd[n] = u_cmd
-            a_u[n] = actuator_force
-            a_contact[n] = contact
-            a_forces[n] = forces
-            if measured:
-                a_qm[n] = qm
-                a_vm[n] = vm
-                a_cm[n] = cm
-            if activation is not None:
-                activation(n)
-            if controller is not None:
-                controller(n)
-            slog.n = n + 1
-
         def rest(n, qm, vm, cm) -> None:
             if measured:
                 a_qm[n] = qm
@@ -162,10 +143,25 @@ class TickLogger:
             if controller is not None:
                 controller(n)
 
-        self.tick = tick
         #: what the compiled tick leaves to Python: the measured state, the actuators' state, the
         #: controller's channels (None when there are none)
         self.rest = rest if measured or activation is not None or controller is not None else None
+        extra = self.rest
+
+        def tick(t, q, v, u_cmd, contact, forces, qm, vm, cm) -> None:
+            n = slog.n
+            a_t[n] = t
+            a_q[n] = q
+            a_v[n] = v
+            a_ucmd[n] = u_cmd
+            a_u[n] = actuator_force
+            a_contact[n] = contact
+            a_forces[n] = forces
+            if extra is not None:
+                extra(n, qm, vm, cm)
+            slog.n = n + 1
+
+        self.tick = tick
 
     def _activation_writer(self):
         """The actuators' state and the force MuJoCo delivers from it, both now."""
