@@ -80,8 +80,13 @@ class TemplateMode(ReferenceSource):
         arrest_max_m_s2: float | None = 400.0,
         swing_kd_1_s: float | None = None,
         arrest_overrun_m: float = 0.01,
+        compiled_measure: bool = True,
     ) -> None:
         self.robot = robot
+        #: the measurement by one generated call (:mod:`wbc.sources.template_measure`) when the terms
+        #: are compiled ones; False: the readable :meth:`_measure_readable` (the tests' reference)
+        self.compiled_measure = compiled_measure
+        self._fast = None
         #: a stance foot keeps its contact this long without contact force (see ``_hold_contacts``)
         self.contact_hold_s = contact_hold_s
         self._contact_last = np.full(len(robot.feet), -math.inf)
@@ -181,6 +186,35 @@ class TemplateMode(ReferenceSource):
 
     # -- measurement --
     def _measure(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
+        """The template's state on the full robot (:meth:`_measure_readable`), by the generated
+        function when the terms are compiled ones (the same numbers to rounding)"""
+        fast = self._fast
+        if fast is None or fast.terms is not terms:
+            if not (self.compiled_measure and hasattr(terms, "buffers")):
+                return self._measure_readable(t, terms, contact)
+            fast = self._bind_measure(terms)
+        fast()
+        c, s, pitch, x, z, vx, vz, pitch_rate = fast.head.tolist()
+        self._heading = (c, s)
+        m = self.meas
+        m.t, m.x, m.z, m.pitch, m.vx, m.vz, m.pitch_rate = t, x, z, pitch, vx, vz, pitch_rate
+        down = contact.tolist()
+        for j, (lm, (length, rate, angle, angle_rate)) in enumerate(zip(m.legs, fast.legs.tolist(), strict=True)):
+            lm.contact = any(down[i] for i in self.groups[j])
+            lm.length_m, lm.length_rate_m_s = length, rate
+            lm.angle_body_rad, lm.angle_rate_rad_s = angle, angle_rate
+        return m
+
+    def _bind_measure(self, terms):
+        """The generated measurement bound to ``terms``; the hips' and feet's arrays become its views."""
+        from wbc.sources.template_measure import CompiledMeasure
+
+        fast = self._fast = CompiledMeasure(self.robot, terms, self._hips_in_trunk, self._group_mean)
+        self._hip_p, self._hip_v = fast.hip_p, fast.hip_v
+        self._foot_rel_p, self._foot_rel_v = fast.foot_rel_p, fast.foot_rel_v
+        return fast
+
+    def _measure_readable(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
         """The template's state on the full robot, in the trunk's heading frame: its sagittal plane
         is the vertical plane through the trunk's x axis (the world's x-z plane on rails). The
         legs only move their feet in that plane, and the QP's yaw task turns the heading back."""
