@@ -471,11 +471,18 @@ class TemplateMode(ReferenceSource):
     def _to_reference(self, meas: MeasuredState, terms, contact: np.ndarray) -> WbcReference:
         """Template forces and foot targets, from the heading frame (see :meth:`_measure`) to the world."""
         ref = self.ref
-        ref.forces_n[:] = 0.0
-        self.template_forces[:] = 0.0
         self._prev_targets[:] = ref.feet_position_m
         r_foot = self.robot.foot_radius_m
         c, s = self._heading
+        # rows built as Python floats and written once per array (a numpy row write per foot costs
+        # about a microsecond each)
+        nf = len(ref.contact)
+        measured = contact.tolist()
+        hips, feet = self._hip_p.tolist(), terms.p_feet.tolist()
+        held = [False] * nf
+        forces = [(0.0, 0.0, 0.0)] * nf
+        template = [(0.0, 0.0, 0.0)] * nf
+        targets = ref.feet_position_m.tolist()
         for j, cmd in enumerate(self.commands):
             group = self.groups[j]
             lm = meas.legs[j]
@@ -487,33 +494,37 @@ class TemplateMode(ReferenceSource):
                 lead = -self._lag_damping[j] * lm.length_rate_m_s
                 fx = cmd.axial_force_n * ux + tau_l * nx
                 fz = cmd.axial_force_n * uz + tau_l * nz
-                down = [i for i in group if contact[i]] or group
+                down = [i for i in group if measured[i]] or group
                 k = 1.0 / len(down)
                 for i in group:
-                    ref.contact[i] = i in down and bool(contact[i])
-                    if ref.contact[i]:
-                        self.template_forces[i] = (c * fx * k, s * fx * k, fz * k)
+                    held[i] = i in down and measured[i]
+                    if held[i]:
+                        template[i] = (c * fx * k, s * fx * k, fz * k)
                         gx = (fx + lead * ux) * k
-                        ref.forces_n[i] = (c * gx, s * gx, (fz + lead * uz) * k)
+                        forces[i] = (c * gx, s * gx, (fz + lead * uz) * k)
                         # the foot is its own target (the first swing tick's velocity starts from it)
-                        ref.feet_position_m[i] = terms.p_feet[i]
+                        targets[i] = feet[i]
                     else:  # the pair's other foot still landing: aim it at the ground below its hip
-                        hp, pf = self._hip_p[i], terms.p_feet[i]
+                        hp, pf = hips[i], feet[i]
                         side = c * (hp[1] - pf[1]) - s * (hp[0] - pf[0])  # hip's offset across the heading
-                        ref.feet_position_m[i] = (pf[0] - s * side, pf[1] + c * side, r_foot)
+                        targets[i] = (pf[0] - s * side, pf[1] + c * side, r_foot)
             else:
                 phi = cmd.angle_body_rad - meas.pitch
                 reach = cmd.length_m * math.sin(phi)
                 for i in group:
-                    ref.contact[i] = False
-                    hp = self._hip_p[i]
+                    hp = hips[i]
                     # not clamped at the floor: a foot that arrives early presses on and touches down
                     z = hp[2] - cmd.length_m * math.cos(phi)
-                    ref.feet_position_m[i] = (hp[0] + c * reach, hp[1] + s * reach, z)
+                    targets[i] = (hp[0] + c * reach, hp[1] + s * reach, z)
+        ref.contact[:] = held
+        ref.forces_n[:] = forces
+        self.template_forces[:] = template
+        ref.feet_position_m[:] = targets
         # target velocities: the targets move with the hips and the commanded leg angle and length
         dt = meas.t - self._t_prev
         if 0.0 < dt < 0.01:
-            ref.feet_velocity[:] = (ref.feet_position_m - self._prev_targets) / dt
+            np.subtract(ref.feet_position_m, self._prev_targets, out=ref.feet_velocity)
+            np.divide(ref.feet_velocity, dt, out=ref.feet_velocity)
         else:
             ref.feet_velocity[:] = self._hip_v
         self._t_prev = meas.t
