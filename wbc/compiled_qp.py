@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 
-from wbc.compiled_terms import cached_function, flat_views, source_digest
+from wbc.compiled_terms import aligned_zeros, cached_function, flat_views, source_digest
 from wbc.symbolic import SymbolicTick, structural_zeros
 
 
@@ -265,6 +265,7 @@ class CompiledAssembly:
         #: x = T z + t (SI units) when variables are eliminated (None otherwise: x = D z)
         self.T, self.t = (views[7], views[8]) if el is not None else (None, None)
         self._ref = np.zeros(self.sym.n_ref)
+        self._x = aligned_zeros(qp.n)
         buf, self._eval = fn.buffer()
         q_buf, v_buf, t_buf = qp.terms.buffers
         for i, arr in enumerate((q_buf, v_buf, t_buf, self._ref)):
@@ -273,8 +274,17 @@ class CompiledAssembly:
         self._buffer = buf  # keeps the bindings alive
 
     def expand(self, z: np.ndarray) -> np.ndarray:
-        """The variables x = [a, f, u] (SI units, a new array) from the solver's z."""
-        return z * self.qp.D if self.T is None else self.T @ z + self.t
+        """The variables x = [a, f, u] (SI units, a new array) from the solver's z. Computed in a
+        buffer at a fixed alignment (:func:`wbc.compiled_terms.aligned_zeros`: a vectorised product's
+        rounding depends on where its output sits, and a fresh array's place depends on every other
+        allocation of the tick), then copied."""
+        x = self._x
+        if self.T is None:
+            np.multiply(z, self.qp.D, out=x)
+        else:
+            np.matmul(self.T, z, out=x)
+            np.add(x, self.t, out=x)
+        return x.copy()
 
     def assemble(self, ref) -> None:
         self.sym.pack(ref, self._ref)

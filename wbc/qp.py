@@ -364,7 +364,7 @@ class WholeBodyQP:
     def _ok(self) -> bool:
         """Solved, and finite (a NaN or inf anywhere shows in the dot product)."""
         z = self._z
-        return self._info.status == self._solved and math.isfinite(z @ z)
+        return self._info.status == self._solved and math.isfinite(z.dot(z))
 
     def step(self, q: np.ndarray, v: np.ndarray, ref: WbcReference) -> WbcSolution:
         t0 = time.perf_counter()

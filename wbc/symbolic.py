@@ -90,6 +90,8 @@ class SymbolicTick:
             ("trunk_heading", 2),
         ]
         self.n_ref = sum(k for _, k in self.ref_layout)
+        # what :meth:`pack` writes for absent joint references, and its last four numbers
+        self._pack_zeros, self._pack_ones, self._pack_tail = np.zeros(nj), np.ones(nj), np.zeros(4)
         self.ref = ca.SX.sym("ref", self.n_ref)
         R = self.R = _Namespace()
         self._slices = {}
@@ -107,25 +109,34 @@ class SymbolicTick:
         return [self.q, self.v, self.terms, self.ref]
 
     def pack(self, ref, out: np.ndarray) -> None:
-        """Write ``ref`` (a :class:`~wbc.reference.WbcReference`) into the reference vector ``out``."""
-        s = self._slices
-        out[s["contact"]] = ref.contact
-        out[s["forces"]] = ref.forces_n.reshape(-1)
-        out[s["trunk_position"]] = ref.trunk_position_m
-        out[s["trunk_rotation"]] = ref.trunk_rotation.reshape(-1)
-        out[s["trunk_velocity"]] = ref.trunk_velocity
-        out[s["trunk_acceleration"]] = ref.trunk_acceleration
-        out[s["feet_position"]] = ref.feet_position_m.reshape(-1)
-        out[s["feet_velocity"]] = ref.feet_velocity.reshape(-1)
-        out[s["feet_acceleration"]] = ref.feet_acceleration.reshape(-1)
+        """Write ``ref`` (a :class:`~wbc.reference.WbcReference`) into the reference vector ``out``
+        (one concatenation into ``out``, in :attr:`ref_layout`'s order; absent joint references are
+        zeros, weight scales ones)."""
+        zeros, ones, tail = self._pack_zeros, self._pack_ones, self._pack_tail
         on = ref.joint_positions is not None
-        out[s["joint_positions"]] = ref.joint_positions if on else 0.0
-        out[s["joint_velocities"]] = ref.joint_velocities if ref.joint_velocities is not None else 0.0
-        out[s["joint_accelerations"]] = ref.joint_accelerations if ref.joint_accelerations is not None else 0.0
-        out[s["joint_weight_scale"]] = ref.joint_weight_scale if ref.joint_weight_scale is not None else 1.0
-        out[s["posture_on"]] = 1.0 if on else 0.0
-        out[s["trunk_weight_scale"]] = ref.trunk_weight_scale
-        out[s["trunk_heading"]] = (math.cos(ref.trunk_heading_rad), math.sin(ref.trunk_heading_rad))
+        tail[0] = 1.0 if on else 0.0
+        tail[1] = ref.trunk_weight_scale
+        tail[2], tail[3] = math.cos(ref.trunk_heading_rad), math.sin(ref.trunk_heading_rad)
+        np.concatenate(
+            (
+                ref.contact,
+                ref.forces_n.reshape(-1),
+                ref.trunk_position_m,
+                ref.trunk_rotation.reshape(-1),
+                ref.trunk_velocity,
+                ref.trunk_acceleration,
+                ref.feet_position_m.reshape(-1),
+                ref.feet_velocity.reshape(-1),
+                ref.feet_acceleration.reshape(-1),
+                ref.joint_positions if on else zeros,
+                ref.joint_velocities if ref.joint_velocities is not None else zeros,
+                ref.joint_accelerations if ref.joint_accelerations is not None else zeros,
+                ref.joint_weight_scale if ref.joint_weight_scale is not None else ones,
+                tail,
+            ),
+            out=out,
+            casting="unsafe",
+        )
 
     def pack_terms(self, terms) -> np.ndarray:
         """The terms vector of ``terms``: any object with the arrays of :func:`term_layout` (the
