@@ -45,3 +45,40 @@ def test_generated_measurement_equals_the_readable_one(load_robot, root):
 
 
 _LEG = ("length_m", "length_rate_m_s", "angle_body_rad", "angle_rate_rad_s")
+
+
+@pytest.mark.parametrize("root", ["planar", "free"])
+def test_generated_reference_rows_equal_the_readable_ones(load_robot, root):
+    """The generated commands-to-reference step gives the readable one's contacts, forces, the
+    template's forces and foot targets to rounding, for legs in stance with both, one (the other
+    foot still landing: aimed below its hip) or in swing."""
+    import pinocchio as pin
+
+    from ocp.templates.robot import template_for_robot
+    from wbc.compiled_terms import CompiledTickTerms
+    from wbc.sources.template import TemplateMode
+
+    robot = load_robot("pantograph", root)
+    template = template_for_robot("bound", robot, "tuned")
+    terms = CompiledTickTerms(robot)
+    rng = np.random.default_rng(5)
+    patterns = ([True, False, False, True], [True, True, False, False], [False, False, False, False], [True] * 4)
+    for k, pattern in enumerate(patterns):
+        source = TemplateMode(robot, template, lambda t: 0.5)
+        q = robot.q_standing.copy()
+        nr = robot.state_map.n_root_q
+        q[nr:] += rng.uniform(-0.2, 0.2, robot.nq - nr)
+        if root == "free":
+            q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(*rng.uniform(-0.3, 0.3, 3))).coeffs()
+        v = rng.uniform(-1.0, 1.0, robot.nv)
+        terms.update(q, v)
+        contact = np.array(pattern)
+        ref = source.reference(0.01 * k, q, v, terms, contact)
+        assert source._fast_rows is not None, "the generated step ran"
+        fast = [ref.contact.copy(), ref.forces_n.copy(), source.template_forces.copy(), ref.feet_position_m.copy()]
+        source._rows_readable(source.meas, terms, source._hold_contacts(0.01 * k, contact))
+        readable = [ref.contact, ref.forces_n, source.template_forces, ref.feet_position_m]
+        assert np.array_equal(fast[0], readable[0])
+        for a, b in zip(fast[1:], readable[1:], strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
+        assert (np.abs(readable[1]).max() > 0) == any(pattern), "stance legs carry force, swing legs none"

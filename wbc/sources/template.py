@@ -87,6 +87,7 @@ class TemplateMode(ReferenceSource):
         #: are compiled ones; False: the readable :meth:`_measure_readable` (the tests' reference)
         self.compiled_measure = compiled_measure
         self._fast = None
+        self._fast_rows = None
         #: a stance foot keeps its contact this long without contact force (see ``_hold_contacts``)
         self.contact_hold_s = contact_hold_s
         self._contact_last = np.full(len(robot.feet), -math.inf)
@@ -469,9 +470,43 @@ class TemplateMode(ReferenceSource):
 
     # -- commands -> QP reference --
     def _to_reference(self, meas: MeasuredState, terms, contact: np.ndarray) -> WbcReference:
-        """Template forces and foot targets, from the heading frame (see :meth:`_measure`) to the world."""
+        """Template forces and foot targets, from the heading frame (see :meth:`_measure`) to the
+        world: by the generated function when the measurement is (:class:`CompiledReference`, the
+        same arithmetic as :meth:`_rows_readable`), then the targets' velocities and the arrest."""
         ref = self.ref
         self._prev_targets[:] = ref.feet_position_m
+        fast = self._fast
+        if fast is None or fast.terms is not terms:
+            self._rows_readable(meas, terms, contact)
+        else:
+            rows = self._fast_rows
+            if rows is None or rows.measure is not fast:
+                from wbc.sources.template_measure import CompiledReference
+
+                rows = self._fast_rows = CompiledReference(self.robot, fast, self.groups, self._lag_damping)
+            tick = []
+            for j, cmd in enumerate(self.commands):
+                tick += (self.in_stance[j], cmd.axial_force_n, cmd.hip_torque_nm, cmd.angle_body_rad, cmd.length_m)
+            rows(tick + contact.tolist())
+            ref.contact[:] = rows.held
+            ref.forces_n[:] = rows.forces
+            self.template_forces[:] = rows.template
+            ref.feet_position_m[:] = rows.targets
+        # target velocities: the targets move with the hips and the commanded leg angle and length
+        dt = meas.t - self._t_prev
+        if 0.0 < dt < 0.01:
+            np.subtract(ref.feet_position_m, self._prev_targets, out=ref.feet_velocity)
+            np.divide(ref.feet_velocity, dt, out=ref.feet_velocity)
+        else:
+            ref.feet_velocity[:] = self._hip_v
+        self._t_prev = meas.t
+        if self.arrest_max_m_s2 is not None:
+            self._arrest(ref)
+        return ref
+
+    def _rows_readable(self, meas: MeasuredState, terms, contact: np.ndarray) -> None:
+        """Per foot its contact, reference force, the template's force and its target position."""
+        ref = self.ref
         r_foot = self.robot.foot_radius_m
         c, s = self._heading
         # rows built as Python floats and written once per array (a numpy row write per foot costs
@@ -520,17 +555,6 @@ class TemplateMode(ReferenceSource):
         ref.forces_n[:] = forces
         self.template_forces[:] = template
         ref.feet_position_m[:] = targets
-        # target velocities: the targets move with the hips and the commanded leg angle and length
-        dt = meas.t - self._t_prev
-        if 0.0 < dt < 0.01:
-            np.subtract(ref.feet_position_m, self._prev_targets, out=ref.feet_velocity)
-            np.divide(ref.feet_velocity, dt, out=ref.feet_velocity)
-        else:
-            ref.feet_velocity[:] = self._hip_v
-        self._t_prev = meas.t
-        if self.arrest_max_m_s2 is not None:
-            self._arrest(ref)
-        return ref
 
     def _arrest(self, ref: WbcReference) -> None:
         """Feet of swinging template legs that lengthen get the deceleration along the leg that

@@ -108,6 +108,94 @@ def _key(robot, n_legs: int) -> str:
     return h.hexdigest()[:20]
 
 
+def _build_reference(robot, n_legs: int, groups: list[list[int]], lag_damping: list[float]):
+    """The commands-to-reference step of :meth:`wbc.sources.template.TemplateMode._to_reference_readable`
+    as an SX function of (terms, the measurement's output, per-tick inputs): per robot foot its
+    contact, reference force, the template's force and its target position (row-major (nf, 3))."""
+    import casadi as ca
+
+    off = _offsets(robot)
+    nf = len(robot.feet)
+    terms = ca.SX.sym("terms", off["_n"][0])
+    meas = ca.SX.sym("meas", HEAD + 4 * 3 * nf + 4 * n_legs)
+    #: per tick: per template leg in stance, axial force, hip torque, commanded angle and length;
+    #: per foot its contact
+    tick = ca.SX.sym("tick", 5 * n_legs + nf)
+    r0 = off["p_feet"][0]
+    feet = [[terms[r0 + 3 * i + k] for k in range(3)] for i in range(nf)]
+    c, s, pitch = meas[0], meas[1], meas[2]
+    hips = [[meas[HEAD + 3 * i + k] for k in range(3)] for i in range(nf)]
+    legs = HEAD + 12 * nf
+    r_foot = robot.foot_radius_m
+    held, forces, template, targets = [None] * nf, [None] * nf, [None] * nf, [None] * nf
+    for j, group in enumerate(groups):
+        stance, axial, torque, angle, length = (tick[5 * j + k] for k in range(5))
+        contact = [tick[5 * n_legs + i] for i in group]
+        l_meas, rate, a_meas = meas[legs + 4 * j], meas[legs + 4 * j + 1], meas[legs + 4 * j + 2]
+        # stance: the template's force along and across the leg, shared by the feet down
+        phi = a_meas - pitch
+        ux, uz = -ca.sin(phi), ca.cos(phi)
+        nx, nz = uz, -ux
+        tau_l = torque / ca.fmax(l_meas, 1e-3)
+        lead = -lag_damping[j] * rate
+        fx = axial * ux + tau_l * nx
+        fz = axial * uz + tau_l * nz
+        k = 1.0 / ca.fmax(sum(contact[1:], contact[0]), 1.0)
+        # swing: the commanded leg from the hip
+        phi_c = angle - pitch
+        reach = length * ca.sin(phi_c)
+        for i, down in zip(group, contact, strict=True):
+            on = stance * down
+            hp, pf = hips[i], feet[i]
+            gx = (fx + lead * ux) * k
+            held[i] = on
+            template[i] = [
+                ca.if_else(on, c * fx * k, 0.0),
+                ca.if_else(on, s * fx * k, 0.0),
+                ca.if_else(on, fz * k, 0.0),
+            ]
+            forces[i] = [
+                ca.if_else(on, c * gx, 0.0),
+                ca.if_else(on, s * gx, 0.0),
+                ca.if_else(on, (fz + lead * uz) * k, 0.0),
+            ]
+            side = c * (hp[1] - pf[1]) - s * (hp[0] - pf[0])
+            landing = [pf[0] - s * side, pf[1] + c * side, r_foot]
+            swing = [hp[0] + c * reach, hp[1] + s * reach, hp[2] - length * ca.cos(phi_c)]
+            targets[i] = [ca.if_else(stance, ca.if_else(down, pf[k], landing[k]), swing[k]) for k in range(3)]
+    out = ca.vertcat(*held, *[x for row in forces for x in row], *[x for row in template for x in row])
+    out = ca.vertcat(out, *[x for row in targets for x in row])
+    return ca.Function("cursorial_template_reference", [terms, meas, tick], [out])
+
+
+class CompiledReference:
+    """The generated commands-to-reference step bound to a :class:`CompiledMeasure`'s buffers;
+    :meth:`__call__` writes the per-tick inputs and evaluates; ``held``, ``forces``, ``template``,
+    ``targets`` are fixed views."""
+
+    def __init__(self, robot, measure: CompiledMeasure, groups, lag_damping, compiled: bool = True):
+        nf, nl = len(robot.feet), len(groups)
+        h = hashlib.sha256(_key(robot, nl).encode())
+        h.update(repr((groups, [float(x) for x in lag_damping], float(robot.foot_radius_m))).encode())
+        key = "ref-" + h.hexdigest()[:20]
+        build = lambda: _build_reference(robot, nl, groups, lag_damping)  # noqa: E731
+        fn = cached_function(key, "template", "cursorial_template_reference", build, compiled)
+        self.tick = np.zeros(5 * nl + nf)
+        self._out, views = flat_views([(nf,), (nf, 3), (nf, 3), (nf, 3)])
+        self.held, self.forces, self.template, self.targets = views
+        buf, self._eval = fn.buffer()
+        buf.set_arg(0, memoryview(measure.terms.buffers[2]))
+        buf.set_arg(1, memoryview(measure._out))
+        buf.set_arg(2, memoryview(self.tick))
+        buf.set_res(0, memoryview(self._out))
+        self._buffer = buf
+        self.measure = measure
+
+    def __call__(self, tick: list[float]) -> None:
+        self.tick[:] = tick
+        self._eval()
+
+
 class CompiledMeasure:
     """The generated measurement bound to one terms object's output vector: :meth:`__call__`
     evaluates it in place; the arrays of the module docstring are fixed views."""
