@@ -90,7 +90,7 @@ class TemplateMode(ReferenceSource):
         self._fast_rows = None
         #: a stance foot keeps its contact this long without contact force (see ``_hold_contacts``)
         self.contact_hold_s = contact_hold_s
-        self._contact_last = np.full(len(robot.feet), -math.inf)
+        self._contact_last = [-math.inf] * len(robot.feet)
         limit = foot_speed_limit(robot)
         ctl = template_model.control
         if swing_foot_speed_m_s is not None and ctl.max_swing_foot_speed_m_s is None:
@@ -292,13 +292,16 @@ class TemplateMode(ReferenceSource):
         bound, about 1.3 one-tick gaps per foot and stance, most near lift-off); each gap dropped
         the foot's force and stance constraint from the QP for that tick. Lift-off stays the
         template's event; swing legs see the measured contacts."""
-        self._contact_last[contact] = t
-        held = contact.copy()
+        held = contact.tolist()  # Python lists: a numpy element access per foot costs more than the test
+        last = self._contact_last
+        for i, down in enumerate(held):
+            if down:
+                last[i] = t
         for j, group in enumerate(self.groups):
             if self.in_stance[j]:
                 for i in group:
-                    held[i] = held[i] or t - self._contact_last[i] <= self.contact_hold_s
-        return held
+                    held[i] = held[i] or t - last[i] <= self.contact_hold_s
+        return np.array(held)
 
     def reset(self, t, q, v) -> None:
         pass  # the first reference() call resets the controller on the measured state
