@@ -292,16 +292,17 @@ class TemplateMode(ReferenceSource):
         bound, about 1.3 one-tick gaps per foot and stance, most near lift-off); each gap dropped
         the foot's force and stance constraint from the QP for that tick. Lift-off stays the
         template's event; swing legs see the measured contacts."""
-        held = contact.tolist()  # Python lists: a numpy element access per foot costs more than the test
-        last = self._contact_last
-        for i, down in enumerate(held):
+        held = contact.copy()
+        last = self._contact_last  # a list: a numpy element read per foot costs more than the test
+        for i, down in enumerate(contact.tolist()):
             if down:
                 last[i] = t
         for j, group in enumerate(self.groups):
             if self.in_stance[j]:
                 for i in group:
-                    held[i] = held[i] or t - last[i] <= self.contact_hold_s
-        return np.array(held)
+                    if not held[i] and t - last[i] <= self.contact_hold_s:
+                        held[i] = True
+        return held
 
     def reset(self, t, q, v) -> None:
         pass  # the first reference() call resets the controller on the measured state
