@@ -80,11 +80,17 @@ class TemplateMode(ReferenceSource):
         arrest_max_m_s2: float | None = 400.0,
         swing_kd_1_s: float | None = None,
         arrest_overrun_m: float = 0.01,
+        compiled_measure: bool = True,
     ) -> None:
         self.robot = robot
+        #: the measurement by one generated call (:mod:`wbc.sources.template_measure`) when the terms
+        #: are compiled ones; False: the readable :meth:`_measure_readable` (the tests' reference)
+        self.compiled_measure = compiled_measure
+        self._fast = None
+        self._fast_rows = None
         #: a stance foot keeps its contact this long without contact force (see ``_hold_contacts``)
         self.contact_hold_s = contact_hold_s
-        self._contact_last = np.full(len(robot.feet), -math.inf)
+        self._contact_last = [-math.inf] * len(robot.feet)
         limit = foot_speed_limit(robot)
         ctl = template_model.control
         if swing_foot_speed_m_s is not None and ctl.max_swing_foot_speed_m_s is None:
@@ -181,6 +187,35 @@ class TemplateMode(ReferenceSource):
 
     # -- measurement --
     def _measure(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
+        """The template's state on the full robot (:meth:`_measure_readable`), by the generated
+        function when the terms are compiled ones (the same numbers to rounding)"""
+        fast = self._fast
+        if fast is None or fast.terms is not terms:
+            if not (self.compiled_measure and hasattr(terms, "buffers")):
+                return self._measure_readable(t, terms, contact)
+            fast = self._bind_measure(terms)
+        fast()
+        c, s, pitch, x, z, vx, vz, pitch_rate = fast.head.tolist()
+        self._heading = (c, s)
+        m = self.meas
+        m.t, m.x, m.z, m.pitch, m.vx, m.vz, m.pitch_rate = t, x, z, pitch, vx, vz, pitch_rate
+        down = contact.tolist()
+        for j, (lm, (length, rate, angle, angle_rate)) in enumerate(zip(m.legs, fast.legs.tolist(), strict=True)):
+            lm.contact = any(down[i] for i in self.groups[j])
+            lm.length_m, lm.length_rate_m_s = length, rate
+            lm.angle_body_rad, lm.angle_rate_rad_s = angle, angle_rate
+        return m
+
+    def _bind_measure(self, terms):
+        """The generated measurement bound to ``terms``; the hips' and feet's arrays become its views."""
+        from wbc.sources.template_measure import CompiledMeasure
+
+        fast = self._fast = CompiledMeasure(self.robot, terms, self._hips_in_trunk, self._group_mean)
+        self._hip_p, self._hip_v = fast.hip_p, fast.hip_v
+        self._foot_rel_p, self._foot_rel_v = fast.foot_rel_p, fast.foot_rel_v
+        return fast
+
+    def _measure_readable(self, t: float, terms, contact: np.ndarray) -> MeasuredState:
         """The template's state on the full robot, in the trunk's heading frame: its sagittal plane
         is the vertical plane through the trunk's x axis (the world's x-z plane on rails). The
         legs only move their feet in that plane, and the QP's yaw task turns the heading back."""
@@ -257,12 +292,16 @@ class TemplateMode(ReferenceSource):
         bound, about 1.3 one-tick gaps per foot and stance, most near lift-off); each gap dropped
         the foot's force and stance constraint from the QP for that tick. Lift-off stays the
         template's event; swing legs see the measured contacts."""
-        self._contact_last[contact] = t
         held = contact.copy()
+        last = self._contact_last  # a list: a numpy element read per foot costs more than the test
+        for i, down in enumerate(contact.tolist()):
+            if down:
+                last[i] = t
         for j, group in enumerate(self.groups):
             if self.in_stance[j]:
                 for i in group:
-                    held[i] = held[i] or t - self._contact_last[i] <= self.contact_hold_s
+                    if not held[i] and t - last[i] <= self.contact_hold_s:
+                        held[i] = True
         return held
 
     def reset(self, t, q, v) -> None:
@@ -435,13 +474,54 @@ class TemplateMode(ReferenceSource):
 
     # -- commands -> QP reference --
     def _to_reference(self, meas: MeasuredState, terms, contact: np.ndarray) -> WbcReference:
-        """Template forces and foot targets, from the heading frame (see :meth:`_measure`) to the world."""
+        """Template forces and foot targets, from the heading frame (see :meth:`_measure`) to the
+        world: by the generated function when the measurement is (:class:`CompiledReference`, the
+        same arithmetic as :meth:`_rows_readable`), then the targets' velocities and the arrest."""
         ref = self.ref
-        ref.forces_n[:] = 0.0
-        self.template_forces[:] = 0.0
         self._prev_targets[:] = ref.feet_position_m
+        fast = self._fast
+        if fast is None or fast.terms is not terms:
+            self._rows_readable(meas, terms, contact)
+        else:
+            rows = self._fast_rows
+            if rows is None or rows.measure is not fast:
+                from wbc.sources.template_measure import CompiledReference
+
+                rows = self._fast_rows = CompiledReference(self.robot, fast, self.groups, self._lag_damping)
+            tick = []
+            for j, cmd in enumerate(self.commands):
+                tick += (self.in_stance[j], cmd.axial_force_n, cmd.hip_torque_nm, cmd.angle_body_rad, cmd.length_m)
+            rows(tick + contact.tolist())
+            ref.contact[:] = rows.held
+            ref.forces_n[:] = rows.forces
+            self.template_forces[:] = rows.template
+            ref.feet_position_m[:] = rows.targets
+        # target velocities: the targets move with the hips and the commanded leg angle and length
+        dt = meas.t - self._t_prev
+        if 0.0 < dt < 0.01:
+            np.subtract(ref.feet_position_m, self._prev_targets, out=ref.feet_velocity)
+            np.divide(ref.feet_velocity, dt, out=ref.feet_velocity)
+        else:
+            ref.feet_velocity[:] = self._hip_v
+        self._t_prev = meas.t
+        if self.arrest_max_m_s2 is not None:
+            self._arrest(ref)
+        return ref
+
+    def _rows_readable(self, meas: MeasuredState, terms, contact: np.ndarray) -> None:
+        """Per foot its contact, reference force, the template's force and its target position."""
+        ref = self.ref
         r_foot = self.robot.foot_radius_m
         c, s = self._heading
+        # rows built as Python floats and written once per array (a numpy row write per foot costs
+        # about a microsecond each)
+        nf = len(ref.contact)
+        measured = contact.tolist()
+        hips, feet = self._hip_p.tolist(), terms.p_feet.tolist()
+        held = [False] * nf
+        forces = [(0.0, 0.0, 0.0)] * nf
+        template = [(0.0, 0.0, 0.0)] * nf
+        targets = ref.feet_position_m.tolist()
         for j, cmd in enumerate(self.commands):
             group = self.groups[j]
             lm = meas.legs[j]
@@ -453,39 +533,32 @@ class TemplateMode(ReferenceSource):
                 lead = -self._lag_damping[j] * lm.length_rate_m_s
                 fx = cmd.axial_force_n * ux + tau_l * nx
                 fz = cmd.axial_force_n * uz + tau_l * nz
-                down = [i for i in group if contact[i]] or group
+                down = [i for i in group if measured[i]] or group
                 k = 1.0 / len(down)
                 for i in group:
-                    ref.contact[i] = i in down and bool(contact[i])
-                    if ref.contact[i]:
-                        self.template_forces[i] = (c * fx * k, s * fx * k, fz * k)
+                    held[i] = i in down and measured[i]
+                    if held[i]:
+                        template[i] = (c * fx * k, s * fx * k, fz * k)
                         gx = (fx + lead * ux) * k
-                        ref.forces_n[i] = (c * gx, s * gx, (fz + lead * uz) * k)
+                        forces[i] = (c * gx, s * gx, (fz + lead * uz) * k)
                         # the foot is its own target (the first swing tick's velocity starts from it)
-                        ref.feet_position_m[i] = terms.p_feet[i]
+                        targets[i] = feet[i]
                     else:  # the pair's other foot still landing: aim it at the ground below its hip
-                        hp, pf = self._hip_p[i], terms.p_feet[i]
+                        hp, pf = hips[i], feet[i]
                         side = c * (hp[1] - pf[1]) - s * (hp[0] - pf[0])  # hip's offset across the heading
-                        ref.feet_position_m[i] = (pf[0] - s * side, pf[1] + c * side, r_foot)
+                        targets[i] = (pf[0] - s * side, pf[1] + c * side, r_foot)
             else:
                 phi = cmd.angle_body_rad - meas.pitch
                 reach = cmd.length_m * math.sin(phi)
                 for i in group:
-                    ref.contact[i] = False
-                    hp = self._hip_p[i]
+                    hp = hips[i]
                     # not clamped at the floor: a foot that arrives early presses on and touches down
                     z = hp[2] - cmd.length_m * math.cos(phi)
-                    ref.feet_position_m[i] = (hp[0] + c * reach, hp[1] + s * reach, z)
-        # target velocities: the targets move with the hips and the commanded leg angle and length
-        dt = meas.t - self._t_prev
-        if 0.0 < dt < 0.01:
-            ref.feet_velocity[:] = (ref.feet_position_m - self._prev_targets) / dt
-        else:
-            ref.feet_velocity[:] = self._hip_v
-        self._t_prev = meas.t
-        if self.arrest_max_m_s2 is not None:
-            self._arrest(ref)
-        return ref
+                    targets[i] = (hp[0] + c * reach, hp[1] + s * reach, z)
+        ref.contact[:] = held
+        ref.forces_n[:] = forces
+        self.template_forces[:] = template
+        ref.feet_position_m[:] = targets
 
     def _arrest(self, ref: WbcReference) -> None:
         """Feet of swinging template legs that lengthen get the deceleration along the leg that
