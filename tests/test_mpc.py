@@ -131,6 +131,35 @@ def test_discrete_dynamics_match_a_fine_integration(models, root):
         assert errors[0] > 1e-6 and errors[1] == pytest.approx(errors[0] / 8, rel=0.15)
 
 
+@pytest.mark.parametrize("name, root", [("pantograph", "free"), ("pantograph", "planar"), ("solo12", "free")])
+def test_generated_zero_order_hold_matches_the_readable_one(models, name, root):
+    """The plan's one generated call (linearisation and zero-order hold at fixed squarings) equals
+    ``discretise(linearise(...))`` to rounding at random states over a horizon, compiled and in the
+    virtual machine; in 3-D a point beyond the series' range (a 60 rad/s spin) takes the readable
+    path (on rails ``A`` does not depend on the state)."""
+    robot, vm = models(name, root)
+    compiled = RigidBodyModel.from_robot(robot)
+    rng = np.random.default_rng(11)
+    pts = [random_point(vm, rng) for _ in range(6)]
+    x, f, r = (np.array([p[i] for p in pts]) for i in range(3))
+    dt = 0.02
+    ref = vm.discretise(vm.linearise(x, f, r), dt)
+    for model in (compiled, vm):
+        got = model.linearise_discrete(x, f, r, dt)
+        for a, b in ((got.A, ref.A), (got.B, ref.B), (got.c, ref.c)):
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+    if vm.n_rotation < 3:
+        return
+    fast = x.copy()
+    fast[:, vm.angular_velocity] = 60.0
+    lin = vm.linearise(fast, f, r)
+    from wbc.mpc.model import ZOH_MAX_NORM
+
+    assert np.max(np.abs(lin.A).sum(axis=2)) * dt > ZOH_MAX_NORM
+    got, ref = compiled.linearise_discrete(fast, f, r, dt), vm.discretise(lin, dt)
+    np.testing.assert_allclose(got.A, ref.A, rtol=1e-12, atol=1e-12 * np.abs(ref.A).max())
+
+
 def test_torque_free_rotation_conserves_angular_momentum_and_energy(models):
     """In flight the body turns about its CoM with constant world angular momentum I_w omega and
     rotational energy (checks the Euler-angle rates, the rotated inertia and the gyroscopic term)."""

@@ -416,7 +416,7 @@ def build_horizon(
     f_nom = nominal[:, :, axes].reshape(N, nf * nc)
 
     points = np.concatenate([x0[None], reference[1:N]])
-    dyn = model.discretise(model.linearise(points, f_nom, plan.contact_points_m), plan.dt_s)
+    dyn = model.linearise_discrete(points, f_nom, plan.contact_points_m, plan.dt_s)
     # a foot in swing has no force: its columns are zero (and no solver variable)
     dyn.B[:] *= plan.stance.repeat(nc, axis=1)[:, None, :]
     q, r = _scaled(weights, model)

@@ -49,6 +49,13 @@ from robots.roots import Root
 GRAVITY_M_S2 = 9.81
 #: the generated linearisation's name (in the compiled library)
 FUNCTION_NAME = "cursorial_mpc_linearise"
+#: the generated linearisation and zero-order hold's name (:meth:`RigidBodyModel.linearise_discrete`)
+DISCRETE_FUNCTION_NAME = "cursorial_mpc_discretise"
+#: the generated zero-order hold's fixed scaling and Taylor terms: exact to rounding while the
+#: step's ``|A dt|_1 <= ZOH_MAX_NORM`` (``|A h|_1 <= 0.5`` after the squarings); beyond, the numpy path
+ZOH_SQUARINGS = 5
+ZOH_TERMS = 12
+ZOH_MAX_NORM = 0.5 * 2.0**ZOH_SQUARINGS
 #: where the generated linearisation runs (as the whole-body QP's ``WbcConfig.backend``)
 BACKENDS = ("compiled", "casadi-vm")
 
@@ -319,11 +326,23 @@ class RigidBodyModel:
         x = np.atleast_2d(np.asarray(x, float))
         return self._evaluator(x.shape[0])(x, f, r)
 
+    def linearise_discrete(self, x: np.ndarray, f: np.ndarray, r: np.ndarray, dt_s: float) -> DiscreteDynamics:
+        """``discretise(linearise(x, f, r), dt_s)`` in one call of a generated function (the same
+        Taylor series by Horner's rule at the fixed :data:`ZOH_SQUARINGS` and :data:`ZOH_TERMS`);
+        where a point's ``|A dt|_1`` exceeds :data:`ZOH_MAX_NORM` (the series would lose accuracy),
+        the readable path. The two agree to rounding (tests/test_mpc.py)."""
+        x = np.atleast_2d(np.asarray(x, float))
+        dyn, norm = self._evaluator(x.shape[0], float(dt_s))(x, f, r)
+        if norm > ZOH_MAX_NORM:
+            return self.discretise(self.linearise(x, f, r), dt_s)
+        return dyn
+
     def discretise(self, lin: Linearisation, dt_s: float, order: int = 12) -> DiscreteDynamics:
         """Zero-order hold of ``lin`` over ``dt_s``: the exact discretisation of the linear model, the
         top rows of ``expm([[A B c], [0 0 0]] dt)`` = ``[Phi, Psi [B c]]`` with ``Phi = expm(A dt)``
         and ``Psi = sum_k A^k dt^(k+1) / (k+1)!``, by their Taylor series (at most ``order`` terms,
-        stopped when a term falls below 1e-16) after scaling the step so that ``|A h|_1 <= 0.5``,
+        as many as the bound ``|A h|^k / k!`` of a term's entries takes to fall below 1e-16, summed
+        by Horner's rule with ``Phi = I + A Psi``) after scaling the step so that ``|A h|_1 <= 0.5``,
         then squared back (``Phi' = Phi Phi``, ``Psi' = Phi Psi + Psi``)."""
         A, B, c = lin.A, lin.B, lin.c
         n, nx = A.shape[0], A.shape[1]
@@ -331,16 +350,19 @@ class RigidBodyModel:
         squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
         h = dt_s / 2.0**squarings
         Ah = A * h
+        # the terms fall as |A h|^k / k! (|A h| <= 0.5 after scaling): as many as it takes below 1e-16
+        bound = norm / 2.0**squarings
+        terms, size = 1, bound
+        while terms < order and size >= 1e-16:
+            terms += 1
+            size *= bound / terms
+        # Horner: Psi / h = sum_k (A h)^k / (k + 1)! = I + A h / 2 (I + A h / 3 (... (I + A h / (K + 1))))
         eye = np.eye(nx)
-        Phi = eye + Ah
-        Psi = (eye + 0.5 * Ah) * h
-        term = Ah
-        for k in range(2, order + 1):
-            term = np.matmul(term, Ah) / k
-            Phi += term
-            Psi += term * (h / (k + 1))
-            if np.max(np.abs(term)) < 1e-16:
-                break
+        S = eye + Ah / (terms + 1)
+        for k in range(terms, 1, -1):
+            S = eye + np.matmul(Ah, S) / k
+        Phi = eye + np.matmul(Ah, S)
+        Psi = S * h
         for _ in range(squarings):
             Psi = np.matmul(Phi, Psi) + Psi
             Phi = np.matmul(Phi, Phi)
@@ -392,8 +414,33 @@ class RigidBodyModel:
         return dyn, lin
 
     @functools.lru_cache(maxsize=8)  # noqa: B019 - a few horizon lengths per model, living as long as it
-    def _evaluator(self, n: int) -> _Linearise:
-        return _Linearise(self, n)
+    def _evaluator(self, n: int, dt_s: float | None = None) -> _Linearise:
+        return _Linearise(self, n, dt_s)
+
+    def _discrete_function(self, dt_s: float):
+        """The generated single-point ``(x, f, r) -> [vec(A_d^T), vec(B_d^T), c_d, |A dt|_1]``."""
+        import casadi as ca
+
+        lin = self._functions[1]
+        args = [ca.SX.sym(name, lin.size1_in(i)) for i, name in enumerate(("x", "f", "r"))]
+        A, B, c = lin(*args)
+        h = dt_s / 2.0**ZOH_SQUARINGS
+        Ah = A * h
+        eye = ca.SX.eye(self.nx)
+        S = eye + Ah / (ZOH_TERMS + 1)
+        for k in range(ZOH_TERMS, 1, -1):
+            S = eye + ca.mtimes(Ah, S) / k
+        Phi = eye + ca.mtimes(Ah, S)
+        Psi = S * h
+        for _ in range(ZOH_SQUARINGS):
+            Psi = ca.mtimes(Phi, Psi) + Psi
+            Phi = ca.mtimes(Phi, Phi)
+        rows = ca.sum2(ca.fabs(A)) * dt_s
+        norm = rows[0]
+        for i in range(1, self.nx):
+            norm = ca.fmax(norm, rows[i])
+        out = ca.vertcat(ca.vec(ca.densify(Phi).T), ca.vec(ca.densify(ca.mtimes(Psi, B)).T), ca.mtimes(Psi, c), norm)
+        return ca.Function(DISCRETE_FUNCTION_NAME, args, [out], {"cse": True})
 
     @functools.cached_property
     def fingerprint(self) -> str:
@@ -411,13 +458,14 @@ class RigidBodyModel:
 
 
 class _Linearise:
-    """The linearisation of one model at ``n`` points: the generated single-point function (compiled C
-    from the cache, or CasADi's virtual machine) mapped over the points, called through fixed buffers."""
+    """The linearisation of one model at ``n`` points (``dt_s`` None), or its zero-order hold over
+    ``dt_s`` with the largest ``|A dt|_1``: the generated single-point function (compiled C from the
+    cache, or CasADi's virtual machine) mapped over the points, called through fixed buffers."""
 
-    def __init__(self, model: RigidBodyModel, n: int) -> None:
+    def __init__(self, model: RigidBodyModel, n: int, dt_s: float | None = None) -> None:
         from wbc.compiled_terms import cached_function
 
-        self.model, self.n = model, n
+        self.model, self.n, self.dt_s = model, n, dt_s
         nx, nu = model.nx, model.n_feet * model.nc
         self.shapes = (nx, nu)
 
@@ -429,12 +477,17 @@ class _Linearise:
             A, B, c = lin(*args)
             return ca.Function(FUNCTION_NAME, args, [ca.vertcat(ca.vec(A.T), ca.vec(B.T), c)], {"cse": True})
 
-        one = cached_function(model.fingerprint, "mpc", FUNCTION_NAME, build, model.backend == "compiled")
+        compiled = model.backend == "compiled"
+        if dt_s is None:
+            one = cached_function(model.fingerprint, "mpc", FUNCTION_NAME, build, compiled)
+        else:
+            key = f"{model.fingerprint}-zoh-{dt_s!r}"
+            one = cached_function(key, "mpc", DISCRETE_FUNCTION_NAME, lambda: model._discrete_function(dt_s), compiled)
         fn = one.map(n)
         self._x = np.zeros((n, nx))
         self._f = np.zeros((n, nu))
         self._r = np.zeros((n, 3 * model.n_feet))
-        self._out = np.zeros((n, nx * nx + nx * nu + nx))
+        self._out = np.zeros((n, nx * nx + nx * nu + nx + (dt_s is not None)))
         self._buffer, self._eval = fn.buffer()
         for i, arr in enumerate((self._x, self._f, self._r)):
             self._buffer.set_arg(i, memoryview(arr))
@@ -449,4 +502,7 @@ class _Linearise:
         out = self._out
         A = out[:, : nx * nx].reshape(n, nx, nx).copy()
         B = out[:, nx * nx : nx * (nx + nu)].reshape(n, nx, nu).copy()
-        return Linearisation(A, B, out[:, nx * (nx + nu) :].copy())
+        c = out[:, nx * (nx + nu) : nx * (nx + nu + 1)].copy()
+        if self.dt_s is None:
+            return Linearisation(A, B, c)
+        return DiscreteDynamics(A, B, c, self.dt_s), float(out[:, -1].max())

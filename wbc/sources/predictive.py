@@ -161,10 +161,11 @@ class PredictiveSource(ReferenceSource):
         #: in the middle of a control tick): one stride at the start's period, at least ``min_steps``
         s = self.settings
         self.n_steps = max(s.min_steps, int(math.ceil(inner.period_s(0.0) / s.dt_s - 1e-9)))
-        self.model.linearise(
+        self.model.linearise_discrete(
             np.zeros((self.n_steps, self.model.nx)),
             np.zeros((self.n_steps, self.model.n_feet * self.model.nc)),
             np.zeros((self.n_steps, self.model.n_feet, 3)),
+            s.dt_s,
         )
 
     def _com_offset(self) -> np.ndarray:
