@@ -114,18 +114,20 @@ def condense(problem: HorizonProblem) -> CondensedQp:
     A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
     # (nx, n): each step's stance columns of B
     Bs = B.transpose(1, 0, 2).reshape(nx, -1)[:, lay.columns]
-    G = np.zeros((N, nx, n))
-    h = np.empty((N, nx))
-    x = problem.x0
+    # [G_k, h_k] = A_k [G_{k-1}, h_{k-1}] + [B_k's columns, c_k], from [0, x0]: one product a step
+    # (the columns of later steps are zero until their step, and stay so)
+    Gh = np.empty((N, nx, n + 1))
+    prev = np.zeros((nx, n + 1))
+    prev[:, n] = problem.x0
     for k in range(N):
         lo, hi = ends[k], ends[k + 1]
-        if k and lo:
-            np.matmul(A[k], G[k - 1, :, :lo], out=G[k, :, :lo])
-        G[k, :, lo:hi] = Bs[:, lo:hi]
-        x = A[k] @ x + c[k]
-        h[k] = x
-    G = G.reshape(N * nx, n)
-    h = h.ravel()
+        out = Gh[k]
+        np.matmul(A[k], prev, out=out)
+        out[:, lo:hi] = Bs[:, lo:hi]
+        out[:, n] += c[k]
+        prev = out
+    G = Gh[:, :, :n].reshape(N * nx, n)
+    h = Gh[:, :, n].ravel()
     GQ = G.T * np.tile(problem.q, N)
     H = GQ @ G
     H[np.diag_indices(n)] += problem.r

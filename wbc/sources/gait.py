@@ -408,10 +408,11 @@ class GaitMode(ReferenceSource):
 
         hf = self.heading
         T = self.period_s(t)
-        end_phases = self.phase + np.arange(steps + 1) * dt_s / T
-        mid_phases = self.phase + (np.arange(steps) + 0.5) * dt_s / T
-        ends, table = self.samples(t, end_phases)
-        mids, _ = self.samples(t, mid_phases)
+        # the steps' ends (steps + 1) and midpoints (steps) sampled in one call
+        phases = self.phase + np.concatenate([np.arange(steps + 1), np.arange(steps) + 0.5]) * dt_s / T
+        both, table = self.samples(t, phases)
+        ends = {key: value[: steps + 1] for key, value in both.items()}
+        mids = {key: value[steps + 1 :] for key, value in both.items()}
         stance = table.stance_along(self.phase, T, dt_s, steps, ref.contact)
         trunk_v = ends["trunk_v"]
         # the heading frame over the horizon: its origin carried on at the gait's forward speed
