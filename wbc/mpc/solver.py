@@ -158,19 +158,24 @@ class ProxSuiteDense(MpcSolver):
     cold in 9).
 
     A new number of stance blocks (the horizon sliding over a stride: a third of the plans of a
-    bound) takes a new workspace, 0.3-0.4 ms more than an update (ProxSuite's ``init`` allocates and
-    equilibrates). Keeping the largest size instead, with the unused blocks as free variables, made
+    bound) took a new workspace, 0.3-0.4 ms more than an update (ProxSuite's ``init`` allocates and
+    equilibrates); the workspaces are kept per size now and a size met again is updated with a new
+    equilibration (the same forces as a new workspace's to 1e-10 N on 150 plans of the free-root
+    bound). Keeping the largest size instead, with the unused blocks as free variables, made
     every other plan 50 us slower (a larger dense QP, larger arrays to build): the same on average
     (measured, 150 plans of the free-root bound)."""
 
     name = "proxsuite"
+    #: workspaces kept (least recently used dropped)
+    WORKSPACES: ClassVar[int] = 8
 
     def __init__(self, eps_abs: float = 1e-6, max_iter: int = 200) -> None:
         import proxsuite
 
         self.eps_abs, self.max_iter = eps_abs, max_iter
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        self._qp = None
+        #: one workspace per problem size (the horizon sliding over a stride cycles through a few)
+        self._qps: OrderedDict[tuple[int, int], object] = OrderedDict()
         self._dims: tuple[int, int] | None = None
         self._last: CondensedQp | None = None
 
@@ -203,15 +208,21 @@ class ProxSuiteDense(MpcSolver):
             z[:m] = _map_rows(cq, self._last, old[: self._last.m], rpf, shift)
             z[m:] = _map_rows(cq, self._last, old[self._last.m :], 1, shift)
         t1 = time.perf_counter()
-        if self._dims != (n, m + count):
-            self._qp = self._new(n, m + count)
-            self._qp.init(cq.H, cq.g, None, None, C, lo, hi)
-            self._dims = (n, m + count)
+        dims = (n, m + count)
+        qp = self._qps.get(dims)
+        if qp is None:
+            qp = self._qps[dims] = self._new(*dims)
+            qp.init(cq.H, cq.g, None, None, C, lo, hi)
+            if len(self._qps) > self.WORKSPACES:
+                self._qps.popitem(last=False)
         else:
-            self._qp.update(H=cq.H, g=cq.g, C=C, l=lo, u=hi, update_preconditioner=False)
-        self._qp.solve(x, None, z)
+            # a size again after another: equilibrated anew, as a new workspace would be
+            self._qps.move_to_end(dims)
+            qp.update(H=cq.H, g=cq.g, C=C, l=lo, u=hi, update_preconditioner=self._dims != dims)
+        self._dims = dims
+        qp.solve(x, None, z)
         t2 = time.perf_counter()
-        res = self._qp.results
+        res = qp.results
         self._last = cq
         solved = res.info.status == self._solved
         return MpcSolution(
