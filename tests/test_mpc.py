@@ -338,6 +338,31 @@ def test_warm_start_from_the_shifted_plan(models):
     np.testing.assert_allclose(warm.u, cold.u, atol=2e-3 * model.weight_n)
 
 
+def test_kept_workspaces_plan_as_new_ones(models):
+    """ProxSuite's workspaces kept per problem size give the plans a new workspace at every change
+    of size gives (one kept), to rounding, along a stride whose stance blocks change in number; with
+    the stale equilibration of a kept workspace instead, they would differ by the solver's tolerance."""
+    from ocp.gaits import get
+    from wbc.mpc.solver import ProxSuiteDense
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N, dt = 0.27, 14, 0.02  # the horizon a little longer than the stride
+    sched = get("bound").schedule
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    kept, one = ProxSuiteDense(), ProxSuiteDense()
+    one.WORKSPACES = 1
+    a = b = None
+    sizes = []
+    for k in range(N):
+        problem = build_horizon(model, ContactPlan.from_schedule(sched, k * dt / T, T, dt, N, points), x0, ref)
+        sizes.append(problem.n_forces)
+        a, b = kept.solve(problem, a), one.solve(problem, b)
+        assert a.ok and b.ok
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-7 * model.weight_n)
+    assert len(set(sizes)) > 1 and len(kept._qps) == len(set(sizes)) and len(one._qps) == 1
+
+
 # -- actuators --
 @pytest.mark.parametrize(("name", "root"), [("pantograph", "free"), ("solo12", "free"), ("pantograph", "planar")])
 def test_actuator_rows_are_the_robots_efforts(load_robot, name, root):
