@@ -60,6 +60,23 @@ ZOH_MAX_NORM = 0.5 * 2.0**ZOH_SQUARINGS
 BACKENDS = ("compiled", "casadi-vm")
 
 
+def zoh_series(Ah, h: float, terms: int, squarings: int, eye, matmul):
+    """``(Phi, Psi)`` of the zero-order hold over ``h 2^squarings`` from the scaled ``A h``: the Taylor
+    series ``Psi / h = sum_k (A h)^k / (k + 1)!`` to ``terms`` terms by Horner's rule,
+    ``I + A h / 2 (I + A h / 3 (... (I + A h / (K + 1))))``, ``Phi = I + A h Psi / h``, then squared
+    back ``squarings`` times (``Psi' = Phi Psi + Psi``, ``Phi' = Phi Phi``). ``eye`` and ``matmul`` make
+    it the readable numpy path (stacked points) or the generated CasADi one."""
+    S = eye + Ah / (terms + 1)
+    for k in range(terms, 1, -1):
+        S = eye + matmul(Ah, S) / k
+    Phi = eye + matmul(Ah, S)
+    Psi = S * h
+    for _ in range(squarings):
+        Psi = matmul(Phi, Psi) + Psi
+        Phi = matmul(Phi, Phi)
+    return Phi, Psi
+
+
 @dataclass(frozen=True)
 class Axes:
     """Which world axes the single rigid body moves along and turns about (0 x, 1 y, 2 z; the Euler
@@ -356,16 +373,7 @@ class RigidBodyModel:
         while terms < order and size >= 1e-16:
             terms += 1
             size *= bound / terms
-        # Horner: Psi / h = sum_k (A h)^k / (k + 1)! = I + A h / 2 (I + A h / 3 (... (I + A h / (K + 1))))
-        eye = np.eye(nx)
-        S = eye + Ah / (terms + 1)
-        for k in range(terms, 1, -1):
-            S = eye + np.matmul(Ah, S) / k
-        Phi = eye + np.matmul(Ah, S)
-        Psi = S * h
-        for _ in range(squarings):
-            Psi = np.matmul(Phi, Psi) + Psi
-            Phi = np.matmul(Phi, Phi)
+        Phi, Psi = zoh_series(Ah, h, terms, squarings, np.eye(nx), np.matmul)
         Bd = np.matmul(Psi, B)
         cd = np.matmul(Psi, c[:, :, None])[:, :, 0]
         return DiscreteDynamics(Phi, Bd, cd, float(dt_s))
@@ -426,15 +434,7 @@ class RigidBodyModel:
         A, B, c = lin(*args)
         h = dt_s / 2.0**ZOH_SQUARINGS
         Ah = A * h
-        eye = ca.SX.eye(self.nx)
-        S = eye + Ah / (ZOH_TERMS + 1)
-        for k in range(ZOH_TERMS, 1, -1):
-            S = eye + ca.mtimes(Ah, S) / k
-        Phi = eye + ca.mtimes(Ah, S)
-        Psi = S * h
-        for _ in range(ZOH_SQUARINGS):
-            Psi = ca.mtimes(Phi, Psi) + Psi
-            Phi = ca.mtimes(Phi, Phi)
+        Phi, Psi = zoh_series(Ah, h, ZOH_TERMS, ZOH_SQUARINGS, ca.SX.eye(self.nx), ca.mtimes)
         rows = ca.sum2(ca.fabs(A)) * dt_s
         norm = rows[0]
         for i in range(1, self.nx):
