@@ -119,8 +119,7 @@ def objective_options(args: argparse.Namespace) -> dict:
     ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``
     and ``--skim-time`` (checked)."""
     from ocp.gait import parse_period_bounds
-    from ocp.problem.builder import check_skim_time
-    from ocp.problem.objectives import check_force_rise, check_limit_margin, check_stroke_margin
+    from ocp.problem.objectives import check_force_rise, check_limit_margin, check_skim_time, check_stroke_margin
 
     return {
         "objective": args.objective,

@@ -80,6 +80,7 @@ from ocp.problem.objectives import (
     CostWeights,
     check_force_rise,
     check_limit_margin,
+    check_skim_time,
     check_stroke_margin,
     objective,
 )
@@ -110,17 +111,6 @@ OBJECTIVE_WEIGHTS = {name: o.weights for name, o in OBJECTIVE_REGISTRY.items()}
 #: the speed (each velocity component, Froude units sqrt(g l0)) a swing foot may have at the ground
 #: under ``skim_time_s``
 SKIM_SPEED_FROUDE = 0.1
-
-
-def check_skim_time(value) -> float:
-    """``value`` as a skim time, seconds > 0 (:class:`OcpError` naming it)."""
-    try:
-        t = float(value)
-    except (TypeError, ValueError):
-        t = math.nan
-    if isinstance(value, bool) or not (math.isfinite(t) and t > 0.0):
-        raise OcpError(f"skim time {value!r} is invalid; valid: a time T > 0 s (e.g. 0.01)")
-    return t
 
 
 @dataclass(frozen=True)

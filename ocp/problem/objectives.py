@@ -40,42 +40,45 @@ POWER_READINGS = ("chord", "larger", "chords", "larger-chord")
 BACKWARD_CHORD_READINGS = ("chords", "larger-chord")
 
 
+def _checked(value, ok, what: str, valid: str) -> float:
+    """``value`` as a float satisfying ``ok``, else :class:`OcpError` naming it and the valid range."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if isinstance(value, bool) or not (math.isfinite(x) and ok(x)):
+        raise OcpError(f"{what} {value!r} is invalid; valid: {valid}")
+    return x
+
+
 def check_limit_margin(value) -> float:
     """``value`` as a limit margin, a fraction in (0, 1] of the actuators' bounds (:class:`OcpError` naming it)."""
-    try:
-        m = float(value)
-    except (TypeError, ValueError):
-        m = math.nan
-    if isinstance(value, bool) or not (math.isfinite(m) and 0.0 < m <= 1.0):
-        raise OcpError(
-            f"limit margin {value!r} is invalid; valid: a fraction 0 < F <= 1 of each actuator's force bound (e.g. 0.8)"
-        )
-    return m
+    return _checked(
+        value,
+        lambda m: 0.0 < m <= 1.0,
+        "limit margin",
+        "a fraction 0 < F <= 1 of each actuator's force bound (e.g. 0.8)",
+    )
 
 
 def check_stroke_margin(value) -> float:
     """``value`` as a stroke margin, a fraction in [0, 0.5) of the stroke range (:class:`OcpError` naming it)."""
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        f = math.nan
-    if isinstance(value, bool) or not (math.isfinite(f) and 0.0 <= f < 0.5):
-        raise OcpError(
-            f"stroke margin {value!r} is invalid; valid: a fraction 0 <= F < 0.5 of each cylinder's stroke range "
-            "(e.g. 0.2)"
-        )
-    return f
+    return _checked(
+        value,
+        lambda f: 0.0 <= f < 0.5,
+        "stroke margin",
+        "a fraction 0 <= F < 0.5 of each cylinder's stroke range (e.g. 0.2)",
+    )
 
 
 def check_force_rise(value) -> float:
     """``value`` as a force rise time, seconds > 0 (:class:`OcpError` naming it)."""
-    try:
-        t = float(value)
-    except (TypeError, ValueError):
-        t = math.nan
-    if isinstance(value, bool) or not (math.isfinite(t) and t > 0.0):
-        raise OcpError(f"force rise time {value!r} is invalid; valid: a time T > 0 s (e.g. 0.05)")
-    return t
+    return _checked(value, lambda t: t > 0.0, "force rise time", "a time T > 0 s (e.g. 0.05)")
+
+
+def check_skim_time(value) -> float:
+    """``value`` as a skim time, seconds > 0 (:class:`OcpError` naming it)."""
+    return _checked(value, lambda t: t > 0.0, "skim time", "a time T > 0 s (e.g. 0.01)")
 
 
 @dataclass(frozen=True)
