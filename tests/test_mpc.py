@@ -432,26 +432,35 @@ def test_weights_scale_with_the_robot_only(models):
 def test_the_qp_under_the_mpc_swings_the_feet_in_froude_units_of_the_leg(load_robot):
     """Under the MPC the swing feet's PD keeps one natural frequency in units of sqrt(g / l) and one
     damping ratio on every robot: the pantograph's (the 0.6 m leg the gains were tuned on) unchanged,
-    solo12's 0.23 m leg about 2.6 times as stiff; the plan's force weight is set on both."""
+    solo12's 0.23 m leg about 2.6 times as stiff; the swing task uses them, and the MPC sets the
+    plan's force weight."""
     import math
 
-    from wbc.qp import WbcConfig
+    from wbc.qp import WbcConfig, qp_setup
     from wbc.sources.predictive import MpcSettings
+    from wbc.tasks.swing_foot import SwingFootTask
 
     settings, base = MpcSettings(), WbcConfig()
     g = 9.81
     froude = {}
     for name in ("pantograph", "solo12"):
         robot = load_robot(name, "free")
-        cfg = settings.qp_config(base, robot)
+        cfg = settings.qp_config(base)
         assert cfg.force_weight == settings.qp_force_weight
-        omega = math.sqrt(cfg.swing_kp)
-        froude[name] = (omega * math.sqrt(robot.leg_rest_length_m / g), cfg.swing_kd / (2.0 * omega))
-    pantograph = settings.qp_config(base, load_robot("pantograph", "free"))
-    assert (pantograph.swing_kp, pantograph.swing_kd) == (base.swing_kp, base.swing_kd)
+        kp, kd = cfg.swing_gains(robot)
+        omega = math.sqrt(kp)
+        froude[name] = (omega * math.sqrt(robot.leg_rest_length_m / g), kd / (2.0 * omega))
+    mpc = settings.qp_config(base)
+    pantograph = mpc.swing_gains(load_robot("pantograph", "free"))
+    assert pantograph == (base.swing_kp, base.swing_kd)
     assert froude["solo12"] == pytest.approx(froude["pantograph"], rel=1e-12)
-    solo12 = settings.qp_config(base, load_robot("solo12", "free"))
-    assert solo12.swing_kp / base.swing_kp == pytest.approx(0.6 / load_robot("solo12", "free").leg_rest_length_m)
+    solo12_robot = load_robot("solo12", "free")
+    solo12 = mpc.swing_gains(solo12_robot)
+    assert solo12[0] / base.swing_kp == pytest.approx(0.6 / solo12_robot.leg_rest_length_m)
+    task = SwingFootTask.from_setup(qp_setup(solo12_robot, mpc))
+    assert (task.kp, task.kd) == solo12
+    # the QP alone keeps the SI gains on every robot
+    assert base.swing_gains(solo12_robot) == (base.swing_kp, base.swing_kd)
 
 
 def test_bad_input_is_one_line_naming_it(models):

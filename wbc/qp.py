@@ -46,8 +46,14 @@ class WbcConfig:
     normal_force_max_fraction_of_weight: float = 3.0
     trunk: TrunkGains = field(default_factory=TrunkGains)
     trunk_weight: float = 1.0
+    #: swing-foot PD gains (1/s^2, 1/s), tuned on the pantograph's 0.6 m leg
     swing_kp: float = 400.0
     swing_kd: float = 40.0
+    #: None: :attr:`swing_kp`, :attr:`swing_kd` on every robot; a leg length (m): they are that leg's and
+    #: a robot's own are them in Froude units of its leg (:meth:`swing_gains`; the MPC sets 0.6). The
+    #: QP alone keeps None: with Froude gains its gait-mode runs on the six example-robot-data robots
+    #: lost speed or fell (docs/robots.md), its speed loop being tuned with the SI gains
+    swing_reference_leg_m: float | None = None
     swing_weight: float = 3.0
     #: weight per newton of force-reference error, relative to 1 m/s^2 of trunk error: w = c / (m g)
     force_weight: float = 10.0
@@ -94,6 +100,21 @@ class WbcConfig:
             for part in getattr(self, key):
                 if not (isinstance(part, type) and issubclass(part, base)):
                     raise WbcError(f"{key} holds {part!r}, not a {base.__name__} type (see wbc.{key}.{key.upper()})")
+
+    def swing_gains(self, robot: Robot) -> tuple[float, float]:
+        """``(kp, kd)`` of ``robot``'s swing feet: :attr:`swing_kp` and :attr:`swing_kd`, or, with a
+        :attr:`swing_reference_leg_m` ``l_ref``, them in Froude units of its leg ``l`` (``kp`` times
+        ``l_ref / l``, ``kd`` times ``sqrt(l_ref / l)``: the same natural frequency in ``sqrt(g / l)``
+        and damping ratio).
+
+        With the SI gains of the 0.6 m leg, solo12's swing feet (0.23 m legs, 1 m/s free-root bound
+        from its gait file: 0.13 s swings 18 mm high) fell 4-12 mm short of their targets under the
+        MPC: touch-downs came up to 0.1 stride off the plan, the next stances were cut short and it
+        fell at 1.37 s; with the scaled gains it ran the 10 s at 1.00 m/s (docs/robots.md)."""
+        if self.swing_reference_leg_m is None:
+            return self.swing_kp, self.swing_kd
+        ratio = self.swing_reference_leg_m / robot.leg_rest_length_m
+        return self.swing_kp * ratio, self.swing_kd * math.sqrt(ratio)
 
 
 @dataclass(frozen=True)

@@ -43,8 +43,7 @@ def _baseline_controller(robot, source, config):
 
 def _mpc_controller(robot, source, config):
     """The centroidal MPC (:mod:`wbc.mpc`) planning the source's forces, above the whole-body QP,
-    which tracks them with ``MpcSettings.qp_force_weight`` whatever the source's own and moves the
-    swing feet with gains scaled to the robot's leg (``MpcSettings.qp_config``); a gait source
+    which tracks them with ``MpcSettings.qp_force_weight`` whatever the source's own; a gait source
     holds its speed by foot placement on every gait and root, with the actuators' full strokes
     (free-root 3 m/s bound, 10 s: 2.80 m/s, against 2.65 with the gait's stroke range)."""
     from wbc.controller import WholeBodyController
@@ -53,7 +52,7 @@ def _mpc_controller(robot, source, config):
     if source.use_foot_placement():
         config = replace(config, stroke_range_m=None)
     settings = MpcSettings()
-    config = settings.qp_config(config, robot)
+    config = settings.qp_config(config)
     return WholeBodyController(robot, PredictiveSource(robot, source, settings), config)
 
 

@@ -85,30 +85,14 @@ class MpcSettings:
     #: (10: 2 of 4, 2.52-2.71); template mode's paper profile with the issue's noise falls at
     #: 33.5-46.0 s (10: 1.9-25.4 s); noise-free runs the same or closer to their set-points
     qp_force_weight: float = 30.0
-    #: the leg length (m) the whole-body QP's swing-foot gains (``WbcConfig.swing_kp``, ``swing_kd``:
-    #: 400 1/s^2 and 40 1/s) were tuned on, the pantograph's; under the MPC they are scaled to the
-    #: robot's leg in Froude units (:meth:`qp_config`)
+    #: the leg (m) the QP's swing gains are tuned on: under the MPC they are scaled to the robot's leg
+    #: in Froude units (``WbcConfig.swing_gains``; solo12's free-root bound fell at 1.37 s without)
     swing_reference_leg_m: float = 0.6
 
-    def qp_config(self, config, robot: Robot):
+    def qp_config(self, config):
         """The whole-body QP's ``config`` under the MPC: the plan's forces weighed by
-        :attr:`qp_force_weight`, and the swing feet's PD in Froude units of the robot's leg ``l``
-        (``kp`` times ``l_ref / l``, ``kd`` times ``sqrt(l_ref / l)``: the same natural frequency in
-        ``sqrt(g / l)``, damping ratio kept), ``l_ref`` = :attr:`swing_reference_leg_m`.
-
-        With the SI gains of the 0.6 m leg, solo12's swing feet (0.23 m legs, 1 m/s free-root bound
-        from its gait file: 0.13 s swings 18 mm high) fell 4-12 mm short of their targets: touch-downs
-        came up to 0.1 stride off the plan, the clock snapped, the next stances were cut short, the
-        plan asked for the missing impulse at the legs' torque limits, the QP gave about half of it,
-        and the trunk sank until it fell (1.37 s). With the scaled gains it ran the 10 s at 1.00 m/s
-        with no clipped tick (docs/robots.md)."""
-        ratio = self.swing_reference_leg_m / robot.leg_rest_length_m
-        return replace(
-            config,
-            force_weight=self.qp_force_weight,
-            swing_kp=config.swing_kp * ratio,
-            swing_kd=config.swing_kd * math.sqrt(ratio),
-        )
+        :attr:`qp_force_weight`, the swing feet's gains in Froude units of the robot's leg."""
+        return replace(config, force_weight=self.qp_force_weight, swing_reference_leg_m=self.swing_reference_leg_m)
 
 
 @dataclass

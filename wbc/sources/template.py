@@ -115,7 +115,7 @@ class TemplateMode(ReferenceSource):
         if swing_kd_1_s is None:
             from wbc.qp import WbcConfig
 
-            swing_kd_1_s = WbcConfig().swing_kd
+            swing_kd_1_s = WbcConfig().swing_gains(robot)[1]
         self.swing_kd_1_s = swing_kd_1_s
         self.controller = TemplateController(template_model)
         self.speed_setpoint = speed_setpoint
@@ -734,7 +734,11 @@ def template_source(robot: Robot, gait: str, preset: str, profile):
     orbit = periodic_start(template, profile)
     config = template_mode_config()
     source = TemplateMode(
-        robot, template, profile.speed, start_memory=orbit.memory if orbit else None, swing_kd_1_s=config.swing_kd
+        robot,
+        template,
+        profile.speed,
+        start_memory=orbit.memory if orbit else None,
+        swing_kd_1_s=config.swing_gains(robot)[1],
     )
     q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
     return SourceSetup(source, q0, v0, config)

@@ -16,7 +16,8 @@ class SwingFootTask(Task):
     @classmethod
     def from_setup(cls, setup) -> SwingFootTask:
         cfg = setup.config
-        return cls(setup.layout, cfg.swing_kp, cfg.swing_kd, cfg.swing_weight)
+        kp, kd = cfg.swing_gains(setup.robot)
+        return cls(setup.layout, kp, kd, cfg.swing_weight)
 
     def symbolic(self, T, R) -> Residual:
         w = ca_repeat3((1.0 - R.contact) * self.weight)
