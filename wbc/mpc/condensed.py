@@ -10,15 +10,119 @@ dense QP over the stance forces ``U`` alone (MIT Cheetah 3's formulation):
 The rows are block diagonal (each stance foot's pyramid faces and actuator rows on its own forces).
 For the solvers the variables are scaled to the robot's weight (``U = m g U_hat``) and each row to
 unit norm, so that every entry is of order one.
+
+``G``, ``h``, ``G^T Q G`` and ``G^T Q (h - X_ref)`` come from ``condense.c`` (a backward recursion
+over the steps, compiled once with the system C compiler and cached, loaded with ctypes) when it
+can be built; the numpy products below are the readable reference (``compiled=False``), and
+``tests/test_mpc.py`` checks that the two agree.
 """
 
 from __future__ import annotations
 
+import ctypes
+import hashlib
+import logging
+import os
+import subprocess
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from wbc.mpc.horizon import HorizonProblem
+
+log = logging.getLogger("cursorial.wbc")
+
+SOURCE = Path(__file__).with_name("condense.c")
+#: tried in turn: for this machine's vector units, then portable
+C_FLAGS = (("-O3", "-march=native"), ("-O2",))
+_LIB: list = []  # the loaded library (or None), once per process
+
+
+def library() -> ctypes.PyDLL | None:
+    """The compiled ``condense.c`` (compiled and cached under :func:`ocp.compiled.cache_dir` when
+    missing, keyed by its source, flags and machine); None when that is not possible."""
+    if _LIB:
+        return _LIB[0]
+    from ocp.compiled import cache_dir, compile_lock, compiler
+    from wbc.compiled_terms import host_isa
+
+    found = None
+    key = hashlib.sha256(SOURCE.read_bytes() + repr(C_FLAGS).encode() + host_isa().encode())
+    path = cache_dir() / "mpc" / f"condense-{key.hexdigest()[:20]}.so"
+    try:
+        if not path.exists() and compiler() is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with compile_lock(path):
+                if not path.exists():
+                    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+                        out = Path(tmp) / "condense.so"
+                        for flags in C_FLAGS:
+                            cmd = [compiler(), *flags, "-fPIC", "-shared", str(SOURCE), "-o", str(out)]
+                            run = subprocess.run(cmd, capture_output=True, text=True)
+                            if run.returncode == 0:
+                                os.replace(out, path)
+                                break
+                        else:
+                            log.warning("compiling the MPC's condensing failed (%s); numpy", run.stderr[-300:])
+        if path.exists():
+            lib = ctypes.PyDLL(str(path))  # keeps the GIL: a call of some 10 us
+            i, p = ctypes.c_int, ctypes.c_void_p
+            lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 13
+            lib.mpc_condense.restype = None
+            found = lib
+    except OSError as exc:  # unwritable cache, no disk space: the numpy products
+        log.warning("cannot build the MPC's compiled condensing in %s (%s)", path.parent, exc)
+    _LIB.append(found)
+    return found
+
+
+def _products_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, ...]:
+    """(G, h, G^T Q G, G^T Q (h - X_ref)) by the dense products: the readable reference."""
+    N, nx = problem.steps, problem.model.nx
+    n, ends = len(lay.columns), lay.ends
+    A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
+    # (nx, n): each step's stance columns of B
+    Bs = B.transpose(1, 0, 2).reshape(nx, -1)[:, lay.columns]
+    # [G_k, h_k] = A_k [G_{k-1}, h_{k-1}] + [B_k's columns, c_k], from [0, x0]: one product a step
+    # (the columns of later steps are zero until their step, and stay so)
+    Gh = np.empty((N, nx, n + 1))
+    prev = np.zeros((nx, n + 1))
+    prev[:, n] = problem.x0
+    for k in range(N):
+        lo, hi = ends[k], ends[k + 1]
+        out = Gh[k]
+        np.matmul(A[k], prev, out=out)
+        out[:, lo:hi] = Bs[:, lo:hi]
+        out[:, n] += c[k]
+        prev = out
+    G = Gh[:, :, :n].reshape(N * nx, n)
+    h = Gh[:, :, n].ravel()
+    GQ = G.T * np.tile(problem.q, N)
+    return G, h, GQ @ G, GQ @ (h - problem.x_ref.ravel())
+
+
+def _products_compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, ...]:
+    """The same products by ``condense.c``'s backward recursion (module docstring)."""
+    N, nx = problem.steps, problem.model.nx
+    n = len(lay.columns)
+    dyn = problem.dynamics
+    A, B, c = (np.ascontiguousarray(a, dtype=float) for a in (dyn.A, dyn.B, dyn.c))
+    x0 = np.ascontiguousarray(problem.x0, dtype=float)
+    q = np.ascontiguousarray(problem.q, dtype=float)
+    xref = np.ascontiguousarray(problem.x_ref, dtype=float)
+    G = np.empty((N * nx, n))
+    h = np.empty(N * nx)
+    H = np.empty((n, n))
+    gq = np.empty(n)
+    work = np.empty(2 * nx * nx + 2 * nx + nx * n)
+    nu = B.shape[2]
+    lib.mpc_condense(
+        N, nx, n, nu,
+        *(a.ctypes.data for a in (lay.ends, lay.step_columns, A, B, c, x0, q, xref, G, h, H, gq, work)),
+    )  # fmt: skip
+    return G, h, H, gq
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,6 +170,8 @@ class _Layout:
     scatter: np.ndarray
     #: (n,): index of each variable's column in the stacked all-feet B (N * n_feet * nc)
     columns: np.ndarray
+    #: (n,): the same within its step's B (n_feet * nc), int64 (for ``condense.c``)
+    step_columns: np.ndarray
     u_lower: np.ndarray
     u_upper: np.ndarray
 
@@ -88,11 +194,12 @@ def _layout(stance: np.ndarray, nc: int, rpf: int, normal_min: float, normal_max
         u_lo[-1], u_hi[-1] = normal_min, normal_max
         n_feet = stance.shape[1]
         layout = _Layout(
-            ends=np.concatenate([[0], np.cumsum(stance.sum(axis=1) * nc)]),
+            ends=np.concatenate([[0], np.cumsum(stance.sum(axis=1) * nc)]).astype(np.int64),
             steps=steps,
             feet=feet,
             scatter=(rows * n + cols).ravel(),
             columns=((steps * n_feet + feet)[:, None] * nc + np.arange(nc)[None]).ravel(),
+            step_columns=(feet[:, None] * nc + np.arange(nc)[None]).ravel().astype(np.int64),
             u_lower=np.tile(u_lo, count),
             u_upper=np.tile(u_hi, count),
         )
@@ -102,38 +209,21 @@ def _layout(stance: np.ndarray, nc: int, rpf: int, normal_min: float, normal_max
     return layout
 
 
-def condense(problem: HorizonProblem) -> CondensedQp:
-    """The condensed, scaled QP of ``problem`` (see the module docstring)."""
+def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
+    """The condensed, scaled QP of ``problem`` (see the module docstring); ``compiled`` False: the
+    numpy products (the reference), as without a C compiler."""
     model, plan = problem.model, problem.plan
-    N, nx, nc = problem.steps, model.nx, model.nc
+    nc = model.nc
     s = model.weight_n
     rpf = problem.rows_per_foot
     lay = _layout(plan.stance, nc, rpf, problem.normal_min_n / s, problem.normal_max_n / s)
     n = len(lay.columns)
-    ends = lay.ends
-    A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
-    # (nx, n): each step's stance columns of B
-    Bs = B.transpose(1, 0, 2).reshape(nx, -1)[:, lay.columns]
-    # [G_k, h_k] = A_k [G_{k-1}, h_{k-1}] + [B_k's columns, c_k], from [0, x0]: one product a step
-    # (the columns of later steps are zero until their step, and stay so)
-    Gh = np.empty((N, nx, n + 1))
-    prev = np.zeros((nx, n + 1))
-    prev[:, n] = problem.x0
-    for k in range(N):
-        lo, hi = ends[k], ends[k + 1]
-        out = Gh[k]
-        np.matmul(A[k], prev, out=out)
-        out[:, lo:hi] = Bs[:, lo:hi]
-        out[:, n] += c[k]
-        prev = out
-    G = Gh[:, :, :n].reshape(N * nx, n)
-    h = Gh[:, :, n].ravel()
-    GQ = G.T * np.tile(problem.q, N)
-    H = GQ @ G
+    lib = library() if compiled else None
+    G, h, H, gq = _products_compiled(problem, lay, lib) if lib is not None else _products_numpy(problem, lay)
     H[np.diag_indices(n)] += problem.r
     H *= 2.0 * s * s
     u_nom = problem.u_nom.ravel()[lay.columns]
-    g = (2.0 * s) * (GQ @ (h - problem.x_ref.ravel()) - problem.r * u_nom)
+    g = (2.0 * s) * (gq - problem.r * u_nom)
 
     count = len(lay.steps)
     pyr = problem.pyramid

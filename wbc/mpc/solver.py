@@ -169,10 +169,12 @@ class ProxSuiteDense(MpcSolver):
     #: workspaces kept (least recently used dropped)
     WORKSPACES: ClassVar[int] = 8
 
-    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 200) -> None:
+    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 200, compiled: bool = True) -> None:
         import proxsuite
 
         self.eps_abs, self.max_iter = eps_abs, max_iter
+        #: condense with the compiled recursion (False: the numpy products, the reference)
+        self.compiled = compiled
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         #: one workspace per problem size (the horizon sliding over a stride cycles through a few)
         self._qps: OrderedDict[tuple[int, int], object] = OrderedDict()
@@ -192,7 +194,7 @@ class ProxSuiteDense(MpcSolver):
 
     def solve(self, problem: HorizonProblem, previous: MpcSolution | None = None, shift: int = 1) -> MpcSolution:
         t0 = time.perf_counter()
-        cq = condense(problem)
+        cq = condense(problem, self.compiled)
         n, m, nc, rpf = cq.n, cq.m, problem.model.nc, cq.rows_per_foot
         count = n // nc
         # rows: each stance foot's pyramid and actuator rows, then the normal forces

@@ -1,0 +1,134 @@
+/* The condensed QP's prediction, Hessian and gradient (wbc/mpc/condensed.py), by the backward
+ * recursion over the horizon's steps instead of the dense product G^T Q G.
+ *
+ * With x_{k+1} = A_k x_k + B_k u_k + c_k from x0, the prediction of x_{k+1} is
+ * [G_k, h_k] = A_k [G_{k-1}, h_{k-1}] + [B_k's columns, c_k] (step k's columns of B_k; later steps'
+ * columns stay zero). The cost's weight carried back to step j is
+ *     W_{N-1} = Q,  W_j = Q + A_{j+1}^T W_{j+1} A_{j+1},
+ * so that a variable a of step s_a and a variable b of step s_b >= s_a have
+ *     (G^T Q G)_{ab} = G_{s_b}[:, a]^T W_{s_b} B_{s_b}[:, b],
+ * and with lambda_{N-1} = Q e_N, lambda_j = Q e_{j+1} + A_{j+1}^T lambda_{j+1} (e_k = x_k - x_ref_k)
+ *     (G^T Q e)_b = B_{s_b}[:, b]^T lambda_{s_b}.
+ * O(N nx^3 + n^2 nx) operations instead of O(N nx n^2). Row-major arrays throughout. */
+
+#include <stddef.h>
+#include <string.h>
+
+/* N steps, nx states, n stance variables, nu forces of all feet per step;
+ * ends (N + 1): step k's variables are [ends[k], ends[k + 1]); cols (n): each variable's column
+ * among step k's nu force components;
+ * A (N, nx, nx), B (N, nx, nu), c (N, nx), x0 (nx), q (nx), xref (N, nx);
+ * out: G (N, nx, n), h (N, nx), H (n, n) = G^T Q G (both triangles), gq (n) = G^T Q (h - xref);
+ * work: 2 nx^2 + 2 nx + nx n doubles. */
+void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *cols, const double *A,
+                  const double *B, const double *c, const double *x0, const double *q, const double *xref,
+                  double *G, double *h, double *H, double *gq, double *work) {
+    double *W = work;              /* nx x nx */
+    double *T = W + nx * nx;       /* nx x nx: W A */
+    double *lam = T + nx * nx;     /* nx */
+    double *tmp = lam + nx;        /* nx */
+    double *WB = tmp + nx;         /* nx x n (this step's columns used) */
+    /* forward: the prediction */
+    for (int k = 0; k < N; ++k) {
+        const double *Ak = A + (size_t)k * nx * nx;
+        double *Gk = G + (size_t)k * nx * n;
+        double *hk = h + (size_t)k * nx;
+        int lo = (int)ends[k], hi = (int)ends[k + 1];
+        for (int i = 0; i < nx; ++i) {
+            double *row = Gk + (size_t)i * n;
+            for (int j = 0; j < lo; ++j) row[j] = 0.0;
+            double acc = 0.0;
+            if (k == 0) {
+                for (int l = 0; l < nx; ++l) acc += Ak[i * nx + l] * x0[l];
+            } else {
+                const double *Gp = G + (size_t)(k - 1) * nx * n;
+                const double *hp = h + (size_t)(k - 1) * nx;
+                for (int l = 0; l < nx; ++l) {
+                    double a = Ak[i * nx + l];
+                    const double *prow = Gp + (size_t)l * n;
+                    for (int j = 0; j < lo; ++j) row[j] += a * prow[j];
+                    acc += a * hp[l];
+                }
+            }
+            hk[i] = acc + c[(size_t)k * nx + i];
+            const double *Bi = B + ((size_t)k * nx + i) * nu;
+            for (int j = lo; j < hi; ++j) row[j] = Bi[cols[j]];
+            for (int j = hi; j < n; ++j) row[j] = 0.0;
+        }
+    }
+    /* backward: W_j and lambda_j, and H's columns / g's entries of step j */
+    for (int j = N - 1; j >= 0; --j) {
+        const double *ej = xref + (size_t)j * nx; /* e_{j+1} = h_j + G_j u - xref_j: its free part */
+        if (j == N - 1) {
+            memset(W, 0, sizeof(double) * nx * nx);
+            for (int i = 0; i < nx; ++i) {
+                W[i * nx + i] = q[i];
+                lam[i] = q[i] * (h[(size_t)j * nx + i] - ej[i]);
+            }
+        } else {
+            const double *An = A + (size_t)(j + 1) * nx * nx;
+            /* T = W A_{j+1}; W = Q + A_{j+1}^T T (loops in axpy order: contiguous, vectorisable) */
+            memset(T, 0, sizeof(double) * nx * nx);
+            for (int i = 0; i < nx; ++i)
+                for (int m = 0; m < nx; ++m) {
+                    double w = W[i * nx + m];
+                    const double *arow = An + m * nx;
+                    double *trow = T + i * nx;
+                    for (int l = 0; l < nx; ++l) trow[l] += w * arow[l];
+                }
+            memset(W, 0, sizeof(double) * nx * nx);
+            for (int m = 0; m < nx; ++m)
+                for (int i = 0; i < nx; ++i) {
+                    double a = An[m * nx + i];
+                    const double *trow = T + m * nx;
+                    double *wrow = W + i * nx;
+                    for (int l = 0; l < nx; ++l) wrow[l] += a * trow[l];
+                }
+            for (int i = 0; i < nx; ++i) W[i * nx + i] += q[i];
+            /* lambda = Q e_{j+1} + A_{j+1}^T lambda */
+            for (int i = 0; i < nx; ++i) {
+                double acc = 0.0;
+                for (int m = 0; m < nx; ++m) acc += An[m * nx + i] * lam[m];
+                tmp[i] = acc;
+            }
+            for (int i = 0; i < nx; ++i) lam[i] = tmp[i] + q[i] * (h[(size_t)j * nx + i] - ej[i]);
+        }
+        int lo = (int)ends[j], hi = (int)ends[j + 1];
+        if (hi == lo) continue;
+        const double *Gj = G + (size_t)j * nx * n;
+        /* WB = W B_j's columns (nx x (hi - lo)); G_j's columns lo..hi are B_j's */
+        int w = hi - lo;
+        for (int i = 0; i < nx; ++i) {
+            double *wb = WB + (size_t)i * n + lo;
+            for (int b = 0; b < w; ++b) wb[b] = 0.0;
+            for (int m = 0; m < nx; ++m) {
+                double a = W[i * nx + m];
+                const double *grow = Gj + (size_t)m * n + lo;
+                for (int b = 0; b < w; ++b) wb[b] += a * grow[b];
+            }
+        }
+        for (int b = lo; b < hi; ++b) {
+            double acc = 0.0;
+            for (int m = 0; m < nx; ++m) acc += Gj[(size_t)m * n + b] * lam[m];
+            gq[b] = acc;
+        }
+        /* H[a, lo:hi] for a < hi (steps up to j): G_j[:, a]^T WB[:, lo:hi]; the lower triangle by symmetry */
+        for (int a = 0; a < hi; ++a) {
+            double *hrow = H + (size_t)a * n + lo;
+            for (int b = 0; b < w; ++b) hrow[b] = 0.0;
+        }
+        for (int m = 0; m < nx; ++m) {
+            const double *grow = Gj + (size_t)m * n;
+            const double *wb = WB + (size_t)m * n + lo;
+            for (int a = 0; a < hi; ++a) {
+                double ga = grow[a];
+                double *hrow = H + (size_t)a * n + lo;
+                for (int b = 0; b < w; ++b) hrow[b] += ga * wb[b];
+            }
+        }
+        for (int a = 0; a < lo; ++a)
+            for (int b = lo; b < hi; ++b) H[(size_t)b * n + a] = H[(size_t)a * n + b];
+        for (int a = lo; a < hi; ++a) /* the step's own block: symmetric up to rounding, made exactly so */
+            for (int b = a + 1; b < hi; ++b) H[(size_t)b * n + a] = H[(size_t)a * n + b];
+    }
+}
