@@ -511,3 +511,80 @@ def test_leg_map_and_state_from_the_controllers_terms_equal_pinocchios(load_robo
             assert np.allclose(getattr(a, key), getattr(b, key), rtol=1e-9, atol=1e-8), key
         assert np.array_equal(a.actuators, b.actuators)
         assert np.allclose(model.state_from_terms(terms), model.state_from_robot(robot, q, v), atol=1e-10)
+
+
+# -- the plan's fast paths against their readable references --
+@pytest.mark.parametrize(("name", "root"), [("pantograph", "free"), ("solo12", "free"), ("pantograph", "planar")])
+def test_compiled_condensing_plans_the_numpy_products_forces(models, name, root):
+    """The condensing's backward recursion (condense.c) gives the dense products' prediction,
+    Hessian and gradient to rounding, and ProxSuite the same forces (to 1e-8 N) along a stride of
+    bound plans from perturbed states, each solver warm-started from its own last plan."""
+    from ocp.gaits import get
+    from wbc.mpc.condensed import condense, library
+    from wbc.mpc.solver import ProxSuiteDense
+
+    if library() is None:
+        pytest.skip("no C compiler: the numpy products are the only path")
+    robot, model = models(name, root)
+    x_stand, points = standing(robot, model)
+    legs = LegForceMap.at_state(robot, robot.q_standing)
+    T, N, dt = 0.28, 14, 0.02
+    sched = get("bound").schedule
+    rng = np.random.default_rng(3)
+    fast, slow = ProxSuiteDense(), ProxSuiteDense(compiled=False)
+    a = b = None
+    for k in range(8):
+        x0 = x_stand + 0.02 * rng.normal(size=model.nx)
+        ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x_stand[model.position][-1])
+        plan = ContactPlan.from_schedule(sched, k * dt / T, T, dt, N, points)
+        problem = build_horizon(model, plan, x0, ref, legs=legs)
+        p, q = condense(problem), condense(problem, compiled=False)
+        for key in ("H", "g", "G", "h"):
+            x, y = getattr(p, key), getattr(q, key)
+            assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(y)), key
+        a, b = fast.solve(problem, a), slow.solve(problem, b)
+        assert a.ok and b.ok
+        np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize("root", ROOTS)
+def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_file, root):
+    """Gait mode's horizon in one generated call is the readable one to rounding (the free root
+    turning and side-stepping, so that the heading's rotations are not the identity), and the MPC
+    plans the same forces from it (to 1e-8 N), along the gait's nodes with the controller's own
+    terms: one gait mode and MPC per path, each warm-started from its own plans."""
+    from ocp import gaitfile
+    from wbc.compiled_terms import CompiledTickTerms
+    from wbc.sources.gait import GaitMode, GaitTable
+    from wbc.sources.heading import Steering
+    from wbc.sources.predictive import PredictiveSource
+
+    robot = load_robot("pantograph", root)
+    table = GaitTable(robot, gaitfile.load(gait_file("pantograph", root, "bound", 3.0), robot))
+    steering = Steering(0.5, 0.2, 0.01) if root == "free" else None
+    sources = [PredictiveSource(robot, GaitMode(robot, [table], steering=steering)) for _ in range(2)]
+    readable = sources[1].inner
+    readable.horizon = readable.horizon_readable  # the readable path in the second one
+    terms = CompiledTickTerms(robot, compiled=False)
+    gait = table.gait
+    steps = sources[0].n_steps
+    for n in range(0, 3 * gait.n_nodes, 3):
+        k = n % gait.n_nodes
+        q, v = gait.q[k].copy(), gait.v[k].copy()
+        terms.update(q, v)
+        t = 0.001 * n
+        contact = table.contact[k].copy()
+        refs = [src.inner.reference(t, q, v, terms, contact) for src in sources]
+        hz = [
+            src.inner.horizon(t, terms, ref, 0.02, steps, src.com_offset_m)
+            for src, ref in zip(sources, refs, strict=True)
+        ]
+        for name, x, y in zip(hz[0]._fields, *hz, strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=name)
+        for src, ref in zip(sources, refs, strict=True):
+            src._plan(t, q, v, terms, ref)
+        a, b = (src.solution for src in sources)
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
+    assert sources[0].stats.plans > 10 and sources[0].stats.failures == 0

@@ -393,7 +393,48 @@ class GaitMode(ReferenceSource):
             s = {key: (1.0 - w) * s[key] + w * other[key] for key in s}
         return s, (lo if w < 0.5 else hi)
 
+    def prepare_horizon(self, steps: int) -> None:
+        """Load (or generate and compile) the generated horizon of ``steps`` steps now, not in a tick."""
+        from wbc.sources.gait_horizon import generated
+
+        generated(steps, len(self.robot.feet))
+
     def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
+        """:meth:`horizon_readable` with its arithmetic in one generated call
+        (:mod:`wbc.sources.gait_horizon`; the same to rounding, tests/test_mpc.py)."""
+        from wbc.mpc.model import euler_zyx
+        from wbc.sources.gait_horizon import generated
+        from wbc.sources.lookahead import footholds_along, ground_height, ground_points
+        from wbc.sources.predictive import Horizon
+
+        hf, T = self.heading, self.period_s(t)
+        phases = self.phase + np.concatenate([np.arange(steps + 1), np.arange(steps) + 0.5]) * dt_s / T
+        both, table = self.samples(t, phases)
+        stance = table.stance_along(self.phase, T, dt_s, steps, ref.contact)
+        fn = generated(steps, len(self.robot.feet))
+        n = steps + 1
+        fn.ends[:, 0:3] = both["trunk_p"][:n]
+        fn.ends[:, 3:6] = both["trunk_rotvec"][:n]
+        fn.ends[:, 6:12] = both["trunk_v"][:n]
+        fn.mids[:, 0] = both["feet_rel"][n:]
+        fn.mids[:, 1] = both["forces"][n:]
+        st = hf.steering
+        p = fn.params
+        p[0:3] = t, dt_s, hf.yaw_rad
+        p[3:6] = hf.origin_m
+        p[6:9] = st.yaw_rate_rad_s, st.lateral_speed_m_s, st.start_s
+        p[9:12] = terms.trunk_position
+        p[12] = euler_zyx(terms.trunk_rotation)[2]
+        p[13:16] = com_offset_m
+        com, euler, com_v, omega, landing, forces = fn()
+        feet_now = ground_points(terms, self.robot.foot_radius_m)
+        landing[..., 2] = ground_height(feet_now, ref.contact)
+        footholds = footholds_along(stance, ref.contact, feet_now, landing)
+        forces *= stance[:, :, None]
+        forces[0][ref.contact] = ref.forces_n[ref.contact]
+        return Horizon(stance, footholds, com, euler, com_v, omega, forces)
+
+    def horizon_readable(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
         """What the gait expects over the next ``steps`` steps (:class:`wbc.sources.predictive.Horizon`):
         stance from the gait's schedule along the clock (this tick's from ``ref``), the trunk
         trajectory of the gait in the heading frame (:mod:`wbc.sources.heading`) along the frame's

@@ -151,6 +151,9 @@ class PredictiveSource(ReferenceSource):
             np.zeros((self.n_steps, self.model.n_feet, 3)),
             s.dt_s,
         )
+        prepare = getattr(inner, "prepare_horizon", None)  # a source's own generated code, compiled now too
+        if prepare is not None:
+            prepare(self.n_steps)
 
     def _com_offset(self) -> np.ndarray:
         """The CoM at the standing pose in the trunk frame (m)."""

@@ -1,0 +1,208 @@
+"""Gait mode's MPC horizon (:meth:`wbc.sources.gait.GaitMode.horizon`) in one generated call.
+
+The readable horizon is some 350 small numpy calls a plan (the heading path, the rotations, the
+unwrapping, the rotated footholds and forces), none of them large: 0.5-0.8 ms of call overhead. Its
+smooth part -- from the gait's samples at the steps' ends and midpoints, the heading frame, the
+steering command and the measured trunk to the CoM, Euler angles, velocities, the landing points and
+the rotated forces -- is the same formulas written once more for CasADi here, generated, compiled and
+cached like the MPC's linearisation (:func:`wbc.compiled_terms.cached_function`), and called through
+fixed buffers. What is logic, not arithmetic (the stance along the clock, the footholds of the
+stance feet, the ground's height), stays numpy. The readable :meth:`GaitMode.horizon_readable` is the
+reference; ``tests/test_mpc.py`` checks that the two agree.
+
+Inputs, one flat vector each: ``ends`` (N + 1 rows of the gait's ``trunk_p``, ``trunk_rotvec``,
+``trunk_v``), ``mids`` (N rows of ``feet_rel``, ``forces``), ``params`` (:data:`PARAMS`). Output:
+``com``, ``euler``, ``com_v``, ``omega`` (N + 1, 3 each), ``landing`` and ``forces`` (N, n_feet, 3).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import math
+import sys
+
+import numpy as np
+
+#: the scalars of one call, in order
+PARAMS = (
+    "t",
+    "dt",
+    "yaw",
+    "origin_x",
+    "origin_y",
+    "origin_z",
+    "yaw_rate",
+    "lateral_speed",
+    "start",
+    "trunk_x",
+    "trunk_y",
+    "trunk_z",
+    "measured_yaw",
+    "offset_x",
+    "offset_y",
+    "offset_z",
+)
+#: columns of an end row and a mid row
+END_WIDTH = 12
+FUNCTION_NAME = "gait_horizon"
+
+
+def _rot(ca, c, s, v):
+    """``Rz v`` with its cosine and sine."""
+    return ca.vertcat(c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+
+
+def _rotvec_matrix(ca, r):
+    """:func:`wbc.mpc.model.rotation_from_rotvec` of one rotation vector."""
+    a2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    a = ca.sqrt(a2)
+    small = a < 1e-4
+    safe = ca.if_else(small, 1.0, a)
+    sinc = ca.if_else(small, 1.0 - a2 / 6.0, ca.sin(safe) / safe)
+    cosc = ca.if_else(small, 0.5 - a2 / 24.0, (1.0 - ca.cos(safe)) / (safe * safe))
+    K = ca.vertcat(
+        ca.horzcat(0, -r[2], r[1]),
+        ca.horzcat(r[2], 0, -r[0]),
+        ca.horzcat(-r[1], r[0], 0),
+    )
+    return ca.SX.eye(3) + sinc * K + cosc * ca.mtimes(K, K)
+
+
+def build(steps: int, n_feet: int):
+    """The generated function of a horizon of ``steps`` steps and ``n_feet`` feet."""
+    import casadi as ca
+
+    N, nf = steps, n_feet
+    ends = ca.SX.sym("ends", (N + 1) * END_WIDTH)
+    mids = ca.SX.sym("mids", N * nf * 6)
+    par = ca.SX.sym("params", len(PARAMS))
+    P = {name: par[i] for i, name in enumerate(PARAMS)}
+    t, dt, W, VY, start = P["t"], P["dt"], P["yaw_rate"], P["lateral_speed"], P["start"]
+    E = [ends[k * END_WIDTH : (k + 1) * END_WIDTH] for k in range(N + 1)]
+    trunk_p = [e[0:3] for e in E]
+    rotvec = [e[3:6] for e in E]
+    trunk_v = [e[6:12] for e in E]
+
+    def rate(time):  # Steering.yaw_rate / lateral_speed
+        return ca.if_else(time >= start, W, 0.0)
+
+    def lateral(time):
+        return ca.if_else(time >= start, VY, 0.0)
+
+    ts = [t + k * dt for k in range(N + 1)]
+    # predict_path: the heading frame over the horizon
+    yaw = [P["yaw"]]
+    for k in range(N):
+        yaw.append(yaw[-1] + rate(ts[k] + 0.5 * dt) * dt)
+    rates = [rate(time) for time in ts]
+    origin = [ca.vertcat(P["origin_x"], P["origin_y"], P["origin_z"])]
+    for k in range(N):
+        fwd = 0.5 * (trunk_v[k][0] + trunk_v[k + 1][0])
+        lat = lateral(ts[k] + 0.5 * dt)
+        turn = yaw[k + 1] - yaw[k]
+        x = turn / 2.0  # np.sinc(turn / 2 pi) = sin(turn / 2) / (turn / 2)
+        chord = dt * ca.if_else(turn == 0, 1.0, ca.sin(x) / x)
+        mid = yaw[k] + 0.5 * turn
+        step = _rot(ca, ca.cos(mid), ca.sin(mid), ca.vertcat(fwd * chord, lat * chord, 0.0))
+        origin.append(origin[-1] + step)
+    origin = [ca.vertcat(o[0], o[1], 0.0) for o in origin]
+    cos_psi = [ca.cos(p) for p in yaw]
+    sin_psi = [ca.sin(p) for p in yaw]
+    psi_mid = [0.5 * (yaw[k] + yaw[k + 1]) for k in range(N)]
+    v_world, omega = [], []
+    for k in range(N + 1):
+        v = trunk_v[k]
+        v_lin = ca.vertcat(v[0], v[1] + lateral(ts[k]), v[2])
+        v_world.append(_rot(ca, cos_psi[k], sin_psi[k], v_lin))
+        w = _rot(ca, cos_psi[k], sin_psi[k], v[3:6])
+        omega.append(ca.vertcat(w[0], w[1], w[2] + rates[k]))
+    carried = [ca.vertcat(P["trunk_x"], P["trunk_y"], P["trunk_z"])]
+    travel = ca.SX.zeros(3)
+    for k in range(N):
+        travel = travel + 0.5 * (v_world[k] + v_world[k + 1]) * dt
+        carried.append(carried[0] + travel)
+    offset_b = ca.vertcat(P["offset_x"], P["offset_y"], P["offset_z"])
+    com, com_v, euler_rows = [], [], []
+    for k in range(N + 1):
+        side = _rot(ca, cos_psi[k], sin_psi[k], ca.vertcat(0.0, trunk_p[k][1], 0.0))
+        tp = origin[k] + side
+        tp = ca.vertcat(tp[0], tp[1], trunk_p[k][2])
+        Rz = ca.vertcat(
+            ca.horzcat(cos_psi[k], -sin_psi[k], 0.0),
+            ca.horzcat(sin_psi[k], cos_psi[k], 0.0),
+            ca.horzcat(0.0, 0.0, 1.0),
+        )
+        R = ca.mtimes(Rz, _rotvec_matrix(ca, rotvec[k]))
+        off = ca.mtimes(R, offset_b)
+        com.append(tp + off)
+        com_v.append(v_world[k] + ca.cross(omega[k], off))
+        euler_rows.append(
+            (
+                ca.atan2(R[2, 1], R[2, 2]),
+                ca.asin(ca.fmin(ca.fmax(-R[2, 0], -1.0), 1.0)),
+                ca.atan2(R[1, 0], R[0, 0]),
+            )
+        )
+    # unwrap_near: np.unwrap of the yaws, then whole turns to within pi of the measured yaw
+    two_pi = 2.0 * math.pi
+    yaws = [e[2] for e in euler_rows]
+    unwrapped = [yaws[0]]
+    correction = 0.0
+    for k in range(1, N + 1):
+        d = yaws[k] - yaws[k - 1]
+        dm = (d + math.pi) - two_pi * ca.floor((d + math.pi) / two_pi) - math.pi
+        dm = ca.if_else(ca.logic_and(dm == -math.pi, d > 0), math.pi, dm)
+        correction = correction + ca.if_else(ca.fabs(d) < math.pi, 0.0, dm - d)
+        unwrapped.append(yaws[k] + correction)
+    turns = ca.floor((P["measured_yaw"] - unwrapped[0]) / two_pi + 0.5)
+    euler = [ca.vertcat(e[0], e[1], u + two_pi * turns) for e, u in zip(euler_rows, unwrapped, strict=True)]
+    landing, forces = [], []
+    for k in range(N):
+        c, s = ca.cos(psi_mid[k]), ca.sin(psi_mid[k])
+        row = mids[k * nf * 6 : (k + 1) * nf * 6]
+        for i in range(nf):
+            landing.append(carried[k] + _rot(ca, c, s, row[3 * i : 3 * i + 3]))
+        for i in range(nf):
+            forces.append(_rot(ca, c, s, row[3 * (nf + i) : 3 * (nf + i) + 3]))
+    out = ca.vertcat(*com, *euler, *com_v, *omega, *landing, *forces)
+    return ca.Function(FUNCTION_NAME, [ends, mids, par], [out], {"cse": True})
+
+
+class GeneratedHorizon:
+    """The generated function of one horizon size, called through fixed buffers."""
+
+    def __init__(self, steps: int, n_feet: int, compiled: bool = True) -> None:
+        from robots.files import source_digest
+        from wbc.compiled_terms import cached_function, host_isa
+
+        self.steps, self.n_feet = steps, n_feet
+        h = hashlib.sha256(source_digest(sys.modules[__name__]))
+        h.update(f"{host_isa()}|{steps}|{n_feet}".encode())
+        fn = cached_function(h.hexdigest()[:24], "mpc", FUNCTION_NAME, lambda: build(steps, n_feet), compiled)
+        N, nf = steps, n_feet
+        self.ends = np.zeros((N + 1, END_WIDTH))
+        self.mids = np.zeros((N, 2, nf, 3))  # feet_rel, forces
+        self.params = np.zeros(len(PARAMS))
+        self.out = np.zeros(4 * (N + 1) * 3 + 2 * N * nf * 3)
+        self._buffer, self._eval = fn.buffer()
+        for i, arr in enumerate((self.ends, self.mids, self.params)):
+            self._buffer.set_arg(i, memoryview(arr))
+        self._buffer.set_res(0, memoryview(self.out))
+
+    def __call__(self) -> tuple[np.ndarray, ...]:
+        """(com, euler, com_v, omega, landing, forces) of the inputs set in :attr:`ends`,
+        :attr:`mids`, :attr:`params` (fresh arrays)."""
+        self._eval()
+        N, nf = self.steps, self.n_feet
+        out = self.out.copy()
+        a = 4 * (N + 1) * 3
+        com, euler, com_v, omega = out[:a].reshape(4, N + 1, 3)
+        landing, forces = out[a:].reshape(2, N, nf, 3)
+        return com, euler, com_v, omega, landing, forces
+
+
+@functools.lru_cache(maxsize=8)
+def generated(steps: int, n_feet: int, compiled: bool = True) -> GeneratedHorizon:
+    """The generated horizon of ``steps`` steps and ``n_feet`` feet (once per process)."""
+    return GeneratedHorizon(steps, n_feet, compiled)
