@@ -18,16 +18,19 @@
  * ends (N + 1): step k's variables are [ends[k], ends[k + 1]); cols (n): each variable's column
  * among step k's nu force components;
  * A (N, nx, nx), B (N, nx, nu), c (N, nx), x0 (nx), q (nx), xref (N, nx);
- * out: G (N, nx, n), h (N, nx), H (n, n) = G^T Q G (both triangles), gq (n) = G^T Q (h - xref);
+ * unom (N, nu): the nominal forces, r their weight, s the forces' scale;
+ * out: G (N, nx, n), h (N, nx), H (n, n) = 2 s^2 (G^T Q G + r I) (both triangles),
+ * gq (n) = 2 s (G^T Q (h - xref) - r unom's stance entries);
  * work: 2 nx^2 + 2 nx + nx n doubles. */
 void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *cols, const double *A,
                   const double *B, const double *c, const double *x0, const double *q, const double *xref,
-                  double *G, double *h, double *H, double *gq, double *work) {
+                  const double *unom, double r, double s, double *G, double *h, double *H, double *gq,
+                  double *work) {
     double *W = work;              /* nx x nx */
     double *T = W + nx * nx;       /* nx x nx: W A */
     double *lam = T + nx * nx;     /* nx */
     double *tmp = lam + nx;        /* nx */
-    double *WB = tmp + nx;         /* nx x n (this step's columns used) */
+    double *WB = tmp + nx;         /* (this step's variables) x nx */
     /* forward: the prediction */
     for (int k = 0; k < N; ++k) {
         const double *Ak = A + (size_t)k * nx * nx;
@@ -45,6 +48,7 @@ void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *co
                 const double *hp = h + (size_t)(k - 1) * nx;
                 for (int l = 0; l < nx; ++l) {
                     double a = Ak[i * nx + l];
+                    if (a == 0.0) continue; /* A is two-thirds zeros */
                     const double *prow = Gp + (size_t)l * n;
                     for (int j = 0; j < lo; ++j) row[j] += a * prow[j];
                     acc += a * hp[l];
@@ -80,6 +84,7 @@ void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *co
             for (int m = 0; m < nx; ++m)
                 for (int i = 0; i < nx; ++i) {
                     double a = An[m * nx + i];
+                    if (a == 0.0) continue;
                     const double *trow = T + m * nx;
                     double *wrow = W + i * nx;
                     for (int l = 0; l < nx; ++l) wrow[l] += a * trow[l];
@@ -96,39 +101,77 @@ void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *co
         int lo = (int)ends[j], hi = (int)ends[j + 1];
         if (hi == lo) continue;
         const double *Gj = G + (size_t)j * nx * n;
-        /* WB = W B_j's columns (nx x (hi - lo)); G_j's columns lo..hi are B_j's */
+        /* WB[b] = (W B_j)[:, b] for step j's variables b (row b - lo; W symmetric), then H's row b:
+         * H[b, a] = WB[b] . G_j[:, a] for a < hi (the steps up to j), the inner loops over a
+         * contiguous and long (vectorised); the upper triangle by symmetry */
         int w = hi - lo;
-        for (int i = 0; i < nx; ++i) {
-            double *wb = WB + (size_t)i * n + lo;
-            for (int b = 0; b < w; ++b) wb[b] = 0.0;
+        for (int b = 0; b < w; ++b) {
+            double *wb = WB + (size_t)b * nx;
+            for (int i = 0; i < nx; ++i) wb[i] = 0.0;
             for (int m = 0; m < nx; ++m) {
-                double a = W[i * nx + m];
-                const double *grow = Gj + (size_t)m * n + lo;
-                for (int b = 0; b < w; ++b) wb[b] += a * grow[b];
+                double gm = Gj[(size_t)m * n + lo + b];
+                if (gm == 0.0) continue;
+                const double *wrow = W + m * nx;
+                for (int i = 0; i < nx; ++i) wb[i] += gm * wrow[i];
             }
-        }
-        for (int b = lo; b < hi; ++b) {
             double acc = 0.0;
-            for (int m = 0; m < nx; ++m) acc += Gj[(size_t)m * n + b] * lam[m];
-            gq[b] = acc;
+            for (int m = 0; m < nx; ++m) acc += Gj[(size_t)m * n + lo + b] * lam[m];
+            gq[lo + b] = (2.0 * s) * (acc - r * unom[(size_t)j * nu + cols[lo + b]]);
         }
-        /* H[a, lo:hi] for a < hi (steps up to j): G_j[:, a]^T WB[:, lo:hi]; the lower triangle by symmetry */
-        for (int a = 0; a < hi; ++a) {
-            double *hrow = H + (size_t)a * n + lo;
-            for (int b = 0; b < w; ++b) hrow[b] = 0.0;
-        }
-        for (int m = 0; m < nx; ++m) {
-            const double *grow = Gj + (size_t)m * n;
-            const double *wb = WB + (size_t)m * n + lo;
-            for (int a = 0; a < hi; ++a) {
-                double ga = grow[a];
-                double *hrow = H + (size_t)a * n + lo;
-                for (int b = 0; b < w; ++b) hrow[b] += ga * wb[b];
+        double s2 = 2.0 * s * s;
+        for (int b = 0; b < w; ++b) {
+            double *hrow = H + (size_t)(lo + b) * n;
+            const double *wb = WB + (size_t)b * nx;
+            for (int a = 0; a < hi; ++a) hrow[a] = 0.0;
+            for (int m = 0; m < nx; ++m) {
+                double v = wb[m];
+                const double *grow = Gj + (size_t)m * n;
+                for (int a = 0; a < hi; ++a) hrow[a] += v * grow[a];
             }
+            for (int a = 0; a < hi; ++a) hrow[a] *= s2;
+            hrow[lo + b] += s2 * r;
         }
-        for (int a = 0; a < lo; ++a)
-            for (int b = lo; b < hi; ++b) H[(size_t)b * n + a] = H[(size_t)a * n + b];
-        for (int a = lo; a < hi; ++a) /* the step's own block: symmetric up to rounding, made exactly so */
-            for (int b = a + 1; b < hi; ++b) H[(size_t)b * n + a] = H[(size_t)a * n + b];
+        /* the step's own block: symmetric up to rounding, made exactly so (its lower triangle); the
+         * blocks of earlier steps' rows mirrored */
+        for (int b = 0; b < w; ++b)
+            for (int a = b + 1; a < w; ++a) H[(size_t)(lo + a) * n + lo + b] = H[(size_t)(lo + b) * n + lo + a];
+        for (int b = lo; b < hi; ++b)
+            for (int a = 0; a < lo; ++a) H[(size_t)a * n + b] = H[(size_t)b * n + a];
+    }
+}
+
+/* The condensed QP's rows in the scaled variables, ProxSuite's layout: for each of the count stance
+ * blocks (step steps[b], foot feet[b]) its rpf rows (the npyr pyramid faces, then the na actuator
+ * rows of act[step, foot]) over its nc columns, each row divided by its norm; then one row per block
+ * picking its normal force. C (count * rpf + count, count * nc) is written whole; lower and upper
+ * (count * rpf) are the rows' bounds divided by s times the row's norm (pyramid: -inf and 0). */
+void mpc_rows(int count, int rpf, int npyr, int nc, int na, int n_feet, const long *steps, const long *feet,
+              const double *pyr, const double *act, const double *act_lo, const double *act_hi, double s,
+              double neg_inf, double *C, double *lower, double *upper) {
+    int n = count * nc, m = count * rpf;
+    memset(C, 0, sizeof(double) * (size_t)(m + count) * n);
+    for (int b = 0; b < count; ++b) {
+        for (int r = 0; r < rpf; ++r) {
+            const double *src;
+            double lo, hi;
+            if (r < npyr) {
+                src = pyr + r * nc;
+                lo = neg_inf;
+                hi = 0.0;
+            } else {
+                size_t at = ((size_t)steps[b] * n_feet + feet[b]) * na + (r - npyr);
+                src = act + at * nc;
+                lo = act_lo[at];
+                hi = act_hi[at];
+            }
+            double norm = 0.0;
+            for (int j = 0; j < nc; ++j) norm += src[j] * src[j];
+            norm = __builtin_sqrt(norm);
+            double *row = C + (size_t)(b * rpf + r) * n + b * nc;
+            for (int j = 0; j < nc; ++j) row[j] = src[j] / norm;
+            lower[b * rpf + r] = lo / (s * norm);
+            upper[b * rpf + r] = hi / (s * norm);
+        }
+        C[(size_t)(m + b) * n + b * nc + nc - 1] = 1.0;
     }
 }

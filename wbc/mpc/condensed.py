@@ -69,8 +69,11 @@ def library() -> ctypes.PyDLL | None:
         if path.exists():
             lib = ctypes.PyDLL(str(path))  # keeps the GIL: a call of some 10 us
             i, p = ctypes.c_int, ctypes.c_void_p
-            lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 13
+            d = ctypes.c_double
+            lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
             lib.mpc_condense.restype = None
+            lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
+            lib.mpc_rows.restype = None
             found = lib
     except OSError as exc:  # unwritable cache, no disk space: the numpy products
         log.warning("cannot build the MPC's compiled condensing in %s (%s)", path.parent, exc)
@@ -79,7 +82,7 @@ def library() -> ctypes.PyDLL | None:
 
 
 def _products_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, ...]:
-    """(G, h, G^T Q G, G^T Q (h - X_ref)) by the dense products: the readable reference."""
+    """(G, h, H, g) by the dense products: the readable reference."""
     N, nx = problem.steps, problem.model.nx
     n, ends = len(lay.columns), lay.ends
     A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
@@ -100,29 +103,13 @@ def _products_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, 
     G = Gh[:, :, :n].reshape(N * nx, n)
     h = Gh[:, :, n].ravel()
     GQ = G.T * np.tile(problem.q, N)
-    return G, h, GQ @ G, GQ @ (h - problem.x_ref.ravel())
-
-
-def _products_compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, ...]:
-    """The same products by ``condense.c``'s backward recursion (module docstring)."""
-    N, nx = problem.steps, problem.model.nx
-    n = len(lay.columns)
-    dyn = problem.dynamics
-    A, B, c = (np.ascontiguousarray(a, dtype=float) for a in (dyn.A, dyn.B, dyn.c))
-    x0 = np.ascontiguousarray(problem.x0, dtype=float)
-    q = np.ascontiguousarray(problem.q, dtype=float)
-    xref = np.ascontiguousarray(problem.x_ref, dtype=float)
-    G = np.empty((N * nx, n))
-    h = np.empty(N * nx)
-    H = np.empty((n, n))
-    gq = np.empty(n)
-    work = np.empty(2 * nx * nx + 2 * nx + nx * n)
-    nu = B.shape[2]
-    lib.mpc_condense(
-        N, nx, n, nu,
-        *(a.ctypes.data for a in (lay.ends, lay.step_columns, A, B, c, x0, q, xref, G, h, H, gq, work)),
-    )  # fmt: skip
-    return G, h, H, gq
+    H = GQ @ G
+    H[np.diag_indices(n)] += problem.r
+    s = problem.model.weight_n
+    H *= 2.0 * s * s
+    u_nom = problem.u_nom.ravel()[lay.columns]
+    g = (2.0 * s) * (GQ @ (h - problem.x_ref.ravel()) - problem.r * u_nom)
+    return G, h, H, g
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,6 +132,8 @@ class CondensedQp:
     h: np.ndarray
     #: (N, n_feet) bool: the contact pattern the blocks come from
     stance: np.ndarray
+    #: ``C`` and below it one row per stance block picking its normal force (m + n / nc, n)
+    C_normal: np.ndarray
 
     @property
     def n(self) -> int:
@@ -195,8 +184,8 @@ def _layout(stance: np.ndarray, nc: int, rpf: int, normal_min: float, normal_max
         n_feet = stance.shape[1]
         layout = _Layout(
             ends=np.concatenate([[0], np.cumsum(stance.sum(axis=1) * nc)]).astype(np.int64),
-            steps=steps,
-            feet=feet,
+            steps=steps.astype(np.int64),
+            feet=feet.astype(np.int64),
             scatter=(rows * n + cols).ravel(),
             columns=((steps * n_feet + feet)[:, None] * nc + np.arange(nc)[None]).ravel(),
             step_columns=(feet[:, None] * nc + np.arange(nc)[None]).ravel().astype(np.int64),
@@ -217,15 +206,37 @@ def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
     s = model.weight_n
     rpf = problem.rows_per_foot
     lay = _layout(plan.stance, nc, rpf, problem.normal_min_n / s, problem.normal_max_n / s)
-    n = len(lay.columns)
     lib = library() if compiled else None
-    G, h, H, gq = _products_compiled(problem, lay, lib) if lib is not None else _products_numpy(problem, lay)
-    H[np.diag_indices(n)] += problem.r
-    H *= 2.0 * s * s
-    u_nom = problem.u_nom.ravel()[lay.columns]
-    g = (2.0 * s) * (gq - problem.r * u_nom)
+    if lib is not None:
+        G, h, H, g, C_normal, lower, upper = _compiled(problem, lay, lib)
+    else:
+        G, h, H, g = _products_numpy(problem, lay)
+        C_normal, lower, upper = _rows_numpy(problem, lay)
 
     count = len(lay.steps)
+    m = count * rpf
+    return CondensedQp(
+        H=H,
+        g=g,
+        C=C_normal[:m],
+        lower=lower,
+        upper=upper,
+        u_lower=lay.u_lower,
+        u_upper=lay.u_upper,
+        scale=s,
+        rows_per_foot=rpf,
+        G=G,
+        h=h,
+        stance=plan.stance,
+        C_normal=C_normal,
+    )
+
+
+def _rows_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C with the normal-force rows below, lower, upper) of the scaled rows: the readable reference."""
+    nc, s, rpf = problem.model.nc, problem.model.weight_n, problem.rows_per_foot
+    count = len(lay.steps)
+    n = count * nc
     pyr = problem.pyramid
     npyr = pyr.shape[0]
     blocks = np.empty((count, rpf, nc))
@@ -241,19 +252,76 @@ def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
     # rows of unit norm in the scaled variables (the scale cancels in the norm)
     norms = np.sqrt(np.einsum("bij,bij->bi", blocks, blocks))
     blocks /= norms[:, :, None]
-    C = np.zeros((count * rpf, n))
+    C = np.zeros((count * rpf + count, n))
     C.ravel()[lay.scatter] = blocks.ravel()
-    return CondensedQp(
-        H=H,
-        g=g,
-        C=C,
-        lower=(lower / (s * norms)).ravel(),
-        upper=(upper / (s * norms)).ravel(),
-        u_lower=lay.u_lower,
-        u_upper=lay.u_upper,
-        scale=s,
-        rows_per_foot=rpf,
-        G=G,
-        h=h,
-        stance=plan.stance,
-    )
+    C[count * rpf + np.arange(count), np.arange(count) * nc + nc - 1] = 1.0
+    return C, (lower / (s * norms)).ravel(), (upper / (s * norms)).ravel()
+
+
+class _Work:
+    """``condense.c``'s arrays for one problem shape (contact pattern, model, actuator rows), their
+    addresses taken once (a numpy array's ``ctypes.data`` costs microseconds): the inputs are copied
+    in, the outputs copied out."""
+
+    def __init__(self, problem: HorizonProblem, lay: _Layout) -> None:
+        model = problem.model
+        N, nx, nc, nf = problem.steps, model.nx, model.nc, model.n_feet
+        n, count, rpf = len(lay.columns), len(lay.steps), problem.rows_per_foot
+        nu = nf * nc
+        na = 0 if problem.actuator_matrix is None else problem.actuator_matrix.shape[2]
+        z = np.zeros
+        self.A, self.B, self.c = z((N, nx, nx)), z((N, nx, nu)), z((N, nx))
+        self.x0, self.q, self.xref, self.unom = z(nx), z(nx), z((N, nx)), z((N, nu))
+        self.G, self.h, self.H, self.g = z((N * nx, n)), z(N * nx), z((n, n)), z(n)
+        work = z(2 * nx * nx + 2 * nx + nx * n)
+        self.pyr = z(problem.pyramid.shape)
+        self.act, self.act_lo, self.act_hi = z((N, nf, max(na, 1), nc)), z((N, nf, max(na, 1))), z((N, nf, max(na, 1)))
+        self.C, self.lower, self.upper = z((count * rpf + count, n)), z(count * rpf), z(count * rpf)
+        self.na = na
+        self._keep = (lay, work)
+
+        def at(*arrays):
+            return [a.ctypes.data for a in arrays]
+
+        self.condense_args = (
+            [N, nx, n, nu]
+            + at(lay.ends, lay.step_columns, self.A, self.B, self.c, self.x0, self.q, self.xref, self.unom)
+            + [problem.r, model.weight_n]
+            + at(self.G, self.h, self.H, self.g, work)
+        )
+        self.rows_args = (
+            [count, rpf, self.pyr.shape[0], nc, na, nf]
+            + at(lay.steps, lay.feet, self.pyr, self.act, self.act_lo, self.act_hi)
+            + [model.weight_n, -np.inf]
+            + at(self.C, self.lower, self.upper)
+        )
+
+    def __call__(self, problem: HorizonProblem, lib) -> tuple[np.ndarray, ...]:
+        """(G, h, H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays)."""
+        dyn = problem.dynamics
+        self.A[:], self.B[:], self.c[:] = dyn.A, dyn.B, dyn.c
+        self.x0[:], self.q[:], self.xref[:], self.unom[:] = problem.x0, problem.q, problem.x_ref, problem.u_nom
+        self.pyr[:] = problem.pyramid
+        if self.na:
+            self.act[:] = problem.actuator_matrix
+            self.act_lo[:], self.act_hi[:] = problem.actuator_lower, problem.actuator_upper
+        self.condense_args[-7] = problem.r
+        lib.mpc_condense(*self.condense_args)
+        lib.mpc_rows(*self.rows_args)
+        return tuple(a.copy() for a in (self.G, self.h, self.H, self.g, self.C, self.lower, self.upper))
+
+
+_WORK: dict[tuple, _Work] = {}
+
+
+def _compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, ...]:
+    """(G, h, H, g, C with the normal rows, lower, upper) by ``condense.c`` (module docstring)."""
+    model = problem.model
+    na = 0 if problem.actuator_matrix is None else problem.actuator_matrix.shape[2]
+    key = (id(lay), id(model), na)
+    work = _WORK.get(key)
+    if work is None or work._keep[0] is not lay:
+        if len(_WORK) > 64:
+            _WORK.clear()
+        work = _WORK[key] = _Work(problem, lay)
+    return work(problem, lib)

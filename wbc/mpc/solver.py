@@ -198,9 +198,7 @@ class ProxSuiteDense(MpcSolver):
         n, m, nc, rpf = cq.n, cq.m, problem.model.nc, cq.rows_per_foot
         count = n // nc
         # rows: each stance foot's pyramid and actuator rows, then the normal forces
-        C = np.zeros((m + count, n))
-        C[:m] = cq.C
-        C[m + np.arange(count), np.arange(count) * nc + nc - 1] = 1.0
+        C = cq.C_normal
         lo = np.maximum(np.concatenate([cq.lower, cq.u_lower[nc - 1 :: nc]]), -BIG)
         hi = np.minimum(np.concatenate([cq.upper, cq.u_upper[nc - 1 :: nc]]), BIG)
         x = shifted_forces(problem, previous, shift) / cq.scale
