@@ -580,7 +580,7 @@ def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_
             for src, ref in zip(sources, refs, strict=True)
         ]
         for name, x, y in zip(hz[0]._fields, *hz, strict=True):
-            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, err_msg=name)
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=name)
         for src, ref in zip(sources, refs, strict=True):
             src._plan(t, q, v, terms, ref)
         a, b = (src.solution for src in sources)

@@ -403,21 +403,17 @@ class GaitMode(ReferenceSource):
         """:meth:`horizon_readable` with its arithmetic in one generated call
         (:mod:`wbc.sources.gait_horizon`; the same to rounding, tests/test_mpc.py)."""
         from wbc.mpc.model import euler_zyx
-        from wbc.sources.gait_horizon import generated
+        from wbc.sources.gait_horizon import generated, set_samples
         from wbc.sources.lookahead import footholds_along, ground_height, ground_points
         from wbc.sources.predictive import Horizon
 
-        hf, T = self.heading, self.period_s(t)
-        phases = self.phase + np.concatenate([np.arange(steps + 1), np.arange(steps) + 0.5]) * dt_s / T
-        both, table = self.samples(t, phases)
-        stance = table.stance_along(self.phase, T, dt_s, steps, ref.contact)
+        hf = self.heading
+        lo, hi, w = self._pick(self.speed_setpoint(t))
+        T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
+        ends = self.phase + np.arange(steps + 1) * (dt_s / T)
         fn = generated(steps, len(self.robot.feet))
-        n = steps + 1
-        fn.ends[:, 0:3] = both["trunk_p"][:n]
-        fn.ends[:, 3:6] = both["trunk_rotvec"][:n]
-        fn.ends[:, 6:12] = both["trunk_v"][:n]
-        fn.mids[:, 0] = both["feet_rel"][n:]
-        fn.mids[:, 1] = both["forces"][n:]
+        set_samples(fn, lo, hi, w, ends, 0.5 * (ends[:-1] + ends[1:]))
+        stance = (lo if w < 0.5 else hi).stance_along(self.phase, T, dt_s, steps, ref.contact)
         st = hf.steering
         p = fn.params
         p[0:3] = t, dt_s, hf.yaw_rad
