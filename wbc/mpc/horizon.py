@@ -413,7 +413,8 @@ def build_horizon(
         if nominal.shape != (N, nf, 3):
             raise WbcError(f"nominal_forces must have shape {(N, nf, 3)}, got {nominal.shape}")
         nominal = np.where(plan.stance[:, :, None], nominal, 0.0)
-    f_nom = nominal[:, :, axes].reshape(N, nf * nc)
+    every_axis = axes == [0, 1, 2]  # the free root: the components are the world's (no copy to pick them)
+    f_nom = (nominal if every_axis else nominal[:, :, axes]).reshape(N, nf * nc)
 
     points = np.concatenate([x0[None], reference[1:N]])
     dyn = model.linearise_discrete(points, f_nom, plan.contact_points_m, plan.dt_s)
@@ -424,11 +425,17 @@ def build_horizon(
     if legs is not None or legs_later is not None:
         now = legs if legs is not None else legs_later
         later = now if legs_later is None else legs_later
-        # each foot's current stance (from step 0 to its first lift-off) uses the map at the current state
-        current = np.cumprod(plan.stance, axis=0).astype(bool)[:, :, None]
-        matrix = np.where(current[..., None], now.matrix[None][..., axes], later.matrix[None][..., axes])
-        lower = np.where(current, (now.lower - now.offset)[None], (later.lower - later.offset)[None])
-        upper = np.where(current, (now.upper - now.offset)[None], (later.upper - later.offset)[None])
+        if later is now:  # one map for every step (the closed loop's case): the same rows, broadcast
+            m_now = now.matrix if every_axis else now.matrix[..., axes]
+            matrix = np.broadcast_to(m_now, (N, *m_now.shape))
+            lower = np.broadcast_to(now.lower - now.offset, (N, *now.lower.shape))
+            upper = np.broadcast_to(now.upper - now.offset, (N, *now.upper.shape))
+        else:
+            # each foot's current stance (from step 0 to its first lift-off) uses the map at the current state
+            current = np.cumprod(plan.stance, axis=0).astype(bool)[:, :, None]
+            matrix = np.where(current[..., None], now.matrix[None][..., axes], later.matrix[None][..., axes])
+            lower = np.where(current, (now.lower - now.offset)[None], (later.lower - later.offset)[None])
+            upper = np.where(current, (now.upper - now.offset)[None], (later.upper - later.offset)[None])
     return HorizonProblem(
         model=model,
         plan=plan,
