@@ -516,8 +516,8 @@ def test_leg_map_and_state_from_the_controllers_terms_equal_pinocchios(load_robo
 # -- the plan's fast paths against their readable references --
 @pytest.mark.parametrize(("name", "root"), [("pantograph", "free"), ("solo12", "free"), ("pantograph", "planar")])
 def test_compiled_condensing_plans_the_numpy_products_forces(models, name, root):
-    """The condensing's backward recursion (condense.c) gives the dense products' prediction,
-    Hessian and gradient to rounding, and ProxSuite the same forces (to 1e-8 N) along a stride of
+    """The condensing's backward recursion (condense.c) gives the dense products' Hessian and
+    gradient, and the same scaled rows, to rounding, and ProxSuite the same forces (to 1e-8 N) along a stride of
     bound plans from perturbed states, each solver warm-started from its own last plan."""
     from ocp.gaits import get
     from wbc.mpc.condensed import condense, library
@@ -539,9 +539,11 @@ def test_compiled_condensing_plans_the_numpy_products_forces(models, name, root)
         plan = ContactPlan.from_schedule(sched, k * dt / T, T, dt, N, points)
         problem = build_horizon(model, plan, x0, ref, legs=legs)
         p, q = condense(problem), condense(problem, compiled=False)
-        for key in ("H", "g", "G", "h"):
+        for key in ("H", "g", "C_normal", "lower", "upper"):
             x, y = getattr(p, key), getattr(q, key)
-            assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(y)), key
+            assert np.array_equal(np.isfinite(x), np.isfinite(y)), key
+            finite = np.isfinite(y)
+            assert np.max(np.abs(x[finite] - y[finite])) <= 1e-12 * np.max(np.abs(y[finite])), key
         a, b = fast.solve(problem, a), slow.solve(problem, b)
         assert a.ok and b.ok
         np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)

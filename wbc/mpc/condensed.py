@@ -20,6 +20,7 @@ can be built; the numpy products below are the readable reference (``compiled=Fa
 from __future__ import annotations
 
 import ctypes
+import functools
 import hashlib
 import logging
 import os
@@ -127,13 +128,29 @@ class CondensedQp:
     scale: float
     #: rows per stance foot
     rows_per_foot: int
-    #: the prediction ``X = G U + h`` (unscaled): (N * nx, n) and (N * nx)
-    G: np.ndarray
-    h: np.ndarray
     #: (N, n_feet) bool: the contact pattern the blocks come from
     stance: np.ndarray
     #: ``C`` and below it one row per stance block picking its normal force (m + n / nc, n)
     C_normal: np.ndarray
+    #: what it was condensed from
+    problem: HorizonProblem
+
+    @functools.cached_property
+    def _prediction(self) -> tuple[np.ndarray, np.ndarray]:
+        p = self.problem
+        s = p.model.weight_n
+        lay = _layout(p.plan.stance, p.model.nc, p.rows_per_foot, p.normal_min_n / s, p.normal_max_n / s)
+        return _products_numpy(p, lay)[:2]
+
+    @property
+    def G(self) -> np.ndarray:
+        """The prediction ``X = G U + h`` (unscaled): (N * nx, n) (on demand, the numpy products)."""
+        return self._prediction[0]
+
+    @property
+    def h(self) -> np.ndarray:
+        """(N * nx): the free response of the prediction."""
+        return self._prediction[1]
 
     @property
     def n(self) -> int:
@@ -208,9 +225,9 @@ def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
     lay = _layout(plan.stance, nc, rpf, problem.normal_min_n / s, problem.normal_max_n / s)
     lib = library() if compiled else None
     if lib is not None:
-        G, h, H, g, C_normal, lower, upper = _compiled(problem, lay, lib)
+        H, g, C_normal, lower, upper = _compiled(problem, lay, lib)
     else:
-        G, h, H, g = _products_numpy(problem, lay)
+        H, g = _products_numpy(problem, lay)[2:]
         C_normal, lower, upper = _rows_numpy(problem, lay)
 
     count = len(lay.steps)
@@ -225,10 +242,9 @@ def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
         u_upper=lay.u_upper,
         scale=s,
         rows_per_foot=rpf,
-        G=G,
-        h=h,
         stance=plan.stance,
         C_normal=C_normal,
+        problem=problem,
     )
 
 
@@ -297,7 +313,7 @@ class _Work:
         )
 
     def __call__(self, problem: HorizonProblem, lib) -> tuple[np.ndarray, ...]:
-        """(G, h, H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays)."""
+        """(H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays)."""
         dyn = problem.dynamics
         self.A[:], self.B[:], self.c[:] = dyn.A, dyn.B, dyn.c
         self.x0[:], self.q[:], self.xref[:], self.unom[:] = problem.x0, problem.q, problem.x_ref, problem.u_nom
@@ -308,14 +324,14 @@ class _Work:
         self.condense_args[-7] = problem.r
         lib.mpc_condense(*self.condense_args)
         lib.mpc_rows(*self.rows_args)
-        return tuple(a.copy() for a in (self.G, self.h, self.H, self.g, self.C, self.lower, self.upper))
+        return tuple(a.copy() for a in (self.H, self.g, self.C, self.lower, self.upper))
 
 
 _WORK: dict[tuple, _Work] = {}
 
 
 def _compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, ...]:
-    """(G, h, H, g, C with the normal rows, lower, upper) by ``condense.c`` (module docstring)."""
+    """(H, g, C with the normal rows, lower, upper) by ``condense.c`` (module docstring)."""
     model = problem.model
     na = 0 if problem.actuator_matrix is None else problem.actuator_matrix.shape[2]
     key = (id(lay), id(model), na)
