@@ -294,7 +294,7 @@ class _Work:
         self.act, self.act_lo, self.act_hi = z((N, nf, max(na, 1), nc)), z((N, nf, max(na, 1))), z((N, nf, max(na, 1)))
         self.C, self.lower, self.upper = z((count * rpf + count, n)), z(count * rpf), z(count * rpf)
         self.na = na
-        self._keep = (lay, work)
+        self._keep = (lay, work, model)  # alive while cached: their ids stay theirs
 
         def at(*arrays):
             return [a.ctypes.data for a in arrays]
@@ -336,7 +336,7 @@ def _compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, .
     na = 0 if problem.actuator_matrix is None else problem.actuator_matrix.shape[2]
     key = (id(lay), id(model), na)
     work = _WORK.get(key)
-    if work is None or work._keep[0] is not lay:
+    if work is None or work._keep[0] is not lay or work._keep[2] is not model:
         if len(_WORK) > 64:
             _WORK.clear()
         work = _WORK[key] = _Work(problem, lay)
