@@ -44,6 +44,17 @@ _SAMPLED = (
 )
 
 
+class _EndsAndMids(dict):
+    """steps -> the steps' ends and then midpoints in steps, ``[0, 1, ..., N, 0.5, ..., N - 0.5]``."""
+
+    def __missing__(self, steps: int) -> np.ndarray:
+        self[steps] = np.concatenate([np.arange(steps + 1), np.arange(steps) + 0.5])
+        return self[steps]
+
+
+_ENDS_AND_MIDS = _EndsAndMids()
+
+
 class GaitTable:
     """Per-node references of one gait on one robot, sampled by stride phase (linear interpolation)."""
 
@@ -410,9 +421,8 @@ class GaitMode(ReferenceSource):
         hf = self.heading
         lo, hi, w = self._pick(self.speed_setpoint(t))
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
-        ends = self.phase + np.arange(steps + 1) * (dt_s / T)
         fn = generated(steps, len(self.robot.feet))
-        set_samples(fn, lo, hi, w, ends, 0.5 * (ends[:-1] + ends[1:]))
+        set_samples(fn, lo, hi, w, self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T))
         stance = (lo if w < 0.5 else hi).stance_along(self.phase, T, dt_s, steps, ref.contact)
         st = hf.steering
         p = fn.params

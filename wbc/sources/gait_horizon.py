@@ -211,42 +211,35 @@ def generated(steps: int, n_feet: int, compiled: bool = True) -> GeneratedHorizo
 _COLUMNS: dict[int, tuple] = {}
 
 
-def _columns(table) -> tuple[np.ndarray, np.ndarray]:
-    """The table's packed rows (:class:`wbc.sources.gait.GaitTable`) of what an end row and a mid
-    row hold, side by side (once per table)."""
+def _columns(table) -> np.ndarray:
+    """The table's packed rows (:class:`wbc.sources.gait.GaitTable`) of what an end row and then a
+    mid row hold, side by side (once per table)."""
     key = id(table)
     hit = _COLUMNS.get(key)
     if hit is None or hit[0] is not table:
         where = {name: sl for name, sl, _ in table._fields}
-
-        def cols(names):
-            return np.concatenate([np.arange(where[n].start, where[n].stop) for n in names])
-
-        P = table._packed
-        hit = _COLUMNS[key] = (
-            table,
-            P[:, cols(("trunk_p", "trunk_rotvec", "trunk_v"))],
-            P[:, cols(("feet_rel", "forces"))],
-        )
-    return hit[1], hit[2]
+        names = ("trunk_p", "trunk_rotvec", "trunk_v", "feet_rel", "forces")
+        cols = np.concatenate([np.arange(where[n].start, where[n].stop) for n in names])
+        hit = _COLUMNS[key] = (table, table._packed[:, cols])
+    return hit[1]
 
 
-def _interpolate(table, P: np.ndarray, phases: np.ndarray) -> np.ndarray:
-    """:meth:`GaitTable.sample_many`'s interpolation of the rows ``P`` at ``phases``."""
+def _interpolate(table, phases: np.ndarray) -> np.ndarray:
+    """:meth:`GaitTable.sample_many`'s interpolation of the table's :func:`_columns` at ``phases``."""
+    P = _columns(table)
     s = (np.clip(phases, 0.0, 1.0) if table.once else phases % 1.0) * table.N
     k = np.minimum(s.astype(int), table.N - 1)
     w = (s - k)[:, None]
     return P[k] * (1.0 - w) + P[k + 1] * w
 
 
-def set_samples(fn: GeneratedHorizon, lo, hi, w: float, phases_end: np.ndarray, phases_mid: np.ndarray) -> None:
+def set_samples(fn: GeneratedHorizon, lo, hi, w: float, phases: np.ndarray) -> None:
     """``fn``'s ``ends`` and ``mids`` from the gait tables ``lo`` and ``hi`` blended by ``w``
-    (:meth:`GaitMode.samples`, only the columns the horizon reads)."""
-    ends, mids = _columns(lo)
-    e, m = _interpolate(lo, ends, phases_end), _interpolate(lo, mids, phases_mid)
+    (:meth:`GaitMode.samples`, only the columns the horizon reads) at ``phases``: the steps' ends
+    (N + 1) and then their midpoints (N)."""
+    rows = _interpolate(lo, phases)
     if hi is not lo:
-        ends, mids = _columns(hi)
-        e = (1.0 - w) * e + w * _interpolate(hi, ends, phases_end)
-        m = (1.0 - w) * m + w * _interpolate(hi, mids, phases_mid)
-    fn.ends[:] = e
-    fn.mids.reshape(fn.steps, -1)[:] = m
+        rows = (1.0 - w) * rows + w * _interpolate(hi, phases)
+    n = fn.steps + 1
+    fn.ends[:] = rows[:n, :END_WIDTH]
+    fn.mids.reshape(fn.steps, -1)[:] = rows[n:, END_WIDTH:]
