@@ -24,8 +24,10 @@ re-planned every step along a closed loop, median / p99 in us:
 
 Warm-started from the shifted plan, ProxSuite's dense solver needs one iteration; HPIPM's
 interior point needs four to six whatever its start, each ~0.3 ms through CasADi's interface. The
-update's time is the numpy work around the solver (linearisation 10-20 us compiled, discretisation
-50-90 us, horizon arrays, condensing ~0.4 ms), not the QP.
+update's time is the work around the solver (the horizon's arrays, the generated linearisation
+and zero-order hold), not the QP. Condensing is a compiled backward recursion
+(:mod:`wbc.mpc.condensed`): on recorded closed-loop plans of three robot/root cases ProxSuite with
+it took 210-320 us a plan against HPIPM's 1010-1800 (six iterations), same session (docs/mpc.md).
 """
 
 from __future__ import annotations
