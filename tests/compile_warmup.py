@@ -27,7 +27,8 @@ SIM_DURATION_S = 1.0  # the warm-up builds the runs, it does not run them
 #: (entry, the test files that build it), in the order the suite first needs them. Entries:
 #: ``["template_engine"]`` the compiled template engine (one C file, ~1 s of ``cc``); ``["template", robot,
 #: root(, controller)]`` the template-mode run of ``cursorial sim bound``; ``["gait", robot,
-#: root, gait, speed]`` the session's gait file (``conftest.gait_file``) and gait mode's run of it;
+#: root, gait, speed(, controller)]`` the session's gait file (``conftest.gait_file``) and gait mode's run of it
+#: (under the MPC: its linearisation and the gait's generated horizon);
 #: ``["qp", robot, root]`` the default WholeBodyQP; ``["terms", robot, root]`` the tick terms alone; ``["fit", robot,
 #: root, template]`` the template fitted to the robot's limits (``ocp.templates.effort``, cached on disk: a few template
 #: runs, which every process that builds that template mode or its OCP reference would otherwise wait for).
@@ -59,6 +60,10 @@ PLAN = (
         ("test_cli_errors.py", "test_ocp_reference.py", "test_templates_effort.py", "test_wbc_template_realisation.py"),
     ),
     (["gait", "pantograph", "planar", "bound", 3.0], ("test_compare.py", "test_ticklog.py", "test_wbc_gait_mode.py")),
+    (
+        ["gait", "pantograph", "planar", "bound", 3.0, "mpc"],
+        ("test_compare.py", "test_mpc.py", "test_wbc_gait_mode.py"),
+    ),
     (["template", "pantograph", "free", "mpc"], ("test_wbc_template_horizon.py",)),
     (["gait", "solo12", "planar", "bound", 1.0], ("test_wbc_gait_mode_robots.py",)),
     (["gait", "pantograph", "free", "bound", 3.0], ("test_wbc_gait_mode_robots.py",)),
@@ -137,7 +142,7 @@ def build(entry: list, gaits: Path) -> None:
 
         template_for_robot(rest[0], robots.load(name, root))
     elif what == "gait":
-        gait, speed = rest
+        gait, speed, *more = rest
         path = gait_path(gaits, name, root, gait, speed)
         made_once(path, lambda p: solve_gait_file(p, name, root, gait, speed))
         request = SimRequest(
@@ -146,6 +151,7 @@ def build(entry: list, gaits: Path) -> None:
             root=root,
             profile=f"flying:{speed:g}",
             reference=str(path),
+            controller=more[0] if more else "qp",
             duration_s=SIM_DURATION_S,
         )
         build_run(request)
