@@ -41,78 +41,6 @@ C_FLAGS = (("-O3", "-march=native"), ("-O2",))
 _LIB: list = []  # the loaded library (or None), once per process
 
 
-def library() -> ctypes.PyDLL | None:
-    """The compiled ``condense.c`` (compiled and cached under :func:`ocp.compiled.cache_dir` when
-    missing, keyed by its source, flags and machine); None when that is not possible."""
-    if _LIB:
-        return _LIB[0]
-    from ocp.compiled import cache_dir, compile_lock, compiler
-    from wbc.compiled_terms import host_isa
-
-    found = None
-    key = hashlib.sha256(SOURCE.read_bytes() + repr(C_FLAGS).encode() + host_isa().encode())
-    path = cache_dir() / "mpc" / f"condense-{key.hexdigest()[:20]}.so"
-    try:
-        if not path.exists() and compiler() is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with compile_lock(path):
-                if not path.exists():
-                    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-                        out = Path(tmp) / "condense.so"
-                        for flags in C_FLAGS:
-                            cmd = [compiler(), *flags, "-fPIC", "-shared", str(SOURCE), "-o", str(out)]
-                            run = subprocess.run(cmd, capture_output=True, text=True)
-                            if run.returncode == 0:
-                                os.replace(out, path)
-                                break
-                        else:
-                            log.warning("compiling the MPC's condensing failed (%s); numpy", run.stderr[-300:])
-        if path.exists():
-            lib = ctypes.PyDLL(str(path))  # keeps the GIL: a call of some 10 us
-            i, p = ctypes.c_int, ctypes.c_void_p
-            d = ctypes.c_double
-            lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
-            lib.mpc_condense.restype = None
-            lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
-            lib.mpc_rows.restype = None
-            found = lib
-    except OSError as exc:  # unwritable cache, no disk space: the numpy products
-        log.warning("cannot build the MPC's compiled condensing in %s (%s)", path.parent, exc)
-    _LIB.append(found)
-    return found
-
-
-def _products_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, ...]:
-    """(G, h, H, g) by the dense products: the readable reference."""
-    N, nx = problem.steps, problem.model.nx
-    n, ends = len(lay.columns), lay.ends
-    A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
-    # (nx, n): each step's stance columns of B
-    Bs = B.transpose(1, 0, 2).reshape(nx, -1)[:, lay.columns]
-    # [G_k, h_k] = A_k [G_{k-1}, h_{k-1}] + [B_k's columns, c_k], from [0, x0]: one product a step
-    # (the columns of later steps are zero until their step, and stay so)
-    Gh = np.empty((N, nx, n + 1))
-    prev = np.zeros((nx, n + 1))
-    prev[:, n] = problem.x0
-    for k in range(N):
-        lo, hi = ends[k], ends[k + 1]
-        out = Gh[k]
-        np.matmul(A[k], prev, out=out)
-        out[:, lo:hi] = Bs[:, lo:hi]
-        out[:, n] += c[k]
-        prev = out
-    G = Gh[:, :, :n].reshape(N * nx, n)
-    h = Gh[:, :, n].ravel()
-    GQ = G.T * np.tile(problem.q, N)
-    H = GQ @ G
-    H[np.diag_indices(n)] += problem.r
-    s = problem.model.weight_n
-    H *= 2.0 * s * s
-    u_nom = problem.u_nom.ravel()[lay.columns]
-    g = (2.0 * s) * (GQ @ (h - problem.x_ref.ravel()) - problem.r * u_nom)
-    return G, h, H, g
-
-
 @dataclass(frozen=True, eq=False)
 class CondensedQp:
     """The dense QP of one horizon problem in scaled variables ``U_hat = U / scale``."""
@@ -246,6 +174,78 @@ def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
         C_normal=C_normal,
         problem=problem,
     )
+
+
+def library() -> ctypes.PyDLL | None:
+    """The compiled ``condense.c`` (compiled and cached under :func:`ocp.compiled.cache_dir` when
+    missing, keyed by its source, flags and machine); None when that is not possible."""
+    if _LIB:
+        return _LIB[0]
+    from ocp.compiled import cache_dir, compile_lock, compiler
+    from wbc.compiled_terms import host_isa
+
+    found = None
+    key = hashlib.sha256(SOURCE.read_bytes() + repr(C_FLAGS).encode() + host_isa().encode())
+    path = cache_dir() / "mpc" / f"condense-{key.hexdigest()[:20]}.so"
+    try:
+        if not path.exists() and compiler() is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with compile_lock(path):
+                if not path.exists():
+                    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+                        out = Path(tmp) / "condense.so"
+                        for flags in C_FLAGS:
+                            cmd = [compiler(), *flags, "-fPIC", "-shared", str(SOURCE), "-o", str(out)]
+                            run = subprocess.run(cmd, capture_output=True, text=True)
+                            if run.returncode == 0:
+                                os.replace(out, path)
+                                break
+                        else:
+                            log.warning("compiling the MPC's condensing failed (%s); numpy", run.stderr[-300:])
+        if path.exists():
+            lib = ctypes.PyDLL(str(path))  # keeps the GIL: a call of some 10 us
+            i, p = ctypes.c_int, ctypes.c_void_p
+            d = ctypes.c_double
+            lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
+            lib.mpc_condense.restype = None
+            lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
+            lib.mpc_rows.restype = None
+            found = lib
+    except OSError as exc:  # unwritable cache, no disk space: the numpy products
+        log.warning("cannot build the MPC's compiled condensing in %s (%s)", path.parent, exc)
+    _LIB.append(found)
+    return found
+
+
+def _products_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, ...]:
+    """(G, h, H, g) by the dense products: the readable reference."""
+    N, nx = problem.steps, problem.model.nx
+    n, ends = len(lay.columns), lay.ends
+    A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
+    # (nx, n): each step's stance columns of B
+    Bs = B.transpose(1, 0, 2).reshape(nx, -1)[:, lay.columns]
+    # [G_k, h_k] = A_k [G_{k-1}, h_{k-1}] + [B_k's columns, c_k], from [0, x0]: one product a step
+    # (the columns of later steps are zero until their step, and stay so)
+    Gh = np.empty((N, nx, n + 1))
+    prev = np.zeros((nx, n + 1))
+    prev[:, n] = problem.x0
+    for k in range(N):
+        lo, hi = ends[k], ends[k + 1]
+        out = Gh[k]
+        np.matmul(A[k], prev, out=out)
+        out[:, lo:hi] = Bs[:, lo:hi]
+        out[:, n] += c[k]
+        prev = out
+    G = Gh[:, :, :n].reshape(N * nx, n)
+    h = Gh[:, :, n].ravel()
+    GQ = G.T * np.tile(problem.q, N)
+    H = GQ @ G
+    H[np.diag_indices(n)] += problem.r
+    s = problem.model.weight_n
+    H *= 2.0 * s * s
+    u_nom = problem.u_nom.ravel()[lay.columns]
+    g = (2.0 * s) * (GQ @ (h - problem.x_ref.ravel()) - problem.r * u_nom)
+    return G, h, H, g
 
 
 def _rows_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
