@@ -10,15 +10,35 @@ dense QP over the stance forces ``U`` alone (MIT Cheetah 3's formulation):
 The rows are block diagonal (each stance foot's pyramid faces and actuator rows on its own forces).
 For the solvers the variables are scaled to the robot's weight (``U = m g U_hat``) and each row to
 unit norm, so that every entry is of order one.
+
+``G``, ``h``, ``G^T Q G`` and ``G^T Q (h - X_ref)`` come from ``condense.c`` (a backward recursion
+over the steps, compiled once with the system C compiler and cached, loaded with ctypes) when it
+can be built; the numpy products below are the readable reference (``compiled=False``), and
+``tests/test_mpc.py`` checks that the two agree.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import hashlib
+import logging
+import os
+import subprocess
+import tempfile
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from wbc.mpc.horizon import HorizonProblem
+
+log = logging.getLogger("cursorial.wbc")
+
+SOURCE = Path(__file__).with_name("condense.c")
+#: tried in turn: for this machine's vector units, then portable
+C_FLAGS = (("-O3", "-march=native"), ("-O2",))
+_LIB: list = []  # the loaded library (or None), once per process
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,11 +56,29 @@ class CondensedQp:
     scale: float
     #: rows per stance foot
     rows_per_foot: int
-    #: the prediction ``X = G U + h`` (unscaled): (N * nx, n) and (N * nx)
-    G: np.ndarray
-    h: np.ndarray
     #: (N, n_feet) bool: the contact pattern the blocks come from
     stance: np.ndarray
+    #: ``C`` and below it one row per stance block picking its normal force (m + n / nc, n)
+    C_normal: np.ndarray
+    #: what it was condensed from
+    problem: HorizonProblem
+
+    @functools.cached_property
+    def _prediction(self) -> tuple[np.ndarray, np.ndarray]:
+        p = self.problem
+        s = p.model.weight_n
+        lay = _layout(p.plan.stance, p.model.nc, p.rows_per_foot, p.normal_min_n / s, p.normal_max_n / s)
+        return _products_numpy(p, lay)[:2]
+
+    @property
+    def G(self) -> np.ndarray:
+        """The prediction ``X = G U + h`` (unscaled): (N * nx, n) (on demand, the numpy products)."""
+        return self._prediction[0]
+
+    @property
+    def h(self) -> np.ndarray:
+        """(N * nx): the free response of the prediction."""
+        return self._prediction[1]
 
     @property
     def n(self) -> int:
@@ -66,6 +104,8 @@ class _Layout:
     scatter: np.ndarray
     #: (n,): index of each variable's column in the stacked all-feet B (N * n_feet * nc)
     columns: np.ndarray
+    #: (n,): the same within its step's B (n_feet * nc), int64 (for ``condense.c``)
+    step_columns: np.ndarray
     u_lower: np.ndarray
     u_upper: np.ndarray
 
@@ -88,11 +128,12 @@ def _layout(stance: np.ndarray, nc: int, rpf: int, normal_min: float, normal_max
         u_lo[-1], u_hi[-1] = normal_min, normal_max
         n_feet = stance.shape[1]
         layout = _Layout(
-            ends=np.concatenate([[0], np.cumsum(stance.sum(axis=1) * nc)]),
-            steps=steps,
-            feet=feet,
+            ends=np.concatenate([[0], np.cumsum(stance.sum(axis=1) * nc)]).astype(np.int64),
+            steps=steps.astype(np.int64),
+            feet=feet.astype(np.int64),
             scatter=(rows * n + cols).ravel(),
             columns=((steps * n_feet + feet)[:, None] * nc + np.arange(nc)[None]).ravel(),
+            step_columns=(feet[:, None] * nc + np.arange(nc)[None]).ravel().astype(np.int64),
             u_lower=np.tile(u_lo, count),
             u_upper=np.tile(u_hi, count),
         )
@@ -102,15 +143,84 @@ def _layout(stance: np.ndarray, nc: int, rpf: int, normal_min: float, normal_max
     return layout
 
 
-def condense(problem: HorizonProblem) -> CondensedQp:
-    """The condensed, scaled QP of ``problem`` (see the module docstring)."""
+def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
+    """The condensed, scaled QP of ``problem`` (see the module docstring); ``compiled`` False: the
+    numpy products (the reference), as without a C compiler."""
     model, plan = problem.model, problem.plan
-    N, nx, nc = problem.steps, model.nx, model.nc
+    nc = model.nc
     s = model.weight_n
     rpf = problem.rows_per_foot
     lay = _layout(plan.stance, nc, rpf, problem.normal_min_n / s, problem.normal_max_n / s)
-    n = len(lay.columns)
-    ends = lay.ends
+    lib = library() if compiled else None
+    if lib is not None:
+        H, g, C_normal, lower, upper = _compiled(problem, lay, lib)
+    else:
+        H, g = _products_numpy(problem, lay)[2:]
+        C_normal, lower, upper = _rows_numpy(problem, lay)
+
+    count = len(lay.steps)
+    m = count * rpf
+    return CondensedQp(
+        H=H,
+        g=g,
+        C=C_normal[:m],
+        lower=lower,
+        upper=upper,
+        u_lower=lay.u_lower,
+        u_upper=lay.u_upper,
+        scale=s,
+        rows_per_foot=rpf,
+        stance=plan.stance,
+        C_normal=C_normal,
+        problem=problem,
+    )
+
+
+def library() -> ctypes.PyDLL | None:
+    """The compiled ``condense.c`` (compiled and cached under :func:`ocp.compiled.cache_dir` when
+    missing, keyed by its source, flags and machine); None when that is not possible."""
+    if _LIB:
+        return _LIB[0]
+    from ocp.compiled import cache_dir, compile_lock, compiler
+    from wbc.compiled_terms import host_isa
+
+    found = None
+    key = hashlib.sha256(SOURCE.read_bytes() + repr(C_FLAGS).encode() + host_isa().encode())
+    path = cache_dir() / "mpc" / f"condense-{key.hexdigest()[:20]}.so"
+    try:
+        if not path.exists() and compiler() is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with compile_lock(path):
+                if not path.exists():
+                    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+                        out = Path(tmp) / "condense.so"
+                        for flags in C_FLAGS:
+                            cmd = [compiler(), *flags, "-fPIC", "-shared", str(SOURCE), "-o", str(out)]
+                            run = subprocess.run(cmd, capture_output=True, text=True)
+                            if run.returncode == 0:
+                                os.replace(out, path)
+                                break
+                        else:
+                            log.warning("compiling the MPC's condensing failed (%s); numpy", run.stderr[-300:])
+        if path.exists():
+            lib = ctypes.PyDLL(str(path))  # keeps the GIL: a call of some 10 us
+            i, p = ctypes.c_int, ctypes.c_void_p
+            d = ctypes.c_double
+            lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
+            lib.mpc_condense.restype = None
+            lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
+            lib.mpc_rows.restype = None
+            found = lib
+    except OSError as exc:  # unwritable cache, no disk space: the numpy products
+        log.warning("cannot build the MPC's compiled condensing in %s (%s)", path.parent, exc)
+    _LIB.append(found)
+    return found
+
+
+def _products_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, ...]:
+    """(G, h, H, g) by the dense products: the readable reference."""
+    N, nx = problem.steps, problem.model.nx
+    n, ends = len(lay.columns), lay.ends
     A, B, c = problem.dynamics.A, problem.dynamics.B, problem.dynamics.c
     # (nx, n): each step's stance columns of B
     Bs = B.transpose(1, 0, 2).reshape(nx, -1)[:, lay.columns]
@@ -131,11 +241,18 @@ def condense(problem: HorizonProblem) -> CondensedQp:
     GQ = G.T * np.tile(problem.q, N)
     H = GQ @ G
     H[np.diag_indices(n)] += problem.r
+    s = problem.model.weight_n
     H *= 2.0 * s * s
     u_nom = problem.u_nom.ravel()[lay.columns]
     g = (2.0 * s) * (GQ @ (h - problem.x_ref.ravel()) - problem.r * u_nom)
+    return G, h, H, g
 
+
+def _rows_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C with the normal-force rows below, lower, upper) of the scaled rows: the readable reference."""
+    nc, s, rpf = problem.model.nc, problem.model.weight_n, problem.rows_per_foot
     count = len(lay.steps)
+    n = count * nc
     pyr = problem.pyramid
     npyr = pyr.shape[0]
     blocks = np.empty((count, rpf, nc))
@@ -151,19 +268,76 @@ def condense(problem: HorizonProblem) -> CondensedQp:
     # rows of unit norm in the scaled variables (the scale cancels in the norm)
     norms = np.sqrt(np.einsum("bij,bij->bi", blocks, blocks))
     blocks /= norms[:, :, None]
-    C = np.zeros((count * rpf, n))
+    C = np.zeros((count * rpf + count, n))
     C.ravel()[lay.scatter] = blocks.ravel()
-    return CondensedQp(
-        H=H,
-        g=g,
-        C=C,
-        lower=(lower / (s * norms)).ravel(),
-        upper=(upper / (s * norms)).ravel(),
-        u_lower=lay.u_lower,
-        u_upper=lay.u_upper,
-        scale=s,
-        rows_per_foot=rpf,
-        G=G,
-        h=h,
-        stance=plan.stance,
-    )
+    C[count * rpf + np.arange(count), np.arange(count) * nc + nc - 1] = 1.0
+    return C, (lower / (s * norms)).ravel(), (upper / (s * norms)).ravel()
+
+
+class _Work:
+    """``condense.c``'s arrays for one problem shape (contact pattern, model, actuator rows), their
+    addresses taken once (a numpy array's ``ctypes.data`` costs microseconds): the inputs are copied
+    in, the outputs copied out."""
+
+    def __init__(self, problem: HorizonProblem, lay: _Layout) -> None:
+        model = problem.model
+        N, nx, nc, nf = problem.steps, model.nx, model.nc, model.n_feet
+        n, count, rpf = len(lay.columns), len(lay.steps), problem.rows_per_foot
+        nu = nf * nc
+        na = 0 if problem.actuator_matrix is None else problem.actuator_matrix.shape[2]
+        z = np.zeros
+        self.A, self.B, self.c = z((N, nx, nx)), z((N, nx, nu)), z((N, nx))
+        self.x0, self.q, self.xref, self.unom = z(nx), z(nx), z((N, nx)), z((N, nu))
+        self.G, self.h, self.H, self.g = z((N * nx, n)), z(N * nx), z((n, n)), z(n)
+        work = z(2 * nx * nx + 2 * nx + nx * n)
+        self.pyr = z(problem.pyramid.shape)
+        self.act, self.act_lo, self.act_hi = z((N, nf, max(na, 1), nc)), z((N, nf, max(na, 1))), z((N, nf, max(na, 1)))
+        self.C, self.lower, self.upper = z((count * rpf + count, n)), z(count * rpf), z(count * rpf)
+        self.na = na
+        self._keep = (lay, work, model)  # alive while cached: their ids stay theirs
+
+        def at(*arrays):
+            return [a.ctypes.data for a in arrays]
+
+        self.condense_args = (
+            [N, nx, n, nu]
+            + at(lay.ends, lay.step_columns, self.A, self.B, self.c, self.x0, self.q, self.xref, self.unom)
+            + [problem.r, model.weight_n]
+            + at(self.G, self.h, self.H, self.g, work)
+        )
+        self.rows_args = (
+            [count, rpf, self.pyr.shape[0], nc, na, nf]
+            + at(lay.steps, lay.feet, self.pyr, self.act, self.act_lo, self.act_hi)
+            + [model.weight_n, -np.inf]
+            + at(self.C, self.lower, self.upper)
+        )
+
+    def __call__(self, problem: HorizonProblem, lib) -> tuple[np.ndarray, ...]:
+        """(H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays)."""
+        dyn = problem.dynamics
+        self.A[:], self.B[:], self.c[:] = dyn.A, dyn.B, dyn.c
+        self.x0[:], self.q[:], self.xref[:], self.unom[:] = problem.x0, problem.q, problem.x_ref, problem.u_nom
+        self.pyr[:] = problem.pyramid
+        if self.na:
+            self.act[:] = problem.actuator_matrix
+            self.act_lo[:], self.act_hi[:] = problem.actuator_lower, problem.actuator_upper
+        self.condense_args[-7] = problem.r
+        lib.mpc_condense(*self.condense_args)
+        lib.mpc_rows(*self.rows_args)
+        return tuple(a.copy() for a in (self.H, self.g, self.C, self.lower, self.upper))
+
+
+_WORK: dict[tuple, _Work] = {}
+
+
+def _compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, ...]:
+    """(H, g, C with the normal rows, lower, upper) by ``condense.c`` (module docstring)."""
+    model = problem.model
+    na = 0 if problem.actuator_matrix is None else problem.actuator_matrix.shape[2]
+    key = (id(lay), id(model), na)
+    work = _WORK.get(key)
+    if work is None or work._keep[0] is not lay or work._keep[2] is not model:
+        if len(_WORK) > 64:
+            _WORK.clear()
+        work = _WORK[key] = _Work(problem, lay)
+    return work(problem, lib)

@@ -24,8 +24,10 @@ re-planned every step along a closed loop, median / p99 in us:
 
 Warm-started from the shifted plan, ProxSuite's dense solver needs one iteration; HPIPM's
 interior point needs four to six whatever its start, each ~0.3 ms through CasADi's interface. The
-update's time is the numpy work around the solver (linearisation 10-20 us compiled, discretisation
-50-90 us, horizon arrays, condensing ~0.4 ms), not the QP.
+update's time is the work around the solver (the horizon's arrays, the generated linearisation
+and zero-order hold), not the QP. Condensing is a compiled backward recursion
+(:mod:`wbc.mpc.condensed`): on recorded closed-loop plans of three robot/root cases ProxSuite with
+it took 210-320 us a plan against HPIPM's 1010-1800 (six iterations), same session (docs/mpc.md).
 """
 
 from __future__ import annotations
@@ -169,10 +171,12 @@ class ProxSuiteDense(MpcSolver):
     #: workspaces kept (least recently used dropped)
     WORKSPACES: ClassVar[int] = 8
 
-    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 200) -> None:
+    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 200, compiled: bool = True) -> None:
         import proxsuite
 
         self.eps_abs, self.max_iter = eps_abs, max_iter
+        #: condense with the compiled recursion (False: the numpy products, the reference)
+        self.compiled = compiled
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         #: one workspace per problem size (the horizon sliding over a stride cycles through a few)
         self._qps: OrderedDict[tuple[int, int], object] = OrderedDict()
@@ -192,13 +196,11 @@ class ProxSuiteDense(MpcSolver):
 
     def solve(self, problem: HorizonProblem, previous: MpcSolution | None = None, shift: int = 1) -> MpcSolution:
         t0 = time.perf_counter()
-        cq = condense(problem)
+        cq = condense(problem, self.compiled)
         n, m, nc, rpf = cq.n, cq.m, problem.model.nc, cq.rows_per_foot
         count = n // nc
         # rows: each stance foot's pyramid and actuator rows, then the normal forces
-        C = np.zeros((m + count, n))
-        C[:m] = cq.C
-        C[m + np.arange(count), np.arange(count) * nc + nc - 1] = 1.0
+        C = cq.C_normal
         lo = np.maximum(np.concatenate([cq.lower, cq.u_lower[nc - 1 :: nc]]), -BIG)
         hi = np.minimum(np.concatenate([cq.upper, cq.u_upper[nc - 1 :: nc]]), BIG)
         x = shifted_forces(problem, previous, shift) / cq.scale
