@@ -6,7 +6,17 @@ import numpy as np
 import pytest
 
 from wbc import WbcError
-from wbc.sources.heading import HeadingFrame, Steering, predict_path, rotate, unwrap_near, yaw_matrix
+from wbc.sources.heading import (
+    HeadingFrame,
+    Steering,
+    bank_angle,
+    banked_matrix,
+    predict_path,
+    rotate,
+    turn,
+    unwrap_near,
+    yaw_matrix,
+)
 
 
 def test_rotation_of_a_trajectory_is_the_yaw_matrix_and_keeps_lengths_and_heights():
@@ -97,3 +107,57 @@ def test_unwrap_near_a_measured_yaw():
 def test_steering_rejects_what_is_not_a_finite_number(field, value):
     with pytest.raises(WbcError, match=field):
         Steering(**{field: value})
+
+
+def test_the_banked_frame_is_the_yaw_after_a_roll_and_rotating_by_it_is_taking_the_reference_in_it():
+    """``turn`` (rotate into the banked heading frame) is ``Rz(psi) Rx(bank)`` row by row, keeps lengths,
+    is exactly :func:`rotate` without a bank, and turning a reference by a yaw is the same as taking it
+    in the frame turned by that yaw (the composition of the two rotations)."""
+    rng = np.random.default_rng(5)
+    psi, bank = rng.uniform(-4.0, 4.0, size=6), rng.uniform(-0.5, 0.5, size=6)
+    vectors = rng.normal(size=(6, 4, 3))
+    out = turn(psi, bank, vectors)
+    for k in range(6):
+        R = banked_matrix(psi[k], bank[k])
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-14)
+        np.testing.assert_allclose(out[k], vectors[k] @ R.T, atol=1e-14)
+        np.testing.assert_allclose(
+            R @ [1.0, 0.0, 0.0], yaw_matrix(psi[k]) @ [1.0, 0.0, 0.0], atol=1e-15
+        )  # x stays level
+    np.testing.assert_allclose(np.linalg.norm(out, axis=-1), np.linalg.norm(vectors, axis=-1), atol=1e-13)
+    np.testing.assert_array_equal(turn(psi, 0.0, vectors), rotate(psi, vectors))
+    # a reference turned by a further yaw a: the same as taken in the frame (psi + a, bank)
+    a = 0.4
+    np.testing.assert_allclose(rotate(a, turn(psi, bank, vectors)), turn(psi + a, bank, vectors), atol=1e-13)
+
+
+@pytest.mark.parametrize("yaw_rate, speed", [(0.5, 3.0), (-0.8, 2.0), (1.5, 0.5)])
+def test_the_bank_carries_the_centripetal_acceleration_of_the_predicted_path(yaw_rate, speed):
+    """A force along the banked trunk's vertical that holds the weight (``m g / cos(bank)``) has a
+    horizontal part ``m v W`` pointing at the centre of the path's circle: the path's acceleration by
+    finite differences of :func:`predict_path` (a left turn banks left, a negative roll)."""
+    g, dt = 9.81, 1e-3
+    path = predict_path(Steering(yaw_rate_rad_s=yaw_rate), 0.0, 0.3, np.zeros(3), dt, 400, speed)
+    accel = (path.origin_m[2:] - 2.0 * path.origin_m[1:-1] + path.origin_m[:-2]) / dt**2
+    bank = float(bank_angle(speed, yaw_rate, g))
+    assert np.sign(bank) == -np.sign(yaw_rate)
+    for k in (1, 200, 398):
+        z_body = banked_matrix(path.yaw_rad[k], bank) @ [0.0, 0.0, 1.0]
+        force = z_body * g / math.cos(bank)  # per kg
+        np.testing.assert_allclose(force[2], g, rtol=1e-12)
+        np.testing.assert_allclose(force[:2], accel[k - 1, :2], rtol=1e-5, atol=1e-6)
+
+
+def test_a_ramped_command_rises_linearly_and_its_yaw_is_the_integral_of_its_rate():
+    s = Steering(yaw_rate_rad_s=0.5, lateral_speed_m_s=0.3, start_s=1.0, ramp_s=2.0)
+    assert s.yaw_rate(0.5) == 0.0 and s.yaw_rate(2.0) == pytest.approx(0.25) and s.yaw_rate(4.0) == 0.5
+    assert s.lateral_speed(2.5) == pytest.approx(0.225)
+    t = np.linspace(0.0, 6.0, 6001)
+    yaw = s.yaw(t)
+    np.testing.assert_allclose(np.diff(yaw) / np.diff(t), s.yaw_rate(0.5 * (t[1:] + t[:-1])), atol=1e-9)
+    assert s.yaw(6.0) == pytest.approx(0.5 * (6.0 - 1.0) - 0.5 * 2.0 * 0.5)
+    # the predicted frame's yaw is the command's (midpoint rule: exact where the rate is linear in each step)
+    path = predict_path(s, 0.0, 0.0, np.zeros(3), 0.01, 600, 3.0)
+    np.testing.assert_allclose(path.yaw_rad, s.yaw(0.01 * np.arange(601)), atol=1e-12)
+    with pytest.raises(WbcError, match="ramp_s"):
+        Steering(yaw_rate_rad_s=0.5, ramp_s=-1.0)

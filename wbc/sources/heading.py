@@ -21,6 +21,13 @@ orientation ``Rz(psi) R_H``, angular velocity ``Rz(psi) w_H + W z``, acceleratio
 frame's ``W z x`` terms; over a horizon the frame is predicted by :func:`predict_path` (for constant
 ``W`` and speeds an exact arc: the path is a circle of radius ``v / W``). This is the design of MIT
 Cheetah 3's convex MPC (references and footholds from a velocity command, rotated by the yaw).
+
+A turn also banks the frame (:func:`bank_angle`, :func:`banked_matrix`): the source's orientation, feet
+relative to the trunk and nominal forces are taken in ``Rz(psi) Rx(bank)``, the roll of a coordinated
+turn ``-atan(v W / g)``, so that the legs' forces along the trunk's vertical carry the centripetal
+acceleration. Legs without abduction (the pantograph's) can push only in the trunk's sagittal plane:
+a level trunk turning at 3 m/s and 0.5 rad/s needs 0.15 m g of sideways force that none of their
+actuators makes (see docs/mpc.md, "Turning").
 """
 
 from __future__ import annotations
@@ -43,14 +50,28 @@ class Steering:
     yaw_rate_rad_s: float = 0.0
     lateral_speed_m_s: float = 0.0
     start_s: float = 0.0
+    #: both rise linearly from 0 to the command over this long (s; 0: a step)
+    ramp_s: float = 0.0
 
     def __post_init__(self) -> None:
         from wbc import WbcError
 
-        for name in ("yaw_rate_rad_s", "lateral_speed_m_s", "start_s"):
+        for name in ("yaw_rate_rad_s", "lateral_speed_m_s", "start_s", "ramp_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float | np.floating) and math.isfinite(value)):
                 raise WbcError(f"steering {name} must be a finite number, got {value!r}")
+        if self.ramp_s < 0.0:
+            raise WbcError(f"steering ramp_s must be >= 0 s, got {self.ramp_s!r}")
+
+    def fraction(self, t: float | np.ndarray) -> float | np.ndarray:
+        """How much of the command applies at ``t``: 0 before ``start_s``, then rising linearly to 1 over
+        ``ramp_s``."""
+        if self.ramp_s == 0.0:
+            if np.ndim(t) == 0:
+                return 1.0 if t >= self.start_s else 0.0
+            return np.where(np.asarray(t) >= self.start_s, 1.0, 0.0)
+        x = np.clip((np.asarray(t, dtype=float) - self.start_s) / self.ramp_s, 0.0, 1.0)
+        return float(x) if np.ndim(t) == 0 else x
 
     @property
     def active(self) -> bool:
@@ -59,19 +80,18 @@ class Steering:
 
     def yaw_rate(self, t: float | np.ndarray) -> float | np.ndarray:
         """Commanded yaw rate at ``t`` (rad/s; one per entry of an array of times)."""
-        if np.ndim(t) == 0:
-            return self.yaw_rate_rad_s if t >= self.start_s else 0.0
-        return np.where(np.asarray(t) >= self.start_s, self.yaw_rate_rad_s, 0.0)
+        return self.yaw_rate_rad_s * self.fraction(t)
 
     def lateral_speed(self, t: float | np.ndarray) -> float | np.ndarray:
         """Commanded lateral speed at ``t`` (m/s, heading frame; one per entry of an array of times)."""
-        if np.ndim(t) == 0:
-            return self.lateral_speed_m_s if t >= self.start_s else 0.0
-        return np.where(np.asarray(t) >= self.start_s, self.lateral_speed_m_s, 0.0)
+        return self.lateral_speed_m_s * self.fraction(t)
 
     def yaw(self, t: np.ndarray | float) -> np.ndarray | float:
-        """The heading's yaw at ``t`` (rad, not wrapped): ``W max(0, t - start_s)``."""
-        return self.yaw_rate_rad_s * np.maximum(0.0, np.asarray(t, dtype=float) - self.start_s)
+        """The heading's yaw at ``t`` (rad, not wrapped): ``W max(0, t - start_s)`` less the ramp's
+        ``W ramp_s / 2``, the integral of :meth:`yaw_rate`."""
+        tau = np.maximum(0.0, np.asarray(t, dtype=float) - self.start_s)
+        r = self.ramp_s
+        return self.yaw_rate_rad_s * (np.where(tau < r, 0.5 * tau * tau / r, tau - 0.5 * r) if r > 0.0 else tau)
 
 
 def yaw_matrix(psi: float | np.ndarray) -> np.ndarray:
@@ -83,6 +103,45 @@ def yaw_matrix(psi: float | np.ndarray) -> np.ndarray:
     R[..., 1, 0], R[..., 1, 1] = s, c
     R[..., 2, 2] = 1.0
     return R
+
+
+def bank_angle(speed_m_s: float | np.ndarray, yaw_rate_rad_s: float | np.ndarray, gravity_m_s2: float = 9.81):
+    """The roll (rad, about the heading frame's x) of a coordinated turn at forward speed ``v`` and yaw
+    rate ``W``: ``-atan(v W / g)``, the tilt at which a force along the trunk's vertical carries the
+    turn's centripetal acceleration ``v W`` with the weight (a left turn, ``W > 0``, banks to the left:
+    the trunk's z axis leans inwards, a negative roll). One per entry of arrays of speeds and rates."""
+    return -np.arctan(np.asarray(speed_m_s, dtype=float) * np.asarray(yaw_rate_rad_s, dtype=float) / gravity_m_s2)
+
+
+def banked_matrix(psi: float | np.ndarray, bank_rad: float | np.ndarray) -> np.ndarray:
+    """``Rz(psi) Rx(bank)`` (3 x 3, or one per entry of arrays of yaws and banks): the banked heading
+    frame of a turn (:func:`bank_angle`), in which a source's references are the straight run's."""
+    psi, bank = np.broadcast_arrays(np.asarray(psi, dtype=float), np.asarray(bank_rad, dtype=float))
+    if not bank.any():  # a run that does not turn: exactly the yaw
+        return yaw_matrix(psi)
+    c, s = np.cos(bank), np.sin(bank)
+    Rx = np.zeros((*bank.shape, 3, 3))
+    Rx[..., 0, 0] = 1.0
+    Rx[..., 1, 1], Rx[..., 1, 2] = c, -s
+    Rx[..., 2, 1], Rx[..., 2, 2] = s, c
+    return yaw_matrix(psi) @ Rx
+
+
+def turn(psi: float | np.ndarray, bank_rad: float | np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Banked-heading-frame ``vectors`` (..., 3) in the world: ``Rz(psi) Rx(bank) v`` (``psi`` and
+    ``bank`` one each, or one per leading row of ``vectors``, as :func:`rotate`); no bank: :func:`rotate`."""
+    bank = np.asarray(bank_rad, dtype=float)
+    if not bank.any():
+        return rotate(psi, vectors)
+    vectors = np.asarray(vectors, dtype=float)
+    c, s = np.cos(bank), np.sin(bank)
+    while c.ndim and c.ndim < vectors.ndim - 1:
+        c, s = c[..., None], s[..., None]
+    out = np.empty(np.broadcast_shapes(vectors.shape, np.shape(c) + (3,)))
+    out[..., 0] = vectors[..., 0]
+    out[..., 1] = c * vectors[..., 1] - s * vectors[..., 2]
+    out[..., 2] = s * vectors[..., 1] + c * vectors[..., 2]
+    return rotate(psi, out)
 
 
 def rotate(psi: float | np.ndarray, vectors: np.ndarray) -> np.ndarray:
@@ -254,12 +313,15 @@ class HeadingFrame:
         velocity: np.ndarray,
         acceleration: np.ndarray,
         measured_m: np.ndarray,
+        bank_rad: float = 0.0,
     ) -> TrunkReference:
         """A heading-frame trunk reference in the world. ``position_m`` (its x free: the trunk's
         ``measured_m`` along ``h`` is kept), ``rotation`` and ``velocity``/``acceleration`` [linear;
         angular] are the source's as if running straight along x; the command's lateral speed is added
         to the linear velocity, its yaw rate to the angular one, and the turning frame's ``W z x``
-        to the accelerations (the centripetal acceleration ``W z x v`` of a turn)."""
+        to the accelerations (the centripetal acceleration ``W z x v`` of a turn); the orientation is
+        ``rotation`` in the banked frame ``Rz(psi) Rx(bank_rad)`` (:func:`bank_angle`: leaning into the
+        turn)."""
         psi, w = self.yaw_rad, self.yaw_rate_rad_s
         n = self.left
         p = np.asarray(measured_m, dtype=float).copy()
@@ -272,4 +334,4 @@ class HeadingFrame:
         if w != 0.0:
             a[:3] += w * np.cross(_Z, v[:3])
             a[3:] += w * np.cross(_Z, v[3:])
-        return TrunkReference(p, yaw_matrix(psi) @ rotation, v, a)
+        return TrunkReference(p, banked_matrix(psi, bank_rad) @ rotation, v, a)
