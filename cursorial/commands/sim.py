@@ -54,7 +54,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--yaw-rate",
         type=float,
         default=0.0,
-        help="turn at W rad/s (positive left) from when the speed set-point is reached (free root, gait mode)",
+        help="turn at W rad/s (positive left) from when the speed set-point is reached, rising over 2 s "
+        "(free root, gait mode)",
     )
     p.add_argument(
         "--lateral-speed",

@@ -61,6 +61,10 @@ CONTROLLER_TYPES = {"qp": _qp_controller, "baseline": _baseline_controller, "mpc
 CONTROLLERS = tuple(CONTROLLER_TYPES)
 #: the controllers that can steer (a trunk task that tracks the turned reference; the baseline has none)
 STEERING_CONTROLLERS = ("qp", "mpc")
+#: a steering command rises linearly from zero over this long (s; :class:`wbc.sources.heading.Steering`).
+#: Free-root 3 m/s bound under the MPC, ``--yaw-rate 0.5``, seeds 0-3 with 0.01 m/s of velocity noise:
+#: a step fell at 0.8-2.1 s, a 2 s ramp at 2.5-4.0 s (docs/mpc.md, "Turning")
+STEERING_RAMP_S = 2.0
 #: the longest run ``sim`` accepts (simulated s): the log is preallocated for the whole run
 MAX_DURATION_S = 600.0
 
@@ -144,7 +148,7 @@ class SimRequest:
         """The steering command (:class:`wbc.sources.heading.Steering`) from ``start_s`` on."""
         from wbc.sources.heading import Steering
 
-        return Steering(float(self.yaw_rate_rad_s), float(self.lateral_speed_m_s), float(start_s))
+        return Steering(float(self.yaw_rate_rad_s), float(self.lateral_speed_m_s), float(start_s), STEERING_RAMP_S)
 
     def parsed_disturbances(self) -> tuple:
         from wbc.sim.disturbances import parse_all

@@ -25,7 +25,7 @@ from robots.description import LEG_ORDER
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
-from wbc.sources.heading import HeadingFrame, Steering, rotate
+from wbc.sources.heading import HeadingFrame, Steering, bank_angle, rotate, turn
 
 #: the per-node arrays of a :class:`GaitTable` that :meth:`GaitTable.sample` interpolates
 _SAMPLED = (
@@ -402,7 +402,7 @@ class GaitMode(ReferenceSource):
         relative to the trunk at its touch-down (turned with the heading), the gait's forces as the
         nominal."""
         from wbc.mpc.model import euler_zyx, euler_zyx_many, rotation_from_rotvec
-        from wbc.sources.heading import predict_path, rotate, unwrap_near, yaw_matrix
+        from wbc.sources.heading import banked_matrix, predict_path, unwrap_near
         from wbc.sources.lookahead import footholds_along, ground_height, ground_points
         from wbc.sources.predictive import Horizon
 
@@ -434,7 +434,10 @@ class GaitMode(ReferenceSource):
         side[:, 1] = ends["trunk_p"][:, 1]
         trunk_p = path.origin_m + rotate(psi, side)
         trunk_p[:, 2] = ends["trunk_p"][:, 2]
-        R = yaw_matrix(psi) @ rotation_from_rotvec(ends["trunk_rotvec"])
+        # the frame banks into the turn (the speed set-point's coordinated roll, :func:`bank_angle`)
+        bank = bank_angle(self.speed_setpoint(t), path.yaw_rate_rad_s)
+        bank_mid = 0.5 * (bank[:-1] + bank[1:])
+        R = banked_matrix(psi, bank) @ rotation_from_rotvec(ends["trunk_rotvec"])
         offset = R @ com_offset_m
         com = trunk_p + offset
         com_v = v_world + np.cross(omega, offset)
@@ -442,10 +445,10 @@ class GaitMode(ReferenceSource):
         euler[:, 2] = unwrap_near(euler[:, 2], float(euler_zyx(terms.trunk_rotation)[2]))
         feet_now = ground_points(terms, self.robot.foot_radius_m)
         # a touch-down to come: the gait's foothold relative to the trunk (turned with the heading), on the ground
-        landing = carried[:steps, None, :] + rotate(psi_mid, mids["feet_rel"])
+        landing = carried[:steps, None, :] + turn(psi_mid, bank_mid, mids["feet_rel"])
         landing[..., 2] = ground_height(feet_now, ref.contact)
         footholds = footholds_along(stance, ref.contact, feet_now, landing)
-        forces = rotate(psi_mid, mids["forces"]) * stance[:, :, None]
+        forces = turn(psi_mid, bank_mid, mids["forces"]) * stance[:, :, None]
         forces[0][ref.contact] = ref.forces_n[ref.contact]
         return Horizon(stance, footholds, com, euler, com_v, omega, forces)
 
@@ -512,9 +515,10 @@ class GaitMode(ReferenceSource):
         R = terms.trunk_rotation
         hf.update(t, terms.trunk_position, math.atan2(float(R[1, 0]), float(R[0, 0])))
         psi, w = hf.yaw_rad, hf.yaw_rate_rad_s
-        ref.forces_n[:] = rotate(psi, s["forces"]) * ref.contact[:, None]
+        bank = float(bank_angle(self.speed_setpoint(t), w)) if w != 0.0 else 0.0
+        ref.forces_n[:] = turn(psi, bank, s["forces"]) * ref.contact[:, None]
         trunk = hf.trunk_reference(
-            s["trunk_p"], pin.exp3(s["trunk_rotvec"]), s["trunk_v"], s["trunk_a"], terms.trunk_position
+            s["trunk_p"], pin.exp3(s["trunk_rotvec"]), s["trunk_v"], s["trunk_a"], terms.trunk_position, bank
         )
         ref.trunk_position_m = trunk.position_m
         ref.trunk_rotation = trunk.rotation
@@ -524,8 +528,8 @@ class GaitMode(ReferenceSource):
         # swing targets: fore-aft and sideways the gait's feet relative to the trunk (turned with the
         # heading), carried by the measured trunk; heights the gait's own (clearance does not depend
         # on the trunk's pitch error)
-        feet_rel = rotate(psi, s["feet_rel"])
-        feet_v_rel = rotate(psi, s["feet_v_rel"])
+        feet_rel = turn(psi, bank, s["feet_rel"])
+        feet_v_rel = turn(psi, bank, s["feet_v_rel"])
         ref.feet_position_m = terms.trunk_position + feet_rel
         ref.feet_position_m[:, 2] = s["feet_z"]
         ref.feet_velocity = terms.trunk_velocity[:3] + feet_v_rel
