@@ -24,6 +24,8 @@ import sys
 
 import numpy as np
 
+from ocp.templates.conventions import GRAVITY_M_S2
+
 #: the scalars of one call, in order
 PARAMS = (
     "t",
@@ -42,6 +44,7 @@ PARAMS = (
     "offset_x",
     "offset_y",
     "offset_z",
+    "speed_setpoint",
 )
 #: columns of an end row and a mid row
 END_WIDTH = 12
@@ -51,6 +54,11 @@ FUNCTION_NAME = "gait_horizon"
 def _rot(ca, c, s, v):
     """``Rz v`` with its cosine and sine."""
     return ca.vertcat(c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
+
+
+def _bank(ca, c, s, v):
+    """``Rx v`` with its cosine and sine (:func:`wbc.sources.heading.turn`'s roll)."""
+    return ca.vertcat(v[0], c * v[1] - s * v[2], s * v[1] + c * v[2])
 
 
 def _rotvec_matrix(ca, r):
@@ -122,6 +130,8 @@ def build(steps: int, n_feet: int):
     for k in range(N):
         travel = travel + 0.5 * (v_world[k] + v_world[k + 1]) * dt
         carried.append(carried[0] + travel)
+    # :func:`wbc.sources.heading.bank_angle` of the speed set-point and each end's yaw rate
+    bank = [-ca.atan(P["speed_setpoint"] * r / GRAVITY_M_S2) for r in rates]
     offset_b = ca.vertcat(P["offset_x"], P["offset_y"], P["offset_z"])
     com, com_v, euler_rows = [], [], []
     for k in range(N + 1):
@@ -133,7 +143,10 @@ def build(steps: int, n_feet: int):
             ca.horzcat(sin_psi[k], cos_psi[k], 0.0),
             ca.horzcat(0.0, 0.0, 1.0),
         )
-        R = ca.mtimes(Rz, _rotvec_matrix(ca, rotvec[k]))
+        # the banked heading frame of a turn (:func:`wbc.sources.heading.banked_matrix`)
+        cb, sb = ca.cos(bank[k]), ca.sin(bank[k])
+        Rx = ca.vertcat(ca.horzcat(1.0, 0.0, 0.0), ca.horzcat(0.0, cb, -sb), ca.horzcat(0.0, sb, cb))
+        R = ca.mtimes(ca.mtimes(Rz, Rx), _rotvec_matrix(ca, rotvec[k]))
         off = ca.mtimes(R, offset_b)
         com.append(tp + off)
         com_v.append(v_world[k] + ca.cross(omega[k], off))
@@ -160,11 +173,13 @@ def build(steps: int, n_feet: int):
     landing, forces = [], []
     for k in range(N):
         c, s = ca.cos(psi_mid[k]), ca.sin(psi_mid[k])
+        b = 0.5 * (bank[k] + bank[k + 1])
+        cb, sb = ca.cos(b), ca.sin(b)
         row = mids[k * nf * 6 : (k + 1) * nf * 6]
         for i in range(nf):
-            landing.append(carried[k] + _rot(ca, c, s, row[3 * i : 3 * i + 3]))
+            landing.append(carried[k] + _rot(ca, c, s, _bank(ca, cb, sb, row[3 * i : 3 * i + 3])))
         for i in range(nf):
-            forces.append(_rot(ca, c, s, row[3 * (nf + i) : 3 * (nf + i) + 3]))
+            forces.append(_rot(ca, c, s, _bank(ca, cb, sb, row[3 * (nf + i) : 3 * (nf + i) + 3])))
     out = ca.vertcat(*com, *euler, *com_v, *omega, *landing, *forces)
     return ca.Function(FUNCTION_NAME, [ends, mids, par], [out], {"cse": True})
 
