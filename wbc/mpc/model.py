@@ -42,11 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ocp.templates.conventions import GRAVITY_M_S2
 from robots.robot import Robot
 from robots.roots import Root
 
-#: standard gravity (m/s^2), the value the rest of the project uses
-GRAVITY_M_S2 = 9.81
 #: the generated linearisation's name (in the compiled library)
 FUNCTION_NAME = "cursorial_mpc_linearise"
 #: the generated linearisation and zero-order hold's name (:meth:`RigidBodyModel.linearise_discrete`)

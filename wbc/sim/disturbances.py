@@ -29,11 +29,11 @@ from typing import ClassVar
 
 import numpy as np
 
+from ocp.templates.conventions import GRAVITY_M_S2
 from wbc import WbcError
 
 #: the harness's control period (s); latencies and delays are whole numbers of it
 CONTROL_DT_S = 0.001
-GRAVITY_M_S2 = 9.81
 #: half-width (m) of the boxes that make steps and slopes across the track
 TRACK_HALF_WIDTH_M = 50.0
 #: depth (m) of terrain boxes below their surface

@@ -38,6 +38,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ocp.templates.conventions import GRAVITY_M_S2
+
 _Z = np.array([0.0, 0.0, 1.0])
 
 
@@ -105,7 +107,7 @@ def yaw_matrix(psi: float | np.ndarray) -> np.ndarray:
     return R
 
 
-def bank_angle(speed_m_s: float | np.ndarray, yaw_rate_rad_s: float | np.ndarray, gravity_m_s2: float = 9.81):
+def bank_angle(speed_m_s: float | np.ndarray, yaw_rate_rad_s: float | np.ndarray, gravity_m_s2: float = GRAVITY_M_S2):
     """The roll (rad, about the heading frame's x) of a coordinated turn at forward speed ``v`` and yaw
     rate ``W``: ``-atan(v W / g)``, the tilt at which a force along the trunk's vertical carries the
     turn's centripetal acceleration ``v W`` with the weight (a left turn, ``W > 0``, banks to the left:
