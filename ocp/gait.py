@@ -98,31 +98,12 @@ def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", n
     """The :class:`~ocp.problem.PeriodicGaitProblem` of ``gait`` at ``speed_m_s`` for ``robot``
     (speed and node count are checked first: :func:`check_speed`, :func:`problem_options`, which
     takes ``options``: objective, period, period_bounds)."""
-    from ocp import gaits
     from ocp.problem import PeriodicGaitProblem, template_reference
 
     speed_m_s = check_speed(speed_m_s)
     options = problem_options(gait, nodes, **options)
-    if speed_m_s == 0.0 and reference in ("auto", "impulse"):
-        # in place only the template orbit can give the stride: the impulse reference needs a speed > 0
-        if reference == "impulse":
-            raise OcpError(
-                f"the impulse reference needs a speed > 0 m/s; a {gait} in place (0 m/s) takes reference "
-                "'template' or 'auto'"
-            )
-        if gaits.get(gait).template is None:
-            raise OcpError(
-                f"no {gait} in place (0 m/s): the impulse reference needs a speed > 0 m/s and the {gait} has no "
-                f"template (templates: {', '.join(gaits.with_template())})"
-            )
-        try:
-            ref = template_reference(robot, gait, speed_m_s, source="template")
-        except OcpError as exc:
-            raise OcpError(
-                f"no {gait} in place (0 m/s) for {robot.name}: the impulse reference needs a speed > 0 m/s, and {exc}"
-            ) from None
-    else:
-        ref = template_reference(robot, gait, speed_m_s, source=reference)
+    # in place (0 m/s) too: ``auto`` tries the template orbit, else the impulse reference's stride in place
+    ref = template_reference(robot, gait, speed_m_s, source=reference)
     return PeriodicGaitProblem(robot, ref, options)
 
 

@@ -255,10 +255,3 @@ def test_library_rejects_unusable_folder(tmp_path):
         proc = cursorial("library", "--gait", "bound", "--speeds", "1,2", "--out", str(tmp_path / out))
         assert_one_line_error(proc, *words)
     assert listing(tmp_path) == ["file.txt"]
-
-
-def test_gait_in_place_needs_the_template_orbit(tmp_path):
-    """0 m/s is in range, but only the template orbit gives a stride in place."""
-    proc = cursorial("gait", "bound", "--speed", "0", "--reference", "impulse", "--out", str(tmp_path / "g.npz"))
-    assert_one_line_error(proc, "impulse reference needs a speed > 0 m/s", "'template' or 'auto'")
-    assert listing(tmp_path) == []

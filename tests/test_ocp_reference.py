@@ -12,11 +12,13 @@ def _trapezoid(y, x):
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x)))
 
 
+@pytest.mark.parametrize("speed", [3.0, 0.0])
 @pytest.mark.parametrize("gait", ["bound", "gallop"])
-def test_impulse_reference_is_a_periodic_rigid_body_stride(load_robot, gait):
+def test_impulse_reference_is_a_periodic_rigid_body_stride(load_robot, gait, speed):
+    """At 3 m/s and in place (0 m/s: the stance time is the timing law's Froude cap, x stays 0)."""
     robot = load_robot("pantograph", "planar")
     body = robot_body(robot)
-    ref = impulse_reference(gaits.get(gait), body, 3.0)
+    ref = impulse_reference(gaits.get(gait), body, speed)
     t, f = ref.t, ref.forces
     weight = body.mass_kg * body.gravity_m_s2
     # vertical impulse over the stride carries the weight; pitch moments cancel (trapezoid rule)
@@ -25,9 +27,19 @@ def test_impulse_reference_is_a_periodic_rigid_body_stride(load_robot, gait):
     assert abs(_trapezoid(moment, t)) < 1e-3 * weight * ref.period_s
     assert ref.body[0, 1] == pytest.approx(ref.body[-1, 1], abs=1e-6)  # z periodic
     assert ref.body[0, 2] == pytest.approx(ref.body[-1, 2], abs=1e-6)  # pitch periodic
-    assert ref.speed_m_s == pytest.approx(3.0)
+    assert ref.speed_m_s == pytest.approx(speed)
+    assert ref.stride_length_m == pytest.approx(speed * ref.period_s)
+    np.testing.assert_allclose(ref.body[:, 0], speed * t)
+    assert ref.period_s == pytest.approx(gaits.get(gait).period_s(speed, body.leg_length_m, body.gravity_m_s2))
     # the schedule from the reference's events is the gait's schedule
     np.testing.assert_allclose(ref.schedule().duty, gaits.get(gait).schedule.duty)
+
+
+def test_impulse_reference_refuses_a_backward_speed(load_robot):
+    body = robot_body(load_robot("pantograph", "planar"))
+    for bad in (-0.5, float("nan")):
+        with pytest.raises(OcpError, match=f">= 0, got {bad!r}"):
+            impulse_reference(gaits.get("bound"), body, bad)
 
 
 def test_schedule_from_events_handles_a_stance_across_the_stride_boundary():

@@ -125,9 +125,10 @@ def impulse_reference(
     gait: GaitSpec, body: RobotBody, speed_m_s: float, samples: int = 400, description: str = ""
 ) -> TemplateReference:
     """A periodic point-mass-with-pitch stride of ``gait`` at ``speed_m_s`` (module docstring): its
-    schedule, and its period from its timing law (:meth:`~ocp.gaits.GaitSpec.period_s`)."""
-    if not (math.isfinite(speed_m_s) and speed_m_s > 0):
-        raise OcpError(f"speed must be a positive number of m/s, got {speed_m_s!r}")
+    schedule, and its period from its timing law (:meth:`~ocp.gaits.GaitSpec.period_s`). At 0 m/s it is
+    the same stride in place (the timing law's stance time is its Froude cap there, the body's x stays 0)."""
+    if not (math.isfinite(speed_m_s) and speed_m_s >= 0):
+        raise OcpError(f"speed must be a number of m/s >= 0, got {speed_m_s!r}")
     sched = gait.schedule
     period = gait.period_s(speed_m_s, body.leg_length_m, body.gravity_m_s2)
     t = np.linspace(0.0, period, samples + 1)
