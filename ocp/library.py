@@ -4,7 +4,11 @@ executor (local processes by default, a Dask distributed cluster when an address
 Order of work: the speeds are split into as many contiguous groups as there are workers; each group's
 middle speed starts from the template, and from there each group walks outwards, every speed
 warm-started from its solved neighbour (:func:`ocp.warmstart.neighbour_guess`, plus the neighbour's
-IPOPT multipliers when both problems have the same structure: a primal-dual warm start). Tasks
+IPOPT multipliers when both problems have the same structure: a primal-dual warm start), a
+continuation in speed; a speed that fails from its neighbour is tried from its own start. Once every
+chain has ended, each failed speed next to a solved one it was not tried from is retried from that
+one, walking outwards until a retry fails (``retry_of`` in its entry: the first failure), so a group
+whose seed failed still gets its speeds from the neighbouring group's solved end. Tasks
 exchange gait files as bytes, so workers need no shared file system; the client writes every file
 (atomically). Each solved speed passes :func:`ocp.gaitfile.check` before it is kept.
 
@@ -131,9 +135,11 @@ def solve_speed(
     reference: str,
     neighbour: tuple | None,
     options: dict | None = None,
+    own_start: bool = True,
 ) -> dict:
     """One library entry (runs on a worker). ``neighbour``: (gait file bytes, multipliers) of a solved
-    speed; ``options``: the OCP's objective, period and period bounds (:func:`ocp.gait.problem_options`).
+    speed; ``options``: the OCP's objective, period and period bounds (:func:`ocp.gait.problem_options`);
+    ``own_start`` False: the neighbour's start only (a continuation retry, whose own start already failed).
     Returns status, timings, the gait file as bytes and the multipliers."""
     from ocp import gaitfile
     from ocp.gait import generate, multipliers_of
@@ -146,6 +152,8 @@ def solve_speed(
     # the neighbour's solution first; if that start fails, the speed's own start (the template, or for
     # the energy objective the smooth optimum), so one bad neighbour does not fail the rest of a chain
     starts = [(neighbour_gait, multipliers), (None, None)] if neighbour_gait is not None else [(None, None)]
+    if not own_start and neighbour_gait is not None:
+        starts = starts[:1]
     failures: list[dict] = []
     for near, near_multipliers in starts:
         try:
@@ -223,6 +231,27 @@ class _Chain:
     speeds: list[float]
     anchor: tuple | None = None  # (gait file bytes, multipliers) of the last solved speed
     anchor_speed: float | None = None
+    retry: bool = False  # a continuation retry: the neighbour's start only, stop at the first failure
+
+
+def _continuations(speeds: list[float], solved: dict, tried: dict) -> list[_Chain]:
+    """Retry chains for the failed speeds next to a solved one they were not tried from (a group whose
+    seed failed leaves its speeds tried from their own starts only): from each such solved speed, the run
+    of failed speeds beyond it, walked outwards, each from the last one solved. At most one chain per run
+    and direction; a speed is never retried from the same neighbour twice, so the sweep ends."""
+    chains = []
+    for i, speed in enumerate(speeds):
+        if speed not in solved:
+            continue
+        for step in (1, -1):
+            run = []
+            j = i + step
+            while 0 <= j < len(speeds) and speeds[j] not in solved:
+                run.append(speeds[j])
+                j += step
+            if run and speed not in tried.get(run[0], set()):
+                chains.append(_Chain(run, solved[speed], speed, retry=True))
+    return chains
 
 
 def _plan(speeds: list[float], groups: int) -> list[tuple[_Chain, _Chain | None]]:
@@ -273,6 +302,8 @@ def build_library(
         if down is not None:
             waiting[up.speeds[0]] = down
     entries: dict[float, dict] = {}
+    solved: dict[float, tuple] = {}  # speed -> (gait file bytes, multipliers)
+    tried: dict[float, set] = {}  # speed -> the neighbour speeds (None: its own start) it failed from
     running = {}
 
     def write_index(complete: bool) -> dict:
@@ -290,39 +321,65 @@ def build_library(
 
     def submit(chain: _Chain) -> None:
         speed = chain.speeds.pop(0)
-        fut = executor.submit(solve_speed, robot_name, root, gait, speed, reference, chain.anchor, options)
+        own = not chain.retry
+        fut = executor.submit(solve_speed, robot_name, root, gait, speed, reference, chain.anchor, options, own)
         running[fut] = (chain, speed)
+
+    def record(chain: _Chain, speed: float, res: dict) -> bool:
+        """Keep one finished speed; True if it solved."""
+        blob = res.pop("gait", None)
+        res["warm_from_m_s"] = chain.anchor_speed
+        earlier = entries.get(speed)
+        if blob is not None:
+            path = out / file_name(gait, speed)
+            atomic_write_bytes(path, blob[0])
+            res["file"] = path.name
+            chain.anchor, chain.anchor_speed = blob, speed
+            solved[speed] = blob
+        else:
+            res["file"] = None
+            failed_from = tried.setdefault(speed, set())
+            failed_from.add(chain.anchor_speed)
+            if not chain.retry:
+                failed_from.add(None)
+        if earlier is not None and earlier.get("file") is None:  # a continuation retry of a failed speed
+            res["retry_of"] = earlier.get("error", earlier.get("status"))
+            if blob is None:
+                res["error"] = (
+                    f"{earlier.get('error')}; then from the {chain.anchor_speed:g} m/s neighbour: {res.get('error')}"
+                )
+        entries[speed] = res
+        write_index(complete=False)  # a sweep cut short still leaves its finished speeds
+        if on_entry is not None:
+            on_entry(res)
+        return blob is not None
 
     for up, _ in plan:
         submit(up)
-    while running:
-        done, _ = wait(list(running), return_when=FIRST_COMPLETED)
-        for fut in done:
-            chain, speed = running.pop(fut)
-            try:
-                res = fut.result()
-            except Exception as exc:  # a worker's crash is recorded for its speed, the sweep goes on
-                res = {"speed_m_s": speed, "status": "error", "error": f"{type(exc).__name__}: {exc}", "gait": None}
-            blob = res.pop("gait", None)
-            res["warm_from_m_s"] = chain.anchor_speed
-            if blob is not None:
-                path = out / file_name(gait, speed)
-                atomic_write_bytes(path, blob[0])
-                res["file"] = path.name
-                chain.anchor, chain.anchor_speed = blob, speed
-            else:
-                res["file"] = None
-            entries[speed] = res
-            write_index(complete=False)  # a sweep cut short still leaves its finished speeds
-            if on_entry is not None:
-                on_entry(res)
-            follower = waiting.pop(speed, None)
-            if follower is not None:
-                if blob is not None:
-                    follower.anchor, follower.anchor_speed = blob, speed
-                submit(follower)
-            if chain.speeds:
-                submit(chain)
+    while True:
+        while running:
+            done, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for fut in done:
+                chain, speed = running.pop(fut)
+                try:
+                    res = fut.result()
+                except Exception as exc:  # a worker's crash is recorded for its speed, the sweep goes on
+                    res = {"speed_m_s": speed, "status": "error", "error": f"{type(exc).__name__}: {exc}", "gait": None}
+                ok = record(chain, speed, res)
+                follower = waiting.pop(speed, None)
+                if follower is not None:
+                    if ok:
+                        follower.anchor, follower.anchor_speed = solved[speed], speed
+                    submit(follower)
+                if chain.retry and not ok:
+                    chain.speeds.clear()  # a retry chain stops at its first failure
+                if chain.speeds:
+                    submit(chain)
+        retries = _continuations(list(speeds), solved, tried)
+        if not retries:
+            break
+        for chain in retries:
+            submit(chain)
     return write_index(complete=True)
 
 

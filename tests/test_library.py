@@ -114,3 +114,19 @@ def test_library_with_a_speed_in_place(tmp_path, load_robot):
     assert gait.speed_m_s == 0.0 and gait.stride_length_m == 0.0
     with pytest.raises(gaitfile.GaitFileError, match="holds a bound, not a gallop"):
         lib.gait(1.0, gait="gallop")
+
+
+def test_continuation_retries_failed_speeds_from_a_solved_neighbour():
+    """A group whose seed failed (its speeds tried from their own starts only) is walked from the
+    neighbouring group's solved end, outwards; a speed is not retried from the same neighbour twice."""
+    from ocp.library import _continuations
+
+    speeds = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]
+    solved = {0.5: "b05", 1.0: "b10"}
+    tried = {0.0: {1.0, None}, 1.5: {None}, 2.0: {None}, 2.5: {None}}
+    chains = _continuations(speeds, solved, tried)
+    # 0 m/s failed from 1.0 only (the chain's anchor), not from 0.5: retried; 1.5-2.5 upwards from 1.0
+    assert [(c.anchor_speed, c.speeds, c.retry) for c in chains] == [(0.5, [0.0], True), (1.0, [1.5, 2.0, 2.5], True)]
+    tried = {0.0: {0.5, 1.0, None}, 1.5: {1.0, None}, 2.0: {None}, 2.5: {None}}
+    assert _continuations(speeds, solved, tried) == []
+    assert _continuations(speeds, {s: s for s in speeds}, {}) == []
