@@ -51,6 +51,7 @@ def problem_options(
     skim_time_s: float | None = None,
     ground_force_rise_s: float | None = None,
     stroke_margin: float | None = None,
+    trunk_height_band_m: float | None = None,
 ):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),
@@ -73,6 +74,7 @@ def problem_options(
         skim_time_s=skim_time_s,
         ground_force_rise_s=ground_force_rise_s,
         stroke_margin=stroke_margin,
+        trunk_height_band_m=trunk_height_band_m,
     )
 
 

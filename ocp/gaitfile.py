@@ -233,6 +233,7 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         "skim_time_s": p.options.skim_time_s,
         "ground_force_rise_s": p.options.ground_force_rise_s,
         "stroke_margin": p.options.stroke_margin,
+        "trunk_height_band_m": p.options.trunk_height_band_m,
         "solver": solution.solver_meta(),
         "reference": reference_source or p.reference.source,
         "reference_note": p.reference.description,

@@ -1,4 +1,5 @@
-"""What keeps a least-energy plan followable (``ProblemOptions.skim_time_s``, ``ground_force_rise_s``).
+"""What keeps a least-energy plan followable (``ProblemOptions.skim_time_s``, ``ground_force_rise_s``,
+``stroke_margin``, ``trunk_height_band_m``).
 
 Cheap: solved smooth 3 m/s bounds (impulse reference, a few IPOPT iterations each) with each bound
 binding; the feet's velocities and the ground forces recomputed from the gait file with Pinocchio;
@@ -128,6 +129,35 @@ def test_stroke_margin_keeps_the_cylinders_off_their_end_stops(load_robot, solve
             ProblemOptions(stroke_margin=bad)
 
 
+def test_trunk_height_band_holds_the_trunk_near_the_reference_height(load_robot, solved_gait):
+    """``trunk_height_band_m`` D: at every node the trunk's height (recomputed with Pinocchio) is within D
+    of the reference stride's; the free smooth bound sits up to 5 mm below it, the 3 mm band holds it
+    there with the bound reached, and the gait passes the independent check; bad bands are one line."""
+    robot = load_robot("pantograph", "planar")
+    data = robot.model.createData()
+    trunk = robot.model.getFrameId(robot.trunk_frame)
+    band = 0.003
+
+    def deviation(result):
+        z = []
+        for q in result.gait.q[:-1]:
+            pin.framesForwardKinematics(robot.model, data, q)
+            z.append(data.oMf[trunk].translation[2])
+        return np.array(z) - result.problem.ref_body[:, 1]
+
+    free = deviation(solved_gait("pantograph", "planar", "bound", 3.0, "impulse"))
+    assert np.max(np.abs(free)) > band + 0.001
+    result = generate(robot, "bound", 3.0, reference="impulse", trunk_height_band_m=band)
+    dev = deviation(result)
+    assert np.max(np.abs(dev)) <= band + 1e-6
+    assert np.max(np.abs(dev)) > band - 1e-4  # reached
+    assert result.gait.meta["trunk_height_band_m"] == band
+    assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
+    for bad in (0.0, -0.1, float("nan"), "x", True):
+        with pytest.raises(OcpError, match="trunk height band"):
+            ProblemOptions(trunk_height_band_m=bad)
+
+
 def test_bad_followability_options_on_the_command_line_are_one_line(tmp_path, capsys):
     from cursorial.cli import main
 
@@ -136,6 +166,7 @@ def test_bad_followability_options_on_the_command_line_are_one_line(tmp_path, ca
         ("--stroke-margin", "0.5", "0 <= F < 0.5"),
         ("--ground-force-rise", "0", "T > 0"),
         ("--skim-time", "-1", "T > 0"),
+        ("--trunk-height-band", "0", "D > 0 m"),
     ):
         assert main(["gait", "bound", "--speed", "3", option, value, "--out", str(out)]) == 2
         err = capsys.readouterr().err

@@ -112,14 +112,26 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         help=f"fraction 0 <= F < 0.5 of each cylinder's stroke range the OCP keeps free at each end "
         f"(default: the objective's: {strokes})",
     )
+    p.add_argument(
+        "--trunk-height-band",
+        default=None,
+        metavar="D",
+        help="the trunk's height stays within D m of the reference stride's at every node (default: no bound)",
+    )
 
 
 def objective_options(args: argparse.Namespace) -> dict:
     """The OCP options of the parsed ``--objective``, ``--period``, ``--period-bounds``,
-    ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``
-    and ``--skim-time`` (checked)."""
+    ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``,
+    ``--skim-time`` and ``--trunk-height-band`` (checked)."""
     from ocp.gait import parse_period_bounds
-    from ocp.problem.objectives import check_force_rise, check_limit_margin, check_skim_time, check_stroke_margin
+    from ocp.problem.objectives import (
+        check_force_rise,
+        check_limit_margin,
+        check_skim_time,
+        check_stroke_margin,
+        check_trunk_height_band,
+    )
 
     return {
         "objective": args.objective,
@@ -131,6 +143,9 @@ def objective_options(args: argparse.Namespace) -> dict:
         "stroke_margin": None if args.stroke_margin is None else check_stroke_margin(args.stroke_margin),
         "ground_force_rise_s": None if args.ground_force_rise is None else check_force_rise(args.ground_force_rise),
         "skim_time_s": None if args.skim_time is None else check_skim_time(args.skim_time),
+        "trunk_height_band_m": None
+        if args.trunk_height_band is None
+        else check_trunk_height_band(args.trunk_height_band),
     }
 
 

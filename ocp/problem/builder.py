@@ -82,6 +82,7 @@ from ocp.problem.objectives import (
     check_limit_margin,
     check_skim_time,
     check_stroke_margin,
+    check_trunk_height_band,
     objective,
 )
 from ocp.problem.objectives import OBJECTIVES as OBJECTIVE_REGISTRY
@@ -150,6 +151,10 @@ class ProblemOptions:
     #: the fraction [0, 0.5) of each cylinder's stroke range the OCP keeps free at each end
     #: (:mod:`ocp.problem.actuation`): travel left to the closed loop; None: the objective's
     stroke_margin: float | None = None
+    #: at every node the trunk's height is within this many metres of the reference stride's (the height
+    #: the smooth objective tracks): a least-energy plan may not crouch onto its cylinders' end stops;
+    #: None: no bound
+    trunk_height_band_m: float | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.nodes, int) and self.nodes >= 8):
@@ -181,6 +186,8 @@ class ProblemOptions:
             object.__setattr__(self, "skim_time_s", check_skim_time(self.skim_time_s))
         if self.ground_force_rise_s is not None:
             object.__setattr__(self, "ground_force_rise_s", check_force_rise(self.ground_force_rise_s))
+        if self.trunk_height_band_m is not None:
+            object.__setattr__(self, "trunk_height_band_m", check_trunk_height_band(self.trunk_height_band_m))
         if self.stroke_margin is None:
             object.__setattr__(self, "stroke_margin", objective(self.objective).stroke_margin)
         object.__setattr__(self, "stroke_margin", check_stroke_margin(self.stroke_margin))
@@ -445,6 +452,10 @@ class PeriodicGaitProblem:
                 room = (pk[2, i] - r) / self.options.skim_time_s + SKIM_SPEED_FROUDE * unit
                 for c in (0, 1, 2) if self.lateral_forces else (0, 2):
                     skim += [(room - feet_vel[i][c]) / unit, (room + feet_vel[i][c]) / unit]
+        trunk_band = None
+        if self.options.trunk_height_band_m is not None:  # (z - z_ref) / D in [-1, 1]
+            z_trunk = e.frame_position(self.robot.trunk_frame, q)[2]
+            trunk_band = ca.vertcat((z_trunk - ref[1]) / self.options.trunk_height_band_m)
         pieces = [
             ("dynamics", residual / mg),
             ("integrator_v", v1 - v - dt * a),
@@ -455,6 +466,7 @@ class PeriodicGaitProblem:
             ("friction", ca.vertcat(*cone)),
             *([("pair_share", ca.vertcat(*share))] if share else []),
             *([("skim", ca.vertcat(*skim))] if skim else []),
+            *([("trunk_height", trunk_band)] if trunk_band is not None else []),
         ] + [(f"actuator_{p.name}", p.expr) for p in path]
         node_g = ca.densify(ca.vertcat(*[x for _, x in pieces]))
         self._node_layout = []
@@ -602,6 +614,8 @@ class PeriodicGaitProblem:
             self.structure_key += ("force_rise_s", float(self.options.force_rise_s))
         if self.options.skim_time_s is not None:
             self.structure_key += ("skim_time_s", float(self.options.skim_time_s))
+        if self.options.trunk_height_band_m is not None:
+            self.structure_key += ("trunk_height_band_m", float(self.options.trunk_height_band_m))
         if self.options.ground_force_rise_s is not None:
             self.structure_key += ("ground_force_rise_s", float(self.options.ground_force_rise_s))
         if self.options.limit_margin != 1.0:  # the envelope's constants are in the compiled constraints
@@ -746,6 +760,9 @@ class PeriodicGaitProblem:
             for i in range(nf):
                 swing = ~(self.contact[:, i] | before[:, i])
                 lo[swing, off + per_foot * i : off + per_foot * (i + 1)] = 0.0
+        if "trunk_height" in layout:  # every node: the trunk within the band about the reference's height
+            off, _ = layout["trunk_height"]
+            lo[:, off], hi[:, off] = -1.0, 1.0
         for m, (i, _) in enumerate(self.shared_pairs):  # equal forces over the pair's stance intervals
             off = layout["pair_share"][0] + 3 * m
             stance = self.contact[:, i]

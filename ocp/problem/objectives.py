@@ -76,6 +76,11 @@ def check_force_rise(value) -> float:
     return _checked(value, lambda t: t > 0.0, "force rise time", "a time T > 0 s (e.g. 0.05)")
 
 
+def check_trunk_height_band(value) -> float:
+    """``value`` as a trunk height band, metres > 0 (:class:`OcpError` naming it)."""
+    return _checked(value, lambda d: d > 0.0, "trunk height band", "a height D > 0 m (e.g. 0.05)")
+
+
 def check_skim_time(value) -> float:
     """``value`` as a skim time, seconds > 0 (:class:`OcpError` naming it)."""
     return _checked(value, lambda t: t > 0.0, "skim time", "a time T > 0 s (e.g. 0.01)")
