@@ -31,6 +31,7 @@ def test_impulse_reference_is_a_periodic_rigid_body_stride(load_robot, gait, spe
     assert ref.stride_length_m == pytest.approx(speed * ref.period_s)
     np.testing.assert_allclose(ref.body[:, 0], speed * t)
     assert ref.period_s == pytest.approx(gaits.get(gait).period_s(speed, body.leg_length_m, body.gravity_m_s2))
+    assert ("in place" in ref.description) == (speed == 0.0)
     # the schedule from the reference's events is the gait's schedule
     np.testing.assert_allclose(ref.schedule().duty, gaits.get(gait).schedule.duty)
 
@@ -81,3 +82,19 @@ def test_template_orbit_feeds_the_ocp_reference(load_robot):
     assert ref.source == "template" and ref.speed_m_s == pytest.approx(3.0, rel=1e-6)
     sched = ref.schedule()
     assert sched.n_feet == 4 and 0.0 < min(sched.duty) and max(sched.duty) < 1.0
+
+
+def test_a_gallop_in_place_solves_on_the_impulse_reference(load_robot):
+    """The gallop has no template orbit in place; the impulse reference's stride in place is one: the
+    OCP solves it (a few IPOPT iterations), the trunk ends the stride where it started and the gait
+    passes the independent check."""
+    from ocp import gaitfile
+    from ocp.gait import generate
+
+    robot = load_robot("pantograph", "planar")
+    result = generate(robot, "gallop", 0.0, reference="impulse")
+    gait = result.gait
+    assert gait.speed_m_s == 0.0 and gait.stride_length_m == 0.0
+    assert abs(gait.q[-1, 0] - gait.q[0, 0]) < 1e-6
+    assert "in place" in gait.meta["reference_note"]
+    assert gaitfile.failures(gaitfile.check(gait, robot)) == {}

@@ -174,7 +174,8 @@ def impulse_reference(
         touchdown_s=tuple(td),
         liftoff_s=tuple(lo),
         notes={"stance_time_s": gait.timing.stance_time_s(speed_m_s, body.leg_length_m, body.gravity_m_s2)},
-        description=description or "impulse reference (point mass with pitch, half-sine forces on the schedule)",
+        description=(description or "impulse reference (point mass with pitch, half-sine forces on the schedule)")
+        + (", in place (0 m/s: the timing law's longest stance, x held at 0)" if speed_m_s == 0.0 else ""),
     )
 
 
