@@ -320,6 +320,11 @@ def build_library(
         return index
 
     def submit(chain: _Chain) -> None:
+        if chain.retry:  # two retry chains may walk one run of failed speeds from its two ends
+            while chain.speeds and chain.speeds[0] in solved:
+                chain.speeds.pop(0)
+            if not chain.speeds:
+                return
         speed = chain.speeds.pop(0)
         own = not chain.retry
         fut = executor.submit(solve_speed, robot_name, root, gait, speed, reference, chain.anchor, options, own)
@@ -330,6 +335,8 @@ def build_library(
         blob = res.pop("gait", None)
         res["warm_from_m_s"] = chain.anchor_speed
         earlier = entries.get(speed)
+        if blob is None and speed in solved:  # the other end's retry solved it meanwhile: keep that one
+            return False
         if blob is not None:
             path = out / file_name(gait, speed)
             atomic_write_bytes(path, blob[0])
