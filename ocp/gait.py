@@ -52,17 +52,28 @@ def problem_options(
     ground_force_rise_s: float | None = None,
     stroke_margin: float | None = None,
     trunk_height_band_m: float | None = None,
+    joint_acceleration_weight: float | None = None,
 ):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),
     the ``period`` (``fixed`` or ``free`` within ``period_bounds`` times the template's) and the
-    ``limit_margin`` (None: the objective's); an unknown gait, a bad count, objective, period, margin
+    ``limit_margin`` (None: the objective's), ``joint_acceleration_weight`` (None: the objective's, else its
+    weights with this joint-acceleration weight); an unknown gait, a bad count, objective, period, margin
     or an empty period range raises :class:`OcpError` (the minimum is
     :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
+    from dataclasses import replace
+
     from ocp import gaits
     from ocp.problem import ProblemOptions
+    from ocp.problem.objectives import check_acceleration_weight
+    from ocp.problem.objectives import objective as objective_spec
 
     spec = gaits.get(gait)
+    weights = None
+    if joint_acceleration_weight is not None:  # the objective's weights with this joint-acceleration weight
+        weights = replace(
+            objective_spec(objective).weights, joint_acceleration=check_acceleration_weight(joint_acceleration_weight)
+        )
     return ProblemOptions(
         nodes=spec.nodes if nodes is None else nodes,
         objective=objective,
@@ -75,6 +86,7 @@ def problem_options(
         ground_force_rise_s=ground_force_rise_s,
         stroke_margin=stroke_margin,
         trunk_height_band_m=trunk_height_band_m,
+        weights=weights,
     )
 
 

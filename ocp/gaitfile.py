@@ -46,7 +46,7 @@ import os
 import struct
 import zipfile
 import zlib
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -252,6 +252,7 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         "objective": p.options.objective,
         "total": float(solution.objective),
         "terms": p.cost_breakdown(solution.x),
+        "weights": asdict(p.options.weights),
     }
     f = arr["f"].copy()
     f[~p.contact] = 0.0

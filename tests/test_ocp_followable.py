@@ -158,6 +158,28 @@ def test_trunk_height_band_holds_the_trunk_near_the_reference_height(load_robot,
             ProblemOptions(trunk_height_band_m=bad)
 
 
+def test_joint_acceleration_weight_smooths_the_swing(load_robot, solved_gait):
+    """``joint_acceleration_weight`` W replaces the objective's joint-acceleration weight (the gait meta
+    records the weights): ten times the smooth objective's 1e-3 gives a plan whose joint accelerations
+    (the gait file's ``a``, the integrator's) have a smaller mean square, on a gait that passes the
+    independent check; bad weights are one line."""
+    robot = load_robot("pantograph", "planar")
+    joints = slice(robot.state_map.n_root_v, None)
+    base = solved_gait("pantograph", "planar", "bound", 3.0, "impulse")
+    result = generate(robot, "bound", 3.0, reference="impulse", joint_acceleration_weight=1e-2)
+    assert result.gait.meta["cost"]["weights"]["joint_acceleration"] == 1e-2
+    assert base.gait.meta["cost"]["weights"]["joint_acceleration"] == 1e-3
+
+    def mean_square(gait):
+        return float(np.mean(np.asarray(gait.a)[:, joints] ** 2))
+
+    assert mean_square(result.gait) < 0.9 * mean_square(base.gait)
+    assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
+    for bad in (-1e-3, float("nan"), "x", True):
+        with pytest.raises(OcpError, match="joint-acceleration weight"):
+            generate(robot, "bound", 3.0, reference="impulse", joint_acceleration_weight=bad)
+
+
 def test_bad_followability_options_on_the_command_line_are_one_line(tmp_path, capsys):
     from cursorial.cli import main
 
@@ -167,6 +189,7 @@ def test_bad_followability_options_on_the_command_line_are_one_line(tmp_path, ca
         ("--ground-force-rise", "0", "T > 0"),
         ("--skim-time", "-1", "T > 0"),
         ("--trunk-height-band", "0", "D > 0 m"),
+        ("--joint-acceleration-weight", "-1", "W >= 0"),
     ):
         assert main(["gait", "bound", "--speed", "3", option, value, "--out", str(out)]) == 2
         err = capsys.readouterr().err

@@ -113,6 +113,14 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         f"(default: the objective's: {strokes})",
     )
     p.add_argument(
+        "--joint-acceleration-weight",
+        default=None,
+        metavar="W",
+        help="the cost's joint-acceleration weight, per (g/l0)^2 (default: the objective's: "
+        + ", ".join(f"{o.name} {o.weights.joint_acceleration:g}" for o in OBJECTIVES.values())
+        + ")",
+    )
+    p.add_argument(
         "--trunk-height-band",
         default=None,
         metavar="D",
@@ -123,9 +131,10 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
 def objective_options(args: argparse.Namespace) -> dict:
     """The OCP options of the parsed ``--objective``, ``--period``, ``--period-bounds``,
     ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``,
-    ``--skim-time`` and ``--trunk-height-band`` (checked)."""
+    ``--skim-time``, ``--trunk-height-band`` and ``--joint-acceleration-weight`` (checked)."""
     from ocp.gait import parse_period_bounds
     from ocp.problem.objectives import (
+        check_acceleration_weight,
         check_force_rise,
         check_limit_margin,
         check_skim_time,
@@ -146,6 +155,9 @@ def objective_options(args: argparse.Namespace) -> dict:
         "trunk_height_band_m": None
         if args.trunk_height_band is None
         else check_trunk_height_band(args.trunk_height_band),
+        "joint_acceleration_weight": None
+        if args.joint_acceleration_weight is None
+        else check_acceleration_weight(args.joint_acceleration_weight),
     }
 
 

@@ -81,6 +81,11 @@ def check_trunk_height_band(value) -> float:
     return _checked(value, lambda d: d > 0.0, "trunk height band", "a height D > 0 m (e.g. 0.05)")
 
 
+def check_acceleration_weight(value) -> float:
+    """``value`` as a joint-acceleration weight, a number >= 0 per (g / l0)^2 (:class:`OcpError` naming it)."""
+    return _checked(value, lambda w: w >= 0.0, "joint-acceleration weight", "a weight W >= 0 (e.g. 1e-4)")
+
+
 def check_skim_time(value) -> float:
     """``value`` as a skim time, seconds > 0 (:class:`OcpError` naming it)."""
     return _checked(value, lambda t: t > 0.0, "skim time", "a time T > 0 s (e.g. 0.01)")
