@@ -67,8 +67,10 @@ def test_a_gait_without_template_says_so(load_robot):
     robot = load_robot("pantograph", "planar")
     with pytest.raises(OcpError, match="no template for trot"):
         build_problem(robot, "trot", 1.0, reference="template")
-    with pytest.raises(OcpError, match="no trot in place"):
-        build_problem(robot, "trot", 0.0)
+    # in place a gait without a template takes the impulse reference's stride in place
+    in_place = build_problem(robot, "trot", 0.0)
+    assert in_place.reference.source == "impulse" and in_place.speed_m_s == 0.0
+    assert "in place" in in_place.reference.description
 
 
 @pytest.fixture(scope="module")
