@@ -51,17 +51,29 @@ def problem_options(
     skim_time_s: float | None = None,
     ground_force_rise_s: float | None = None,
     stroke_margin: float | None = None,
+    trunk_height_band_m: float | None = None,
+    joint_acceleration_weight: float | None = None,
 ):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),
     the ``period`` (``fixed`` or ``free`` within ``period_bounds`` times the template's) and the
-    ``limit_margin`` (None: the objective's); an unknown gait, a bad count, objective, period, margin
+    ``limit_margin`` (None: the objective's), ``joint_acceleration_weight`` (None: the objective's, else its
+    weights with this joint-acceleration weight); an unknown gait, a bad count, objective, period, margin
     or an empty period range raises :class:`OcpError` (the minimum is
     :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
+    from dataclasses import replace
+
     from ocp import gaits
     from ocp.problem import ProblemOptions
+    from ocp.problem.objectives import check_acceleration_weight
+    from ocp.problem.objectives import objective as objective_spec
 
     spec = gaits.get(gait)
+    weights = None
+    if joint_acceleration_weight is not None:  # the objective's weights with this joint-acceleration weight
+        weights = replace(
+            objective_spec(objective).weights, joint_acceleration=check_acceleration_weight(joint_acceleration_weight)
+        )
     return ProblemOptions(
         nodes=spec.nodes if nodes is None else nodes,
         objective=objective,
@@ -73,6 +85,8 @@ def problem_options(
         skim_time_s=skim_time_s,
         ground_force_rise_s=ground_force_rise_s,
         stroke_margin=stroke_margin,
+        trunk_height_band_m=trunk_height_band_m,
+        weights=weights,
     )
 
 
@@ -98,31 +112,12 @@ def build_problem(robot, gait: str, speed_m_s: float, reference: str = "auto", n
     """The :class:`~ocp.problem.PeriodicGaitProblem` of ``gait`` at ``speed_m_s`` for ``robot``
     (speed and node count are checked first: :func:`check_speed`, :func:`problem_options`, which
     takes ``options``: objective, period, period_bounds)."""
-    from ocp import gaits
     from ocp.problem import PeriodicGaitProblem, template_reference
 
     speed_m_s = check_speed(speed_m_s)
     options = problem_options(gait, nodes, **options)
-    if speed_m_s == 0.0 and reference in ("auto", "impulse"):
-        # in place only the template orbit can give the stride: the impulse reference needs a speed > 0
-        if reference == "impulse":
-            raise OcpError(
-                f"the impulse reference needs a speed > 0 m/s; a {gait} in place (0 m/s) takes reference "
-                "'template' or 'auto'"
-            )
-        if gaits.get(gait).template is None:
-            raise OcpError(
-                f"no {gait} in place (0 m/s): the impulse reference needs a speed > 0 m/s and the {gait} has no "
-                f"template (templates: {', '.join(gaits.with_template())})"
-            )
-        try:
-            ref = template_reference(robot, gait, speed_m_s, source="template")
-        except OcpError as exc:
-            raise OcpError(
-                f"no {gait} in place (0 m/s) for {robot.name}: the impulse reference needs a speed > 0 m/s, and {exc}"
-            ) from None
-    else:
-        ref = template_reference(robot, gait, speed_m_s, source=reference)
+    # in place (0 m/s) too: ``auto`` tries the template orbit, else the impulse reference's stride in place
+    ref = template_reference(robot, gait, speed_m_s, source=reference)
     return PeriodicGaitProblem(robot, ref, options)
 
 
