@@ -86,6 +86,14 @@ class Robot:
         return float(pin.computeTotalMass(self.model))
 
     @property
+    def leg_mass_fraction(self) -> float:
+        """One leg's share of the robot's mass: the bodies the joints below the root carry, over the
+        legs, over the total (the pantograph 0.02, solo12 0.13)."""
+        model, nr = self.model, self.state_map.n_root_v
+        legs = sum(model.inertias[j].mass for j in range(1, model.njoints) if model.joints[j].idx_v >= nr)
+        return float(legs) / len(self.feet) / self.mass_kg
+
+    @property
     def nq(self) -> int:
         return self.model.nq
 

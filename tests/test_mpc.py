@@ -463,6 +463,38 @@ def test_the_qp_under_the_mpc_swings_the_feet_in_froude_units_of_the_leg(load_ro
     assert base.swing_gains(solo12_robot) == (base.swing_kp, base.swing_kd)
 
 
+def test_mpc_swing_weight_scales_with_the_legs_mass(models):
+    """Under the MPC the swing task's weight grows with a leg's share of the robot's mass (the force a
+    swing foot's acceleration takes from the trunk); the pantograph's, whose legs it was tuned on,
+    and the QP alone's stay the configured weight."""
+    from dataclasses import replace
+
+    import pinocchio as pin
+
+    from wbc.qp import WbcConfig, qp_setup
+    from wbc.sources.predictive import MpcSettings
+    from wbc.tasks.swing_foot import SwingFootTask
+
+    base = WbcConfig()
+    mpc = MpcSettings().qp_config(base)
+    pantograph, _ = models("pantograph", "free")
+    solo12, _ = models("solo12", "free")
+    for robot in (pantograph, solo12):
+        # a leg's share: the total mass less the trunk's (the free root joint's body), over the feet
+        legs = pin.computeTotalMass(robot.model) - robot.model.inertias[1].mass
+        assert robot.leg_mass_fraction == pytest.approx(legs / len(robot.feet) / robot.mass_kg, rel=1e-12)
+    assert pantograph.leg_mass_fraction == pytest.approx(1.5 / 75.0, rel=1e-12)
+    assert 0.12 < solo12.leg_mass_fraction < 0.15
+    assert mpc.swing_task_weight(pantograph) == base.swing_weight
+    ratio = solo12.leg_mass_fraction / MpcSettings().swing_reference_leg_mass_fraction
+    assert mpc.swing_task_weight(solo12) == pytest.approx(base.swing_weight * ratio, rel=1e-12)
+    assert SwingFootTask.from_setup(qp_setup(solo12, mpc)).weight == mpc.swing_task_weight(solo12)
+    # the QP alone keeps its weight on every robot; lighter legs than the reference keep it too
+    assert base.swing_task_weight(solo12) == base.swing_weight
+    light = replace(mpc, swing_reference_leg_mass_fraction=1.0)
+    assert light.swing_task_weight(solo12) == base.swing_weight
+
+
 def test_bad_input_is_one_line_naming_it(models):
     from wbc import WbcError
 

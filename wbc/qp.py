@@ -55,6 +55,10 @@ class WbcConfig:
     #: lost speed or fell (docs/robots.md), its speed loop being tuned with the SI gains
     swing_reference_leg_m: float | None = None
     swing_weight: float = 3.0
+    #: None: :attr:`swing_weight` on every robot; a leg's mass fraction (``Robot.leg_mass_fraction``):
+    #: the weight is tuned on legs that light, and a robot whose legs are heavier gets it times its
+    #: own fraction over this one (:meth:`swing_task_weight`; the MPC sets 0.02, the pantograph's)
+    swing_reference_leg_mass_fraction: float | None = None
     #: weight per newton of force-reference error, relative to 1 m/s^2 of trunk error: w = c / (m g)
     force_weight: float = 10.0
     posture_weight: float = 0.1
@@ -115,6 +119,23 @@ class WbcConfig:
             return self.swing_kp, self.swing_kd
         ratio = self.swing_reference_leg_m / robot.leg_rest_length_m
         return self.swing_kp * ratio, self.swing_kd * math.sqrt(ratio)
+
+    def swing_task_weight(self, robot: Robot) -> float:
+        """The swing task's weight on ``robot``: :attr:`swing_weight`, or, with a
+        :attr:`swing_reference_leg_mass_fraction` ``mu_ref``, it times ``max(1, mu / mu_ref)`` for a
+        leg carrying ``mu`` of the robot's mass.
+
+        A swing foot's acceleration ``a`` takes a force of about ``mu m a`` from the trunk, which the
+        QP must find in the stance feet's forces (weighed ``force_weight / (m g)`` per newton) or the
+        trunk's accelerations; the swing residual is weighed per m/s^2. Its share against those grows
+        with ``mu``: on solo12 (legs 54 % of the mass, 0.13 a leg, against the pantograph's 0.02) under
+        the MPC at ``force_weight`` 30, the hind feet rose 9 of their 18 mm in the 1.5 m/s free-root
+        bound, landed on the hover that followed at a phase that changed by 0.15 from one stride to the
+        next, and the run fell at 1.95 s; with the weight scaled (x 6.7) it ran the 20 s with the
+        issue's noise in 4 seeds of 4 (docs/robots.md)."""
+        if self.swing_reference_leg_mass_fraction is None:
+            return self.swing_weight
+        return self.swing_weight * max(1.0, robot.leg_mass_fraction / self.swing_reference_leg_mass_fraction)
 
 
 @dataclass(frozen=True)

@@ -88,11 +88,21 @@ class MpcSettings:
     #: the leg (m) the QP's swing gains are tuned on: under the MPC they are scaled to the robot's leg
     #: in Froude units (``WbcConfig.swing_gains``; solo12's free-root bound fell at 1.37 s without)
     swing_reference_leg_m: float = 0.6
+    #: the leg mass fraction the QP's swing weight is tuned on: under the MPC a robot with heavier legs
+    #: has it scaled up (``WbcConfig.swing_task_weight``; solo12's free-root 1.5 m/s bound fell at 1.95 s
+    #: without, its hind feet reaching half their clearance)
+    swing_reference_leg_mass_fraction: float = 0.02
 
     def qp_config(self, config):
         """The whole-body QP's ``config`` under the MPC: the plan's forces weighed by
-        :attr:`qp_force_weight`, the swing feet's gains in Froude units of the robot's leg."""
-        return replace(config, force_weight=self.qp_force_weight, swing_reference_leg_m=self.swing_reference_leg_m)
+        :attr:`qp_force_weight`, the swing feet's gains in Froude units of the robot's leg and their
+        weight scaled by its legs' mass."""
+        return replace(
+            config,
+            force_weight=self.qp_force_weight,
+            swing_reference_leg_m=self.swing_reference_leg_m,
+            swing_reference_leg_mass_fraction=self.swing_reference_leg_mass_fraction,
+        )
 
 
 @dataclass

@@ -17,7 +17,7 @@ class SwingFootTask(Task):
     def from_setup(cls, setup) -> SwingFootTask:
         cfg = setup.config
         kp, kd = cfg.swing_gains(setup.robot)
-        return cls(setup.layout, kp, kd, cfg.swing_weight)
+        return cls(setup.layout, kp, kd, cfg.swing_task_weight(setup.robot))
 
     def symbolic(self, T, R) -> Residual:
         w = ca_repeat3((1.0 - R.contact) * self.weight)
