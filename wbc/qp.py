@@ -129,9 +129,9 @@ class WbcConfig:
         QP must find in the stance feet's forces (weighed ``force_weight / (m g)`` per newton) or the
         trunk's accelerations; the swing residual is weighed per m/s^2. Its share against those grows
         with ``mu``: on solo12 (legs 54 % of the mass, 0.13 a leg, against the pantograph's 0.02) under
-        the MPC at ``force_weight`` 30, the hind feet rose 9 of their 18 mm in the 1.5 m/s free-root
-        bound, landed on the hover that followed at a phase that changed by 0.15 from one stride to the
-        next, and the run fell at 1.95 s; with the weight scaled (x 6.7) it ran the 20 s with the
+        the MPC at ``force_weight`` 30, the hind feet peaked at a median 11 of their 18 mm in the 1.5 m/s
+        free-root bound, touched down on the hover that followed at a phase that changed by up to 0.15
+        from one stride to the next, and the run fell at 1.95 s; with the weight scaled (x 6.7) it ran the 20 s with the
         issue's noise in 4 seeds of 4 (docs/robots.md)."""
         if self.swing_reference_leg_mass_fraction is None:
             return self.swing_weight
