@@ -169,3 +169,22 @@ def test_divergence_and_falls_end_both_loops_alike(how):
     assert ends[0] == ends[1]
     status = ends[0][0]
     assert status.startswith("diverged: non-finite state") if how == "nan" else status.startswith("fell at t=0.000")
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_timing_the_ticks_changes_nothing_and_stamps_every_step(compiled):
+    """``SimConfig.time_ticks`` (the bench's breakdown): one stamp before each of MuJoCo's steps and
+    its duration, in both loops (the compiled one times its step in C), and the same log."""
+    logs = []
+    for timed in (False, True):
+        robot, sim = _build("planar", duration_s=0.05, compiled=compiled)
+        sim.config = dataclasses.replace(sim.config, time_ticks=timed)
+        slog = sim.run()
+        assert slog.status == "completed" and slog.tick_kind == ("compiled" if compiled else "readable")
+        logs.append((slog, slog.arrays()))
+    (plain, a1), (timed, a2) = logs
+    assert plain.tick_stamps_s.size == 0 and len(timed.tick_stamps_s) == len(timed.physics_s) == 50
+    assert np.all(np.diff(timed.tick_stamps_s) > timed.physics_s[:-1]) and np.all(timed.physics_s > 0)
+    # (not byte for byte: the timing arrays can move where a later ProxSuite workspace lands, and its
+    # vector kernels' rounding with it; the aligned-allocator test above has the bytes)
+    assert all(np.allclose(a1[k], a2[k], rtol=0.0, atol=1e-9) for k in a1)

@@ -104,17 +104,18 @@ class _Timed:
             self.calls.append(dt)
 
 
-def _tick_medians(stamps: list[float], step: _Timed, physics: _Timed, writers: list[_Timed]) -> dict:
-    """Per-tick medians (us) from the ticks' time stamps (an observer's, one per tick before
-    ``mj_step``) and each part's per-call times. A tick in which another process had the core is an
-    outlier here and drops out of the median, which the totals (``per_tick_us``) keep."""
+def _tick_medians(stamps: np.ndarray, step: _Timed, physics: np.ndarray, writers: list[_Timed]) -> dict:
+    """Per-tick medians (us) from the ticks' time stamps (the harness's, one per tick just before
+    MuJoCo's step: ``SimConfig.time_ticks``) and each part's per-call times. A tick in which another
+    process had the core is an outlier here and drops out of the median, which the totals
+    (``per_tick_us``) keep."""
     n = len(stamps) - 1
     if n < 1:
         return {}
     tick = np.diff(stamps)
     parts = {
         "controller": np.asarray(step.calls[1 : n + 1]),  # tick k + 1's step follows tick k's stamp
-        "mujoco": np.asarray(physics.calls[:n]),
+        "mujoco": np.asarray(physics[:n]),
         "producers_log": np.asarray(writers[0].calls[1 : n + 1]) if writers else np.zeros(n),
     }
     if any(len(x) != n for x in parts.values()):
@@ -126,20 +127,9 @@ def _tick_medians(stamps: list[float], step: _Timed, physics: _Timed, writers: l
     return medians
 
 
-class _TimedMujoco:
-    """The ``mujoco`` module with ``mj_step`` timed (what the harness calls once per tick)."""
-
-    def __init__(self, mujoco) -> None:
-        self._module = mujoco
-        self.mj_step = _Timed(mujoco.mj_step)
-
-    def __getattr__(self, name: str):
-        return getattr(self._module, name)
-
-
 def _closed_loop(root: str, duration_s: float, compiled_tick: bool):
-    """One closed-loop run of the in-place bound with the controller's step and MuJoCo's step timed
-    around their calls: (figures, the controller)."""
+    """One closed-loop run of the in-place bound with the controller's step timed around its call
+    and MuJoCo's step timed by the harness (``SimConfig.time_ticks``): (figures, the controller)."""
     import dataclasses
 
     from wbc.sim.run import SimRequest, build
@@ -147,13 +137,11 @@ def _closed_loop(root: str, duration_s: float, compiled_tick: bool):
     # the paper's start (bounding in place): the closed loop does not yet hold a flying 3 m/s start
     req = SimRequest(gait="bound", root=root, profile="paper", duration_s=duration_s)
     robot, controller, sim, *_ = build(req)
-    sim.config = dataclasses.replace(sim.config, compiled_tick=compiled_tick)
+    sim.config = dataclasses.replace(sim.config, compiled_tick=compiled_tick, time_ticks=True)
     # per tick: the controller's step, MuJoCo's physics and the controller's log row (its
     # producers' writers), each timed around its call; the rest of the wall time is the harness's
-    # own (state read, contacts, clip, its log row, checks, the loop; and the bench's time stamp,
-    # ~0.3 us)
+    # own (state read, contacts, clip, its log row, checks, the loop; and the stamps, ~0.1 us)
     controller.step = timed_step = _Timed(controller.step)
-    sim._mujoco = physics = _TimedMujoco(sim._mujoco)
     # the controller's and its source's log rows (their ``log_writer``, wbc/ticklog.py), timed apart
     make_writer, writers = controller.log_writer, []
 
@@ -162,15 +150,14 @@ def _closed_loop(root: str, duration_s: float, compiled_tick: bool):
         return writers[-1]
 
     controller.log_writer = timed_writer
-    stamps: list[float] = []
-    sim.observers.append(lambda s, t: stamps.append(time.perf_counter()))  # one stamp per tick
     t0 = time.perf_counter()
     slog = sim.run()
     wall = time.perf_counter() - t0
     ticks = max(len(slog.t), 1)
     sim_time = float(slog.t[-1]) if len(slog.t) else 0.0
     producers = sum(w.s for w in writers)
-    harness = wall - timed_step.s - physics.mj_step.s - producers
+    physics_s = float(slog.physics_s.sum())
+    harness = wall - timed_step.s - physics_s - producers
     figures = {
         "status": slog.status,
         "tick": slog.tick_kind,
@@ -178,15 +165,15 @@ def _closed_loop(root: str, duration_s: float, compiled_tick: bool):
         "per_tick_us": {
             "wall": wall / ticks * 1e6,
             "controller": timed_step.s / ticks * 1e6,
-            "mujoco": physics.mj_step.s / ticks * 1e6,
+            "mujoco": physics_s / ticks * 1e6,
             "producers_log": producers / ticks * 1e6,
             "harness": harness / ticks * 1e6,
         },
-        "harness_over_mujoco": harness / max(physics.mj_step.s, 1e-12),
+        "harness_over_mujoco": harness / max(physics_s, 1e-12),
         # the same split as medians over the ticks: robust to the ticks another process took
-        "per_tick_median_us": _tick_medians(stamps, timed_step, physics.mj_step, writers),
+        "per_tick_median_us": _tick_medians(slog.tick_stamps_s, timed_step, slog.physics_s, writers),
         # MuJoCo's steps alone along the same run: the ceiling of the closed loop's real-time factor
-        "mujoco_only_real_time_factor": sim.config.control_dt_s * ticks / max(physics.mj_step.s, 1e-12),
+        "mujoco_only_real_time_factor": sim.config.control_dt_s * ticks / max(physics_s, 1e-12),
     }
     return figures, controller
 

@@ -1,25 +1,34 @@
 /* The closed-loop harness's own per-tick work in C: wbc/sim/harness.py's readable loop, statement
  * for statement (wbc/sim/fast_tick.py loads it; tests/test_fast_tick.py checks it bit for bit).
  *
- * Per 1 ms tick the Python loop makes two calls:
+ * Per 1 ms tick the Python loop makes one call, ft_advance, or, when something runs between the clip
+ * and MuJoCo's step (observers, pushes, the actuators' state logged), two and MuJoCo's step:
  *   ft_measure(ctx)   the state in the controller's convention (robots/conventions.py
  *                     StateMap.from_mujoco), the finite-state check, the feet's contact flags and
  *                     world forces (wbc/sim/contacts.py FootContacts.measure) and the fall check's
  *                     tilt and height (robots/roots.py tilt, position), into the context's arrays;
  *   ft_command(ctx, row)  the command clipped to the actuator envelope into MuJoCo's ctrl
  *                     (wbc/sim/plant.py Plant.clip) and, for row >= 0, the harness's log row
- *                     (t, q, v, u_cmd, u, contact, foot_forces: harness.py TickLogger).
+ *                     (t, q, v, u_cmd, u, contact, foot_forces: harness.py TickLogger);
+ *   ft_advance(ctx, row, tick)  ft_command, MuJoCo's mj_step (substeps times), the bad-acceleration check
+ *                     and, unless the tick's own measurement found a fall, the next tick's ft_measure.
+ * mju_error inside the step (MuJoCo's default handler would end the process) is caught and its
+ * message returned (ft_error), as the Python binding's mj_step raises it.
  * Compiled with -ffp-contract=off -fno-fast-math: the floating-point operations are Python's and
- * numpy's, in their order. mj_contactForce is MuJoCo's own function (its address is passed in).
+ * numpy's, in their order. mj_contactForce and mj_step are MuJoCo's own functions (their addresses are passed in).
  */
 #include <math.h>
+#include <setjmp.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include <mujoco/mjdata.h>
 #include <mujoco/mjmodel.h>
 
 typedef void (*contact_force_fn)(const mjModel *, const mjData *, int, mjtNum *);
+typedef void (*step_fn)(const mjModel *, mjData *);
+typedef void (*error_fn)(const char *);
 
 /* return bits of ft_measure */
 #define FT_NONFINITE 1
@@ -27,6 +36,10 @@ typedef void (*contact_force_fn)(const mjModel *, const mjData *, int, mjtNum *)
 /* return bits of ft_command */
 #define FT_SATURATED 1
 #define FT_UNSET 2 /* the command's or the log's arrays are not set: nothing written */
+/* further return bits of ft_advance; its next measurement's bits are shifted by FT_NEXT_SHIFT */
+#define FT_BADQACC 4 /* MuJoCo reported bad accelerations: nothing measured */
+#define FT_MJERROR 8 /* mju_error inside the step (ft_error has its message): nothing measured */
+#define FT_NEXT_SHIFT 4
 
 /* tilt kinds (wbc/sim/fast_tick.py TILT_*) */
 #define TILT_PITCH_COORDINATE 0 /* pitch is one coordinate of q, no roll */
@@ -54,6 +67,15 @@ typedef struct {
   /* the log's channels (row-major, capacity rows) */
   double *log_t, *log_q, *log_v, *log_ucmd, *log_u, *log_forces;
   unsigned char *log_contact;
+  /* ft_advance: MuJoCo's step, its error hook, the substeps, the last ft_measure's bits */
+  step_fn step;
+  error_fn *user_error;
+  int substeps, measured;
+  /* optional timing of ft_advance's step (CLOCK_MONOTONIC s, Python's perf_counter): a stamp just
+   * before it and its duration, at the tick's index while it is below cap_timed */
+  double *stamp_s, *physics_s;
+  long cap_timed;
+  char error[512];
 } ft_ctx;
 
 int ft_sizeof(void) { return (int)sizeof(ft_ctx); }
@@ -193,8 +215,7 @@ static int fallen(ft_ctx *c) {
   return tilt > c->fall_tilt_rad;
 }
 
-int ft_measure(void *ctx) {
-  ft_ctx *c = (ft_ctx *)ctx;
+static int measure(ft_ctx *c) {
   read_state(c);
   for (int i = 0; i < c->nq; i++)
     if (!isfinite(c->q[i])) return FT_NONFINITE;
@@ -202,6 +223,11 @@ int ft_measure(void *ctx) {
     if (!isfinite(c->v[i])) return FT_NONFINITE;
   measure_contacts(c);
   return fallen(c) ? FT_FALLEN : 0;
+}
+
+int ft_measure(void *ctx) {
+  ft_ctx *c = (ft_ctx *)ctx;
+  return c->measured = measure(c);
 }
 
 /* numpy's maximum and minimum: a NaN on either side propagates */
@@ -231,4 +257,68 @@ int ft_command(void *ctx, long row) {
     memcpy(c->log_forces + n * 3 * c->nf, c->forces, sizeof(double) * 3 * (size_t)c->nf);
   }
   return saturated ? FT_SATURATED : 0;
+}
+
+void ft_set_step(void *ctx, void *step, void *user_error, int substeps) {
+  ft_ctx *c = (ft_ctx *)ctx;
+  c->step = (step_fn)step;
+  c->user_error = (error_fn *)user_error;
+  c->substeps = substeps;
+}
+
+void ft_set_timing(void *ctx, double *stamp_s, double *physics_s, long capacity) {
+  ft_ctx *c = (ft_ctx *)ctx;
+  c->stamp_s = stamp_s;
+  c->physics_s = physics_s;
+  c->cap_timed = capacity;
+}
+
+const char *ft_error(void *ctx) { return ((ft_ctx *)ctx)->error; }
+
+static double now_s(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+/* mju_error's message, then back into step_physics (the handler must not return into MuJoCo); per
+ * thread, as MuJoCo's own handler is */
+static __thread jmp_buf step_jump;
+static __thread char *step_error;
+static void on_error(const char *msg) {
+  strncpy(step_error, msg, 511);
+  step_error[511] = 0;
+  longjmp(step_jump, 1);
+}
+
+/* mujoco.mj_step(m, d, nstep=substeps); 1 after an mju_error */
+static int step_physics(ft_ctx *c, long tick) {
+  error_fn held = *c->user_error;
+  volatile long timed = c->stamp_s && tick >= 0 && tick < c->cap_timed ? tick : -1;
+  volatile double t0 = 0.0;
+  step_error = c->error;
+  *c->user_error = on_error;
+  if (setjmp(step_jump)) {
+    *c->user_error = held;
+    return 1;
+  }
+  if (timed >= 0) t0 = c->stamp_s[timed] = now_s();
+  for (int i = 0; i < c->substeps; i++) c->step(c->m, c->d);
+  if (timed >= 0) {
+    c->physics_s[timed] = now_s() - t0;
+  }
+  *c->user_error = held;
+  return 0;
+}
+
+int ft_advance(void *ctx, long row, long tick) {
+  ft_ctx *c = (ft_ctx *)ctx;
+  if (!c->step) return FT_UNSET;
+  int out = ft_command(ctx, row);
+  if (out & FT_UNSET) return out;
+  if (step_physics(c, tick)) return out | FT_MJERROR;
+  if (c->d->warning[mjWARN_BADQACC].number) return out | FT_BADQACC;
+  if (c->measured & FT_FALLEN) return out; /* the run ends: q, v, ... keep the fallen tick's state */
+  c->measured = measure(c);
+  return out | (c->measured << FT_NEXT_SHIFT);
 }

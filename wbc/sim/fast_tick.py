@@ -3,8 +3,10 @@
 :class:`FastTick` holds one run's context: MuJoCo's ``mjModel``/``mjData`` (their addresses), the
 index maps of :class:`~robots.conventions.StateMap`, the feet of
 :class:`~wbc.sim.contacts.FootContacts`, the fall thresholds, and preallocated arrays for what a tick
-measures (``q``, ``v``, ``contact``, ``forces``) and for the command. Per tick the loop calls
-:meth:`FastTick.measure` and :meth:`FastTick.command`, two C calls over those arrays. The readable
+measures (``q``, ``v``, ``contact``, ``forces``) and for the command. Per tick the loop makes one C
+call over those arrays, ``advance`` (the clip and the log row, MuJoCo's step, the next tick's
+measurement), or, when something runs between the clip and the step, ``measure`` and ``command``
+and MuJoCo's step through the binding. The readable
 loop in :mod:`wbc.sim.harness` is the reference; ``tests/test_fast_tick.py`` checks the two bit for
 bit. The library is compiled once with the system C compiler against the headers MuJoCo's wheel
 ships and cached under :func:`ocp.compiled.cache_dir` (keyed by the source, the flags, MuJoCo's
@@ -37,6 +39,9 @@ NONFINITE, FALLEN = 1, 2
 #: ft_command's return bits: the clip changed the command; the command's or the log's arrays
 #: were not set (:meth:`FastTick.bounds`, :meth:`FastTick.log_into`), nothing was written
 SATURATED, UNSET = 1, 2
+#: ft_advance's further bits: MuJoCo reported bad accelerations / raised an error in its step
+#: (:meth:`FastTick.error`); the next tick's measurement (ft_measure's bits) is ``out >> NEXT_SHIFT``
+BAD_QACC, MJ_ERROR, NEXT_SHIFT = 4, 8, 4
 #: how the C code reads the trunk's tilt: one coordinate of q is the pitch (no roll) / the unit
 #: quaternion's Z-Y-X angles (robots/roots.py ``tilt``)
 TILT_PITCH_COORDINATE, TILT_QUATERNION = 0, 1
@@ -86,9 +91,9 @@ def _compile(library: Path, include: Path) -> bool:
     return True
 
 
-def library() -> tuple[ctypes.PyDLL, int] | None:
-    """(the compiled tick, the address of MuJoCo's ``mj_contactForce``), compiled and cached when
-    missing; None when that is not possible."""
+def library() -> tuple[ctypes.PyDLL, tuple[int, int, int]] | None:
+    """(the compiled tick, the addresses of MuJoCo's ``mj_contactForce``, ``mj_step`` and its error
+    hook ``mju_user_error``), compiled and cached when missing; None when that is not possible."""
     if _LIB:
         return _LIB[0]
     found = None
@@ -107,8 +112,13 @@ def library() -> tuple[ctypes.PyDLL, int] | None:
                 lib = ctypes.PyDLL(str(path))
                 _declare(lib)
                 # the library the bindings loaded (dlopen of the same file returns it)
-                contact_force = ctypes.cast(ctypes.CDLL(str(mj_lib)).mj_contactForce, ctypes.c_void_p).value
-                found = (lib, contact_force)
+                mj = ctypes.CDLL(str(mj_lib))
+                symbols = (
+                    ctypes.cast(mj.mj_contactForce, ctypes.c_void_p).value,
+                    ctypes.cast(mj.mj_step, ctypes.c_void_p).value,
+                    ctypes.addressof(ctypes.c_void_p.in_dll(mj, "mju_user_error")),
+                )
+                found = (lib, symbols)
         except OSError as exc:  # unwritable cache, no disk space, no such symbol: the readable loop
             log.warning("cannot build the harness's compiled tick in %s (%s)", path.parent, exc)
     _LIB.append(found)
@@ -133,6 +143,14 @@ def _declare(lib: ctypes.PyDLL) -> None:
     lib.ft_pitch.restype = d
     lib.ft_roll.argtypes = [p]
     lib.ft_roll.restype = d
+    lib.ft_set_step.argtypes = [p, p, p, i]
+    lib.ft_set_step.restype = None
+    lib.ft_set_timing.argtypes = [p, p, p, l]
+    lib.ft_set_timing.restype = None
+    lib.ft_advance.argtypes = [p, l, l]
+    lib.ft_advance.restype = i
+    lib.ft_error.argtypes = [p]
+    lib.ft_error.restype = ctypes.c_char_p
 
 
 def tilt_layout(root) -> tuple[int, int] | None:
@@ -160,7 +178,7 @@ class FastTick:
     """One run's compiled tick over ``sim``'s plant (see the module docstring). ``None`` from
     :meth:`of` when the library or the robot's root kind is not supported."""
 
-    def __init__(self, lib, contact_force: int, sim, tilt: tuple[int, int], check_height: bool) -> None:
+    def __init__(self, lib, symbols: tuple[int, int, int], sim, tilt: tuple[int, int], check_height: bool) -> None:
         robot, m, d, cfg = sim.robot, sim.m, sim.d, sim.config
         smap, fc = robot.state_map, sim.contacts
         self._lib = lib
@@ -198,7 +216,7 @@ class FastTick:
         self._ctx = lib.ft_new(
             m._address,
             d._address,
-            contact_force,
+            symbols[0],
             a(self._sizes),
             a(self._q_idx),
             a(self._v_idx),
@@ -212,10 +230,11 @@ class FastTick:
         )
         if not self._ctx:
             raise MemoryError("ft_new")
+        lib.ft_set_step(self._ctx, symbols[1], symbols[2], sim.substeps)
         self._bounds: tuple = (None, None)
         self._set_command = lib.ft_set_command
         #: one call each, bound once
-        self.measure_c, self.command_c = lib.ft_measure, lib.ft_command
+        self.measure_c, self.command_c, self.advance_c = lib.ft_measure, lib.ft_command, lib.ft_advance
 
     @classmethod
     def of(cls, sim, check_height: bool) -> FastTick | None:
@@ -233,6 +252,20 @@ class FastTick:
                 raise ValueError("log channels must be C-contiguous")
         self._log_arrays = arrays
         self._lib.ft_set_log(self._ctx, *(_address(x) for x in arrays))
+
+    def time_into(self, stamps_s: np.ndarray, physics_s: np.ndarray) -> None:
+        """Per tick k, ``advance`` writes a ``time.perf_counter`` stamp just before MuJoCo's step
+        into ``stamps_s[k]`` and the step's duration (s) into ``physics_s[k]`` (float64 arrays of
+        the same length, held while in use)."""
+        for arr in (stamps_s, physics_s):
+            if arr.dtype != np.float64 or not arr.flags.c_contiguous or len(arr) != len(stamps_s):
+                raise ValueError("timing arrays must be C-contiguous float64 arrays of one length")
+        self._timing = (stamps_s, physics_s)
+        self._lib.ft_set_timing(self._ctx, _address(stamps_s), _address(physics_s), len(stamps_s))
+
+    def error(self) -> str:
+        """The message of the error MuJoCo raised in ``advance``'s step."""
+        return self._lib.ft_error(self._ctx).decode(errors="replace")
 
     def bounds(self, lo: np.ndarray, hi: np.ndarray) -> None:
         """Point the clip at the envelope ``lo``, ``hi`` (held while in use; the same arrays from

@@ -22,7 +22,7 @@ import numpy as np
 from robots.robot import Robot
 from wbc.sim.contacts import FootContacts
 from wbc.sim.disturbances import FLAT, TOUCHDOWN_MIN_AIR_S, Push, check_robot, check_together, terrain_of
-from wbc.sim.fast_tick import FALLEN, NONFINITE, FastTick
+from wbc.sim.fast_tick import BAD_QACC, FALLEN, MJ_ERROR, NEXT_SHIFT, NONFINITE, SATURATED, FastTick
 from wbc.sim.plant import Plant
 from wbc.sim.sensors import SensorModel
 from wbc.ticklog import writer_of
@@ -60,6 +60,10 @@ class SimConfig:
     #: its log row) in compiled C (:mod:`wbc.sim.fast_tick`) when it can be built; False: the
     #: readable Python loop it reproduces bit for bit (the tests' reference)
     compiled_tick: bool = True
+    #: record, per tick, a ``time.perf_counter`` stamp (s) just before MuJoCo's step and the step's
+    #: wall time (s) in ``SimLog.tick_stamps_s`` and ``SimLog.physics_s`` (``cursorial bench``'s
+    #: breakdown; nothing else changes)
+    time_ticks: bool = False
 
 
 class SimLog:
@@ -82,6 +86,10 @@ class SimLog:
         self.tick_kind = ""
         #: what each disturbance did to the plant (``report`` of :mod:`wbc.sim.disturbances`)
         self.disturbances: list[dict] = []
+        #: with ``SimConfig.time_ticks``, per tick run: the stamp before MuJoCo's step and the
+        #: step's wall time (s); empty otherwise
+        self.tick_stamps_s = np.zeros(0)
+        self.physics_s = np.zeros(0)
 
     def channel(self, name: str, shape: tuple[int, ...] = (), dtype: type | np.dtype = np.float64) -> np.ndarray:
         """The array of channel ``name`` for the whole run, ``(capacity, *shape)`` of ``dtype``
@@ -146,6 +154,9 @@ class TickLogger:
         #: what the compiled tick leaves to Python: the measured state, the actuators' state, the
         #: controller's channels (None when there are none)
         self.rest = rest if measured or activation is not None or controller is not None else None
+        #: ``rest`` reads MuJoCo's data after the clip (the actuators' state): it must run between
+        #: the clip and the step
+        self.rest_reads_mujoco = activation is not None
         extra = self.rest
 
         def tick(t, q, v, u_cmd, contact, forces, qm, vm, cm) -> None:
@@ -304,6 +315,8 @@ class Simulation:
         self.fast_tick = fast
         q, v = self.robot.from_mujoco(d.qpos, d.qvel)
         self.controller.reset(d.time, q, v, u0=d.act.copy() if m.na else None)
+        if cfg.time_ticks:
+            slog.tick_stamps_s, slog.physics_s = np.zeros(n_ticks), np.zeros(n_ticks)
         t_wall = time.perf_counter()
         try:
             slog.tick_kind = "readable" if fast is None else "compiled"
@@ -316,6 +329,9 @@ class Simulation:
             slog.interrupted = True
             log.warning("simulation %s; keeping the log so far", slog.status)
         slog.wall_s = time.perf_counter() - t_wall
+        if cfg.time_ticks:
+            ran = int(np.count_nonzero(slog.tick_stamps_s))  # the stamps of the steps taken, in order
+            slog.tick_stamps_s, slog.physics_s = slog.tick_stamps_s[:ran], slog.physics_s[:ran]
         arrays = slog.arrays()
         slog.disturbances = [x.report(self, arrays) for x in self.disturbances]
         return slog
@@ -366,6 +382,7 @@ class Simulation:
         flat = self.terrain is FLAT
         # both change only at a disturbance's onset
         own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
+        timed, stamps, physics, perf_counter = cfg.time_ticks, slog.tick_stamps_s, slog.physics_s, time.perf_counter
         for k in range(n_ticks):
             t = d.time
             q, v = from_mujoco(qpos, qvel)
@@ -393,7 +410,12 @@ class Simulation:
             if observers:
                 for obs in observers:
                     obs(self, t)
-            mujoco.mj_step(m, d, nstep=substeps)
+            if timed:
+                stamps[k] = t0 = perf_counter()
+                mujoco.mj_step(m, d, nstep=substeps)
+                physics[k] = perf_counter() - t0
+            else:
+                mujoco.mj_step(m, d, nstep=substeps)
             if warnings[bad_qacc]:
                 self._diverged(slog, f"MuJoCo reported bad accelerations at t={d.time:.4f} s")
                 return
@@ -407,9 +429,12 @@ class Simulation:
         slog.status = "completed"
 
     def _loop_compiled(self, fast: FastTick, slog: SimLog, logger: TickLogger, n_ticks: int, progress) -> None:
-        """:meth:`_loop_readable` with its state read, finite check, contacts, fall check, clip and
-        log row in two C calls per tick (:mod:`wbc.sim.fast_tick`); the controller gets copies of
-        the state and the contact flags, as it gets new arrays there."""
+        """:meth:`_loop_readable` with its state read, finite check, contacts, fall check, clip, log
+        row and MuJoCo's step in one C call per tick (:mod:`wbc.sim.fast_tick` ``advance``: the
+        clip, the row, the step, the next tick's measurement). When something runs between the clip
+        and the step (pushes, observers, the actuators' state logged), the tick is two C calls
+        around the binding's ``mj_step``. The controller gets copies of the state and the contact
+        flags, as it gets new arrays there."""
         mujoco, m, d, robot, cfg = self._mujoco, self.m, self.d, self.robot, self.config
         z_stand = robot.q_standing[robot.root_kind.height_index]
         plant, pushes, onsets = self.plant, self._pushes, list(self._onsets)
@@ -420,15 +445,29 @@ class Simulation:
         log_every, substeps = cfg.log_every_ticks, self.substeps
         observers, perturbations = self.observers, self.perturbations
         fast.log_into(*logger.base)
-        log_rest = logger.rest
-        measure, command, ctx, bounds = fast.measure_c, fast.command_c, fast.context, fast.bounds
+        log_rest, rest_reads_mujoco = logger.rest, logger.rest_reads_mujoco
+        timed, stamps, physics, perf_counter = cfg.time_ticks, slog.tick_stamps_s, slog.physics_s, time.perf_counter
+        if timed:
+            fast.time_into(stamps, physics)
+        measure, command, advance, ctx, bounds = (
+            fast.measure_c,
+            fast.command_c,
+            fast.advance_c,
+            fast.context,
+            fast.bounds,
+        )
         q_now, v_now, contact_now, forces, u_in = fast.q, fast.v, fast.contact, fast.forces, fast.u_cmd
         lo_held = hi_held = None
         flat = self.terrain is FLAT
         own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
+        # something runs between the clip and MuJoCo's step: the two-call tick (a disturbance's
+        # onset can add pushes or observers)
+        between = bool(perturbations or pushes or observers or rest_reads_mujoco)
+        measured = -1  # this tick's measurement, when the last advance made it
         for k in range(n_ticks):
             t = d.time
-            measured = measure(ctx)
+            if measured < 0:
+                measured = measure(ctx)
             if measured & NONFINITE:
                 self._diverged(slog, f"non-finite state at t={t:.4f} s")
                 return
@@ -436,6 +475,7 @@ class Simulation:
             if onsets and t >= onsets[0].onset_s - 1e-9:
                 self._onsets_due(t, onsets)
                 own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
+                between = bool(perturbations or pushes or observers or rest_reads_mujoco)
             qm, vm, cm = (q, v, contact) if exact_sensing else plant.measure(q, v, contact)
             u_cmd = controller.step(t, qm, vm, cm)
             terms = getattr(controller, "terms", None)
@@ -448,6 +488,26 @@ class Simulation:
                 lo_held, hi_held = lo, hi
             u_in[:] = u_cmd
             row = slog.n if k % log_every == 0 else -1
+            if not between:
+                if row >= 0:
+                    if log_rest is not None:  # the producers' channels, the measured state: not MuJoCo's
+                        log_rest(row, qm, vm, cm)
+                    slog.n = row + 1
+                out = advance(ctx, row, k)  # ctrl, the log row, the step, the next measurement
+                if out & SATURATED:
+                    plant.saturated_ticks += 1
+                if out & MJ_ERROR:
+                    raise mujoco.FatalError(fast.error())
+                if out & BAD_QACC:
+                    self._diverged(slog, f"MuJoCo reported bad accelerations at t={d.time:.4f} s")
+                    return
+                if measured & FALLEN or (not flat and self.height_above_ground(q) < fall_height):
+                    self._fell(slog, t)
+                    return
+                measured = out >> NEXT_SHIFT
+                if progress is not None:
+                    progress(k, n_ticks, t)
+                continue
             if command(ctx, row):  # MuJoCo's ctrl, and the harness's log row when row >= 0
                 plant.saturated_ticks += 1  # (its other bit, arrays not set, cannot be: both set above)
             if perturbations or pushes:
@@ -461,13 +521,19 @@ class Simulation:
             if observers:
                 for obs in observers:
                     obs(self, t)
-            mujoco.mj_step(m, d, nstep=substeps)
+            if timed:
+                stamps[k] = t0 = perf_counter()
+                mujoco.mj_step(m, d, nstep=substeps)
+                physics[k] = perf_counter() - t0
+            else:
+                mujoco.mj_step(m, d, nstep=substeps)
             if warnings[bad_qacc]:
                 self._diverged(slog, f"MuJoCo reported bad accelerations at t={d.time:.4f} s")
                 return
             if measured & FALLEN or (not flat and self.height_above_ground(q) < fall_height):
                 self._fell(slog, t)
                 return
+            measured = -1
             if progress is not None:
                 progress(k, n_ticks, t)
         slog.status = "completed"
