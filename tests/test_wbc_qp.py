@@ -109,17 +109,21 @@ def solve_with_quadprog(qp):
     return x
 
 
+@pytest.mark.parametrize("free", [False, True], ids=["proxsuite", "free-optimum"])
 @pytest.mark.parametrize("name,root", ROBOT_ROOTS)
-def test_proxsuite_agrees_with_quadprog(load_robot, name, root):
+def test_proxsuite_agrees_with_quadprog(load_robot, name, root, free):
+    """ProxSuite alone, and with the free optimum taking the problems none of whose rows binds."""
+    from wbc.qp import WbcConfig
+
     robot = load_robot(name, root)
-    qp = WholeBodyQP(robot)
+    qp = WholeBodyQP(robot, WbcConfig(free_optimum=free))
     rng = np.random.default_rng(12)
     agreed_solved = 0
     for _ in range(20):
         q, v, ref = random_instance(robot, rng)
         sol = qp.step(q, v, ref)
         if sol.ok:
-            x_px = qp._qp.results.x
+            x_px = qp.z_solved
         else:
             # ProxSuite gave up: the active-set solver must find no feasible point either
             with pytest.raises(ValueError, match="inconsistent"):

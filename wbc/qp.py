@@ -73,6 +73,10 @@ class WbcConfig:
     #: ProxSuite's proximal parameter (its default 1e-6 is the size of the weakest curvatures here,
     #: the regularisation's squared, and slows the warm-started solves: see docs/bench.md)
     proximal_rho: float = 1e-9
+    #: solve the problem directly when its optimum under the equalities alone satisfies every
+    #: inequality row (then it is the QP's optimum, exactly; :mod:`wbc.free_optimum`), ProxSuite
+    #: otherwise; False: ProxSuite on every tick (the reference)
+    free_optimum: bool = True
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False
     soft_contact_weight: float = 30.0
@@ -287,6 +291,13 @@ class WholeBodyQP:
 
         #: the generated assembly; its ``problem`` is what ProxSuite sees
         self._assembly = CompiledAssembly(self)
+        from wbc.free_optimum import FreeOptimum
+
+        #: the direct solve of a problem whose rows do not bind (None: ProxSuite on every tick)
+        self._free = FreeOptimum.of(self._assembly.problem) if cfg.free_optimum else None
+        self.free_solves = 0  # ticks solved by it
+        #: the solver's variables z of the last solve (a view of its solver's array)
+        self.z_solved: np.ndarray | None = None
         self._qp = None
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         self.retries = 0  # cold re-solves after a failed warm-started one
@@ -349,10 +360,22 @@ class WholeBodyQP:
         return qp
 
     def solve(self, warm_start: bool = True) -> WbcSolution:
-        """Warm-started update of the persistent solver (the preconditioner is kept: recomputing it
+        """The free optimum when no inequality row binds there (``WbcConfig.free_optimum``); else a
+        warm-started update of the persistent solver (the preconditioner is kept: recomputing it
         costs ~20x a solve); a new solver when the contacts changed and the contacts are
         eliminated. If that fails, one cold solve with a fresh preconditioner follows."""
         t0 = time.perf_counter()
+        free = self._free
+        if free is not None and free() == 1:  # no row binds at the optimum under the equalities
+            solve_us = (time.perf_counter() - t0) * 1e6
+            self.free_solves += 1
+            # (ProxSuite's solver keeps its last problem and result: its next warm start is from there;
+            # a pending restart stays pending)
+            self.z_solved = free.z
+            x = self._assembly.expand(free.z)
+            a, f, u = self.layout.split(x)
+            sol = self.last_solution = WbcSolution(a, f, u, True, "FREE_OPTIMUM", 0, solve_us, 0.0)
+            return sol
         qp = self._qp
         if qp is None or not warm_start or self._restart:
             qp = self._use(self._new_solver(warm_start))
@@ -367,6 +390,7 @@ class WholeBodyQP:
             qp.solve()
             ok = self._ok()
         solve_us = (time.perf_counter() - t0) * 1e6
+        self.z_solved = self._z
         x = self._assembly.expand(self._z)  # SI units, a new array: the views below are not the solver's
         a, f, u = self.layout.split(x)
         status = "PROXQP_SOLVED" if ok else str(self._info.status).split(".")[-1]

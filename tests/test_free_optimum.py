@@ -1,0 +1,101 @@
+"""The QP's free optimum (wbc/free_optimum.c) against ProxSuite and the KKT conditions.
+
+When no inequality row binds at the optimum under the equalities, that point is the strictly convex
+QP's optimum: ``fo_solve`` must then give it (the KKT system solved by numpy to 1e-10 relative,
+ProxSuite's solution to its tolerance), must refuse (0) when a row is violated and (-1) when H is
+not positive definite or the data are not finite; in the closed loop the ticks it solves must be
+ProxSuite's optimum of the same problem."""
+
+import numpy as np
+import pytest
+
+from wbc import free_optimum
+
+pytestmark = pytest.mark.skipif(free_optimum.library() is None, reason="no C compiler")
+
+
+def _problem(rng, n, ne, ni, width):
+    M = rng.standard_normal((n, n))
+    H = M @ M.T + 0.1 * np.eye(n)
+    g = rng.standard_normal(n)
+    A, b = rng.standard_normal((ne, n)), rng.standard_normal(ne)
+    C = rng.standard_normal((ni, n))
+    # the optimum under the equalities, from the KKT system
+    K = np.block([[H, A.T], [A, np.zeros((ne, ne))]])
+    z = np.linalg.solve(K, np.concatenate([-g, b]))[:n]
+    r = C @ z
+    return [H, g, A, b, C, r - width, r + width], z
+
+
+def _proxsuite(problem):
+    import proxsuite
+
+    H, g, A, b, C, lo, hi = problem
+    qp = proxsuite.proxqp.dense.QP(H.shape[0], A.shape[0], C.shape[0])
+    qp.settings.eps_abs, qp.settings.eps_rel, qp.settings.verbose = 1e-12, 0.0, False
+    qp.init(H, g, A if A.size else None, b if b.size else None, C, lo, hi)
+    qp.solve()
+    return qp.results
+
+
+@pytest.mark.parametrize("ne", [0, 3])
+def test_inside_every_row_it_is_the_optimum_and_outside_it_refuses(ne):
+    rng = np.random.default_rng(ne)
+    for _ in range(20):
+        problem, z_kkt = _problem(rng, 8, ne, 36, width=0.05)
+        fo = free_optimum.FreeOptimum.of(tuple(np.ascontiguousarray(a) for a in problem))
+        assert fo() == free_optimum.OPTIMUM
+        scale = np.abs(z_kkt).max()
+        assert np.abs(fo.z - z_kkt).max() <= 1e-10 * scale
+        res = _proxsuite(problem)
+        assert np.abs(fo.z - res.x).max() <= 1e-7 * scale and np.abs(res.z).max() <= 1e-9
+        # one row moved past the point: ProxSuite's optimum now has that row active, and fo refuses
+        H, g, A, b, C, lo, hi = problem
+        lo[5] = C[5] @ z_kkt + 0.01
+        hi[5] = lo[5] + 1.0
+        assert fo() == free_optimum.ROW_VIOLATED
+        res = _proxsuite(problem)
+        assert abs(C[5] @ res.x - lo[5]) <= 1e-8 and res.z[5] < 0.0
+
+
+def test_not_positive_definite_or_not_finite_is_refused():
+    rng = np.random.default_rng(7)
+    problem, _ = _problem(rng, 6, 2, 10, width=1.0)
+    arrays = tuple(np.ascontiguousarray(a) for a in problem)
+    fo = free_optimum.FreeOptimum.of(arrays)
+    assert fo() == free_optimum.OPTIMUM
+    H, g, A = arrays[0], arrays[1], arrays[2]
+    keep = H.copy()
+    H[0, 0] = -1.0
+    assert fo() == free_optimum.NOT_DEFINITE
+    H[...] = keep
+    A[1] = 2.0 * A[0]  # dependent equalities: the Schur complement is singular
+    assert fo() == free_optimum.NOT_DEFINITE
+    A[1] = 0.5
+    g[2] = np.nan
+    assert fo() == free_optimum.NOT_DEFINITE
+
+
+def test_closed_loop_free_ticks_are_proxsuites_optimum():
+    """0.3 s of the planar in-place bound: most ticks' optimum binds no row (the reason for the
+    shortcut), and on each of them a fresh ProxSuite solve of the same problem agrees."""
+    from wbc.sim.run import SimRequest, build
+
+    robot, controller, sim, *_ = build(SimRequest(gait="bound", root="planar", profile="paper", duration_s=0.3))
+    qp = controller.qp
+    solve, checked = qp.solve, []
+
+    def checked_solve(warm_start=True):
+        sol = solve(warm_start)
+        if sol.status == "FREE_OPTIMUM":
+            ref = qp._new_solver(warm_start=False)
+            ref.solve()
+            z, x = qp._free.z, ref.results.x
+            checked.append(np.abs(z - x).max() / np.abs(x).max())
+        return sol
+
+    qp.solve = checked_solve
+    slog = sim.run()
+    assert slog.status == "completed"
+    assert len(checked) == qp.free_solves > 0.5 * len(slog.t)
+    assert max(checked) < 1e-6
