@@ -78,7 +78,8 @@ def test_not_positive_definite_or_not_finite_is_refused():
 
 def test_closed_loop_free_ticks_are_proxsuites_optimum():
     """0.3 s of the planar in-place bound: most ticks' optimum binds no row (the reason for the
-    shortcut), and on each of them a fresh ProxSuite solve of the same problem agrees."""
+    shortcut), and on each of them a fresh ProxSuite solve of the same problem agrees, and the
+    solution's [a, f, u] is the assembly's expansion of it."""
     from wbc.sim.run import SimRequest, build
 
     robot, controller, sim, *_ = build(SimRequest(gait="bound", root="planar", profile="paper", duration_s=0.3))
@@ -92,6 +93,10 @@ def test_closed_loop_free_ticks_are_proxsuites_optimum():
             ref.solve()
             z, x = qp._free.z, ref.results.x
             checked.append(np.abs(z - x).max() / np.abs(x).max())
+            # its expansion to [a, f, u] is the assembly's (x = T z + t), to rounding
+            expanded = qp._assembly.expand(z)
+            assert np.abs(qp._free.x - expanded).max() <= 1e-12 * np.abs(expanded).max()
+            assert np.array_equal(np.concatenate([sol.a, sol.f.ravel(), sol.u]), qp._free.x)
         return sol
 
     qp.solve = checked_solve

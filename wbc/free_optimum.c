@@ -13,6 +13,7 @@
  * not finite.
  * Matrices row-major; work holds n*n + n*ne + ne*ne + n + ne doubles. */
 #include <math.h>
+#include <stdlib.h>
 
 /* lower-triangular Cholesky of the n x n row-major a into l (its upper part left unread) */
 static int cholesky(int n, const double *a, double *l) {
@@ -91,6 +92,57 @@ int fo_solve(int n, int ne, int ni, const double *H, const double *g, const doub
     double s = 0.0;
     for (int i = 0; i < n; i++) s += C[r * n + i] * z[i];
     if (!(s >= lo[r] && s <= hi[r])) return 0;
+  }
+  return 1;
+}
+
+/* One problem bound by address (fo_new), solved per call with one argument (fo_call): fo_solve,
+ * then on success x = T z + t, or x = D z when T is NULL (wbc/compiled_qp.py CompiledAssembly.expand,
+ * the solver's variables to x = [a, f, u] in SI units). */
+typedef struct {
+  int n, ne, ni, nx;
+  const double *H, *g, *A, *b, *C, *lo, *hi, *T, *t, *D;
+  double *work, *z, *x;
+} fo_ctx;
+
+void *fo_new(const int *sizes, const double **arrays, double *work, double *z, double *x) {
+  fo_ctx *c = (fo_ctx *)calloc(1, sizeof(fo_ctx));
+  if (!c) return NULL;
+  c->n = sizes[0];
+  c->ne = sizes[1];
+  c->ni = sizes[2];
+  c->nx = sizes[3];
+  c->H = arrays[0];
+  c->g = arrays[1];
+  c->A = arrays[2];
+  c->b = arrays[3];
+  c->C = arrays[4];
+  c->lo = arrays[5];
+  c->hi = arrays[6];
+  c->T = arrays[7];
+  c->t = arrays[8];
+  c->D = arrays[9];
+  c->work = work;
+  c->z = z;
+  c->x = x;
+  return c;
+}
+
+void fo_free(void *ctx) { free(ctx); }
+
+int fo_call(void *ctx) {
+  fo_ctx *c = (fo_ctx *)ctx;
+  int ok = fo_solve(c->n, c->ne, c->ni, c->H, c->g, c->A, c->b, c->C, c->lo, c->hi, c->work, c->z);
+  if (ok != 1) return ok;
+  const double *z = c->z;
+  if (c->T) {
+    for (int r = 0; r < c->nx; r++) {
+      double s = 0.0;
+      for (int i = 0; i < c->n; i++) s += c->T[r * c->n + i] * z[i];
+      c->x[r] = s + c->t[r];
+    }
+  } else {
+    for (int r = 0; r < c->nx; r++) c->x[r] = z[r] * c->D[r];
   }
   return 1;
 }

@@ -77,6 +77,12 @@ def library() -> ctypes.PyDLL | None:
             p, i = ctypes.c_void_p, ctypes.c_int
             found.fo_solve.argtypes = [i, i, i] + [p] * 9
             found.fo_solve.restype = i
+            found.fo_new.argtypes = [p] * 5
+            found.fo_new.restype = p
+            found.fo_free.argtypes = [p]
+            found.fo_free.restype = None
+            found.fo_call.argtypes = [p]
+            found.fo_call.restype = i
     except OSError as exc:  # unwritable cache, no disk space: ProxSuite alone
         log.warning("cannot build the QP's free optimum in %s (%s)", path.parent, exc)
     _LIB.append(found)
@@ -90,27 +96,52 @@ def _address(a: np.ndarray) -> int:
 class FreeOptimum:
     """``fo_solve`` bound to one problem's arrays (H, g, A, b, C, l, u: C-contiguous float64, fixed
     for the object's life, e.g. the generated assembly's views): each call solves the problem they
-    hold now into :attr:`z` and returns ``fo_solve``'s answer. None from :meth:`of` without the
-    library."""
+    hold now into :attr:`z` and, on success, expands it into :attr:`x`: ``x = T z + t`` with
+    ``expansion=(T, t)``, ``x = D z`` with ``expansion=D`` (the assembly's, see
+    ``CompiledAssembly.expand``), ``x = z`` without. Returns ``fo_solve``'s answer. None from
+    :meth:`of` without the library."""
 
-    def __init__(self, lib: ctypes.PyDLL, problem: tuple[np.ndarray, ...]) -> None:
+    def __init__(self, lib: ctypes.PyDLL, problem: tuple[np.ndarray, ...], expansion=None) -> None:
         H, g, A, b, C, l, u = problem
-        for arr in problem:
-            if arr.dtype != np.float64 or not arr.flags.c_contiguous:
-                raise ValueError("the problem's arrays must be C-contiguous float64")
         n, ne, ni = H.shape[0], A.shape[0], C.shape[0]
-        self._problem = problem  # held: the C code reads them by address
-        self.z = np.zeros(n)
+        if isinstance(expansion, tuple):
+            T, t, D = *expansion, None
+            nx = T.shape[0]
+            if T.shape != (nx, n) or t.shape != (nx,):
+                raise ValueError(f"expansion shapes {T.shape}, {t.shape} do not fit {n} variables")
+        else:
+            T = t = None
+            D = np.ones(n) if expansion is None else np.ascontiguousarray(expansion, dtype=np.float64)
+            nx = n
+            if D.shape != (n,):
+                raise ValueError(f"expansion scales of shape {D.shape} do not fit {n} variables")
+        held = [*problem, T, t, D]
+        for arr in held:
+            if arr is not None and (arr.dtype != np.float64 or not arr.flags.c_contiguous):
+                raise ValueError("the problem's arrays must be C-contiguous float64")
+        self._held = held  # the C code reads them by address
+        self.z, self.x = np.zeros(n), np.zeros(nx)
         self._work = np.zeros(n * n + n * ne + ne * ne + n + ne)
-        a = _address
-        args = (n, ne, ni, a(H), a(g), a(A), a(b), a(C), a(l), a(u), a(self._work), a(self.z))
-        solve = lib.fo_solve
-        self._call = lambda: solve(*args)
+        self._sizes = np.array([n, ne, ni, nx], dtype=np.intc)
+        self._arrays = np.array([0 if a is None else _address(a) for a in held], dtype=np.uintp)
+        self._lib = lib
+        self._ctx = lib.fo_new(
+            _address(self._sizes), _address(self._arrays), _address(self._work), _address(self.z), _address(self.x)
+        )
+        if not self._ctx:
+            raise MemoryError("fo_new")
+        call, ctx = lib.fo_call, ctypes.c_void_p(self._ctx)
+        self._call = lambda: call(ctx)
 
     @classmethod
-    def of(cls, problem: tuple[np.ndarray, ...]) -> FreeOptimum | None:
+    def of(cls, problem: tuple[np.ndarray, ...], expansion=None) -> FreeOptimum | None:
         lib = library()
-        return None if lib is None else cls(lib, problem)
+        return None if lib is None else cls(lib, problem, expansion)
 
     def __call__(self) -> int:
         return self._call()
+
+    def __del__(self) -> None:
+        ctx, self._ctx = getattr(self, "_ctx", None), None
+        if ctx:
+            self._lib.fo_free(ctx)

@@ -294,7 +294,9 @@ class WholeBodyQP:
         from wbc.free_optimum import FreeOptimum
 
         #: the direct solve of a problem whose rows do not bind (None: ProxSuite on every tick)
-        self._free = FreeOptimum.of(self._assembly.problem) if cfg.free_optimum else None
+        asm = self._assembly
+        expansion = (asm.T, asm.t) if asm.T is not None else self.D
+        self._free = FreeOptimum.of(asm.problem, expansion) if cfg.free_optimum else None
         self.free_solves = 0  # ticks solved by it
         #: the solver's variables z of the last solve (a view of its solver's array)
         self.z_solved: np.ndarray | None = None
@@ -372,7 +374,7 @@ class WholeBodyQP:
             # (ProxSuite's solver keeps its last problem and result: its next warm start is from there;
             # a pending restart stays pending)
             self.z_solved = free.z
-            x = self._assembly.expand(free.z)
+            x = free.x.copy()  # x = T z + t (or D z), as CompiledAssembly.expand gives it (to rounding)
             a, f, u = self.layout.split(x)
             sol = self.last_solution = WbcSolution(a, f, u, True, "FREE_OPTIMUM", 0, solve_us, 0.0)
             return sol
