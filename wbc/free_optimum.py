@@ -32,8 +32,9 @@ SOURCE = Path(__file__).with_name("free_optimum.c")
 #: the C code's floating-point operations in its order (no fused multiply-adds)
 C_FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math")
 #: fo_solve's answers: the optimum (no row binds) / a row is violated / H or the Schur complement
-#: is not positive definite
-OPTIMUM, ROW_VIOLATED, NOT_DEFINITE = 1, 0, -1
+#: is not positive definite; gi_solve's: the optimum with binding rows / infeasible, a dependent
+#: constraint or out of iterations
+OPTIMUM, ROW_VIOLATED, NOT_DEFINITE, ACTIVE_SET_OPTIMUM, ACTIVE_SET_FAILED = 1, 0, -1, 2, -2
 _LIB: list = []  # the loaded library (or None), once per process
 
 
@@ -77,7 +78,9 @@ def library() -> ctypes.PyDLL | None:
             p, i = ctypes.c_void_p, ctypes.c_int
             found.fo_solve.argtypes = [i, i, i] + [p] * 9
             found.fo_solve.restype = i
-            found.fo_new.argtypes = [p] * 5
+            found.fo_new.argtypes = [p] * 6
+            found.gi_work_doubles.argtypes = [i, i]
+            found.gi_work_doubles.restype = i
             found.fo_new.restype = p
             found.fo_free.argtypes = [p]
             found.fo_free.restype = None
@@ -96,12 +99,15 @@ def _address(a: np.ndarray) -> int:
 class FreeOptimum:
     """``fo_solve`` bound to one problem's arrays (H, g, A, b, C, l, u: C-contiguous float64, fixed
     for the object's life, e.g. the generated assembly's views): each call solves the problem they
-    hold now into :attr:`z` and, on success, expands it into :attr:`x`: ``x = T z + t`` with
+    hold now into :attr:`z` (with ``active_set``, a problem whose rows bind by the dual active-set
+    method, ``gi_solve``) and, on success, expands it into :attr:`x`: ``x = T z + t`` with
     ``expansion=(T, t)``, ``x = D z`` with ``expansion=D`` (the assembly's, see
     ``CompiledAssembly.expand``), ``x = z`` without. Returns ``fo_solve``'s answer. None from
     :meth:`of` without the library."""
 
-    def __init__(self, lib: ctypes.PyDLL, problem: tuple[np.ndarray, ...], expansion=None) -> None:
+    def __init__(
+        self, lib: ctypes.PyDLL, problem: tuple[np.ndarray, ...], expansion=None, active_set: bool = True
+    ) -> None:
         H, g, A, b, C, l, u = problem
         n, ne, ni = H.shape[0], A.shape[0], C.shape[0]
         if isinstance(expansion, tuple):
@@ -122,11 +128,13 @@ class FreeOptimum:
         self._held = held  # the C code reads them by address
         self.z, self.x = np.zeros(n), np.zeros(nx)
         self._work = np.zeros(n * n + n * ne + ne * ne + n + ne)
+        self._gi_work = np.zeros(lib.gi_work_doubles(n, ne)) if active_set else None
         self._sizes = np.array([n, ne, ni, nx], dtype=np.intc)
         self._arrays = np.array([0 if a is None else _address(a) for a in held], dtype=np.uintp)
         self._lib = lib
+        gi = 0 if self._gi_work is None else _address(self._gi_work)
         self._ctx = lib.fo_new(
-            _address(self._sizes), _address(self._arrays), _address(self._work), _address(self.z), _address(self.x)
+            _address(self._sizes), _address(self._arrays), _address(self._work), _address(self.z), _address(self.x), gi
         )
         if not self._ctx:
             raise MemoryError("fo_new")
@@ -134,9 +142,9 @@ class FreeOptimum:
         self._call = lambda: call(ctx)
 
     @classmethod
-    def of(cls, problem: tuple[np.ndarray, ...], expansion=None) -> FreeOptimum | None:
+    def of(cls, problem: tuple[np.ndarray, ...], expansion=None, active_set: bool = True) -> FreeOptimum | None:
         lib = library()
-        return None if lib is None else cls(lib, problem, expansion)
+        return None if lib is None else cls(lib, problem, expansion, active_set)
 
     def __call__(self) -> int:
         return self._call()

@@ -77,6 +77,10 @@ class WbcConfig:
     #: inequality row (then it is the QP's optimum, exactly; :mod:`wbc.free_optimum`), ProxSuite
     #: otherwise; False: ProxSuite on every tick (the reference)
     free_optimum: bool = True
+    #: with ``free_optimum``, solve the problems where rows bind by the dual active-set method
+    #: (Goldfarb-Idnani, :mod:`wbc.free_optimum`) from the free optimum, ProxSuite only when that
+    #: fails (infeasible, dependent rows); False: ProxSuite on those
+    active_set: bool = True
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False
     soft_contact_weight: float = 30.0
@@ -296,8 +300,9 @@ class WholeBodyQP:
         #: the direct solve of a problem whose rows do not bind (None: ProxSuite on every tick)
         asm = self._assembly
         expansion = (asm.T, asm.t) if asm.T is not None else self.D
-        self._free = FreeOptimum.of(asm.problem, expansion) if cfg.free_optimum else None
-        self.free_solves = 0  # ticks solved by it
+        self._free = FreeOptimum.of(asm.problem, expansion, cfg.active_set) if cfg.free_optimum else None
+        self.free_solves = 0  # ticks solved by it (ProxSuite not called)
+        self.active_set_solves = 0  # of those, by the active-set method
         #: the solver's variables z of the last solve (a view of its solver's array)
         self.z_solved: np.ndarray | None = None
         self._qp = None
@@ -368,15 +373,18 @@ class WholeBodyQP:
         eliminated. If that fails, one cold solve with a fresh preconditioner follows."""
         t0 = time.perf_counter()
         free = self._free
-        if free is not None and free() == 1:  # no row binds at the optimum under the equalities
+        answer = 0 if free is None else free()
+        if answer > 0:  # 1: no row binds at the optimum under the equalities; 2: the active-set optimum
             solve_us = (time.perf_counter() - t0) * 1e6
             self.free_solves += 1
+            self.active_set_solves += answer == 2
             # (ProxSuite's solver keeps its last problem and result: its next warm start is from there;
             # a pending restart stays pending)
             self.z_solved = free.z
             x = free.x.copy()  # x = T z + t (or D z), as CompiledAssembly.expand gives it (to rounding)
             a, f, u = self.layout.split(x)
-            sol = self.last_solution = WbcSolution(a, f, u, True, "FREE_OPTIMUM", 0, solve_us, 0.0)
+            status = "FREE_OPTIMUM" if answer == 1 else "ACTIVE_SET_OPTIMUM"
+            sol = self.last_solution = WbcSolution(a, f, u, True, status, 0, solve_us, 0.0)
             return sol
         qp = self._qp
         if qp is None or not warm_start or self._restart:
