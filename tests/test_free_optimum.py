@@ -73,7 +73,7 @@ def test_not_positive_definite_or_not_finite_is_refused():
     assert fo() == free_optimum.NOT_DEFINITE
     H[...] = keep
     A[1] = 2.0 * A[0]  # dependent equalities: the Schur complement is singular
-    assert fo() == free_optimum.NOT_DEFINITE
+    assert fo() == free_optimum.DEPENDENT_EQUALITIES
     A[1] = 0.5
     g[2] = np.nan
     assert fo() == free_optimum.NOT_DEFINITE
@@ -103,6 +103,12 @@ def test_where_rows_bind_the_active_set_method_reaches_proxsuites_optimum(ne):
         assert np.all(C @ fo.z >= lo - 1e-9) and np.all(C @ fo.z <= hi + 1e-9)
         if ne:
             assert np.abs(A @ fo.z - b).max() <= 1e-9 * (1 + np.abs(b).max())
+    if ne:  # a redundant equality (a combination of the others, consistent): the same optimum
+        A2 = np.vstack([A, A[0] + 2.0 * A[1]])
+        b2 = np.concatenate([b, [b[0] + 2.0 * b[1]]])
+        redundant = free_optimum.FreeOptimum.of((H, g, A2, b2, C, lo, hi))
+        assert redundant() == free_optimum.ACTIVE_SET_OPTIMUM
+        assert np.abs(redundant.z - fo.z).max() <= 1e-8 * max(1.0, np.abs(fo.z).max())
     lo[0], hi[0] = 1.0, 2.0  # two rows with the same normal and disjoint ranges: infeasible
     C[1], lo[1], hi[1] = C[0], -2.0, -1.0
     assert fo() == free_optimum.ACTIVE_SET_FAILED

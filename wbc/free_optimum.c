@@ -8,9 +8,9 @@
  * multipliers lam = -S^-1 (b + A H^-1 g), z = -H^-1 (g + A^T lam)) and returns 1 when every
  * inequality row holds there (l <= C z <= u, no tolerance): the problem is strictly convex, so that
  * point is its optimum, exactly (to rounding), with zero multipliers on the rows. It returns 0 when
- * a row is violated (z is then the equality-constrained point, not the QP's optimum) and -1 when H or
- * S is not numerically positive definite (a pivot <= 1e-14 of the largest diagonal entry) or z is
- * not finite.
+ * a row is violated (z is then the equality-constrained point, not the QP's optimum), -1 when H is
+ * not numerically positive definite (a pivot <= 1e-14 of the largest diagonal entry) or z is not
+ * finite, -3 when S is not (dependent equalities).
  * Matrices row-major; work holds n*n + n*ne + ne*ne + n + ne doubles. */
 #include <math.h>
 #include <stdlib.h>
@@ -78,7 +78,7 @@ int fo_solve(int n, int ne, int ni, const double *H, const double *g, const doub
       lam[e] = -r;
     }
     double *Ls = S; /* factored in place: cholesky reads a[i][j] (j <= i) before writing l[i][j] */
-    if (cholesky(ne, S, Ls)) return -1;
+    if (cholesky(ne, S, Ls)) return -3; /* dependent equalities: the active-set method sorts them */
     forward(ne, Ls, lam);
     backward(ne, Ls, lam); /* lam = -S^-1 (b + A H^-1 g) */
     for (int e = 0; e < ne; e++)
@@ -102,7 +102,8 @@ int fo_solve(int n, int ne, int ni, const double *H, const double *g, const doub
  * active row's multiplier negative drops that row instead. J = L^-T Q and the upper-triangular R
  * (J[:, :q]^T N = R for the q active normals N) are kept by Givens rotations. Each one-sided
  * constraint is n^T x >= b: row r's lower side (C[r], lo[r]), its upper side (-C[r], -hi[r]), an
- * equality e either sign of (A[e], b[e]) (added first, never dropped). Returns 2 at the optimum (no
+ * equality e either sign of (A[e], b[e]) (added first, never dropped; one that depends on those
+ * already active and holds is skipped as redundant). Returns 2 at the optimum (no
  * row violated by more than 1e-12 (1 + |bound|)), -2 when the problem is infeasible, a constraint
  * is linearly dependent on the active ones, or the iterations run out; x is then not the optimum.
  * work: n*n (L) + 2 n*n (J, R) + 6 n + (n + ne) doubles and ints, see gi_work_doubles. */
@@ -227,7 +228,14 @@ int gi_solve(int n, int ne, int ni, const double *H, const double *g, const doub
       double scale = dot(n, nv, nv);
       if (zn > 1e-14 * scale) t2 = -slack / zn;
       if (t2 < 0.0) t2 = 0.0; /* an equality met to rounding already */
-      if (isinf(t1) && isinf(t2)) return -2; /* infeasible, or dependent on the active normals */
+      if (isinf(t1) && isinf(t2)) {
+        /* an equality dependent on the active ones and already met (to 1e-9 (1 + |b|)): redundant */
+        if (k >= 2 * ni && fabs(slack) <= 1e-9 * (1.0 + fabs(bp))) {
+          eq_done[(k - 2 * ni) / 2] = 1;
+          break;
+        }
+        return -2; /* infeasible, or dependent on the active normals */
+      }
       double t = t2 < t1 ? t2 : t1;
       if (!isinf(t2)) {
         for (int m = 0; m < n; m++) x[m] += t * z[m];
@@ -323,7 +331,7 @@ void fo_free(void *ctx) { free(ctx); }
 int fo_call(void *ctx) {
   fo_ctx *c = (fo_ctx *)ctx;
   int ok = fo_solve(c->n, c->ne, c->ni, c->H, c->g, c->A, c->b, c->C, c->lo, c->hi, c->work, c->z);
-  if (ok == 0 && c->gi_work)
+  if ((ok == 0 || ok == -3) && c->gi_work)
     ok = gi_solve(c->n, c->ne, c->ni, c->H, c->g, c->A, c->b, c->C, c->lo, c->hi, c->gi_work, c->z);
   if (ok != 1 && ok != 2) return ok;
   const double *z = c->z;

@@ -31,10 +31,11 @@ log = logging.getLogger("cursorial.wbc")
 SOURCE = Path(__file__).with_name("free_optimum.c")
 #: the C code's floating-point operations in its order (no fused multiply-adds)
 C_FLAGS = ("-O2", "-ffp-contract=off", "-fno-fast-math")
-#: fo_solve's answers: the optimum (no row binds) / a row is violated / H or the Schur complement
-#: is not positive definite; gi_solve's: the optimum with binding rows / infeasible, a dependent
-#: constraint or out of iterations
-OPTIMUM, ROW_VIOLATED, NOT_DEFINITE, ACTIVE_SET_OPTIMUM, ACTIVE_SET_FAILED = 1, 0, -1, 2, -2
+#: fo_solve's answers: the optimum (no row binds) / a row is violated / H is not positive definite
+#: (or the data are not finite) / the equalities' Schur complement is not (dependent equalities);
+#: gi_solve's: the optimum with binding rows / infeasible, a dependent constraint or out of iterations
+OPTIMUM, ROW_VIOLATED, NOT_DEFINITE, DEPENDENT_EQUALITIES = 1, 0, -1, -3
+ACTIVE_SET_OPTIMUM, ACTIVE_SET_FAILED = 2, -2
 _LIB: list = []  # the loaded library (or None), once per process
 
 
