@@ -142,3 +142,21 @@ def test_closed_loop_free_ticks_are_proxsuites_optimum():
     assert slog.status == "completed"
     assert len(checked) == qp.free_solves > 0.9 * len(slog.t) and qp.active_set_solves > 0
     assert max(checked) < 1e-6
+
+
+def test_closed_loops_repeat_bit_for_bit_without_proxsuite():
+    """Every tick of the planar bound solved in the C code (compiled without alignment-dependent
+    reductions): a second run in the same process, with the heap shifted, logs the same bytes
+    (ProxSuite's warm-started solves did not: their rounding follows where the heap puts the
+    workspace, README "Using the Python API for closed loops")."""
+    from wbc.sim.run import SimRequest, build
+
+    logs = []
+    for shift in (0, 1001):
+        held = [np.zeros(shift + 1) for _ in range(7)]  # allocations that move the later ones
+        robot, controller, sim, *_ = build(SimRequest(gait="bound", root="planar", profile="paper", duration_s=0.3))
+        slog = sim.run()
+        assert slog.status == "completed" and controller.qp.free_solves == controller.ticks
+        logs.append(slog.arrays())
+        del held
+    assert all(logs[0][k].tobytes() == logs[1][k].tobytes() for k in logs[0])

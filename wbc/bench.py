@@ -224,6 +224,10 @@ def run(quick: bool = False) -> dict:
                 ),
                 3,
             ),
+            # the ticks solved without ProxSuite (wbc.free_optimum): no row binding, rows binding
+            "qp_free_optimum_ticks": controller.qp.free_solves - controller.qp.active_set_solves,
+            "qp_active_set_ticks": controller.qp.active_set_solves,
+            "qp_ticks": controller.ticks,
             "qp_failures": controller.failures,
             "qp_cold_retries": controller.qp.retries,
         }
