@@ -146,7 +146,9 @@ def test_sim_interrupted_keeps_its_log(tmp_path):
             "sim",
             "bound",
             "--profile",
-            "flying:3",
+            # (not flying:3: the noise-free 3 m/s start is chaotic, main's build completed it, the
+            # active-set QP's falls at 7.9 s; 2.5 m/s holds on both, see docs/bench.md)
+            "flying:2.5",
             "--duration",
             "300",
             "--out",

@@ -378,14 +378,15 @@ def test_lost_speed_verdict_is_the_last_three_seconds_mean():
 
 
 def test_sim_push_acceptance_falls_and_says_what_the_plant_felt(tmp_path):
-    """`cursorial sim bound --profile flying:3 --disturb push:t=10,impulse=400`: the instrument can
-    fail a controller (the run falls, exit 1) and the summary says what the trunk felt."""
+    """`cursorial sim bound --profile flying:2.5 --disturb push:t=10,impulse=400`: the instrument can
+    fail a controller (the run falls, exit 1) and the summary says what the trunk felt. (2.5 m/s:
+    the noise-free 3 m/s start is chaotic and can fall before the push, docs/bench.md.)"""
     out = tmp_path / "push"
     proc = cursorial(
         "sim",
         "bound",
         "--profile",
-        "flying:3",
+        "flying:2.5",
         "--disturb",
         "push:t=10,impulse=400",
         "--duration",
