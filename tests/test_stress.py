@@ -122,8 +122,10 @@ def test_stress_bad_input_is_one_line_and_writes_nothing(tmp_path, args, words):
 
 
 def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
-    """Template bound at 3 m/s, the latency family only (quick suite, one seed), on a local Dask
-    cluster: a baseline, a ladder walk and a bisection of real closed-loop runs on its workers."""
+    """Template bound at 2.5 m/s, the latency family only (quick suite, one seed), on a local Dask
+    cluster: a baseline, a ladder walk and a bisection of real closed-loop runs on its workers.
+    (Not the default 3 m/s: its noise-free baseline is chaotic, main's build completes it, the
+    active-set QP's falls at 7.9 s, and 1e-10 perturbations of either complete; docs/bench.md.)"""
     import distributed  # in the dev extra the suite is installed with: missing, it is an error
 
     out = tmp_path / "st"
@@ -131,6 +133,8 @@ def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
         proc = cursorial(
             "stress",
             "bound",
+            "--speed",
+            "2.5",
             "--families",
             "latency",
             "--scheduler",
@@ -161,7 +165,7 @@ def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
             "direction",
             "spec",
         }
-        assert c["survived"] == (not c["fell"] and abs(c["final_mean_speed_m_s"] - 3.0) <= 0.3)
+        assert c["survived"] == (not c["fell"] and abs(c["final_mean_speed_m_s"] - 2.5) <= 0.25)
         if not c["survived"] and c["fell"]:
             assert c["fall_time_s"] > c["onset_s"]
     tried = [c["magnitude"] for c in cases]
