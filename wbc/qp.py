@@ -367,10 +367,12 @@ class WholeBodyQP:
         return qp
 
     def solve(self, warm_start: bool = True) -> WbcSolution:
-        """The free optimum when no inequality row binds there (``WbcConfig.free_optimum``); else a
-        warm-started update of the persistent solver (the preconditioner is kept: recomputing it
-        costs ~20x a solve); a new solver when the contacts changed and the contacts are
-        eliminated. If that fails, one cold solve with a fresh preconditioner follows."""
+        """The free optimum when no inequality row binds there (``WbcConfig.free_optimum``), else the
+        dual active-set method's optimum (``WbcConfig.active_set``), both in :mod:`wbc.free_optimum`;
+        when those cannot solve it, a warm-started update of the persistent ProxSuite solver (the
+        preconditioner is kept: recomputing it costs ~20x a solve); a new solver when the contacts
+        changed and the contacts are eliminated. If that fails, one cold solve with a fresh
+        preconditioner follows."""
         t0 = time.perf_counter()
         free = self._free
         answer = 0 if free is None else free()
