@@ -74,6 +74,7 @@ import numpy as np
 
 from ocp import OcpError
 from ocp.dynamics import SymbolicDynamics
+from ocp.problem import build_cache
 from ocp.problem.actuation import smooth_max, smooth_positive, symbolic_actuation
 from ocp.problem.objectives import (
     BACKWARD_CHORD_READINGS,
@@ -280,8 +281,7 @@ class PeriodicGaitProblem:
                 )
             if boundary.q_initial.size != robot.nq or boundary.q_final.size != robot.nq:
                 raise OcpError(f"the boundary's states have nq {boundary.q_initial.size}, robot {robot.nq}")
-        self.dyn = SymbolicDynamics.of(robot.model)  # shared by every problem of this model
-        self.act = symbolic_actuation(robot, self.dyn, opts.limit_margin, opts.stroke_margin)
+        self._dyn = self._act = None  # built on first use (:attr:`dyn`, :attr:`act`): a cached build needs neither
         self.feet = tuple(robot.feet)
         if reference.n_feet != len(self.feet):
             raise OcpError(f"reference has {reference.n_feet} feet, robot {robot.name!r} has {len(self.feet)}")
@@ -311,8 +311,7 @@ class PeriodicGaitProblem:
             if self.contact.shape[1] != len(self.feet):
                 raise OcpError(f"the boundary's stance table has {self.contact.shape[1]} feet, robot {len(self.feet)}")
         self.t = np.arange(n + 1) * self.dt
-        self.nq, self.nv, self.nu, self.nf = robot.nq, robot.nv, self.act.nu, len(self.feet)
-        self.mass_kg = self.dyn.total_mass
+        self.nq, self.nv, self.nf = robot.nq, robot.nv, len(self.feet)
         self.gravity = float(np.linalg.norm(robot.model.gravity.linear))
         self.mu = float(robot.friction)
         self.lateral_forces = robot.root_kind.lateral_axes
@@ -320,10 +319,48 @@ class PeriodicGaitProblem:
         self.leg_length = float(robot.leg_rest_length_m)
         self.clearance_m = opts.clearance_leg_lengths * self.leg_length
         self.n_root_q = robot.state_map.n_root_q
-        self._layout()
+        #: the unit of the joint accelerations' scaling and cost (the Froude acceleration g / l0, :meth:`_layout`)
+        self.joint_acceleration_unit = self.gravity / self.leg_length
         #: (i, j) feet with the same stance intervals whose forces are equal (``share_pairs``)
         self.shared_pairs = _synchronous_pairs(self.contact) if opts.share_pairs else ()
+        # one node's functions, from the build cache when this model and these options were built before
+        self._node_key = self._node_cache_key()
+        (functions, meta), self.build_cache_hit = build_cache.cached(self._node_key, self._build_node)
+        self._set_node(functions, meta)
+        self._layout()
         self._build()
+
+    @property
+    def dyn(self) -> SymbolicDynamics:
+        """The model's symbolic dynamics (shared per process; built on first use)."""
+        if self._dyn is None:
+            self._dyn = SymbolicDynamics.of(self.robot.model)
+        return self._dyn
+
+    @property
+    def act(self):
+        """The symbolic actuation model (:func:`~ocp.problem.actuation.symbolic_actuation`; built on first use)."""
+        if self._act is None:
+            opts = self.options
+            self._act = symbolic_actuation(self.robot, self.dyn, opts.limit_margin, opts.stroke_margin)
+        return self._act
+
+    def force_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The actuators' (margined) force bounds, ``act.force_bounds()`` (SI)."""
+        return self._force_bounds[0].copy(), self._force_bounds[1].copy()
+
+    def _node_cache_key(self) -> str:
+        """What one node's functions are built from (:mod:`ocp.problem.build_cache`): the robot, the options,
+        the synchronous pairs and the robot's contact constants; never the speed or the reference."""
+        constants = (self.N, self.mu, self.foot_radius, self.leg_length, self.gravity, self.lateral_forces)
+        return build_cache.key(
+            "node",
+            self.robot.digest(),
+            repr(self.options),
+            repr(self.shared_pairs),
+            repr(constants),
+            repr((self.robot.trunk_frame, self.robot.state_map.n_root_v, self.n_root_q)),
+        )
 
     # ------------------------------------------------------------------ layout and scaling
     def _layout(self) -> None:
@@ -337,13 +374,12 @@ class PeriodicGaitProblem:
             start += rows * cols
         self.blocks = blocks
         self.nw = start
-        lo_u, hi_u = self.act.force_bounds()
+        lo_u, hi_u = self.force_bounds()
         u_scale = np.maximum(np.abs(lo_u), np.abs(hi_u))
         scale = np.ones(self.nw)
         # root accelerations by g, joint accelerations by the Froude acceleration g / l0 (also the
         # cost's unit of joint acceleration): with g for both, solo12's stance-knee modes left the KKT
         # system so ill-conditioned that guesses 1e-10 apart took 10 to 98 iterations
-        self.joint_acceleration_unit = self.gravity / self.leg_length
         a_scale = np.full(nv, self.gravity)
         a_scale[self.robot.state_map.n_root_v :] = self.joint_acceleration_unit
         scale[self._sl("a")] = np.tile(a_scale, n)
@@ -400,14 +436,36 @@ class PeriodicGaitProblem:
         return {"period_s": period, "dt": dt, "stride_length_m": stride, "t": np.arange(self.N + 1) * dt}
 
     # ------------------------------------------------------------------ building
-    def _build(self) -> None:
-        n, nq, nv, nu, nf = self.N, self.nq, self.nv, self.nu, self.nf
+    def _set_node(self, functions: dict[str, ca.Function], meta: dict) -> None:
+        """Take one node's functions and what goes with them (:meth:`_build_node`, or the build cache's copy)."""
+        self.dynamics_residual = functions["dynamics_residual"]
+        self.feet_positions = functions["feet_positions"]  # 3 x feet
+        self.trunk_pose = functions["trunk_pose"]
+        #: one node's cost terms (not divided by N): :meth:`cost_breakdown`
+        self.node_terms = functions["node_terms"]
+        self.node_function = functions["node"]
+        self._node_meta = meta
+        self.nu = int(meta["nu"])
+        self.mass_kg = float(meta["mass_kg"])
+        self._force_bounds = tuple(np.asarray(b, dtype=float) for b in meta["force_bounds"])
+        mc = meta["motor_constant"]
+        self._motor_constant = None if mc is None else np.asarray(mc, dtype=float)
+        self.path_names = list(meta["path_names"])
+        self._path_bounds = [(name, np.asarray(lo), np.asarray(hi)) for name, lo, hi in meta["path_bounds"]]
+        self._node_layout = [tuple(x) for x in meta["node_layout"]]
+        self.ng_node = int(meta["ng_node"])
+        self.cost_terms = tuple(meta["cost_terms"])
+
+    def _build_node(self) -> tuple[dict[str, ca.Function], dict]:
+        """One node's SX functions (constraints and cost, its Jacobian and Hessian) and their metadata."""
+        self.nu = nu = self.act.nu
+        self.mass_kg = self.dyn.total_mass
+        n, nq, nv, nf = self.N, self.nq, self.nv, self.nf
         e = self.dyn.expressions
         wts = self.options.weights
         mg = self.mass_kg * self.gravity
         r = self.foot_radius
         mu_eff = self.mu / math.sqrt(2.0) if self.lateral_forces else self.mu
-        n_cone = 4 if self.lateral_forces else 2
 
         # ---- one node, SX: (q_k, v_k, a_k, u_k, f_k, q_k+1, v_k+1) -> constraints, cost terms
         q, v, a, u = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("a", nv), ca.SX.sym("u", nu)
@@ -425,10 +483,10 @@ class PeriodicGaitProblem:
             feet_pos.append(e.frame_position(foot, q))
             feet_vel.append(ca.mtimes(jac, v))
         residual = e.rnea(q, v, a) - ca.mtimes(self.act.matrix(q), u) - jac_t_f
-        self.dynamics_residual = ca.Function("dynamics_residual", [q, v, a, u, f], [residual])
+        dynamics_residual = ca.Function("dynamics_residual", [q, v, a, u, f], [residual])
         pk = ca.horzcat(*feet_pos)
-        self.feet_positions = ca.Function("feet_positions", [q], [pk])  # 3 x feet
-        p1 = self.feet_positions(q1)
+        feet_positions = ca.Function("feet_positions", [q], [pk])  # 3 x feet
+        p1 = feet_positions(q1)
         cone = []
         for i in range(nf):
             fx, fy, fz = f[3 * i] / mg, f[3 * i + 1] / mg, f[3 * i + 2] / mg
@@ -436,7 +494,6 @@ class PeriodicGaitProblem:
             if self.lateral_forces:
                 cone += [mu_eff * fz - fy, mu_eff * fz + fy]
         path = self.act.path_constraints(q, v, u)
-        self.path_names = [p.name for p in path]
         share = [(f[3 * i : 3 * i + 3] - f[3 * j : 3 * j + 3]) / mg for i, j in self.shared_pairs]
         skim = []
         if self.options.skim_time_s is not None:  # h / T + v0 -+ v_c >= 0 (c = x, z; y), in units of sqrt(g l0)
@@ -457,17 +514,16 @@ class PeriodicGaitProblem:
             *([("skim", ca.vertcat(*skim))] if skim else []),
         ] + [(f"actuator_{p.name}", p.expr) for p in path]
         node_g = ca.densify(ca.vertcat(*[x for _, x in pieces]))
-        self._node_layout = []
+        node_layout = []
         offset = 0
         for name, expr in pieces:
-            self._node_layout.append((name, offset, expr.shape[0]))
+            node_layout.append((name, offset, expr.shape[0]))
             offset += expr.shape[0]
-        self.ng_node = offset
         trunk = self.robot.trunk_frame
         rot = e.frame_rotation(trunk, q)
         pos = e.frame_position(trunk, q)
         pitch = ca.atan2(rot[0, 2], rot[2, 2])
-        self.trunk_pose = ca.Function("trunk_pose", [q], [ca.vertcat(pos[0], pos[2], pitch)])
+        trunk_pose = ca.Function("trunk_pose", [q], [ca.vertcat(pos[0], pos[2], pitch)])
         joint_v = list(range(self.robot.state_map.n_root_v, nv))
         acc_scale = self.joint_acceleration_unit
         # the cost's terms at one node, by name (summed in this order; zero weights left out)
@@ -495,14 +551,38 @@ class PeriodicGaitProblem:
         term = terms[0][1]
         for _, expr in terms[1:]:
             term += expr
-        self.cost_terms = tuple(name for name, _ in terms)
         node_args = [q, v, a, u, f, q1, v1, ref, dt]
-        #: one node's cost terms (not divided by N): :meth:`cost_breakdown`
-        self.node_terms = ca.Function("node_terms", node_args, [ca.vertcat(*[x for _, x in terms])])
+        node_terms = ca.Function("node_terms", node_args, [ca.vertcat(*[x for _, x in terms])])
         node_fun = ca.Function("node", node_args, ca.cse([node_g, term / n]))
-        self.node_function = node_fun
+        lo_u, hi_u = self.act.force_bounds()
+        motor_constant = getattr(self.act, "motor_constant", None)
+        functions = {
+            "dynamics_residual": dynamics_residual,
+            "feet_positions": feet_positions,
+            "trunk_pose": trunk_pose,
+            "node_terms": node_terms,
+            "node": node_fun,
+        }
+        meta = {
+            "nu": int(nu),
+            "mass_kg": float(self.mass_kg),
+            "force_bounds": (np.asarray(lo_u, dtype=float), np.asarray(hi_u, dtype=float)),
+            "motor_constant": None if motor_constant is None else np.asarray(motor_constant, dtype=float),
+            "path_names": [p.name for p in path],
+            "path_bounds": [(p.name, np.asarray(p.lower), np.asarray(p.upper)) for p in path],
+            "node_layout": node_layout,
+            "ng_node": int(offset),
+            "cost_terms": [name for name, _ in terms],
+        }
+        return functions, meta
 
-        # ---- the stride: N mapped nodes on MX, plus periodicity
+    def _build(self) -> None:
+        """The stride: N mapped nodes on MX, plus periodicity; the bounds and parameters."""
+        n, nq, nv, nf = self.N, self.nq, self.nv, self.nf
+        mg = self.mass_kg * self.gravity
+        n_cone = 4 if self.lateral_forces else 2
+        n_ref = 3 + 3 * nf + (1 if self.energy else 0)
+        node_fun = self.node_function
         w = ca.MX.sym("w", self.nw)
         wp = w * ca.DM(self.scale)
 
@@ -542,7 +622,7 @@ class PeriodicGaitProblem:
             tail = [(Q[:, n] - ca.DM(b.q_final))[keep], V[:, n] - ca.DM(b.v_final)]
             tail_names = [("final_q", len(keep)), ("final_v", nv)]
         if self.options.force_rise_s is not None:  # (u_k+1 - u_k) / (F dt / T_rise) in [-1, 1]
-            lo_u, hi_u = self.act.force_bounds()
+            lo_u, hi_u = self.force_bounds()
             per_dt = ca.DM(np.maximum(np.abs(lo_u), np.abs(hi_u)) / self.options.force_rise_s)
             nxt = ca.horzcat(U[:, 1:], U[:, :1]) if self.boundary is None else U[:, 1:]
             cur = U if self.boundary is None else U[:, :-1]
@@ -561,7 +641,7 @@ class PeriodicGaitProblem:
         self._g_tail = ca.vertcat(*tail)
         self.g = ca.vertcat(ca.reshape(G, -1, 1), self._g_tail)
         self.cost = ca.sum2(C)
-        lbg, ubg = self._node_bounds(path, n_cone)
+        lbg, ubg = self._node_bounds(self._path_bounds, n_cone)
         rates = ("force_rate", "ground_force_rate")
         tail_lo = [np.full(size, -1.0 if name in rates else 0.0) for name, size in tail_names]
         tail_hi = [np.full(size, 1.0 if name in rates else 0.0) for name, size in tail_names]
@@ -608,9 +688,9 @@ class PeriodicGaitProblem:
             self.structure_key += ("limit_margin", self.options.limit_margin)
         spec = self.objective_spec
         if spec.power is not None and (spec.power, spec.reading) != ("positive", "larger"):
-            self.structure_key += (spec.power, spec.reading, getattr(self.act, "motor_constant", None) is not None)
-            if getattr(self.act, "motor_constant", None) is not None:
-                self.structure_key += (tuple(np.round(self.act.motor_constant, 12)),)
+            self.structure_key += (spec.power, spec.reading, self._motor_constant is not None)
+            if self._motor_constant is not None:
+                self.structure_key += (tuple(np.round(self._motor_constant, 12)),)
 
     def _power_cost(self, q, v, u, q1, v1, dt, mg: float) -> ca.SX:
         """One interval's costed actuator power (W, summed over actuators) of the objective
@@ -666,23 +746,18 @@ class PeriodicGaitProblem:
         return np.column_stack(cols)
 
     def _assemble_derivatives(self) -> tuple[ca.Function, ca.Function]:
-        nf_, n, ngn, nw = self.node_function, self.N, self.ng_node, self.nw
-        ins = [ca.SX.sym(nf_.name_in(i), nf_.sparsity_in(i)) for i in range(nf_.n_in())]
-        g_node, c_node = nf_(*ins)
-        # with a free period dt is a variable: the last entry of z (one column of w for every node)
+        n, ngn, nw = self.N, self.ng_node, self.nw
         free = self.free_period
-        z, ref = ca.vertcat(*ins[:7], *(ins[8:9] if free else [])), ins[7]
-        fixed = [] if free else [ins[8]]
-        lam = ca.SX.sym("lam", ngn)
-        sigma = ca.SX.sym("sigma")
-        jac = ca.jacobian(g_node, z)
-        hess = ca.triu(ca.hessian(sigma * c_node + ca.dot(lam, g_node), z)[0])
-        jac_fun = ca.Function("node_jac", [z, ref, *fixed], [ca.cse(jac)])
-        hess_fun = ca.Function("node_hess", [z, ref, *fixed, lam, sigma], [ca.cse(hess)])
+        # one node's Jacobian and Hessian: from the build cache when built before (the node's key decides them)
+        (found, _), self.derivatives_cache_hit = build_cache.cached(
+            build_cache.key("node_derivatives", self._node_key),
+            lambda: (dict(zip(("jac", "hess"), _node_derivatives(self.node_function, free), strict=True)), {}),
+        )
+        jac_fun, hess_fun = found["jac"], found["hess"]
         idx = self._z_index()
         scale = self.scale
-        jr, jc = (np.asarray(x) for x in jac.sparsity().get_triplet())
-        hr, hc = (np.asarray(x) for x in hess.sparsity().get_triplet())
+        jr, jc = (np.asarray(x) for x in jac_fun.sparsity_out(0).get_triplet())
+        hr, hc = (np.asarray(x) for x in hess_fun.sparsity_out(0).get_triplet())
         # global positions and scale factors of every mapped nonzero (node-major, as map outputs them)
         j_rows = np.concatenate([k * ngn + jr for k in range(n)])
         j_cols = np.concatenate([idx[jc, k] for k in range(n)])
@@ -750,10 +825,10 @@ class PeriodicGaitProblem:
             off = layout["pair_share"][0] + 3 * m
             stance = self.contact[:, i]
             lo[stance, off : off + 3] = hi[stance, off : off + 3] = 0.0
-        for p in path:
-            off, size = layout[f"actuator_{p.name}"]
-            lo[:, off : off + size] = p.lower
-            hi[:, off : off + size] = p.upper
+        for name, lower, upper in path:  # (name, lower, upper) of each actuator path constraint
+            off, size = layout[f"actuator_{name}"]
+            lo[:, off : off + size] = lower
+            hi[:, off : off + size] = upper
         return lo, hi
 
     def _clearance_table(self) -> np.ndarray:
@@ -807,7 +882,7 @@ class PeriodicGaitProblem:
         hi[self._sl("q")] = np.tile(qhi, n + 1)
         lo[self._sl("v")] = np.tile(-vmax, n + 1)
         hi[self._sl("v")] = np.tile(vmax, n + 1)
-        ulo, uhi = self.act.force_bounds()
+        ulo, uhi = self.force_bounds()
         lo[self._sl("u")] = np.tile(ulo, n)
         hi[self._sl("u")] = np.tile(uhi, n)
         flo = np.zeros((n, nf, 3))
@@ -883,14 +958,33 @@ class PeriodicGaitProblem:
         return {name: float(v) for name, v in zip(self.cost_terms, total, strict=True)}
 
 
+def _node_derivatives(node_fun: ca.Function, free_period: bool) -> tuple[ca.Function, ca.Function]:
+    """``node_jac(z, ref[, dt])`` (the node constraints' Jacobian in ``z``) and ``node_hess(z, ref[, dt],
+    lam, sigma)`` (the upper triangle of the Hessian of ``sigma cost + lam . g``) of one node, ``z`` its
+    inputs q, v, a, u, f, q1, v1 (and dt when the period is free), after common-subexpression elimination."""
+    ins = [ca.SX.sym(node_fun.name_in(i), node_fun.sparsity_in(i)) for i in range(node_fun.n_in())]
+    g_node, c_node = node_fun(*ins)
+    # with a free period dt is a variable: the last entry of z (one column of w for every node)
+    z, ref = ca.vertcat(*ins[:7], *(ins[8:9] if free_period else [])), ins[7]
+    fixed = [] if free_period else [ins[8]]
+    lam = ca.SX.sym("lam", g_node.shape[0])
+    sigma = ca.SX.sym("sigma")
+    jac = ca.jacobian(g_node, z)
+    hess = ca.triu(ca.hessian(sigma * c_node + ca.dot(lam, g_node), z)[0])
+    return (
+        ca.Function("node_jac", [z, ref, *fixed], [ca.cse(jac)]),
+        ca.Function("node_hess", [z, ref, *fixed, lam, sigma], [ca.cse(hess)]),
+    )
+
+
 def _scatter(nrow: int, ncol: int, rows: np.ndarray, cols: np.ndarray) -> tuple[ca.Sparsity, ca.DM]:
     """Sparsity of the entries ``(rows, cols)`` (duplicates summed) and the 0/1 matrix taking the
     list of entry values to that sparsity's nonzeros (column-major)."""
-    import scipy.sparse as sparse
-
     keys = cols.astype(np.int64) * nrow + rows
     unique, inverse = np.unique(keys, return_inverse=True)
     colind = np.searchsorted(unique // nrow, np.arange(ncol + 1))
     pattern = ca.Sparsity(nrow, ncol, colind.tolist(), (unique % nrow).tolist())
-    m = sparse.csc_matrix((np.ones(len(keys)), (inverse, np.arange(len(keys)))), shape=(len(unique), len(keys)))
-    return pattern, ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)
+    # column j of the 0/1 matrix has its one entry at row inverse[j] (compressed columns, built without scipy:
+    # importing scipy.sparse took longer than the rest of a cached build)
+    ones = ca.Sparsity(len(unique), len(keys), list(range(len(keys) + 1)), np.ravel(inverse).tolist())
+    return pattern, ca.DM(ones, 1.0)
