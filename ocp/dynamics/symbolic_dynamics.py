@@ -2,7 +2,7 @@
 
 Build once, evaluate many times::
 
-    dyn = SymbolicDynamics(model)             # reads the tree and builds the Functions
+    dyn = SymbolicDynamics(model)             # reads the tree; the Functions are built on first use
     tau = dyn.rnea(q, v, a)                   # numbers -> DM, SX/MX symbols -> expressions
     J = dyn.frame_jacobian("FL_FOOT")(q)      # per-frame Functions are built on first use, cached
 
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from functools import cached_property
 
 import casadi as ca
 import pinocchio as pin
@@ -31,7 +32,7 @@ def _function_name(frame: str, kind: str) -> str:
 class SymbolicDynamics:
     """SX dynamics of a ``pinocchio.Model`` as casadi Functions (inputs/outputs are column vectors).
 
-    Attributes (casadi.Function, built in the constructor):
+    Attributes (casadi.Function, each built on first use and kept):
 
     * ``rnea(q[nq], v[nv], a[nv]) -> tau[nv]``: inverse dynamics, gravity from ``model.gravity``;
     * ``mass_matrix(q) -> M[nv x nv]`` (full, symmetric);
@@ -51,7 +52,7 @@ class SymbolicDynamics:
     @classmethod
     def of(cls, model: pin.Model) -> SymbolicDynamics:
         """The instance of ``model`` built once per process and shared (keyed by the model's content, so
-        a changed model builds its own); building one takes ~0.5-1.7 s for solo12, two thirds of an OCP's build."""
+        a changed model builds its own); its tree and symbols are cheap, its Functions built on first use."""
         import hashlib
 
         key = hashlib.sha256(model.saveToString().encode()).hexdigest()
@@ -73,17 +74,44 @@ class SymbolicDynamics:
         self._q1 = ca.SX.sym("q1", self.nq)
         self._v = ca.SX.sym("v", self.nv)
         self._a = ca.SX.sym("a", self.nv)
-        e, q, q1, v, a = self.expressions, self._q, self._q1, self._v, self._a
-        self.rnea = ca.Function("rnea", [q, v, a], [e.rnea(q, v, a)], ["q", "v", "a"], ["tau"])
-        self.mass_matrix = ca.Function("mass_matrix", [q], [e.mass_matrix(q)], ["q"], ["M"])
-        self.nonlinear_effects = ca.Function(
-            "nonlinear_effects", [q, v], [e.nonlinear_effects(q, v)], ["q", "v"], ["h"]
-        )
-        self.generalized_gravity = ca.Function("generalized_gravity", [q], [e.generalized_gravity(q)], ["q"], ["g"])
-        self.com = ca.Function("com", [q], [e.com(q)], ["q"], ["com"])
-        self.integrate = ca.Function("integrate", [q, v], [e.integrate(q, v)], ["q", "dv"], ["q_next"])
-        self.difference = ca.Function("difference", [q, q1], [e.difference(q, q1)], ["q0", "q1"], ["dv"])
         self._frame_functions: dict[tuple[str, str], ca.Function] = {}
+
+    # the whole-model Functions are built on first use: each is a full pass of the symbolic RNEA (about
+    # 0.2 s of CPU for solo12), and an OCP needs none of them (it inlines ``expressions``)
+    @cached_property
+    def rnea(self) -> ca.Function:
+        q, v, a = self._q, self._v, self._a
+        return ca.Function("rnea", [q, v, a], [self.expressions.rnea(q, v, a)], ["q", "v", "a"], ["tau"])
+
+    @cached_property
+    def mass_matrix(self) -> ca.Function:
+        q = self._q
+        return ca.Function("mass_matrix", [q], [self.expressions.mass_matrix(q)], ["q"], ["M"])
+
+    @cached_property
+    def nonlinear_effects(self) -> ca.Function:
+        q, v = self._q, self._v
+        return ca.Function("nonlinear_effects", [q, v], [self.expressions.nonlinear_effects(q, v)], ["q", "v"], ["h"])
+
+    @cached_property
+    def generalized_gravity(self) -> ca.Function:
+        q = self._q
+        return ca.Function("generalized_gravity", [q], [self.expressions.generalized_gravity(q)], ["q"], ["g"])
+
+    @cached_property
+    def com(self) -> ca.Function:
+        q = self._q
+        return ca.Function("com", [q], [self.expressions.com(q)], ["q"], ["com"])
+
+    @cached_property
+    def integrate(self) -> ca.Function:
+        q, v = self._q, self._v
+        return ca.Function("integrate", [q, v], [self.expressions.integrate(q, v)], ["q", "dv"], ["q_next"])
+
+    @cached_property
+    def difference(self) -> ca.Function:
+        q, q1 = self._q, self._q1
+        return ca.Function("difference", [q, q1], [self.expressions.difference(q, q1)], ["q0", "q1"], ["dv"])
 
     @property
     def frame_names(self) -> list[str]:
