@@ -8,7 +8,9 @@ defaults; gallop at 3 m/s from the template start; a primal-dual neighbour
 warm start (bound 3.25 m/s from the solved 3 m/s). ``solve_wall_s`` is IPOPT's run (median over
 repeats); ``problem_build_s`` and ``solver_build_s`` the one-time construction (the IPOPT solver is
 cached per problem structure, so every later speed and repeat skips it); ``first_solve_total_s`` the
-three together for the first solve in a fresh process. ``guess_s`` builds the initial guess (IK and
+three together for the first solve in a fresh process, ``first_build_s`` the two builds, ``build_cache``
+whether they read the on-disk build cache (:mod:`ocp.problem.build_cache`: ``hit``, ``miss``, ``partial``,
+``off``). ``guess_s`` builds the initial guess (IK and
 the per-node QPs for the template start), ``guess_plus_solve_s`` adds it to ``solve_wall_s``;
 ``guess_objective`` and ``guess_violation`` (largest violation per constraint block, those above 1e-9) describe it.
 ``bound_3_optimum_as_primal_start_iterations``: IPOPT restarted at the bound's own optimum without
@@ -24,6 +26,19 @@ from __future__ import annotations
 
 import statistics
 import time
+
+
+def _cache_state(problem) -> str:
+    """``hit`` when the problem's node functions and their derivatives came from the build cache
+    (:mod:`ocp.problem.build_cache`), ``miss`` when built here (and stored), ``off`` when the cache is off."""
+    from ocp.problem import build_cache
+
+    if not build_cache.enabled():
+        return "off"
+    # derivatives_cache_hit is None when the derivatives came from this process's own cache (a problem of the
+    # same structure built before)
+    hits = [problem.build_cache_hit] + [x for x in (problem.derivatives_cache_hit,) if x is not None]
+    return "hit" if all(hits) else "partial" if any(hits) else "miss"
 
 
 def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
@@ -57,6 +72,8 @@ def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
         "problem_build_s": round(problem_s, 3),
         "solver_build_s": round(max(builds), 3),
         "first_solve_total_s": round(problem_s + builds[0] + walls[0], 3),
+        "first_build_s": round(problem_s + builds[0], 3),
+        "build_cache": _cache_state(problem),
         "reference": problem.reference.source,
         "objective": float(f"{solution.objective:.10g}"),
         "guess_s": round(statistics.median(guesses), 3),

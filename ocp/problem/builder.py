@@ -326,6 +326,8 @@ class PeriodicGaitProblem:
         # one node's functions, from the build cache when this model and these options were built before
         self._node_key = self._node_cache_key()
         (functions, meta), self.build_cache_hit = build_cache.cached(self._node_key, self._build_node)
+        #: whether :meth:`derivative_functions` read one node's derivatives from the build cache (None: not asked)
+        self.derivatives_cache_hit: bool | None = None
         self._set_node(functions, meta)
         self._layout()
         self._build()
