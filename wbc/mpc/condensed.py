@@ -153,10 +153,12 @@ def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
     lay = _layout(plan.stance, nc, rpf, problem.normal_min_n / s, problem.normal_max_n / s)
     lib = library() if compiled else None
     if lib is not None:
-        H, g, C_normal, lower, upper = _compiled(problem, lay, lib)
+        H, g, C_normal, lower, upper, G, h = _compiled(problem, lay, lib)
     else:
-        H, g = _products_numpy(problem, lay)[2:]
+        G, h, H, g = _products_numpy(problem, lay)
         C_normal, lower, upper = _rows_numpy(problem, lay)
+    if problem.stance_rows is not None:
+        _add_stance_rows(problem, G, h, H, g)
 
     count = len(lay.steps)
     m = count * rpf
@@ -174,6 +176,24 @@ def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
         C_normal=C_normal,
         problem=problem,
     )
+
+
+def _add_stance_rows(problem: HorizonProblem, G: np.ndarray, h: np.ndarray, H: np.ndarray, g: np.ndarray) -> None:
+    """Add the stance legs' kinematic rows ``sum_k |K_k x_{k+1}|^2`` (:mod:`wbc.mpc.stance`) to
+    ``H`` and ``g`` in place (scaled variables, as the state cost): with ``K X = K G U + K h``,
+    ``H += 2 s^2 (K G)^T K G``, ``g += 2 s (K G)^T K h``. In numpy after either path's products."""
+    K = problem.stance_rows
+    N, nx = problem.steps, problem.model.nx
+    steps, rows = np.nonzero(np.any(K != 0.0, axis=2))  # the stance feet's rows only
+    if len(steps) == 0:
+        return
+    Kr = K[steps, rows]  # (m, nx)
+    G3 = G.reshape(N, nx, -1)
+    KG = np.einsum("mi,min->mn", Kr, G3[steps])
+    Kh = np.einsum("mi,mi->m", Kr, h.reshape(N, nx)[steps])
+    s = problem.model.weight_n
+    H += (2.0 * s * s) * (KG.T @ KG)
+    g += (2.0 * s) * (KG.T @ Kh)
 
 
 def library() -> ctypes.PyDLL | None:
@@ -313,7 +333,7 @@ class _Work:
         )
 
     def __call__(self, problem: HorizonProblem, lib) -> tuple[np.ndarray, ...]:
-        """(H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays)."""
+        """(H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays), then G and h."""
         dyn = problem.dynamics
         self.A[:], self.B[:], self.c[:] = dyn.A, dyn.B, dyn.c
         self.x0[:], self.q[:], self.xref[:], self.unom[:] = problem.x0, problem.q, problem.x_ref, problem.u_nom
@@ -324,14 +344,15 @@ class _Work:
         self.condense_args[-7] = problem.r
         lib.mpc_condense(*self.condense_args)
         lib.mpc_rows(*self.rows_args)
-        return tuple(a.copy() for a in (self.H, self.g, self.C, self.lower, self.upper))
+        # G and h as views (read at once by the stance rows, before the next call)
+        return (*(a.copy() for a in (self.H, self.g, self.C, self.lower, self.upper)), self.G, self.h)
 
 
 _WORK: dict[tuple, _Work] = {}
 
 
 def _compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, ...]:
-    """(H, g, C with the normal rows, lower, upper) by ``condense.c`` (module docstring)."""
+    """(H, g, C with the normal rows, lower, upper, G, h) by ``condense.c`` (module docstring)."""
     model = problem.model
     na = 0 if problem.actuator_matrix is None else problem.actuator_matrix.shape[2]
     key = (id(lay), id(model), na)

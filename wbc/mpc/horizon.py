@@ -113,6 +113,9 @@ class MpcWeights:
     velocity: tuple[float, float, float] = (10.0, 10.0, 3.0)
     angular_velocity: tuple[float, float, float] = (1.0, 1.0, 1.0)
     force: float = 0.1
+    #: the stance legs' kinematic rows on the trunk's twist (:mod:`wbc.mpc.stance`), as a velocity
+    #: weight (Froude units, per row and step); applied where ``build_horizon`` gets ``leg_directions``
+    stance_twist: float = 100.0
 
     def __post_init__(self) -> None:
         from wbc import WbcError
@@ -122,6 +125,8 @@ class MpcWeights:
             if len(value) != 3 or not all(math.isfinite(w) and w >= 0 for w in value):
                 raise WbcError(f"MPC weights {name} must be three non-negative numbers, got {value!r}")
         _check_positive("MPC weights force", self.force)
+        if not (math.isfinite(self.stance_twist) and self.stance_twist >= 0):
+            raise WbcError(f"MPC weights stance_twist must be a non-negative number, got {self.stance_twist!r}")
 
     def scaled(self, model: RigidBodyModel) -> tuple[np.ndarray, float]:
         """(Q, R): the state weights (nx, SI) and the force weight (per N^2) for ``model``."""
@@ -215,6 +220,9 @@ class HorizonProblem:
     actuator_matrix: np.ndarray | None
     actuator_lower: np.ndarray | None
     actuator_upper: np.ndarray | None
+    #: (N, n_rows, nx) the stance legs' weighted kinematic rows on x_{k+1}: ``sum_k |K_k x_{k+1}|^2``
+    #: in the cost (:func:`wbc.mpc.stance.stance_twist_rows`); None: none (not in the ``hpipm`` back end)
+    stance_rows: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -331,9 +339,11 @@ class HorizonProblem:
         return x
 
     def cost(self, u: np.ndarray) -> float:
-        e = self.rollout(u)[1:] - self.x_ref
+        x = self.rollout(u)[1:]
+        e = x - self.x_ref
         d = (self.full(u).reshape(self.steps, -1) - self.u_nom)[self.plan.stance.repeat(self.model.nc, axis=1)]
-        return float(np.sum(e * e * self.q) + self.r * d @ d)
+        kin = 0.0 if self.stance_rows is None else float(np.sum(np.einsum("kri,ki->kr", self.stance_rows, x) ** 2))
+        return float(np.sum(e * e * self.q) + self.r * d @ d) + kin
 
     def violation(self, u: np.ndarray) -> float:
         """Largest violation of the inequality rows and bounds at ``u`` (N or effort units)."""
@@ -383,13 +393,17 @@ def build_horizon(
     limits: ForceLimits | None = None,
     legs: LegForceMap | None = None,
     legs_later: LegForceMap | None = None,
+    leg_directions: np.ndarray | None = None,
 ) -> HorizonProblem:
     """The horizon problem (see the module docstring).
 
     ``reference``: (N + 1, nx) states in the model's layout (:meth:`RigidBodyModel.state`);
     ``nominal_forces``: (N, n_feet, 3) world (None: vertical, :func:`impulse_shares` of the weight);
     ``legs``: the actuator map at the current state, for each foot's steps up to its first lift-off
-    in the plan; ``legs_later``: for the stances after that (None: ``legs``); both None: no actuator rows.
+    in the plan; ``legs_later``: for the stances after that (None: ``legs``); both None: no actuator rows;
+    ``leg_directions``: (n_feet, n_rows, 3) the directions the stance legs cannot move their feet in
+    (trunk frame, :func:`wbc.mpc.stance.leg_null_directions`), their rows on the trunk's twist weighted
+    by ``weights.stance_twist`` (None: no rows).
     """
     from wbc import WbcError
 
@@ -451,7 +465,18 @@ def build_horizon(
         actuator_matrix=matrix,
         actuator_lower=lower,
         actuator_upper=upper,
+        stance_rows=_stance_rows(model, plan, np.concatenate([x0[None], reference[1:]]), leg_directions, weights),
     )
+
+
+def _stance_rows(model, plan, reference, leg_directions, weights: MpcWeights) -> np.ndarray | None:
+    """The weighted kinematic rows of the stance legs (:mod:`wbc.mpc.stance`), None without any."""
+    if leg_directions is None or weights.stance_twist == 0.0:
+        return None
+    from wbc.mpc.stance import stance_twist_rows
+
+    weight = weights.stance_twist / (model.gravity_m_s2 * model.leg_length_m)
+    return stance_twist_rows(model, plan, reference, leg_directions, weight)
 
 
 def constant_velocity_reference(

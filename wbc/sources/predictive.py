@@ -195,6 +195,7 @@ class PredictiveSource(ReferenceSource):
     # -- the plan --
     def _plan(self, t: float, q: np.ndarray, v: np.ndarray, terms, ref: WbcReference) -> None:
         from wbc.mpc import ContactPlan, LegForceMap, build_horizon
+        from wbc.mpc.stance import leg_null_directions
 
         model, s = self.model, self.settings
         t0 = time.perf_counter()
@@ -211,7 +212,10 @@ class PredictiveSource(ReferenceSource):
         reference[0] = x0
         try:
             legs = LegForceMap.from_terms(terms)
-            problem = build_horizon(model, plan, x0, reference, hz.forces_n, weights=self.weights, legs=legs)
+            null = leg_null_directions(terms.J_feet, self.robot.state_map.n_root_v, terms.trunk_rotation)
+            problem = build_horizon(
+                model, plan, x0, reference, hz.forces_n, weights=self.weights, legs=legs, leg_directions=null
+            )
             shift = 1 if self.solution is None else max(1, int(round((t - self.t_plan) / s.dt_s)))
             solution = self.solver.solve(problem, self.solution, shift=shift)
             ok = solution.ok and bool(np.all(np.isfinite(solution.u)))
