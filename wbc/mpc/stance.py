@@ -42,7 +42,15 @@ def leg_null_directions(J_feet: np.ndarray, n_root_v: int, trunk_rotation: np.nd
 def twist_row(direction_world: np.ndarray, point_m: np.ndarray) -> np.ndarray:
     """The row ``[n, r x n]`` on ``(v_c, omega)`` (world) of a foot at ``point_m`` from the CoM that
     cannot move along ``n``: ``n . (v_c + omega x r) = n . v_c + (r x n) . omega``."""
-    return np.concatenate([direction_world, np.cross(point_m, direction_world)], axis=-1)
+    n, r = np.asarray(direction_world, dtype=float), np.asarray(point_m, dtype=float)
+    n, r = np.broadcast_arrays(n, r)
+    out = np.empty((*n.shape[:-1], 6))
+    out[..., :3] = n
+    # r x n by components (np.cross is a third of the rows' cost)
+    out[..., 3] = r[..., 1] * n[..., 2] - r[..., 2] * n[..., 1]
+    out[..., 4] = r[..., 2] * n[..., 0] - r[..., 0] * n[..., 2]
+    out[..., 5] = r[..., 0] * n[..., 1] - r[..., 1] * n[..., 0]
+    return out
 
 
 def stance_twist_rows(
