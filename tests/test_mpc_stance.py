@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wbc.mpc import ContactPlan, LegForceMap, RigidBodyModel, build_horizon, make_solver
+from wbc.mpc import ContactPlan, LegForceMap, MpcWeights, RigidBodyModel, build_horizon, make_solver
 from wbc.mpc.horizon import constant_velocity_reference
 from wbc.mpc.stance import leg_null_directions, twist_row
 
@@ -88,7 +88,8 @@ def _turning_problem(robot, model, leg_directions, yaw_rate=0.5, phase=0.0):
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), height, yaw_rate_rad_s=yaw_rate)
     plan = ContactPlan.from_schedule(get("bound").schedule, phase, T, dt, N, points)
     legs = LegForceMap.at_state(robot, q)
-    return build_horizon(model, plan, x0, ref, legs=legs, leg_directions=leg_directions)
+    weights = MpcWeights(stance_twist=100.0)  # the rows are opt-in (off by default)
+    return build_horizon(model, plan, x0, ref, weights=weights, legs=legs, leg_directions=leg_directions)
 
 
 def _row_rms(problem, states):
@@ -145,4 +146,5 @@ def test_solo12_and_rails_get_no_rows(load_robot):
 
         plan = ContactPlan.from_schedule(get("bound").schedule, 0.0, 0.28, 0.02, 14, model.contact_points(robot, q))
         ref = constant_velocity_reference(model, x0, 14, 0.02, np.array([1.0, 0.0, 0.0]), x0[model.position][-1])
-        assert build_horizon(model, plan, x0, ref, leg_directions=d).stance_rows is None, (name, root)
+        weights = MpcWeights(stance_twist=100.0)
+        assert build_horizon(model, plan, x0, ref, weights=weights, leg_directions=d).stance_rows is None, (name, root)

@@ -114,8 +114,10 @@ class MpcWeights:
     angular_velocity: tuple[float, float, float] = (1.0, 1.0, 1.0)
     force: float = 0.1
     #: the stance legs' kinematic rows on the trunk's twist (:mod:`wbc.mpc.stance`), as a velocity
-    #: weight (Froude units, per row and step); applied where ``build_horizon`` gets ``leg_directions``
-    stance_twist: float = 100.0
+    #: weight (Froude units, per row and step); applied where ``build_horizon`` gets ``leg_directions``.
+    #: Off (0) by default: at 100 the turning runs fell later (docs/mpc.md, "Turning") but turned no
+    #: better, straight running was the same, and the plan took 1.2x as long
+    stance_twist: float = 0.0
 
     def __post_init__(self) -> None:
         from wbc import WbcError

@@ -222,7 +222,9 @@ class PredictiveSource(ReferenceSource):
         reference[0] = x0
         try:
             legs = LegForceMap.from_terms(terms)
-            null = leg_null_directions(terms.J_feet, self.robot.state_map.n_root_v, terms.trunk_rotation)
+            null = None
+            if self.weights.stance_twist > 0.0:
+                null = leg_null_directions(terms.J_feet, self.robot.state_map.n_root_v, terms.trunk_rotation)
             problem = build_horizon(
                 model, plan, x0, reference, hz.forces_n, weights=self.weights, legs=legs, leg_directions=null
             )
