@@ -198,6 +198,40 @@ class Gait:
             "leg_progress": self.leg_progress(k),
         }
 
+    def shifted(self, nodes: int) -> Gait:
+        """The same periodic stride started ``nodes`` nodes later: node k of the result is node
+        ``k + nodes`` (cyclic; q carried by whole strides along x so that it stays continuous and
+        starts at this gait's x), the schedule's touch-downs ``nodes / N`` earlier. Every node keeps
+        its dynamics (each node's q, v, a, u, f together), so :func:`check` holds as it did."""
+        if self.kind == "transition":
+            raise GaitFileError(
+                f"the {self.meta.get('gait', 'gait')} transition is played once: it has no phase to shift"
+            )
+        n = self.n_nodes
+        s = int(nodes) % n
+        if s == 0:
+            return self
+        k = np.arange(n + 1) + s
+        wraps = k // n
+        q = self.q[k % n].copy()
+        q[:, 0] += wraps * self.stride_length_m - (self.q[s, 0] - self.q[0, 0])
+        v = self.v[k % n].copy()
+        roll = (np.arange(n) + s) % n
+        meta = json.loads(json.dumps(self.meta))
+        sched = self.schedule
+        shifted = ContactSchedule(sched.name, tuple((td - s / n) % 1.0 for td in sched.touchdown), sched.duty)
+        meta["schedule"] = shifted.to_meta()
+        return Gait(
+            meta,
+            self.t.copy(),
+            q,
+            v,
+            self.a[roll].copy(),
+            self.u[roll].copy(),
+            self.f[roll].copy(),
+            self.contact[roll].copy(),
+        )
+
     def at_time(self, time_s: float) -> dict:
         """The node in force at ``time_s`` (periodic; q shifted by whole strides along x)."""
         strides = math.floor(time_s / self.period_s)

@@ -698,6 +698,45 @@ def _check_sequence(reference: str, first: list, then: list) -> None:
                 )
 
 
+#: phases (per stride) on which two gaits' contact schedules are compared by :func:`align_phases`
+_ALIGN_GRID = 720
+
+
+def schedule_agreement(a, b) -> float:
+    """The fraction of the stride, averaged over the feet, in which two contact schedules
+    (:class:`ocp.schedule.ContactSchedule`) agree on stance or swing (1: the same schedule)."""
+    phases = (np.arange(_ALIGN_GRID) + 0.5) / _ALIGN_GRID
+    rel_a = (phases[:, None] - np.asarray(a.touchdown)[None]) % 1.0 < np.asarray(a.duty)[None]
+    rel_b = (phases[:, None] - np.asarray(b.touchdown)[None]) % 1.0 < np.asarray(b.duty)[None]
+    return float(np.mean(rel_a == rel_b))
+
+
+def align_phases(gaits: list) -> list:
+    """A gait library's periodic gaits (sorted by speed) with their phases lined up: each gait after
+    the slowest is started later by the whole number of its nodes (:meth:`ocp.gaitfile.Gait.shifted`)
+    whose contact schedule best agrees with the (aligned) gait before it (:func:`schedule_agreement`;
+    of equal agreements, the smallest shift). The OCP fixes no phase origin, so neighbouring gaits of
+    a library can start their strides at different events, and gait mode blends two gaits node by node
+    at the same phase: the free-root bound library over 0-5 m/s had its 4 m/s gait's touch-downs 1/8
+    stride before its neighbours', and blended across it the hind feet came down 0.14 stride early
+    (paper profile under the MPC: falls at 41-46 s, between 3.6 and 4.5 m/s; see docs/mpc.md)."""
+    out = list(gaits[:1])
+    for g in gaits[1:]:
+        if g.kind == "transition" or out[-1].kind == "transition":
+            out.append(g)
+            continue
+        prev, n = out[-1].schedule, g.n_nodes
+        sched = g.schedule
+        best, best_score = 0, -1.0
+        for s in sorted(range(n), key=lambda s: min(s, n - s)):
+            shifted = type(sched)(sched.name, tuple((td - s / n) % 1.0 for td in sched.touchdown), sched.duty)
+            score = schedule_agreement(prev, shifted)
+            if score > best_score + 1e-9:
+                best, best_score = s, score
+        out.append(g.shifted(best))
+    return out
+
+
 def gait_source(robot, reference: str, profile, gait: str | None = None, steering: Steering | None = None):
     """Gait-mode source from a gait file or a gait-library folder (its contact schedule from the
     files' meta); the run starts on the gait's first node (its state at phase 0), which a flying
@@ -712,7 +751,7 @@ def gait_source(robot, reference: str, profile, gait: str | None = None, steerin
     path = Path(first_ref)
     if path.is_dir():
         lib = load_library(path)
-        files = [lib.gait(s, robot, gait=gait) for s in lib.speeds]
+        files = align_phases([lib.gait(s, robot, gait=gait) for s in sorted(lib.speeds)])
     else:
         files = [gaitfile.load(path, robot, gait=gait)]
     then = [gaitfile.load(Path(x), robot) for x in rest]
