@@ -717,9 +717,10 @@ def align_phases(gaits: list) -> list:
     whose contact schedule best agrees with the (aligned) gait before it (:func:`schedule_agreement`;
     of equal agreements, the smallest shift). The OCP fixes no phase origin, so neighbouring gaits of
     a library can start their strides at different events, and gait mode blends two gaits node by node
-    at the same phase: the free-root bound library over 0-5 m/s had its 4 m/s gait's touch-downs 1/8
-    stride before its neighbours', and blended across it the hind feet came down 0.14 stride early
-    (paper profile under the MPC: falls at 41-46 s, between 3.6 and 4.5 m/s; see docs/mpc.md)."""
+    at the same phase: in the free-root bound library over 0-5 m/s the 4 m/s gait (from the impulse
+    reference, its neighbours from the template) touches down 1/8 stride before its neighbours, so
+    between 3.5 and 4.5 m/s stances were blended with flights. Aligned, the paper profile under the
+    MPC still falls (seeds 0-4 at 42-59 s, main at 43-62 s: docs/mpc.md)."""
     out = list(gaits[:1])
     for g in gaits[1:]:
         if g.kind == "transition" or out[-1].kind == "transition":
