@@ -14,17 +14,12 @@ ProxSuite. ``tests/test_free_optimum.py`` checks it against ProxSuite.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import logging
-import os
-import platform
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ocp.compiled import cache_dir, compile_lock, compiler
+from ocp.compiled import c_library
 
 log = logging.getLogger("cursorial.wbc")
 
@@ -39,56 +34,31 @@ ACTIVE_SET_OPTIMUM, ACTIVE_SET_FAILED = 2, -2
 _LIB: list = []  # the loaded library (or None), once per process
 
 
-def library_path() -> Path:
-    h = hashlib.sha256(SOURCE.read_bytes())
-    h.update(" ".join(C_FLAGS).encode())
-    h.update(platform.machine().encode())
-    return cache_dir() / "free_optimum" / f"{h.hexdigest()[:20]}.so"
-
-
-def _compile(library: Path) -> bool:
-    cc = compiler()
-    if cc is None:
-        return False
-    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-        out = Path(tmp) / "free_optimum.so"
-        run = subprocess.run(
-            [cc, *C_FLAGS, "-fPIC", "-shared", str(SOURCE), "-o", str(out), "-lm"], capture_output=True, text=True
-        )
-        if run.returncode != 0:
-            log.warning("compiling the QP's free optimum failed (%s); ProxSuite solves every tick", run.stderr[-300:])
-            return False
-        os.replace(out, library)
-    return True
-
-
 def library() -> ctypes.PyDLL | None:
-    """The compiled ``fo_solve``, compiled and cached when missing; None when that is not possible."""
+    """The compiled ``fo_solve``, compiled and cached when missing (:func:`ocp.compiled.c_library`);
+    None when that is not possible."""
     if _LIB:
         return _LIB[0]
-    found = None
-    path = library_path()
-    try:
-        if not path.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with compile_lock(path):
-                if not path.exists():
-                    _compile(path)
-        if path.exists():
-            found = ctypes.PyDLL(str(path))  # a few microseconds: keeps the GIL
-            p, i = ctypes.c_void_p, ctypes.c_int
-            found.fo_solve.argtypes = [i, i, i] + [p] * 9
-            found.fo_solve.restype = i
-            found.fo_new.argtypes = [p] * 6
-            found.gi_work_doubles.argtypes = [i, i]
-            found.gi_work_doubles.restype = i
-            found.fo_new.restype = p
-            found.fo_free.argtypes = [p]
-            found.fo_free.restype = None
-            found.fo_call.argtypes = [p]
-            found.fo_call.restype = i
-    except OSError as exc:  # unwritable cache, no disk space: ProxSuite alone
-        log.warning("cannot build the QP's free optimum in %s (%s)", path.parent, exc)
+    found = c_library(
+        SOURCE,
+        "free_optimum",
+        [C_FLAGS],
+        what="the QP's free optimum",
+        fallback="ProxSuite solves every tick",
+        loader=ctypes.PyDLL,  # a few microseconds: keeps the GIL
+    )
+    if found is not None:
+        p, i = ctypes.c_void_p, ctypes.c_int
+        found.fo_solve.argtypes = [i, i, i] + [p] * 9
+        found.fo_solve.restype = i
+        found.fo_new.argtypes = [p] * 6
+        found.gi_work_doubles.argtypes = [i, i]
+        found.gi_work_doubles.restype = i
+        found.fo_new.restype = p
+        found.fo_free.argtypes = [p]
+        found.fo_free.restype = None
+        found.fo_call.argtypes = [p]
+        found.fo_call.restype = i
     _LIB.append(found)
     return found
 

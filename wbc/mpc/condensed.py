@@ -21,11 +21,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import logging
-import os
-import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -197,44 +193,32 @@ def _add_stance_rows(problem: HorizonProblem, G: np.ndarray, h: np.ndarray, H: n
 
 
 def library() -> ctypes.PyDLL | None:
-    """The compiled ``condense.c`` (compiled and cached under :func:`ocp.compiled.cache_dir` when
-    missing, keyed by its source, flags and machine); None when that is not possible."""
+    """The compiled ``condense.c`` (compiled and cached when missing, :func:`ocp.compiled.c_library`,
+    keyed by its source, flags and machine); None when that is not possible."""
     if _LIB:
         return _LIB[0]
-    from ocp.compiled import cache_dir, compile_lock, compiler
+    from ocp.compiled import c_library
     from wbc.compiled_terms import host_isa
 
-    found = None
-    key = hashlib.sha256(SOURCE.read_bytes() + repr(C_FLAGS).encode() + host_isa().encode())
-    path = cache_dir() / "mpc" / f"condense-{key.hexdigest()[:20]}.so"
-    try:
-        if not path.exists() and compiler() is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with compile_lock(path):
-                if not path.exists():
-                    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-                        out = Path(tmp) / "condense.so"
-                        for flags in C_FLAGS:
-                            cmd = [compiler(), *flags, "-fPIC", "-shared", str(SOURCE), "-o", str(out)]
-                            run = subprocess.run(cmd, capture_output=True, text=True)
-                            if run.returncode == 0:
-                                os.replace(out, path)
-                                break
-                        else:
-                            log.warning("compiling the MPC's condensing failed (%s); numpy", run.stderr[-300:])
-        if path.exists():
-            lib = ctypes.PyDLL(str(path))  # keeps the GIL: a call of some 10 us
-            i, p = ctypes.c_int, ctypes.c_void_p
-            d = ctypes.c_double
-            lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
-            lib.mpc_condense.restype = None
-            lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
-            lib.mpc_rows.restype = None
-            found = lib
-    except OSError as exc:  # unwritable cache, no disk space: the numpy products
-        log.warning("cannot build the MPC's compiled condensing in %s (%s)", path.parent, exc)
-    _LIB.append(found)
-    return found
+    lib = c_library(
+        SOURCE,
+        "mpc",
+        C_FLAGS,
+        what="the MPC's compiled condensing",
+        fallback="numpy",
+        args=(),
+        key=host_isa().encode(),
+        loader=ctypes.PyDLL,  # keeps the GIL: a call of some 10 us
+    )
+    if lib is not None:
+        i, p = ctypes.c_int, ctypes.c_void_p
+        d = ctypes.c_double
+        lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
+        lib.mpc_condense.restype = None
+        lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
+        lib.mpc_rows.restype = None
+    _LIB.append(lib)
+    return lib
 
 
 def _products_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, ...]:

@@ -17,17 +17,12 @@ harness then runs the readable loop.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import logging
-import os
-import platform
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ocp.compiled import cache_dir, compile_lock, compiler
+from ocp.compiled import c_library
 
 log = logging.getLogger("cursorial.sim")
 
@@ -64,52 +59,34 @@ def _mujoco_library() -> Path | None:
     return found[0] if found else None
 
 
-def library_path(include: Path) -> Path:
-    import mujoco
-
-    h = hashlib.sha256(SOURCE.read_bytes())
-    for header in ("mjdata.h", "mjmodel.h"):
-        h.update((include / "mujoco" / header).read_bytes())
-    h.update(" ".join(C_FLAGS).encode())
-    h.update(mujoco.__version__.encode())
-    h.update(platform.machine().encode())
-    return cache_dir() / "fast_tick" / f"{h.hexdigest()[:20]}.so"
-
-
-def _compile(library: Path, include: Path) -> bool:
-    cc = compiler()
-    if cc is None:
-        return False
-    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-        out = Path(tmp) / "fast_tick.so"
-        cmd = [cc, *C_FLAGS, "-fPIC", "-shared", "-I", str(include), str(SOURCE), "-o", str(out), "-lm"]
-        run = subprocess.run(cmd, capture_output=True, text=True)
-        if run.returncode != 0:
-            log.warning("compiling the harness's tick failed (%s); using the readable loop", run.stderr[-300:])
-            return False
-        os.replace(out, library)
-    return True
-
-
 def library() -> tuple[ctypes.PyDLL, tuple[int, int, int]] | None:
     """(the compiled tick, the addresses of MuJoCo's ``mj_contactForce``, ``mj_step`` and its error
-    hook ``mju_user_error``), compiled and cached when missing; None when that is not possible."""
+    hook ``mju_user_error``), compiled and cached when missing (:func:`ocp.compiled.c_library`, keyed
+    also by MuJoCo's version and headers); None when that is not possible."""
     if _LIB:
         return _LIB[0]
+    import mujoco
+
     found = None
     include, mj_lib = _mujoco_include(), _mujoco_library()
     if include is not None and mj_lib is not None:
-        path = library_path(include)
-        try:
-            if not path.exists():
-                path.parent.mkdir(parents=True, exist_ok=True)
-                with compile_lock(path):
-                    if not path.exists():
-                        _compile(path, include)
-            if path.exists():
-                # PyDLL: the calls keep the GIL (they are a few microseconds; releasing and taking
-                # it back would cost more)
-                lib = ctypes.PyDLL(str(path))
+        key = mujoco.__version__.encode() + b"".join(
+            (include / "mujoco" / header).read_bytes() for header in ("mjdata.h", "mjmodel.h")
+        )
+        # PyDLL: the calls keep the GIL (they are a few microseconds; releasing and taking it back
+        # would cost more)
+        lib = c_library(
+            SOURCE,
+            "fast_tick",
+            [C_FLAGS],
+            what="the harness's compiled tick",
+            fallback="using the readable loop",
+            args=("-I", str(include), "-lm"),
+            key=key,
+            loader=ctypes.PyDLL,
+        )
+        if lib is not None:
+            try:
                 _declare(lib)
                 # the library the bindings loaded (dlopen of the same file returns it)
                 mj = ctypes.CDLL(str(mj_lib))
@@ -119,8 +96,8 @@ def library() -> tuple[ctypes.PyDLL, tuple[int, int, int]] | None:
                     ctypes.addressof(ctypes.c_void_p.in_dll(mj, "mju_user_error")),
                 )
                 found = (lib, symbols)
-        except OSError as exc:  # unwritable cache, no disk space, no such symbol: the readable loop
-            log.warning("cannot build the harness's compiled tick in %s (%s)", path.parent, exc)
+            except (OSError, AttributeError, ValueError) as exc:  # no such symbol: the readable loop
+                log.warning("cannot use the harness's compiled tick (%s); using the readable loop", exc)
     _LIB.append(found)
     return found
 

@@ -22,19 +22,14 @@ the events and the log).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import logging
 import math
-import os
-import platform
-import subprocess
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from ocp.compiled import cache_dir, compile_lock, compiler
+from ocp.compiled import c_library
 
 from ..controller import BOTTOM, LIFTOFF, TOUCHDOWN, TemplateController
 from .log import ROW
@@ -55,46 +50,14 @@ EVENT_ROOM_PER_TICK = 0.1
 _LIB: list = []  # the loaded library (or None when it cannot be built), once per process
 
 
-def library_path() -> Path:
-    h = hashlib.sha256(SOURCE.read_bytes())
-    h.update(" ".join(C_FLAGS).encode())
-    h.update(platform.machine().encode())
-    return cache_dir() / "template_engine" / f"{h.hexdigest()[:20]}.so"
-
-
-def _compile(library: Path) -> bool:
-    cc = compiler()
-    if cc is None:
-        return False
-    with tempfile.TemporaryDirectory(dir=library.parent) as tmp:
-        out = Path(tmp) / "engine.so"
-        cmd = [cc, *C_FLAGS, "-fPIC", "-shared", str(SOURCE), "-o", str(out), "-lm"]
-        run = subprocess.run(cmd, capture_output=True, text=True)
-        if run.returncode != 0:
-            log.warning("compiling the template engine failed (%s); using the readable one", run.stderr[-300:])
-            return False
-        os.replace(out, library)
-    return True
-
-
 def library() -> ctypes.CDLL | None:
-    """The compiled engine (compiled and cached when missing), None when that is not possible."""
+    """The compiled engine (compiled and cached when missing, :func:`ocp.compiled.c_library`), None
+    when that is not possible."""
     if _LIB:
         return _LIB[0]
-    lib = None
-    path = library_path()
-    try:
-        if not path.exists():
-            path.parent.mkdir(parents=True, exist_ok=True)
-            with compile_lock(path):
-                if not path.exists():
-                    _compile(path)
-        if path.exists():
-            lib = ctypes.CDLL(str(path))
-            _declare(lib)
-    except OSError as exc:  # unwritable cache, no disk space: the readable engine
-        log.warning("cannot build the compiled template engine in %s (%s)", path.parent, exc)
-        lib = None
+    lib = c_library(SOURCE, "template_engine", [C_FLAGS], what="the template engine", fallback="using the readable one")
+    if lib is not None:
+        _declare(lib)
     _LIB.append(lib)
     return lib
 
