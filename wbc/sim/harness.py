@@ -41,6 +41,16 @@ def route_mujoco_warnings(mujoco) -> None:
         mujoco.set_mju_user_warning(_mujoco_warning)
 
 
+def _step(m, d, substeps: int, k: int, stamps: np.ndarray, physics: np.ndarray) -> None:
+    """MuJoCo's step of tick ``k``, stamped for the bench (``SimConfig.time_ticks``): the tick's start
+    in ``stamps`` and the step's own time in ``physics`` (s)."""
+    import mujoco
+
+    stamps[k] = t0 = time.perf_counter()
+    mujoco.mj_step(m, d, nstep=substeps)
+    physics[k] = time.perf_counter() - t0
+
+
 @dataclass(frozen=True)
 class SimConfig:
     duration_s: float = 10.0
@@ -382,7 +392,7 @@ class Simulation:
         flat = self.terrain is FLAT
         # both change only at a disturbance's onset
         own_envelope, exact_sensing = plant.own_envelope, plant.exact_sensing
-        timed, stamps, physics, perf_counter = cfg.time_ticks, slog.tick_stamps_s, slog.physics_s, time.perf_counter
+        timed, stamps, physics = cfg.time_ticks, slog.tick_stamps_s, slog.physics_s
         for k in range(n_ticks):
             t = d.time
             q, v = from_mujoco(qpos, qvel)
@@ -410,12 +420,7 @@ class Simulation:
             if observers:
                 for obs in observers:
                     obs(self, t)
-            if timed:
-                stamps[k] = t0 = perf_counter()
-                mujoco.mj_step(m, d, nstep=substeps)
-                physics[k] = perf_counter() - t0
-            else:
-                mujoco.mj_step(m, d, nstep=substeps)
+            _step(m, d, substeps, k, stamps, physics) if timed else mujoco.mj_step(m, d, nstep=substeps)
             if warnings[bad_qacc]:
                 self._diverged(slog, f"MuJoCo reported bad accelerations at t={d.time:.4f} s")
                 return
@@ -446,7 +451,7 @@ class Simulation:
         observers, perturbations = self.observers, self.perturbations
         fast.log_into(*logger.base)
         log_rest, rest_reads_mujoco = logger.rest, logger.rest_reads_mujoco
-        timed, stamps, physics, perf_counter = cfg.time_ticks, slog.tick_stamps_s, slog.physics_s, time.perf_counter
+        timed, stamps, physics = cfg.time_ticks, slog.tick_stamps_s, slog.physics_s
         if timed:
             fast.time_into(stamps, physics)
         measure, command, advance, ctx, bounds = (
@@ -521,12 +526,7 @@ class Simulation:
             if observers:
                 for obs in observers:
                     obs(self, t)
-            if timed:
-                stamps[k] = t0 = perf_counter()
-                mujoco.mj_step(m, d, nstep=substeps)
-                physics[k] = perf_counter() - t0
-            else:
-                mujoco.mj_step(m, d, nstep=substeps)
+            _step(m, d, substeps, k, stamps, physics) if timed else mujoco.mj_step(m, d, nstep=substeps)
             if warnings[bad_qacc]:
                 self._diverged(slog, f"MuJoCo reported bad accelerations at t={d.time:.4f} s")
                 return
