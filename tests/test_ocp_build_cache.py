@@ -49,7 +49,7 @@ def test_cached_problem_reaches_the_fresh_optimum(load_robot, empty_cache):
     assert not fresh.build_cache_hit
     first = _solve(fresh)
     assert not fresh.derivatives_cache_hit
-    assert len(list((empty_cache / build_cache.FOLDER).glob("*.pkl"))) == 2
+    assert len(list((empty_cache / build_cache.FOLDER).glob(f"*{build_cache.SUFFIX}"))) == 2
     _forget_solvers()
     cached = build_problem(robot, "bound", 3.0, reference="impulse", nodes=12)
     assert cached.build_cache_hit
@@ -89,14 +89,14 @@ def test_changed_model_or_option_is_a_miss(load_robot, empty_cache):
     weights = dataclasses.replace(base.options.weights, body_z=2.0 * base.options.weights.body_z + 1.0)
     other = PeriodicGaitProblem(robot, base.reference, dataclasses.replace(base.options, weights=weights))
     assert not other.build_cache_hit
-    assert len(list((empty_cache / build_cache.FOLDER).glob("*.pkl"))) == 3
+    assert len(list((empty_cache / build_cache.FOLDER).glob(f"*{build_cache.SUFFIX}"))) == 3
 
 
 def test_corrupt_entry_is_rebuilt(load_robot, empty_cache, caplog):
     """A truncated entry is logged, rebuilt and written again whole."""
     robot = load_robot("pantograph", "planar")
     first = build_problem(robot, "bound", 3.0, reference="impulse", nodes=10)
-    (entry,) = (empty_cache / build_cache.FOLDER).glob("*.pkl")
+    (entry,) = (empty_cache / build_cache.FOLDER).glob(f"*{build_cache.SUFFIX}")
     entry.write_bytes(entry.read_bytes()[:100])
     with caplog.at_level(logging.WARNING, logger="cursorial.ocp"):
         rebuilt = build_problem(robot, "bound", 3.0, reference="impulse", nodes=10)

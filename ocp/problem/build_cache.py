@@ -5,8 +5,9 @@ symbolic work that depends only on the model and the problem's options, never on
 reference: the robot's SX dynamics (:class:`~ocp.dynamics.SymbolicDynamics`), one node's constraints
 and cost, and that node's Jacobian and Hessian after common-subexpression elimination (the solo12
 free-root bound: 1.4 s, 0.5 s and 2.4 s of CPU on a loaded core). :func:`cached` stores such a bundle
-of casadi Functions (``Function.serialize``) with a little metadata under
-``$CURSORIAL_CACHE/ocp_build/<key>.pkl`` and loads it in milliseconds in any later process.
+of casadi Functions (``Function.serialize``, text) with a little metadata, as one JSON document
+(no pickle: loading an entry runs no code), under ``$CURSORIAL_CACHE/ocp_build/<key>.json`` and
+loads it in milliseconds in any later process.
 
 The key (:func:`key`) is a digest of everything the bundle is built from: the robot's digest (its
 Pinocchio model: tree, inertias, limits; its feet, trunk, actuation and standing pose), the problem's
@@ -20,9 +21,9 @@ costs the next process the build.
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import os
-import pickle
 import sys
 import tempfile
 from collections.abc import Callable
@@ -36,11 +37,13 @@ from robots.files import source_digest
 log = logging.getLogger("cursorial.ocp")
 
 #: bump when what the bundles hold changes (invalidates every entry)
-BUILD_CACHE_VERSION = "1"
+BUILD_CACHE_VERSION = "2"
 #: the cache's folder under :func:`ocp.compiled.cache_dir`
 FOLDER = "ocp_build"
 #: set to "0" to build everything in the process (no reads, no writes)
 DISABLE_ENV = "CURSORIAL_OCP_BUILD_CACHE"
+#: an entry's file name ending
+SUFFIX = ".json"
 
 Bundle = tuple[dict[str, ca.Function], dict]
 
@@ -82,7 +85,19 @@ def enabled() -> bool:
 
 
 def path_of(entry: str) -> Path:
-    return cache_dir() / FOLDER / f"{entry}.pkl"
+    return cache_dir() / FOLDER / f"{entry}{SUFFIX}"
+
+
+def _plain(value):
+    """``json``'s fallback for the metadata's numpy values (arrays to lists, scalars to numbers); the
+    builder turns them back with ``np.asarray``."""
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot store {type(value).__name__} in the OCP build cache")
 
 
 def load(entry: str) -> Bundle | None:
@@ -93,7 +108,7 @@ def load(entry: str) -> Bundle | None:
     except OSError:
         return None
     try:
-        payload = pickle.loads(data)
+        payload = json.loads(data)
         if payload.get("version") != BUILD_CACHE_VERSION:
             raise ValueError(f"version {payload.get('version')!r}")
         functions = {name: ca.Function.deserialize(text) for name, text in payload["functions"].items()}
@@ -116,8 +131,8 @@ def save(entry: str, bundle: Bundle) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{entry}.", suffix=".tmp")
         try:
-            with os.fdopen(fd, "wb") as out:
-                pickle.dump(payload, out, protocol=pickle.HIGHEST_PROTOCOL)
+            with os.fdopen(fd, "w") as out:
+                json.dump(payload, out, default=_plain)
             os.replace(tmp, path)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
