@@ -72,13 +72,16 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--period-bounds", default="0.5:2", help="a free period's bounds, LOWER:UPPER template periods (0.5:2)"
     )
-    margins = ", ".join(f"{o.name} {o.limit_margin:g}" for o in OBJECTIVES.values())
+
+    def per_objective(value) -> str:  # "smooth 1, energy 1, ...": an option's default for each objective
+        return ", ".join(f"{o.name} {value(o):g}" for o in OBJECTIVES.values())
+
     p.add_argument(
         "--limit-margin",
         default=None,
         metavar="F",
         help=f"fraction 0 < F <= 1 of each actuator's force bound and force-velocity envelope the OCP may use "
-        f"(default: the objective's: {margins})",
+        f"(default: the objective's: {per_objective(lambda o: o.limit_margin)})",
     )
     p.add_argument(
         "--share-pairs",
@@ -104,21 +107,19 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         metavar="T",
         help="a swing foot at height h moves at most h / T + 0.1 sqrt(g l0) in each direction (s; default: no bound)",
     )
-    strokes = ", ".join(f"{o.name} {o.stroke_margin:g}" for o in OBJECTIVES.values())
     p.add_argument(
         "--stroke-margin",
         default=None,
         metavar="F",
         help=f"fraction 0 <= F < 0.5 of each cylinder's stroke range the OCP keeps free at each end "
-        f"(default: the objective's: {strokes})",
+        f"(default: the objective's: {per_objective(lambda o: o.stroke_margin)})",
     )
     p.add_argument(
         "--joint-acceleration-weight",
         default=None,
         metavar="W",
         help="the cost's joint-acceleration weight, per (g/l0)^2 (default: the objective's: "
-        + ", ".join(f"{o.name} {o.weights.joint_acceleration:g}" for o in OBJECTIVES.values())
-        + ")",
+        f"{per_objective(lambda o: o.weights.joint_acceleration)})",
     )
     p.add_argument(
         "--trunk-height-band",
