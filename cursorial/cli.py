@@ -35,6 +35,7 @@ COMMAND_MODULES = (
     "compare",
     "demo",
     "bench",
+    "cache",
 )
 
 

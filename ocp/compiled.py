@@ -20,7 +20,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from robots.files import cache_dir  # noqa: F401 - the one home of the cache's location, re-exported
+from robots.cache import cache_dir, cache_folder, touch  # noqa: F401 - the cache's one home, re-exported
 
 
 def compiler() -> str | None:
@@ -62,7 +62,7 @@ def c_library(
     loader: type[ctypes.CDLL] = ctypes.CDLL,
 ) -> ctypes.CDLL | None:
     """The hand-written C file ``source`` as a loaded shared library, compiled once into
-    ``cache_dir()/folder`` and reused by every later process.
+    ``cache_folder(folder)`` and reused by every later process.
 
     The library is named by a digest of the source, ``key`` (what else it depends on, e.g. headers),
     the flags and the machine, so an edit never loads a stale build. ``flags`` are tried in order (the
@@ -76,7 +76,7 @@ def c_library(
     h.update(key)
     h.update(repr([list(f) for f in flags]).encode())
     h.update(platform.machine().encode())
-    path = cache_dir() / folder / f"{source.stem}-{h.hexdigest()[:20]}.so"
+    path = cache_folder(folder) / f"{source.stem}-{h.hexdigest()[:20]}.so"
     try:
         if not path.exists():
             cc = compiler()
@@ -87,7 +87,10 @@ def c_library(
             with compile_lock(path):
                 if not path.exists():
                     _compile(cc, source, path, flags, args, what, fallback)
-        return loader(str(path)) if path.exists() else None
+        if not path.exists():
+            return None
+        touch(path)
+        return loader(str(path))
     except OSError as exc:  # unwritable cache, no disk space, a library that does not load
         log.warning("cannot build %s in %s (%s); %s", what, path.parent, exc, fallback)
         return None

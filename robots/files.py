@@ -90,16 +90,6 @@ def atomic_write_text(path: str | os.PathLike, text: str, *, parents: bool = Fal
     return atomic_write_bytes(path, text.encode("utf-8"), parents=parents)
 
 
-def cache_dir() -> Path:
-    """The project's cache of derived files (compiled libraries, template fits):
-    ``$CURSORIAL_CACHE``, else ``$XDG_CACHE_HOME/cursorial`` (default ``~/.cache/cursorial``). Every
-    process of a user shares it; what goes in is written atomically and keyed by what it depends on."""
-    root = os.environ.get("CURSORIAL_CACHE")
-    if root:
-        return Path(root)
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "cursorial"
-
-
 def source_digest(*modules) -> bytes:
     """Digest of the source files of ``modules`` (module objects or classes): a cached file is
     made again whenever the code that makes it changes."""

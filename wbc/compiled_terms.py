@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ocp.compiled import cache_dir
+from ocp.compiled import cache_folder, touch
 from ocp.compiled import compile_lock as _compile_lock
 from ocp.compiled import compiler as _compiler
 from robots.files import source_digest
@@ -215,7 +215,7 @@ def compile_function(fn, library: Path) -> bool:
 
 def cached_function(key: str, kind: str, name: str, build, compiled: bool = True):
     """The casadi.Function ``name`` keyed by ``key``: once per process, from the compiled library
-    ``cache_dir()/kind/key.so`` (built by ``build()`` and compiled when missing), or ``build()``'s SX
+    ``cache_folder(kind)/key.so`` (built by ``build()`` and compiled when missing), or ``build()``'s SX
     function itself when ``compiled`` is False or compiling is not possible."""
     import casadi as ca
 
@@ -224,7 +224,7 @@ def cached_function(key: str, kind: str, name: str, build, compiled: bool = True
         return _FUNCTIONS[memo]
     fn = None
     if compiled:
-        library = cache_dir() / kind / f"{key}.so"
+        library = cache_folder(kind) / f"{key}.so"
         if not library.exists():
             try:
                 library.parent.mkdir(parents=True, exist_ok=True)
@@ -234,6 +234,7 @@ def cached_function(key: str, kind: str, name: str, build, compiled: bool = True
             except OSError as exc:  # unwritable cache, no disk space: run in the virtual machine
                 log.warning("cannot cache compiled %s in %s (%s)", name, library.parent, exc)
         if library.exists():
+            touch(library)
             fn = ca.external(name, str(library))
     if fn is None:
         fn = build()

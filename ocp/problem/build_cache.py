@@ -31,14 +31,14 @@ from pathlib import Path
 
 import casadi as ca
 
-from ocp.compiled import cache_dir
+from robots.cache import cache_folder, touch
 from robots.files import source_digest
 
 log = logging.getLogger("cursorial.ocp")
 
 #: bump when what the bundles hold changes (invalidates every entry)
 BUILD_CACHE_VERSION = "2"
-#: the cache's folder under :func:`ocp.compiled.cache_dir`
+#: the cache's folder (:data:`robots.cache.CACHE_FOLDERS`)
 FOLDER = "ocp_build"
 #: set to "0" to build everything in the process (no reads, no writes)
 DISABLE_ENV = "CURSORIAL_OCP_BUILD_CACHE"
@@ -85,7 +85,7 @@ def enabled() -> bool:
 
 
 def path_of(entry: str) -> Path:
-    return cache_dir() / FOLDER / f"{entry}{SUFFIX}"
+    return cache_folder(FOLDER) / f"{entry}{SUFFIX}"
 
 
 def _plain(value):
@@ -112,6 +112,7 @@ def load(entry: str) -> Bundle | None:
         if payload.get("version") != BUILD_CACHE_VERSION:
             raise ValueError(f"version {payload.get('version')!r}")
         functions = {name: ca.Function.deserialize(text) for name, text in payload["functions"].items()}
+        touch(path)
         return functions, payload["meta"]
     except Exception as exc:  # a corrupt or foreign file: rebuilt (and overwritten) by the caller
         log.warning("the OCP build cache entry %s cannot be read (%s); building it again", path.name, exc)

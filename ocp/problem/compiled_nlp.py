@@ -28,7 +28,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ocp.compiled import cache_dir, compile_lock, compiler
+from ocp.compiled import cache_folder, compile_lock, compiler, touch
 from robots.files import source_digest
 
 log = logging.getLogger("cursorial.ocp")
@@ -102,7 +102,7 @@ def compiled_derivatives(
     key = library_key(problem, rows)
     if key in _LOADED:
         return _LOADED[key]
-    library = cache_dir() / "ocp_nlp" / f"{key}.so"
+    library = cache_folder("ocp_nlp") / f"{key}.so"
     try:
         if not library.exists():
             library.parent.mkdir(parents=True, exist_ok=True)
@@ -117,6 +117,7 @@ def compiled_derivatives(
         log.warning("cannot cache the OCP's compiled derivatives in %s (%s)", library.parent, exc)
     if not library.exists():
         return None
+    touch(library)
     loaded = tuple(ca.external(name, str(library)) for name in ("jac_g", "hess_lag", "grad_f"))
     _LOADED[key] = loaded
     return loaded

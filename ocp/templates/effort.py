@@ -243,7 +243,7 @@ def fit_to_limits(model: TemplateModel, robot, target: float = EFFORT_TARGET) ->
     A fit costs a few template runs (2-3 s per template on the pantograph), so its outcome (the
     efforts, the relief and the reach it was taken towards: the fitted template is
     :func:`relieved` of ``model`` again) is cached in the project's cache
-    (:func:`robots.files.cache_dir`, ``template_fit/KEY.json``, :func:`fit_key`), shared by every
+    (:func:`robots.cache.cache_dir`, ``template_fit/KEY.json``, :func:`fit_key`), shared by every
     process, and in this process."""
     key = fit_key(model, robot, target)
     if key not in _FITS:
@@ -273,9 +273,9 @@ def _warn(model: TemplateModel, robot, target: float, fit: EffortFit) -> None:
 
 def _fits_dir():
     """Where fits are cached (``template_fit`` in the project's cache)."""
-    from robots.files import cache_dir
+    from robots.cache import cache_folder
 
-    return cache_dir() / "template_fit"
+    return cache_folder("template_fit")
 
 
 def _load_fit(path, model: TemplateModel) -> tuple[TemplateModel, EffortFit] | None:
@@ -287,6 +287,9 @@ def _load_fit(path, model: TemplateModel) -> tuple[TemplateModel, EffortFit] | N
         fitted = relieved(model, fit.relief, fit.longest_rest_m)
     except (OSError, ValueError, KeyError, TypeError):
         return None
+    from robots.cache import touch
+
+    touch(path)
     return fitted, fit
 
 
