@@ -14,7 +14,8 @@ exchange gait files as bytes, so workers need no shared file system; the client 
 
 ``index.json`` (schema ``cursorial.gait-library/1``)::
 
-    {"schema": ..., "robot": "pantograph", "root": "planar", "gait": "bound",
+    {"schema": ..., "robot": "pantograph", "root": "planar", "gait": "bound", "objective": "smooth",
+     "reference": "auto", "options": {"period": "fixed", "trunk_height_band_m": null, ...},
      "entries": [{"speed_m_s": 1.0, "file": "bound_1.000.npz", "status": "Solve_Succeeded",
                   "period_s": 0.28, "stride_length_m": 0.28, "iterations": 9, "wall_s": 0.4,
                   "start": "neighbour+multipliers", "warm_from_m_s": 1.5, ...}, ...]}
@@ -313,6 +314,9 @@ def build_library(
             "root": root,
             "gait": gait,
             "objective": (options or {}).get("objective", "smooth"),
+            "reference": reference,
+            # every option each speed was solved with (those not given: the OCP's defaults)
+            "options": {k: list(v) if isinstance(v, tuple) else v for k, v in (options or {}).items()},
             "complete": complete,
             "entries": [entries[s] for s in sorted(entries)],
         }

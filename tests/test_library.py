@@ -75,7 +75,8 @@ def test_library_cli_with_local_processes(tmp_path, load_robot, capsys):
     assert "2/2 speeds solved" in printed and "cost of transport against speed" in printed
     assert (out / "cost_of_transport.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     index = json.loads((out / "index.json").read_text())
-    assert index["complete"] is True and index["objective"] == "smooth"
+    assert index["complete"] is True and index["objective"] == "smooth" and index["reference"] == "impulse"
+    assert index["options"]["period_bounds"] == [0.5, 2.0] and index["options"]["trunk_height_band_m"] is None
     weight_n = load_robot("pantograph", "planar").mass_kg * 9.81
     for e in index["entries"]:  # the energy figures of each gait file's meta, per speed
         with np.load(out / e["file"]) as data:
