@@ -125,7 +125,7 @@ def complete_guess(problem, q: np.ndarray, forces: np.ndarray, margin: float = 0
     data = model.createData()
     for k in range(n):
         u[k], f[k] = _node_commands(problem, limits, data, q[k], v[k], a[k], f_ref[k], problem.contact[k], margin)
-    return problem.pack(q, v, a, u, f)
+    return problem.pack(q, v, u, f)
 
 
 class _CommandLimits:
@@ -362,9 +362,7 @@ def naive_guess(problem) -> np.ndarray:
     n = problem.N
     q = np.tile(problem.robot.q_standing, (n + 1, 1))
     zeros = np.zeros
-    return problem.pack(
-        q, zeros((n + 1, problem.nv)), zeros((n, problem.nv)), zeros((n, problem.nu)), zeros((n, problem.nf, 3))
-    )
+    return problem.pack(q, zeros((n + 1, problem.nv)), zeros((n, problem.nu)), zeros((n, problem.nf, 3)))
 
 
 def neighbour_guess(problem, gait) -> np.ndarray:

@@ -87,7 +87,7 @@ def test_template_guess_is_kinematically_exact_and_strictly_inside(load_robot):
     x0 = warmstart.template_guess(problem)
     np.testing.assert_array_equal(np.clip(x0, problem.lbw, problem.ubw), x0)
     res = problem.residuals(x0)
-    for block in ("integrator_q", "integrator_v", "foot_height", "stance_fixed", "periodic_q", "periodic_v"):
+    for block in ("integrator_q", "foot_height", "stance_fixed", "periodic_q", "periodic_v"):
         assert res[block] < 1e-9, block
     arrays = problem.unpack(x0)
     q, v, a, u, f = (arrays[k] for k in ("q", "v", "a", "u", "f"))
@@ -254,7 +254,7 @@ def test_solo12_planar_bound_joint_torques(load_robot):
 def test_solo12_solve_is_insensitive_to_rounding_of_the_guess(load_robot):
     """Guesses 1e-10 apart (the size of the differences between two template guesses built in one
     process) take the same number of iterations, within one: the scaled NLP is well conditioned. With
-    the joint accelerations scaled by g instead of g / l0, solo12's 1.5 m/s bound took 10 to 98."""
+    the joint accelerations as variables scaled by g instead of g / l0, solo12's 1.5 m/s bound took 10 to 98."""
     robot = load_robot("solo12", "planar")
     problem = build_problem(robot, "bound", 1.5, reference="impulse")
     x0 = warmstart.template_guess(problem)
@@ -407,3 +407,35 @@ def test_stage_ordered_nlp_is_the_same_problem(load_robot):
     assert g_off[problem.nq] - g[problem.nq] == pytest.approx(0.1, rel=1e-9)  # stage 0's gap row of v_1
     np.testing.assert_array_equal(g_off[: problem.nq], g[: problem.nq])  # q_1's does not read v_1
     ca.nlpsol("staged", "fatrop", staged.nlp, {**staged.fatrop_options(), "print_time": False})
+
+
+def test_accelerations_eliminated_reach_the_optimum_with_accelerations_as_variables(load_robot):
+    """The problem has no acceleration variables (its nodes read ``a_k = (v_k+1 - v_k) / dt``); the
+    stage-ordered NLP has them, with ``v_k+1 = v_k + dt a_k`` as rows. IPOPT on both (tolerance 1e-10)
+    reaches one optimum: the same objective and stride to 1e-6 relative, with nv x N fewer variables
+    and rows here."""
+    import casadi as ca
+
+    from ocp.problem.staged import StagedNLP
+
+    robot = load_robot("pantograph", "planar")
+    problem = build_problem(robot, "bound", 3.0, reference="impulse", nodes=12)
+    x0 = warmstart.template_guess(problem)
+    settings = SolverSettings(tol=1e-10, constr_viol_tol=1e-10)
+    eliminated = solve(problem, x0, settings, start="template")
+    staged = StagedNLP(problem)
+    assert staged.nz - staged.N * (staged.nc + robot.nv) == np.count_nonzero(problem.lbw < problem.ubw)
+    nlp = ca.nlpsol("with_a", "ipopt", staged.nlp, {"ipopt": settings.ipopt_options(), "print_time": False})
+    res = nlp(
+        x0=staged.from_w(x0), p=problem.parameters, lbx=staged.lbz, ubx=staged.ubz, lbg=staged.lbg, ubg=staged.ubg
+    )
+    assert nlp.stats()["return_status"] == "Solve_Succeeded"
+    assert float(res["f"]) == pytest.approx(eliminated.objective, rel=1e-6)
+    mine, theirs = eliminated.arrays(), problem.unpack(staged.to_w(np.array(res["x"]).ravel()))
+    z = np.array(res["x"]).ravel()
+    a_staged = np.concatenate([z[o : o + robot.nv] for o in staged._a_offsets]).reshape(-1, robot.nv)
+    theirs_a = a_staged * staged.a_scale  # the variables themselves, not the velocities' differences
+    for name in ("q", "v", "u", "f"):
+        size = np.abs(theirs[name]).max()
+        np.testing.assert_allclose(mine[name], theirs[name], rtol=0, atol=1e-6 * size, err_msg=name)
+    np.testing.assert_allclose(mine["a"], theirs_a, rtol=0, atol=1e-6 * np.abs(theirs_a).max())

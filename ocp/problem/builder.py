@@ -6,12 +6,14 @@ from :mod:`ocp.problem.actuation` by actuation kind.
 
 Transcription (multiple shooting, inverse-dynamics form), nodes ``k = 0..N`` with ``dt = T / N``:
 
-* variables: ``q_k, v_k`` (``k = 0..N``), ``a_k, u_k, f_k`` (``k = 0..N-1``; ``f_k`` the world-frame
-  ground reactions on the feet, feet x 3);
+* variables: ``q_k, v_k`` (``k = 0..N``), ``u_k, f_k`` (``k = 0..N-1``; ``f_k`` the world-frame
+  ground reactions on the feet, feet x 3); the accelerations are not variables: ``a_k = (v_{k+1} -
+  v_k) / dt``, an expression inside the node (the integrator's velocity row solved for ``a_k``: the
+  same feasible set and optimum with nv x N fewer variables and rows, docs/bench.md);
 * dynamics at every node: ``rnea(q_k, v_k, a_k) = B(q_k) u_k + sum_i J_i(q_k)^T f_k,i``
   (``J_i`` the translational foot Jacobian in world-aligned axes);
-* integrator :data:`INTEGRATOR` (semi-implicit Euler on the manifold): ``v_{k+1} = v_k + dt a_k``,
-  ``q_{k+1} = integrate(q_k, dt v_{k+1})``;
+* integrator :data:`INTEGRATOR` (semi-implicit Euler on the manifold): ``v_{k+1} = v_k + dt a_k`` (by
+  the definition of ``a_k``), ``q_{k+1} = integrate(q_k, dt v_{k+1})``;
 * a foot in stance over interval ``k`` is on the ground (sphere centre at the foot radius) at nodes
   ``k`` and ``k+1`` and does not move in x, y between them; its force lies in the friction pyramid
   ``|f_x|, |f_y| <= mu' f_z`` (``mu' = mu`` when ``f_y`` is fixed at zero by a planar root, ``mu/sqrt 2``
@@ -59,9 +61,8 @@ decision variable within :attr:`ProblemOptions.period_bounds` times the referenc
 schedule's phase fractions stay fixed: the stance table is on the nodes), the stride length
 ``speed x N dt`` in the periodicity constraint.
 
-Decision variables are scaled (forces by ``m g``, cylinder forces by their push force, root
-accelerations by ``g``, joint accelerations by ``g / l0``) so IPOPT sees numbers of order one;
-:meth:`PeriodicGaitProblem.unpack` returns SI units.
+Decision variables are scaled (forces by ``m g``, cylinder forces by their push force) so IPOPT sees
+numbers of order one; :meth:`PeriodicGaitProblem.unpack` returns SI units (and the accelerations).
 """
 
 from __future__ import annotations
@@ -375,7 +376,7 @@ class PeriodicGaitProblem:
     def _layout(self) -> None:
         n, nq, nv, nu, nf = self.N, self.nq, self.nv, self.nu, self.nf
         blocks, start = {}, 0
-        shapes = [("q", n + 1, nq), ("v", n + 1, nv), ("a", n, nv), ("u", n, nu), ("f", n, 3 * nf)]
+        shapes = [("q", n + 1, nq), ("v", n + 1, nv), ("u", n, nu), ("f", n, 3 * nf)]
         if self.free_period:
             shapes.append(("dt", 1, 1))
         for name, rows, cols in shapes:
@@ -386,12 +387,6 @@ class PeriodicGaitProblem:
         lo_u, hi_u = self.force_bounds()
         u_scale = np.maximum(np.abs(lo_u), np.abs(hi_u))
         scale = np.ones(self.nw)
-        # root accelerations by g, joint accelerations by the Froude acceleration g / l0 (also the
-        # cost's unit of joint acceleration): with g for both, solo12's stance-knee modes left the KKT
-        # system so ill-conditioned that guesses 1e-10 apart took 10 to 98 iterations
-        a_scale = np.full(nv, self.gravity)
-        a_scale[self.robot.state_map.n_root_v :] = self.joint_acceleration_unit
-        scale[self._sl("a")] = np.tile(a_scale, n)
         scale[self._sl("u")] = np.tile(u_scale, n)
         scale[self._sl("f")] = self.mass_kg * self.gravity
         if self.free_period:
@@ -403,24 +398,29 @@ class PeriodicGaitProblem:
         return slice(b.start, b.start + b.size)
 
     def _shape(self, name: str) -> tuple[int, int]:
-        cols = {"q": self.nq, "v": self.nv, "a": self.nv, "u": self.nu, "f": 3 * self.nf, "dt": 1}[name]
+        cols = {"q": self.nq, "v": self.nv, "u": self.nu, "f": 3 * self.nf, "dt": 1}[name]
         return self.blocks[name].size // cols, cols
 
     def unpack(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """SI arrays ``q (N+1, nq), v (N+1, nv), a (N, nv), u (N, nu), f (N, feet, 3)`` of a scaled point
-        (and, with a free period, ``period_s``, a 0-d array)."""
-        x = np.asarray(x, dtype=float).ravel() * self.scale
+        (and, with a free period, ``period_s``, a 0-d array); ``a`` is not a variable: the velocities'
+        differences over the point's interval, ``(v_k+1 - v_k) / dt``."""
+        x = np.asarray(x, dtype=float).ravel()
+        dt = self.timing(x)["dt"]
+        x = x * self.scale
         out = {name: x[self._sl(name)].reshape(self._shape(name)) for name in self.blocks if name != "dt"}
+        out["a"] = (out["v"][1:] - out["v"][:-1]) / dt
         out["f"] = out["f"].reshape(self.N, self.nf, 3)
         if self.free_period:
             out["period_s"] = np.asarray(x[self._sl("dt")][0] * self.N)
         return out
 
-    def pack(self, q, v, a, u, f, period_s=None) -> np.ndarray:
+    def pack(self, q, v, u, f, period_s=None, a=None) -> np.ndarray:
         """Scaled decision vector from SI arrays (the inverse of :meth:`unpack`); ``period_s`` (a free
-        period's, default the reference's) is ignored when the period is fixed."""
+        period's, default the reference's) is ignored when the period is fixed. The accelerations are
+        the velocities' differences, not variables: ``a`` (what :meth:`unpack` returns) is not read."""
         x = np.empty(self.nw)
-        for name, arr in (("q", q), ("v", v), ("a", a), ("u", u), ("f", f)):
+        for name, arr in (("q", q), ("v", v), ("u", u), ("f", f)):
             arr = np.asarray(arr, dtype=float).reshape(-1)
             if arr.size != self.blocks[name].size:
                 raise OcpError(f"{name}: {arr.size} values given, the problem has {self.blocks[name].size}")
@@ -476,14 +476,15 @@ class PeriodicGaitProblem:
         r = self.foot_radius
         mu_eff = self.mu / math.sqrt(2.0) if self.lateral_forces else self.mu
 
-        # ---- one node, SX: (q_k, v_k, a_k, u_k, f_k, q_k+1, v_k+1) -> constraints, cost terms
-        q, v, a, u = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("a", nv), ca.SX.sym("u", nu)
+        # ---- one node, SX: (q_k, v_k, u_k, f_k, q_k+1, v_k+1) -> constraints, cost terms
+        q, v, u = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("u", nu)
         f = ca.SX.sym("f", 3 * nf)
         q1, v1 = ca.SX.sym("q1", nq), ca.SX.sym("v1", nv)
         # trunk x, z, pitch; forces; for the energy objective 1 / (m g v) of the cost of transport
         n_ref = 3 + 3 * nf + (1 if self.energy else 0)
         ref = ca.SX.sym("ref", n_ref)
         dt = ca.SX.sym("dt")
+        a_sym = ca.SX.sym("a", nv)
         jac_t_f = ca.SX.zeros(nv)
         feet_pos, feet_vel = [], []
         for i, foot in enumerate(self.feet):
@@ -491,8 +492,11 @@ class PeriodicGaitProblem:
             jac_t_f += ca.mtimes(jac.T, f[3 * i : 3 * i + 3])
             feet_pos.append(e.frame_position(foot, q))
             feet_vel.append(ca.mtimes(jac, v))
-        residual = e.rnea(q, v, a) - ca.mtimes(self.act.matrix(q), u) - jac_t_f
-        dynamics_residual = ca.Function("dynamics_residual", [q, v, a, u, f], [residual])
+        residual_a = e.rnea(q, v, a_sym) - ca.mtimes(self.act.matrix(q), u) - jac_t_f
+        dynamics_residual = ca.Function("dynamics_residual", [q, v, a_sym, u, f], [residual_a])
+        # the interval's acceleration: the integrator's velocity row v_k+1 = v_k + dt a_k solved for a_k
+        a = (v1 - v) / dt
+        residual = ca.substitute(residual_a, a_sym, a)
         pk = ca.horzcat(*feet_pos)
         feet_positions = ca.Function("feet_positions", [q], [pk])  # 3 x feet
         p1 = feet_positions(q1)
@@ -517,7 +521,6 @@ class PeriodicGaitProblem:
             trunk_band = ca.vertcat((z_trunk - ref[1]) / self.options.trunk_height_band_m)
         pieces = [
             ("dynamics", residual / mg),
-            ("integrator_v", v1 - v - dt * a),
             ("integrator_q", q1 - e.integrate(q, dt * (0.5 * (v + v1) if self.trapezoidal else v1))),
             ("foot_height", (pk[2, :] - r).T),
             ("stance_fixed", ca.reshape(p1[0:2, :] - pk[0:2, :], 2 * nf, 1)),
@@ -565,7 +568,7 @@ class PeriodicGaitProblem:
         term = terms[0][1]
         for _, expr in terms[1:]:
             term += expr
-        node_args = [q, v, a, u, f, q1, v1, ref, dt]
+        node_args = [q, v, u, f, q1, v1, ref, dt]
         node_terms = ca.Function("node_terms", node_args, [ca.vertcat(*[x for _, x in terms])])
         node_fun = ca.Function("node", node_args, ca.cse([node_g, term / n]))
         lo_u, hi_u = self.act.force_bounds()
@@ -604,7 +607,7 @@ class PeriodicGaitProblem:
             rows, cols = self._shape(name)
             return ca.reshape(wp[self._sl(name)], cols, rows)  # column k = node k
 
-        Q, V, A, U, F = (matrix(x) for x in ("q", "v", "a", "u", "f"))
+        Q, V, U, F = (matrix(x) for x in ("q", "v", "u", "f"))
         ref_body, ref_force = self.reference.sample(self.t[:-1])
         self.ref_body, self.ref_force = ref_body, ref_force
         # parameters (so one built solver serves every speed): dt, stride length (a free period: the
@@ -620,7 +623,7 @@ class PeriodicGaitProblem:
         #: the interval: a variable with a free period, else the parameter
         self._dt = wp[self._sl("dt")][0] if self.free_period else par[0]
         mapped = node_fun.map(n)
-        G, C = mapped(Q[:, :n], V[:, :n], A, U, F, Q[:, 1:], V[:, 1:], R, self._dt)
+        G, C = mapped(Q[:, :n], V[:, :n], U, F, Q[:, 1:], V[:, 1:], R, self._dt)
         keep = [i for i in range(nq) if not (self.lateral_forces and i == self.n_root_q - 1)]
         if self.boundary is None:
             stride = par[1] * n * self._dt if self.free_period else par[1]
@@ -651,7 +654,7 @@ class PeriodicGaitProblem:
             tail_names.append(("ground_force_rate", int(steps.shape[0])))
         self.w = w
         self.p = par
-        self._node_inputs = (Q, V, A, U, F, R)
+        self._node_inputs = (Q, V, U, F, R)
         self._g_tail = ca.vertcat(*tail)
         self.g = ca.vertcat(ca.reshape(G, -1, 1), self._g_tail)
         self.cost = ca.sum2(C)
@@ -747,11 +750,11 @@ class PeriodicGaitProblem:
         return self._derivatives
 
     def _z_index(self) -> np.ndarray:
-        """(nz, N): indices in w of node k's inputs (q_k, v_k, a_k, u_k, f_k, q_k+1, v_k+1, and a free dt)."""
+        """(nz, N): indices in w of node k's inputs (q_k, v_k, u_k, f_k, q_k+1, v_k+1, and a free dt)."""
         cols = []
         for k in range(self.N):
             parts = []
-            inputs = [("q", k), ("v", k), ("a", k), ("u", k), ("f", k), ("q", k + 1), ("v", k + 1)]
+            inputs = [("q", k), ("v", k), ("u", k), ("f", k), ("q", k + 1), ("v", k + 1)]
             if self.free_period:
                 inputs.append(("dt", 0))
             for name, kk in inputs:
@@ -781,9 +784,9 @@ class PeriodicGaitProblem:
         h_b = np.concatenate([idx[hc, k] for k in range(n)])
         j_sp, j_map = _scatter(n * ngn, nw, j_rows, j_cols)
         h_sp, h_map = _scatter(nw, nw, np.minimum(h_a, h_b), np.maximum(h_a, h_b))
-        Q, V, A, U, F, R = self._node_inputs
+        Q, V, U, F, R = self._node_inputs
         w, par = self.w, self.p
-        Z = ca.vertcat(Q[:, :n], V[:, :n], A, U, F, Q[:, 1:], V[:, 1:], *([ca.repmat(self._dt, 1, n)] if free else []))
+        Z = ca.vertcat(Q[:, :n], V[:, :n], U, F, Q[:, 1:], V[:, 1:], *([ca.repmat(self._dt, 1, n)] if free else []))
         dt_in = [] if free else [par[0]]
         jac_nodes = jac_fun.map(n)(Z, R, *dt_in)
         j_vals = ca.mtimes(j_map, jac_nodes.nz[:] * ca.DM(scale[j_cols]))
@@ -809,7 +812,7 @@ class PeriodicGaitProblem:
         before = np.roll(self.contact, 1, axis=0)
         if self.boundary is not None:
             before[0] = self.boundary.contact_before[-1]
-        for name in ("dynamics", "integrator_v", "integrator_q"):
+        for name in ("dynamics", "integrator_q"):
             off, size = layout[name]
             lo[:, off : off + size] = hi[:, off : off + size] = 0.0
         for k in range(n):
@@ -965,7 +968,6 @@ class PeriodicGaitProblem:
         values = self.node_terms.map(n)(
             arr["q"][:n].T,
             arr["v"][:n].T,
-            arr["a"].T,
             arr["u"].T,
             f,
             arr["q"][1:].T,
@@ -980,12 +982,12 @@ class PeriodicGaitProblem:
 def _node_derivatives(node_fun: ca.Function, free_period: bool) -> tuple[ca.Function, ca.Function]:
     """``node_jac(z, ref[, dt])`` (the node constraints' Jacobian in ``z``) and ``node_hess(z, ref[, dt],
     lam, sigma)`` (the upper triangle of the Hessian of ``sigma cost + lam . g``) of one node, ``z`` its
-    inputs q, v, a, u, f, q1, v1 (and dt when the period is free), after common-subexpression elimination."""
+    inputs q, v, u, f, q1, v1 (and dt when the period is free), after common-subexpression elimination."""
     ins = [ca.SX.sym(node_fun.name_in(i), node_fun.sparsity_in(i)) for i in range(node_fun.n_in())]
     g_node, c_node = node_fun(*ins)
     # with a free period dt is a variable: the last entry of z (one column of w for every node)
-    z, ref = ca.vertcat(*ins[:7], *(ins[8:9] if free_period else [])), ins[7]
-    fixed = [] if free_period else [ins[8]]
+    z, ref = ca.vertcat(*ins[:6], *(ins[7:8] if free_period else [])), ins[6]
+    fixed = [] if free_period else [ins[7]]
     lam = ca.SX.sym("lam", g_node.shape[0])
     sigma = ca.SX.sym("sigma")
     jac = ca.jacobian(g_node, z)

@@ -8,7 +8,9 @@ with the same feasible set and the same cost on it:
 
 * state ``x_k = (q_k, v_k, c_k)``, control ``u_k = (a_k, u_k, f_k)``: only the components whose bounds
   differ (a swing foot's force, a planar root's lateral force, node 0's fixed coordinates are
-  constants, so the stage sizes vary with the contact schedule);
+  constants, so the stage sizes vary with the contact schedule); the accelerations ``a_k`` (scaled by
+  ``g`` for the root, ``g / l0`` for the joints) are this form's own variables: the problem's ``w``
+  has none (its nodes read ``(v_k+1 - v_k) / dt``, equal to ``a_k`` here);
 * the integrator is the gap-closing map: ``v_k+1 = v_k + dt a_k``, ``q_k+1 = integrate(q_k, dt
   v_k+1)`` (semi-implicit Euler; trapezoidal ``dt (v_k + v_k+1) / 2``) with ``v_k+1`` written out, so
   a node's rows that read node ``k+1`` (a stance foot's fixed x, y, the chord power) read that map
@@ -63,28 +65,35 @@ class StagedNLP:
             start = blocks[name].start + k * width
             return np.arange(start, start + width)
 
-        z_of_w = []  # per stage: (w indices of the state part, of the control part)
+        z_of_w = []  # per stage: (w indices of the state part, of the control part without a_k)
         for k in range(n + 1):
             xs = np.concatenate([idx("q", k, nq), idx("v", k, nv)])
-            us = np.concatenate([idx("a", k, nv), idx("u", k, nu), idx("f", k, 3 * nf)]) if k < n else np.arange(0)
+            us = np.concatenate([idx("u", k, nu), idx("f", k, 3 * nf)]) if k < n else np.arange(0)
             if k > 0 and not free[xs].all():
                 raise ValueError(f"node {k} has fixed state components: not a stage-ordered NLP")
             z_of_w.append((xs[free[xs]], us[free[us]]))
         self.nx = [len(z_of_w[0][0])] + [nq + nv + nc] * n
-        self.nu = [len(u) for _, u in z_of_w]
+        self.nu = [(nv if k < n else 0) + len(u) for k, (_, u) in enumerate(z_of_w)]
         self.N = n
-        # z layout: x_0, u_0, x_1 (q, v, c), u_1, ..., x_N
+        # z layout: x_0, u_0 (a_0, then u, f), x_1 (q, v, c), u_1, ..., x_N
         w_index = np.full(sum(self.nx) + sum(self.nu), -1)
-        offsets, pos = [], 0
+        offsets, a_offsets, pos = [], [], 0
         for k, (xs, us) in enumerate(z_of_w):
             offsets.append(pos)
             w_index[pos : pos + len(xs)] = xs
             pos += len(xs) + (nc if k > 0 else 0)
+            if k < n:
+                a_offsets.append(pos)
+                pos += nv
             w_index[pos : pos + len(us)] = us
             pos += len(us)
         self.nz = pos
-        self.w_index = w_index  # -1: a constant state c_k
+        self.w_index = w_index  # -1: a constant state c_k or an acceleration a_k
         self._x_offsets = offsets
+        self._a_offsets = a_offsets
+        #: the accelerations' scale (SI per unit of z): g for the root, g / l0 for the joints
+        self.a_scale = np.full(nv, pb.gravity)
+        self.a_scale[pb.robot.state_map.n_root_v :] = pb.joint_acceleration_unit
         self._keep = keep
         # ---- symbols
         z = ca.MX.sym("z", self.nz)
@@ -99,7 +108,8 @@ class StagedNLP:
             b = blocks[name]
             return ca.reshape(wp[b.start : b.start + b.size], cols, rows)
 
-        Q, V, A, U, F = (matrix(x) for x in ("q", "v", "a", "u", "f"))
+        Q, V, U, F = (matrix(x) for x in ("q", "v", "u", "f"))
+        A = ca.horzcat(*[z[o : o + nv] for o in a_offsets]) * ca.DM(self.a_scale)
         C = ca.horzcat(*[z[offsets[k] + nq + nv : offsets[k] + nq + nv + nc] for k in range(1, n + 1)])
         R = ca.reshape(par[2:], -1, n)
         dt = par[0]
@@ -107,10 +117,10 @@ class StagedNLP:
         nfun = pb.node_function
         q, v, a = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("a", nv)
         u, f = ca.SX.sym("u", nu), ca.SX.sym("f", 3 * nf)
-        ref, h = ca.SX.sym("ref", nfun.sparsity_in(7).shape[0]), ca.SX.sym("dt")
+        ref, h = ca.SX.sym("ref", nfun.sparsity_in(6).shape[0]), ca.SX.sym("dt")
         v1 = v + h * a
         q1 = pb.dyn.expressions.integrate(q, h * (0.5 * (v + v1) if pb.trapezoidal else v1))
-        g_node, cost = nfun(q, v, a, u, f, q1, v1, ref, h)
+        g_node, cost = nfun(q, v, u, f, q1, v1, ref, h)
         layout = pb._node_layout
         rows = np.concatenate(
             [np.arange(off, off + size) for name, off, size in layout if name not in _INTEGRATOR_ROWS]
@@ -155,12 +165,15 @@ class StagedNLP:
 
     def from_w(self, w: np.ndarray, constants: float | None = None) -> np.ndarray:
         """The stage-ordered point of the problem's scaled ``w`` (the constant states: node 0's values, or
-        ``constants`` for bounds)."""
+        ``constants`` for bounds; the accelerations: the velocities' differences, or ``constants``)."""
         w = np.asarray(w, dtype=float).ravel()
         out = np.zeros(self.nz)
         placed = self.w_index >= 0
         out[placed] = w[self.w_index[placed]]
         pb = self.problem
+        a = pb.unpack(w)["a"] / self.a_scale if constants is None else np.full((self.N, pb.nv), constants)
+        for k, start in enumerate(self._a_offsets):
+            out[start : start + pb.nv] = a[k]
         q0 = w[pb.blocks["q"].start : pb.blocks["q"].start + pb.nq]
         v0 = w[pb.blocks["v"].start : pb.blocks["v"].start + pb.nv]
         c0 = np.concatenate([q0[self._keep], v0]) if constants is None else np.full(self.nc, constants)
