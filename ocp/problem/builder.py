@@ -409,7 +409,8 @@ class PeriodicGaitProblem:
         dt = self.timing(x)["dt"]
         x = x * self.scale
         out = {name: x[self._sl(name)].reshape(self._shape(name)) for name in self.blocks if name != "dt"}
-        out["a"] = (out["v"][1:] - out["v"][:-1]) / dt
+        with np.errstate(invalid="ignore"):  # unpacking bounds: inf - inf, no acceleration (nan)
+            out["a"] = (out["v"][1:] - out["v"][:-1]) / dt
         out["f"] = out["f"].reshape(self.N, self.nf, 3)
         if self.free_period:
             out["period_s"] = np.asarray(x[self._sl("dt")][0] * self.N)

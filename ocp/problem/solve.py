@@ -86,7 +86,9 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 #: 0.2 s. The counts do not move when the guess is perturbed by 1e-10 (12
 #: perturbed guesses per case); solo12's did, from 10 to 98 with these options and 12 to 58 without,
 #: until the joint accelerations were scaled by g / l0 (:class:`~ocp.problem.builder.PeriodicGaitProblem`),
-#: since when its bound takes 11, 10, 10, 13 iterations at 0.5, 1, 1.5, 2 m/s whatever the perturbation.
+#: since when its bound takes 11, 10, 10, 13 iterations at 0.5, 1, 1.5, 2 m/s whatever the perturbation
+#: (the accelerations are no variables since session 7, the node reads ``(v_k+1 - v_k) / dt``; the
+#: perturbation test at 1.5 m/s still holds).
 #: The naive start (standing pose) gains from these options too -- 3 m/s bound 18 -> 16, gallop 25 -> 16,
 #: free-root bound 16 -> 18, solo12 bound 34 -> 19 -- but stays on IPOPT's usual barrier as the baseline;
 #: ``cursorial bench ocp`` reports the ratio both ways.
