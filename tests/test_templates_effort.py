@@ -42,6 +42,71 @@ def test_solo12_fitted_stance_inside_joint_limits(solo12):
     assert max(leg.max_length_m for leg in fitted.legs) < leg_reach_m(solo12)
 
 
+def test_leg_force_capacity_matches_finite_differences_of_the_feet(solo12):
+    """The capacity of a template leg is the axial force at which the first of its feet's joints
+    reaches its torque limit: each joint's torque for a unit force along the leg is the virtual
+    work ``f . dp_foot/dq`` (central differences of the feet's positions, no Jacobian), summed over
+    the pair's two feet. Shorter legs bend the knee more and carry less."""
+    import pinocchio as pin
+
+    model = template_for_robot("bound", solo12)
+    lengths = np.array([0.20, 0.26])
+    cap = effort.leg_force_capacity_n(solo12, model, lengths)
+    assert cap.shape == (2, 2)
+    assert np.all(cap[:, 0] < cap[:, 1])  # the bent knee carries less
+    # the stance configuration of the 0.20 m column: feet straight below their hips
+    pm, data = solo12.model, solo12.model.createData()
+    q = solo12.q_standing.copy()
+    pin.framesForwardKinematics(pm, data, q)
+    targets = np.array([data.oMf[f].translation for f in solo12.foot_frame_ids])
+    hips = np.array([data.oMf[h].translation for h in solo12.hip_frame_ids])
+    targets[:, 0] = hips[:, 0]
+    targets[:, 2] = hips[:, 2] - lengths[0]
+    q = solo12.feet_inverse_kinematics(q, targets)
+    nrv = solo12.state_map.n_root_v
+
+    def feet(qq):
+        pin.framesForwardKinematics(pm, data, qq)
+        return np.array([data.oMf[f].translation for f in solo12.foot_frame_ids])
+
+    p0 = feet(q)
+    per_foot = []
+    for i in range(4):
+        along = hips[i] - p0[i]
+        along[1] = 0.0
+        along /= np.linalg.norm(along)
+        tau = np.zeros(pm.nv - nrv)
+        for j in range(pm.nv - nrv):
+            dq = np.zeros(pm.nv)
+            dq[nrv + j] = 1e-6
+            dp = feet(pin.integrate(pm, q, dq)) - feet(pin.integrate(pm, q, -dq))
+            tau[j] = along @ dp[i] / 2e-6
+        per_foot.append(1.0 / np.max(np.abs(tau) / solo12.limits.force_max))
+    assert cap[0, 0] == pytest.approx(per_foot[0] + per_foot[1], rel=1e-5)  # front: FL + FR
+    assert cap[1, 0] == pytest.approx(per_foot[2] + per_foot[3], rel=1e-5)
+
+
+def test_solo12_fitted_template_peak_force_within_the_legs_capacity(solo12):
+    """Along its periodic 1 m/s stride the fitted solo12 bound asks each template leg at most 0.9 of
+    the force its legs can push at that leg length (the similar template asks more than they can)."""
+    fitted = template_for_robot("bound", solo12)
+    similar = similar_template("bound", solo12)
+
+    def peak_ratio(model):
+        lengths = np.linspace(0.5 * model.legs[0].rest_length_m, model.legs[0].max_length_m, 12)
+        cap = effort.leg_force_capacity_n(solo12, model, lengths)
+        log = _orbit_run(model, 1.0).log
+        force = np.hypot(log["force_x"], log["force_z"])
+        down = log["contact"] > 0.5
+        return max(
+            float(np.max(force[down[:, j], j] / np.interp(log["leg_length"][down[:, j], j], lengths, cap[j])))
+            for j in range(len(model.legs))
+        )
+
+    assert peak_ratio(fitted) < 0.9
+    assert peak_ratio(similar) > 1.0
+
+
 def test_solo12_knee_effort_matches_the_leg_triangle(solo12):
     """For a vertical stance force under the hip the knee torque is F times the knee's distance from
     the hip-foot line, sqrt(a^2 - (l/2)^2) for solo12's equal 0.16 m thigh and shank: the effort of a

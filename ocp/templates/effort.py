@@ -320,3 +320,50 @@ def _fit(model: TemplateModel, robot, target: float) -> tuple[TemplateModel, Eff
             break
     effort, s, fitted = best
     return fitted, EffortFit(first, effort, s, fitted.legs[0].rest_length_m, 1.0 - 0.5 * s, longest)
+
+
+def leg_force_capacity_n(robot, model: TemplateModel, lengths_m) -> np.ndarray:
+    """The legs' force capacity: per template leg of ``model`` (rows) and leg length (columns,
+    ``lengths_m``, m), the largest axial force (N, foot to hip) its robot feet together can push at
+    the stance configuration of that length: the trunk level, each foot straight below its hip (the
+    standing pose's lateral offset kept). The actuator commands ``u`` of a unit force along the leg
+    solve ``B(q) u = J(q)^T f`` on the leg joints (joint motors: ``u = J^T f``), as in
+    :func:`stance_effort`; a foot's capacity is the force at which its first actuator reaches its
+    limit, a template leg's the sum over its feet. inf for a leg without robot feet."""
+    import pinocchio as pin
+
+    pm, data = robot.model, robot.model.createData()
+    nrv = robot.state_map.n_root_v
+    feet, hips = robot.foot_frame_ids, robot.hip_frame_ids
+    lim = robot.limits
+    q = robot.q_standing.copy()
+    robot.root_kind.set_pitch(q, 0.0)
+    pin.framesForwardKinematics(pm, data, q)
+    hip_p = np.array([data.oMf[h].translation for h in hips])
+    base = np.array([data.oMf[f].translation for f in feet])
+    base[:, 0] = hip_p[:, 0]
+    legs_of = model.robot_legs or {}
+    robot_feet = [[LEG_ORDER.index(n) for n in legs_of.get(leg.name, ())] for leg in model.legs]
+    lengths = np.atleast_1d(np.asarray(lengths_m, dtype=float))
+    out = np.full((len(model.legs), lengths.size), math.inf)
+    # from the longest length down (the IK warm-started step by step keeps the knees bent one way)
+    for c in np.argsort(-lengths):
+        targets = base.copy()
+        targets[:, 2] = hip_p[:, 2] - lengths[c]
+        q = robot.feet_inverse_kinematics(q, targets)
+        robot.update_kinematics(q, data)
+        B = robot.actuation_matrix(q, data)
+        per_foot = np.full(len(feet), math.inf)
+        for i, fid in enumerate(feet):
+            along = data.oMf[hips[i]].translation - data.oMf[fid].translation
+            along[1] = 0.0  # in the sagittal plane, as the template's leg
+            along /= np.linalg.norm(along)
+            tau = pin.getFrameJacobian(pm, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3].T @ along
+            u = np.linalg.lstsq(B[nrv:], tau[nrv:], rcond=None)[0]
+            worst = float(np.where(u >= 0.0, u / lim.force_max, u / lim.force_min).max())
+            if worst > 0.0:
+                per_foot[i] = 1.0 / worst
+        for j, group in enumerate(robot_feet):
+            if group:
+                out[j, c] = float(per_foot[group].sum())
+    return out
