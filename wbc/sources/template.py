@@ -649,6 +649,8 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
         # legs where the orbit's controller has them at the section (the front legs about to land at
         # their touch-down angle), not in the standing pose: a flying start lands within a few ticks
         q = _legs_at_start_commands(robot, template_model, orbit, speed_m_s, pitch0, z0, vx0, w0)
+    else:
+        q = _legs_at_rest_length(robot, template_model, pitch0, q)
     root = robot.root_kind
     root.set_pitch(q, pitch0)
     com = pin.centerOfMass(model, data, q)
@@ -656,6 +658,38 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
     q[root.height_index] += z0 + robot.foot_radius_m - com[2]
     root.set_sagittal_velocity(q, v, vx0, vz0, w0)
     return q, v
+
+
+def _legs_at_rest_length(robot: Robot, template_model, pitch: float, q: np.ndarray) -> np.ndarray:
+    """The start from rest: ``q`` (the standing pose) with the legs that stand more than their stroke
+    (``max_length_m - rest_length_m``) shorter than their template leg's rest length put at it, each
+    foot straight below its hip (the standing pose's lateral offset kept); the others as they are.
+
+    The template starts at its apex set-point with its legs at their rest length and lands from that
+    height. solo12's standing legs (0.23 m) are 5 cm shorter than its fitted template's (0.28 m):
+    from the standing pose it fell 6 cm and landed at 1.0 m/s, the template springs then asked 4.5
+    times the weight in the first stance (the knees' 2.7 N m give about 2), and under the MPC it
+    fell at 0.5 s. The pantograph's standing legs are within the stroke (0.58 m of 0.60 m, stroke
+    0.08 m): unchanged."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    q = q.copy()
+    robot.root_kind.set_pitch(q, pitch)
+    legs_of = template_model.robot_legs or {}
+    pin.framesForwardKinematics(model, data, q)
+    feet, hips = robot.foot_frame_ids, robot.hip_frame_ids
+    target = np.array([data.oMf[f].translation for f in feet])
+    moved = False
+    for leg in template_model.legs:
+        for name in legs_of.get(leg.name, ()):
+            i = LEG_ORDER.index(name)
+            hip = data.oMf[hips[i]].translation
+            sagittal = math.hypot(hip[0] - target[i][0], hip[2] - target[i][2])  # as template mode measures
+            if sagittal < leg.rest_length_m - (leg.max_length_m - leg.rest_length_m):
+                target[i] = (hip[0], target[i][1], hip[2] - leg.rest_length_m)
+                moved = True
+    return robot.feet_inverse_kinematics(q, target) if moved else q
 
 
 def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitch, z, vx, pitch_rate) -> np.ndarray:
