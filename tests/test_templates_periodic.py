@@ -31,6 +31,46 @@ def test_fixed_point_resimulated_returns_to_itself(bound_orbit):
     assert period == pytest.approx(o.period_s, abs=1e-12)
 
 
+def _adapting_strides(model, orbit, speed_m_s: float, strides: int) -> list[np.ndarray]:
+    """Section states after each of ``strides`` strides of the *adapting* controller (template
+    mode's) started on ``orbit``'s section with its memory, at the set-point ``speed_m_s``."""
+    from ocp.templates.controller import TemplateController
+    from ocp.templates.engine import TemplateEngine
+
+    engine, ctl = TemplateEngine(model), TemplateController(model)
+    ctl.restore(orbit.memory)
+    z, th, vx, w = (float(c) for c in orbit.section_state)
+    state, out = (0.0, z, th, vx, 0.0, w), []
+    for _ in range(strides):
+        res = engine.simulate(
+            ctl, state, 3.0, lambda t: speed_m_s, log=False, stop_at_section=True, min_section_time_s=1e-9, reset=False
+        )
+        x, z, th, vx, vz, w = res.state
+        out.append(np.array([z, th, vx, w]))
+        ctl.restore(ctl.snapshot(res.t))  # the next stride from t = 0 and x = 0, as this one
+        for g in ctl.mem.groups:
+            g.x_td -= x
+        state = (0.0, z, th, vx, vz, w)
+    return out
+
+
+def test_closed_loop_orbit_is_a_fixed_point_of_the_adapting_controller(bound_orbit):
+    """Template mode's controller adapts (integrals, timing, stride-averaged speed): from the frozen
+    map's memory its first stride leaves the orbit (the warm-up's touch-down positions made the
+    first stride-averaged speed absurd and the speed integral jumped to its bound); from
+    :func:`periodic.closed_loop_orbit` it returns to the section to 1e-6, stride after stride, at
+    the set-point speed, with its apex at the apex set-point on average."""
+    model = bound_orbit.model
+    frozen = _adapting_strides(model, bound_orbit, 3.0, 1)
+    assert np.max(np.abs(frozen[0] - bound_orbit.section_state)) > 1e-2
+    closed = periodic.closed_loop_orbit(bound_orbit, 3.0)
+    assert closed.fixed_point_residual <= 1e-8
+    assert closed.speed_command_m_s == 3.0
+    assert closed.stride_length_m / closed.period_s == pytest.approx(3.0, abs=1e-6)
+    for y in _adapting_strides(model, closed, 3.0, 3):
+        assert np.max(np.abs(y - closed.section_state)) <= 1e-6
+
+
 def test_export_for_the_ocp(bound_orbit):
     info, arrays = periodic.export(bound_orbit)
     assert set(info["legs"]) == {"FL", "FR", "HL", "HR"}

@@ -313,3 +313,163 @@ def export(orbit: Orbit) -> tuple[dict, dict[str, np.ndarray]]:
     for leg, f in st.forces.items():
         arrays[f"force_{leg}"] = f
     return info, arrays
+
+
+def closed_loop_orbit(
+    orbit: Orbit, speed_setpoint_m_s: float | None = None, tol: float = 1e-10, max_iter: int = 30
+) -> Orbit:
+    """``orbit`` made a periodic orbit of the *adapting* controller (``TemplateController(adapt=True)``,
+    what template mode and a template run use) at the set-point ``speed_setpoint_m_s`` (default: the
+    orbit's speed): the section state and a controller memory from which every stride returns to
+    the same state with the same memory.
+
+    :func:`find_orbit`'s memory is the frozen stride map's: its integrals are held and the speed is
+    imposed through the set-point the map sees (``speed_command_m_s``, 3.18 m/s for the 3 m/s bound),
+    its stride-averaged speed memory (``x_td``, ``t_td``) is the warm-up's, in the warm-up's
+    positions. Restored into an adapting controller at the real set-point, the first touch-down then
+    took the distance from the warm-up's last touch-down (tens of metres) as one stride, the speed
+    integral jumped to its anti-windup bound, and the 3 m/s template ran to 4.4 m/s within 2 s before
+    it came back. Here the orbit is solved again with what the adapting controller holds still on a
+    periodic orbit as unknowns and conditions: the speed integral (through the map's set-point, then
+    folded into the integral: ``ki S' = ki S + kp (v_d - v_cmd)``) with the stride-averaged speed at
+    the set-point, the height integral with the stride's mean flight apex at the apex set-point, the
+    differential-thrust force ``F_p`` with the groups' mean pitch at their deepest compressions at the
+    pitch set-point (``F_p = ki sum``); the timing memory and the last touch-downs (time and position,
+    in the section's frame: x = 0 at the section) are the orbit's own. Templates whose pitch law is the
+    hip torque keep that law's integral as it is (it does not enter the condition)."""
+    import copy
+
+    model = orbit.model
+    ctl = model.control
+    gains = ctl.gains
+    v_d = orbit.speed_m_s if speed_setpoint_m_s is None else float(speed_setpoint_m_s)
+    diff = ctl.pitch_mode == "differential_thrust" and gains.pitch_ki != 0.0
+    names = [leg.name for leg in model.legs]
+    group_legs = [[names.index(n) for n in g.legs] for g in model.groups]
+    memory = copy.deepcopy(orbit.memory)
+    # unknowns: the section state, the map's set-point, the height integral, F_p
+    y = np.asarray(orbit.section_state, dtype=float).copy()
+    v_cmd = float(orbit.speed_command_m_s)
+
+    def with_unknowns(mem, y, v_cmd, sum_h, fp_n):
+        m = copy.deepcopy(mem)
+        m.groups[0].sum_h = sum_h
+        m.fp_n = fp_n
+        m.apex_run = float(y[0])  # the flight in progress: its apex is the section's
+        for g in m.groups:
+            g.e_h_prev = 0.0
+            g.e_v_prev = v_d - v_cmd  # the adapting controller's last stride error (0) under v_cmd
+        m.dpitch = m.dpitch_prev = 0.0
+        return m
+
+    def run(mem, u, log=False):
+        smap = StrideMap(model, with_unknowns(mem, u[:4], u[4], u[5], u[6]))
+        res = smap.run(u[:4], u[4], log=log)
+        return smap, res
+
+    def residual(mem, u):
+        smap, res = run(mem, u)
+        x, z, th, vx, vz, w = res.state
+        cm = smap.controller.mem
+        apex = (cm.apex_sum + cm.apex_run) / (cm.apex_n + 1)
+        r = [z - u[0], th - u[1], vx - u[2], w - u[3], x / res.t - v_d, ctl.apex_height_m - apex]
+        if diff:
+            ext = [g.pitch_ext for g in cm.groups]
+            r.append(sum(ext) / len(ext) - ctl.pitch_setpoint_rad)
+        return np.array(r)
+
+    u = np.concatenate([y, [v_cmd, memory.groups[0].sum_h, memory.fp_n]])
+    n = 7 if diff else 6
+    res_norm = np.inf
+    n_it = 0
+    jac = None
+    for _outer in range(10):
+        # chord Newton: the Jacobian (central differences) kept while the residual at least halves
+        last = np.inf
+        for _ in range(max_iter):
+            n_it += 1
+            r = residual(memory, u)
+            res_norm = float(np.max(np.abs(r)))
+            if res_norm <= tol:
+                break
+            if jac is None or res_norm > 0.5 * last:
+                jac = np.zeros((n, n))
+                for j in range(n):
+                    du = np.zeros(7)
+                    h = 1e-7 * max(1.0, abs(u[j]))
+                    du[j] = h
+                    jac[:, j] = (residual(memory, u + du) - residual(memory, u - du)) / (2 * h)
+            last = res_norm
+            try:
+                step = np.linalg.solve(jac, -r)
+            except np.linalg.LinAlgError:
+                raise OcpError(
+                    f"{model.name} at {v_d} m/s: no isolated closed-loop orbit near the frozen one"
+                ) from None
+            scale = min(1.0, 0.25 / max(1e-12, float(np.max(np.abs(step[:4])))))
+            u[:n] = u[:n] + scale * step
+        # the memory the orbit itself leaves: timing, the gathered flight's apex, the last touch-downs
+        smap, res = run(memory, u, log=True)
+        new = _consistent_memory(model, with_unknowns(memory, u[:4], u[4], u[5], u[6]), res)
+        cm = smap.controller.mem
+        new.apex_sum, new.apex_n = float(cm.apex_sum), int(cm.apex_n)
+        new.stride_period = res.t
+        log = res.log
+        for gi, idx in enumerate(group_legs):
+            tds = [ev[0] for ev in res.events if ev[2] == TOUCHDOWN and ev[1] in idx]
+            g = new.groups[gi]
+            g.pitch_ext = cm.groups[gi].pitch_ext  # the pitch law reads the other group's last one
+            g.t_td = min(tds) - res.t
+            g.x_td = float(np.interp(min(tds), log["t"], log["x"])) - float(res.state[0])
+            g.v_avg = v_d
+            if gi == 0:
+                new.t_stride0 = g.t_td
+        changed = (
+            max(abs(a.ts - b.ts) for a, b in zip(new.groups, memory.groups, strict=True))
+            + abs(new.tf_last - memory.tf_last)
+            + abs(new.apex_sum / max(new.apex_n, 1) - memory.apex_sum / max(memory.apex_n, 1))
+        )
+        memory = new
+        if changed < 1e-12 and res_norm <= tol:
+            break
+    memory = with_unknowns(memory, u[:4], u[4], u[5], u[6])
+    # fold the map's set-point into the speed integrals, F_p into the pitch integral
+    kp, ki = gains.speed_kp, gains.speed_ki
+    for g in memory.groups:
+        g.e_v_prev = 0.0
+        if ki != 0.0:
+            g.sum_v += kp * (v_d - u[4]) / ki
+    if diff:
+        memory.sum_pitch = memory.fp_n / gains.pitch_ki
+    if ctl.max_speed_integral is not None and ki > 0.0:
+        bound = ctl.max_speed_integral / ki
+        if any(abs(g.sum_v) > bound for g in memory.groups):
+            raise OcpError(f"{model.name} at {v_d} m/s: the closed-loop orbit's speed integral is beyond its bound")
+    # the check: one stride of the adapting controller from the section returns to it
+    y = u[:4].copy()
+    engine = TemplateEngine(model)
+    adapting = TemplateController(model)
+    adapting.restore(memory)
+    res = engine.simulate(
+        adapting,
+        (0.0, y[0], y[1], y[2], 0.0, y[3]),
+        3.0,
+        lambda t: v_d,
+        log=False,
+        stop_at_section=True,
+        min_section_time_s=1e-9,
+        reset=False,
+    )
+    x, z, th, vx, vz, w = res.state
+    residual_adapting = float(np.max(np.abs(np.array([z, th, vx, w]) - y)))
+    return Orbit(
+        model=model,
+        section_state=y,
+        speed_command_m_s=v_d,
+        period_s=res.t,
+        stride_length_m=x,
+        floquet_multipliers=orbit.floquet_multipliers,
+        fixed_point_residual=max(res_norm, residual_adapting),
+        newton_iterations=n_it,
+        memory=memory,
+    )

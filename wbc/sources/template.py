@@ -743,15 +743,18 @@ def template_mode_config():
 
 def periodic_start(template, profile):
     """For a flying start at V > 0: the template's periodic orbit at V (its apex state and controller
-    memory), so the robot starts in step instead of landing both leg pairs at once. None otherwise."""
+    memory), so the robot starts in step instead of landing both leg pairs at once; the orbit of
+    the adapting controller template mode runs (:func:`ocp.templates.periodic.closed_loop_orbit`:
+    with the frozen stride map's memory the 3 m/s bound's speed integral jumped to its bound at the
+    first touch-down). None otherwise."""
     from ocp import OcpError
-    from ocp.templates.periodic import find_orbit
+    from ocp.templates.periodic import closed_loop_orbit, find_orbit
 
     v = profile.initial_speed_m_s
     if v <= 0.0:
         return None
     try:
-        return find_orbit(template, v)
+        return closed_loop_orbit(find_orbit(template, v), v)
     except OcpError as exc:
         log.warning("no periodic orbit of %s at %.2f m/s (%s); starting from a level apex", template.name, v, exc)
         return None
@@ -759,20 +762,17 @@ def periodic_start(template, profile):
 
 def template_source(robot: Robot, gait: str, preset: str, profile):
     """Template mode for ``gait`` on ``robot`` (its template fitted by dynamic similarity, gains
-    ``preset``) following ``profile``: a flying start at V > 0 starts on the template's periodic
-    orbit (:func:`periodic_start`). A :class:`wbc.sources.SourceSetup`."""
+    ``preset``) following ``profile``: a flying start at V > 0 starts on the periodic orbit
+    (:func:`periodic_start`) of the template as template mode runs it (``TemplateMode.model``: the
+    swing-speed cap and the robot's pitch damping included, which change the strides). A
+    :class:`wbc.sources.SourceSetup`."""
     from ocp.templates.robot import template_for_robot
     from wbc.sources import SourceSetup
 
     template = template_for_robot(gait, robot, preset)
-    orbit = periodic_start(template, profile)
     config = template_mode_config()
-    source = TemplateMode(
-        robot,
-        template,
-        profile.speed,
-        start_memory=orbit.memory if orbit else None,
-        swing_kd_1_s=config.swing_gains(robot)[1],
-    )
-    q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
+    source = TemplateMode(robot, template, profile.speed, swing_kd_1_s=config.swing_gains(robot)[1])
+    orbit = periodic_start(source.model, profile)
+    source.start_memory = orbit.memory if orbit else None
+    q0, v0 = flying_start(robot, source.model, profile.initial_speed_m_s, orbit)
     return SourceSetup(source, q0, v0, config)
