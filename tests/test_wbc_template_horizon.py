@@ -41,6 +41,23 @@ def test_footholds_stay_where_a_stance_began():
     assert not out[2, 0].any() and not out[0, 1].any()
 
 
+def test_capped_half_sine_keeps_the_impulse_within_the_cap():
+    """The horizon's nominal stance force: a foot within its force capacity keeps the half sine
+    (bit for bit); one above it gets a clipped sine at the cap with the half sine's impulse; one
+    whose mean force is above the cap the constant mean (the impulse, not the cap, is kept)."""
+    from wbc.sources.template import capped_half_sine
+
+    phase = np.linspace(0.0, 1.0, 200001)[:, None]
+    peak = np.array([10.0, 40.0, 70.0])
+    cap = np.array([30.0, 30.0, 30.0])
+    f = capped_half_sine(phase, peak, cap)
+    assert np.array_equal(f[:, 0], peak[0] * np.sin(math.pi * phase[:, 0]))
+    impulse = np.trapezoid(f, phase[:, 0], axis=0)
+    assert np.allclose(impulse, 2.0 * peak / math.pi, rtol=1e-6)
+    assert f[:, 1].max() == pytest.approx(30.0, rel=1e-12)
+    assert np.allclose(f[1:-1, 2], 2.0 * peak[2] / math.pi)
+
+
 def test_periodic_motion_returns_to_its_start_and_integrates_its_acceleration():
     # a stance push of 2 g for 0.3 of the stride against -g: the net impulse over a stride is zero
     n = 20

@@ -118,6 +118,10 @@ class TemplateMode(ReferenceSource):
             swing_kd_1_s = WbcConfig().swing_gains(robot)[1]
         self.swing_kd_1_s = swing_kd_1_s
         self.controller = TemplateController(template_model)
+        #: per robot foot, the axial force its leg can push at the stance configuration one stroke
+        #: below the template's rest length (:func:`foot_force_capacity`): the horizon's nominal
+        #: forces stay within it
+        self.foot_capacity_n = foot_force_capacity(robot, template_model)
         self.speed_setpoint = speed_setpoint
         #: controller memory to start from (a periodic orbit's, times relative to its section)
         self.start_memory = start_memory
@@ -385,11 +389,17 @@ class TemplateMode(ReferenceSource):
         landing = carried[:steps, None, :] + hips[None] + reach[legs][None, :, None] * heading[None, None]
         landing[..., 2] = ground
         footholds = footholds_along(stance, ref.contact, feet_now, landing)
-        # nominal forces: a half sine over each stance, the weight's impulse per stride shared
+        # nominal forces: a half sine over each stance, the weight's impulse per stride shared, flattened
+        # where its peak would exceed the foot's force capacity (:func:`capped_half_sine`)
         m, g = self.robot.mass_kg, self.model.body.gravity_m_s2
         since = (mid[:, None] - td[None]) % T
         peak = math.pi * m * g * T / (2.0 * n * dur)
-        fz = np.where(stance, peak[None] * np.sin(math.pi * np.clip(since / dur[None], 0.0, 1.0)), 0.0)
+        phase = np.clip(since / dur[None], 0.0, 1.0)
+        if np.any(peak > self.foot_capacity_n):
+            profile = capped_half_sine(phase, peak, self.foot_capacity_n)
+        else:
+            profile = peak[None] * np.sin(math.pi * phase)
+        fz = np.where(stance, profile, 0.0)
         hip_at = carried[:steps, None, :] + hips[None]
         lever = hip_at - footholds
         along = (lever @ heading) / np.maximum(lever[..., 2], 0.05)  # the leg's slope, foot to hip
@@ -584,6 +594,50 @@ class TemplateMode(ReferenceSource):
             )
             if a > 0.0:
                 ref.feet_acceleration[i] = -a * u[i]
+
+
+def foot_force_capacity(robot: Robot, template_model, fraction: float = 0.95) -> np.ndarray:
+    """Per robot foot (N): ``fraction`` of its template leg's force capacity
+    (:func:`ocp.templates.effort.leg_force_capacity_n`) at one stroke (``max_length_m -
+    rest_length_m``) below the rest length, shared by the leg's feet (inf for feet of no template
+    leg). solo12's fitted bound: 25.4 N a foot (1.04 m g); the pantograph's: 3.0 m g."""
+    from ocp.templates.effort import leg_force_capacity_n
+
+    out = np.full(len(robot.feet), math.inf)
+    legs_of = template_model.robot_legs or {}
+    for j, leg in enumerate(template_model.legs):
+        feet = [LEG_ORDER.index(name) for name in legs_of.get(leg.name, ())]
+        if not feet:
+            continue
+        length = 2.0 * leg.rest_length_m - leg.max_length_m
+        out[feet] = fraction * float(leg_force_capacity_n(robot, template_model, [length])[j, 0]) / len(feet)
+    return out
+
+
+def capped_half_sine(phase: np.ndarray, peak: np.ndarray, cap: np.ndarray) -> np.ndarray:
+    """A stance force profile over ``phase`` (steps x feet, 0 to 1 over each foot's stance) with the
+    impulse of the half sine ``peak sin(pi phase)`` and at most ``cap`` (per foot): where the peak is
+    above the cap, the sine clipped at a fraction ``c`` of its height and scaled to the cap,
+    ``cap min(sin(pi phase) / c, 1)``, ``c`` chosen (bisection) so the impulse is the half sine's;
+    where even a constant force at the cap carries less (mean above the cap), that constant. Feet
+    within their cap keep the half sine."""
+    peak = np.asarray(peak, dtype=float)
+    cap = np.broadcast_to(np.asarray(cap, dtype=float), peak.shape)
+    need = (2.0 / math.pi) * peak / np.where(np.isfinite(cap), cap, np.inf)  # impulse / (cap dur)
+
+    def impulse(c):  # of min(sin(pi s), c) / c over s in [0, 1]
+        return (c * (1.0 - 2.0 * np.arcsin(c) / math.pi) + (2.0 / math.pi) * (1.0 - np.sqrt(1.0 - c * c))) / c
+
+    lo, hi = np.full(peak.shape, 1e-9), np.ones(peak.shape)
+    for _ in range(40):  # impulse(c) falls from 1 (c -> 0) to 2/pi (c = 1)
+        mid = 0.5 * (lo + hi)
+        big = impulse(mid) > need
+        lo, hi = np.where(big, mid, lo), np.where(big, hi, mid)
+    c = 0.5 * (lo + hi)
+    sine = np.sin(math.pi * phase)
+    capped = cap[None] * np.minimum(sine / c[None], 1.0)
+    flat = np.where(need[None] >= 1.0, peak[None] * (2.0 / math.pi), capped)
+    return np.where((peak > cap)[None], flat, peak[None] * sine)
 
 
 def template_timing(controller: TemplateController, stance_s: np.ndarray, stride_s: np.ndarray, t: float) -> tuple:
