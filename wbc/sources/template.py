@@ -808,10 +808,15 @@ def periodic_start(template, profile):
     if v <= 0.0:
         return None
     try:
-        return closed_loop_orbit(find_orbit(template, v), v)
+        orbit = find_orbit(template, v)
     except OcpError as exc:
         log.warning("no periodic orbit of %s at %.2f m/s (%s); starting from a level apex", template.name, v, exc)
         return None
+    try:
+        return closed_loop_orbit(orbit, v)
+    except OcpError as exc:
+        log.warning("no closed-loop orbit of %s at %.2f m/s (%s); starting on the frozen one", template.name, v, exc)
+        return orbit
 
 
 def template_source(robot: Robot, gait: str, preset: str, profile):
