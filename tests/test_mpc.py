@@ -319,6 +319,7 @@ def test_warm_start_from_the_shifted_plan(models):
     """The next problem (one step later) warm-started from the last plan takes fewer iterations and
     has the same solution as a cold solve."""
     from ocp.gaits import get
+    from wbc.mpc.solver import ProxSuiteDense
 
     robot, model = models("pantograph", "free")
     x0, points = standing(robot, model)
@@ -326,13 +327,13 @@ def test_warm_start_from_the_shifted_plan(models):
     dt = T / N
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    solver = make_solver("proxsuite")
+    solver = ProxSuiteDense(active_set=False)
     first = solver.solve(build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref))
     x1 = first.states[1]
     ref1 = constant_velocity_reference(model, x1, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
     problem = build_horizon(model, ContactPlan.from_schedule(sched, dt / T, T, dt, N, points), x1, ref1)
     warm = solver.solve(problem, first, shift=1)
-    cold = make_solver("proxsuite").solve(problem)
+    cold = ProxSuiteDense(active_set=False).solve(problem)
     assert warm.ok and cold.ok
     assert warm.iterations < cold.iterations
     np.testing.assert_allclose(warm.u, cold.u, atol=2e-3 * model.weight_n)
@@ -350,7 +351,7 @@ def test_kept_workspaces_plan_as_new_ones(models):
     T, N, dt = 0.27, 14, 0.02  # the horizon a little longer than the stride
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    kept, one = ProxSuiteDense(), ProxSuiteDense()
+    kept, one = ProxSuiteDense(active_set=False), ProxSuiteDense(active_set=False)
     one.WORKSPACES = 1
     a = b = None
     sizes = []
@@ -361,6 +362,44 @@ def test_kept_workspaces_plan_as_new_ones(models):
         assert a.ok and b.ok
         np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-7 * model.weight_n)
     assert len(set(sizes)) > 1 and len(kept._qps) == len(set(sizes)) and len(one._qps) == 1
+
+
+def test_exact_plan_is_proxsuites_optimum(models):
+    """Along a stride of a 3 m/s bound (rows binding: tens of pyramid and normal-force rows), the exact
+    method's plans (free optimum or dual active set) are ProxSuite's at a tight tolerance, feasible;
+    the condensed Hessian's smallest eigenvalue is the force weight's 2 r s^2 (the optimum unique),
+    with one such direction per step of two stance feet (forces the single body does not see)."""
+    from ocp.gaits import get
+    from wbc.mpc.condensed import condense
+    from wbc.mpc.solver import ExactDense, ProxSuiteDense, _two_sided_rows
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N, dt = 0.27, 14, 0.02
+    legs = LegForceMap.at_state(robot, robot.q_standing)
+    sched = get("bound").schedule
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    exact, prox = ProxSuiteDense(), ProxSuiteDense(eps_abs=1e-10, active_set=False)
+    binding = 0
+    for k in range(0, N, 2):
+        problem = build_horizon(
+            model, ContactPlan.from_schedule(sched, k * dt / T, T, dt, N, points), x0, ref, legs=legs
+        )
+        cq = condense(problem)
+        eig = np.linalg.eigvalsh(cq.H)
+        assert eig[0] == pytest.approx(2.0 * problem.r * model.weight_n**2, rel=1e-9)
+        pairs = int(np.sum(problem.plan.stance.sum(axis=1) == 2))
+        assert np.sum(eig < eig[0] * (1 + 1e-9)) == pairs
+        C, lower, upper = _two_sided_rows(cq)
+        u = ExactDense().solve(cq, C, lower, upper)
+        assert u is not None
+        a, b = exact.solve(problem), prox.solve(problem)
+        assert a.ok and b.ok and a.iterations == 0
+        np.testing.assert_array_equal(a.u, u * cq.scale)
+        assert problem.violation(a.u) < 1e-9 * model.weight_n
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8 * model.weight_n)
+        binding += int(np.sum(np.abs(C @ u - upper) < 1e-9) + np.sum(np.abs(C @ u - lower) < 1e-9))
+    assert binding > 10 and exact.exact_solves == len(range(0, N, 2)) and exact.proxsuite_solves == 0
 
 
 # -- actuators --

@@ -1,9 +1,12 @@
 """Solving the horizon problem: one interface, several QP back ends, warm-started.
 
-* ``proxsuite`` -- the condensed dense QP (:mod:`wbc.mpc.condensed`) in ProxSuite's dense solver, one
-  persistent workspace per problem size (a new contact pattern with the same number of stance
-  forces reuses it), warm-started with the previous solution's forces and multipliers moved to
-  the steps they now fall on.
+* ``proxsuite`` -- the condensed dense QP (:mod:`wbc.mpc.condensed`) solved exactly first by the
+  whole-body QP's C solver (:class:`ExactDense`: the free optimum, else the dual active-set method;
+  53 us against ProxSuite's ~300 on a closed loop's plans, ProxSuite's optimum at eps_abs 1e-9 to
+  1.7e-8 N median), and where that fails in ProxSuite's dense solver, one persistent workspace per
+  problem size (a new contact pattern with the same number of stance forces reuses it),
+  warm-started with the previous solution's forces and multipliers moved to the steps they now fall
+  on. ``proxsuite-only``: ProxSuite for every plan.
 * ``hpipm`` -- the sparse stage-wise problem (states and forces of every step) in HPIPM, a
   Riccati-based interior-point QP, through ``casadi.conic`` with the stage structure (``N``, ``nx``,
   ``nu``, ``ng``; ``nx[0] = 0`` with ``x0`` folded into the first dynamics rows); one solver per
@@ -152,7 +155,8 @@ def _map_rows(new: CondensedQp, old: CondensedQp, values: np.ndarray, width: int
 
 
 class ProxSuiteDense(MpcSolver):
-    """The condensed QP in ProxSuite's dense solver (persistent workspace per size, warm start).
+    """The condensed QP solved exactly (:class:`ExactDense`), else in ProxSuite's dense solver (persistent
+    workspace per size, warm start); ``active_set=False``: ProxSuite for every plan.
 
     The normal-force bounds are rows of ``C`` here, not ProxSuite's box constraints: ProxSuite 0.8
     takes no warm start of the box's multipliers, and warm-started from forces alone with boxes it
@@ -171,17 +175,23 @@ class ProxSuiteDense(MpcSolver):
     #: workspaces kept (least recently used dropped)
     WORKSPACES: ClassVar[int] = 8
 
-    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 200, compiled: bool = True) -> None:
+    def __init__(
+        self, eps_abs: float = 1e-6, max_iter: int = 200, compiled: bool = True, active_set: bool = True
+    ) -> None:
         import proxsuite
 
         self.eps_abs, self.max_iter = eps_abs, max_iter
         #: condense with the compiled recursion (False: the numpy products, the reference)
         self.compiled = compiled
+        #: solve exactly first (:class:`ExactDense`, the whole-body QP's free optimum and dual active
+        #: set), ProxSuite only where that fails (or without a C compiler)
+        self.exact = ExactDense() if active_set else None
+        #: plans solved by the exact method, and by ProxSuite
+        self.exact_solves = self.proxsuite_solves = 0
         self._solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         #: one workspace per problem size (the horizon sliding over a stride cycles through a few)
         self._qps: OrderedDict[tuple[int, int], object] = OrderedDict()
         self._dims: tuple[int, int] | None = None
-        self._last: CondensedQp | None = None
 
     def _new(self, n: int, m: int):
         import proxsuite
@@ -199,16 +209,21 @@ class ProxSuiteDense(MpcSolver):
         cq = condense(problem, self.compiled)
         n, m, nc, rpf = cq.n, cq.m, problem.model.nc, cq.rows_per_foot
         count = n // nc
-        # rows: each stance foot's pyramid and actuator rows, then the normal forces
-        C = cq.C_normal
-        lo = np.maximum(np.concatenate([cq.lower, cq.u_lower[nc - 1 :: nc]]), -BIG)
-        hi = np.minimum(np.concatenate([cq.upper, cq.u_upper[nc - 1 :: nc]]), BIG)
+        C, lo, hi = _two_sided_rows(cq)
+        if self.exact is not None:
+            t1 = time.perf_counter()
+            u = self.exact.solve(cq, C, lo, hi)
+            if u is not None:
+                self.exact_solves += 1
+                t2 = time.perf_counter()
+                return MpcSolution(problem, u * cq.scale, "solved", 0, self.name, (t1 - t0) * 1e6, (t2 - t1) * 1e6)
+        self.proxsuite_solves += 1
         x = shifted_forces(problem, previous, shift) / cq.scale
         z = np.zeros(m + count)
-        if previous is not None and previous.backend == self.name and self._last is not None:
-            old = previous.duals[0]
-            z[:m] = _map_rows(cq, self._last, old[: self._last.m], rpf, shift)
-            z[m:] = _map_rows(cq, self._last, old[self._last.m :], 1, shift)
+        if previous is not None and previous.backend == self.name and previous.duals:
+            old, last = previous.duals  # ProxSuite's multipliers and the QP they belong to
+            z[:m] = _map_rows(cq, last, old[: last.m], rpf, shift)
+            z[m:] = _map_rows(cq, last, old[last.m :], 1, shift)
         t1 = time.perf_counter()
         dims = (n, m + count)
         qp = self._qps.get(dims)
@@ -225,7 +240,6 @@ class ProxSuiteDense(MpcSolver):
         qp.solve(x, None, z)
         t2 = time.perf_counter()
         res = qp.results
-        self._last = cq
         solved = res.info.status == self._solved
         return MpcSolution(
             problem,
@@ -235,8 +249,56 @@ class ProxSuiteDense(MpcSolver):
             self.name,
             (t1 - t0) * 1e6,
             (t2 - t1) * 1e6,
-            (np.array(res.z),),
+            (np.array(res.z), cq),
         )
+
+
+def _two_sided_rows(cq: CondensedQp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C, lower, upper) of the condensed QP as two-sided rows only: each stance foot's pyramid and
+    actuator rows, then one row per stance block picking its normal force (finite bounds: ``BIG``
+    for none)."""
+    nc = cq.problem.model.nc
+    lo = np.maximum(np.concatenate([cq.lower, cq.u_lower[nc - 1 :: nc]]), -BIG)
+    hi = np.minimum(np.concatenate([cq.upper, cq.u_upper[nc - 1 :: nc]]), BIG)
+    return cq.C_normal, lo, hi
+
+
+class ExactDense:
+    """The condensed QP solved exactly by the whole-body QP's C solver (:mod:`wbc.free_optimum`): the
+    optimum without rows (Cholesky of ``H``) where every row holds there, else the dual active-set
+    method from it. The condensed Hessian is positive definite (its smallest eigenvalue is the force
+    weight's ``2 r s^2``, along the forces the single rigid body does not see, such as two stance
+    feet pushing against each other), so the optimum is unique: ProxSuite converges to the same one
+    (docs/mpc.md, "Plan time: session 7"). One bound problem per size (its arrays copied in)."""
+
+    #: problem sizes kept (least recently used dropped)
+    SIZES: ClassVar[int] = 8
+
+    def __init__(self) -> None:
+        self._bound: OrderedDict[tuple[int, int], tuple[tuple[np.ndarray, ...], object]] = OrderedDict()
+
+    def solve(self, cq: CondensedQp, C: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+        """The scaled optimum of ``cq`` with the rows ``lo <= C u <= hi`` (a fresh array), or None
+        where the method fails (an infeasible or degenerate active set, no C compiler)."""
+        from wbc.free_optimum import ACTIVE_SET_OPTIMUM, OPTIMUM, FreeOptimum
+
+        n, m = cq.n, C.shape[0]
+        key = (n, m)
+        hit = self._bound.get(key)
+        if hit is None:
+            z = np.zeros
+            arrays = (z((n, n)), z(n), z((0, n)), z(0), z((m, n)), z(m), z(m))
+            hit = self._bound[key] = (arrays, FreeOptimum.of(arrays))
+            if len(self._bound) > self.SIZES:
+                self._bound.popitem(last=False)
+        else:
+            self._bound.move_to_end(key)
+        arrays, solver = hit
+        if solver is None:
+            return None
+        H, g, _, _, Cb, lb, ub = arrays
+        H[:], g[:], Cb[:], lb[:], ub[:] = cq.H, cq.g, C, lo, hi
+        return solver.x.copy() if solver() in (OPTIMUM, ACTIVE_SET_OPTIMUM) else None
 
 
 class CasadiDense(MpcSolver):
@@ -461,9 +523,11 @@ BACKENDS = {
     "hpipm": HpipmStages,
     "daqp": lambda: CasadiDense("daqp"),
     "osqp": lambda: CasadiDense("osqp"),
+    "proxsuite-only": lambda: ProxSuiteDense(active_set=False),
 }
-#: the chosen back end: warm-started dense ProxSuite solves the one-stride bound in one iteration,
-#: 142 us median against HPIPM's 1520 (see the module docstring)
+#: the chosen back end: the condensed QP solved exactly (free optimum or dual active set, ProxSuite
+#: the fallback; warm-started dense ProxSuite alone solves the one-stride bound in one iteration,
+#: 142 us median against HPIPM's 1520, see the module docstring)
 DEFAULT_BACKEND = "proxsuite"
 
 
