@@ -391,8 +391,9 @@ def test_exact_plan_is_proxsuites_optimum(models):
         pairs = int(np.sum(problem.plan.stance.sum(axis=1) == 2))
         assert np.sum(eig < eig[0] * (1 + 1e-9)) == pairs
         C, lower, upper = _two_sided_rows(cq)
-        u = ExactDense().solve(cq, C, lower, upper)
+        u = ExactDense().solve(cq)  # copied in
         assert u is not None
+        np.testing.assert_array_equal(u, ExactDense().solve(condense(problem, fresh=False)))  # in the buffers
         a, b = exact.solve(problem), prox.solve(problem)
         assert a.ok and b.ok and a.iterations == 0
         np.testing.assert_array_equal(a.u, u * cq.scale)

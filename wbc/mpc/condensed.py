@@ -58,6 +58,8 @@ class CondensedQp:
     C_normal: np.ndarray
     #: what it was condensed from
     problem: HorizonProblem
+    #: the compiled buffers the arrays are views of (``condense(..., fresh=False)``), else None
+    work: _Work | None = None
 
     @functools.cached_property
     def _prediction(self) -> tuple[np.ndarray, np.ndarray]:
@@ -139,17 +141,21 @@ def _layout(stance: np.ndarray, nc: int, rpf: int, normal_min: float, normal_max
     return layout
 
 
-def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
+def condense(problem: HorizonProblem, compiled: bool = True, fresh: bool = True) -> CondensedQp:
     """The condensed, scaled QP of ``problem`` (see the module docstring); ``compiled`` False: the
-    numpy products (the reference), as without a C compiler."""
+    numpy products (the reference), as without a C compiler. ``fresh`` False: the compiled path's
+    arrays are its buffers (no copies), valid until the next problem of the same shape is condensed,
+    and :func:`solve_exact` solves them where they are."""
     model, plan = problem.model, problem.plan
     nc = model.nc
     s = model.weight_n
     rpf = problem.rows_per_foot
     lay = _layout(plan.stance, nc, rpf, problem.normal_min_n / s, problem.normal_max_n / s)
     lib = library() if compiled else None
+    work = None
     if lib is not None:
-        H, g, C_normal, lower, upper, G, h = _compiled(problem, lay, lib)
+        work = _work(problem, lay)
+        H, g, C_normal, lower, upper, G, h = work(problem, lib, fresh)
     else:
         G, h, H, g = _products_numpy(problem, lay)
         C_normal, lower, upper = _rows_numpy(problem, lay)
@@ -171,7 +177,17 @@ def condense(problem: HorizonProblem, compiled: bool = True) -> CondensedQp:
         stance=plan.stance,
         C_normal=C_normal,
         problem=problem,
+        work=None if fresh else work,
     )
+
+
+def solve_exact(cq: CondensedQp) -> np.ndarray | None:
+    """The scaled optimum of ``cq`` with its rows two-sided (each stance foot's pyramid and actuator
+    rows, then its normal force between its bounds) by the whole-body QP's C solver
+    (:mod:`wbc.free_optimum`: the free optimum, else the dual active-set method), a fresh array;
+    None where that fails or ``cq`` is not the compiled buffers of ``condense(..., fresh=False)``."""
+    work = cq.work
+    return None if work is None else work.exact()
 
 
 def _add_stance_rows(problem: HorizonProblem, G: np.ndarray, h: np.ndarray, H: np.ndarray, g: np.ndarray) -> None:
@@ -296,8 +312,14 @@ class _Work:
         work = z(2 * nx * nx + 2 * nx + nx * n)
         self.pyr = z(problem.pyramid.shape)
         self.act, self.act_lo, self.act_hi = z((N, nf, max(na, 1), nc)), z((N, nf, max(na, 1))), z((N, nf, max(na, 1)))
-        self.C, self.lower, self.upper = z((count * rpf + count, n)), z(count * rpf), z(count * rpf)
+        self.C = z((count * rpf + count, n))
+        # two-sided bounds of C's rows: the pyramid's and actuators' (written by mpc_rows), then the
+        # normal forces' (fixed by the layout)
+        self.lower2, self.upper2 = z(count * rpf + count), z(count * rpf + count)
+        self.lower2[count * rpf :], self.upper2[count * rpf :] = lay.u_lower[nc - 1 :: nc], lay.u_upper[nc - 1 :: nc]
+        self.lower, self.upper = self.lower2[: count * rpf], self.upper2[: count * rpf]
         self.na = na
+        self._exact: list = []  # the C solver bound to these buffers, made on first use
         self._keep = (lay, work, model)  # alive while cached: their ids stay theirs
 
         def at(*arrays):
@@ -316,8 +338,24 @@ class _Work:
             + at(self.C, self.lower, self.upper)
         )
 
-    def __call__(self, problem: HorizonProblem, lib) -> tuple[np.ndarray, ...]:
-        """(H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays), then G and h."""
+    def exact(self) -> np.ndarray | None:
+        """:func:`solve_exact` of the problem in the buffers now."""
+        if not self._exact:
+            from wbc.free_optimum import FreeOptimum
+
+            n = self.H.shape[0]
+            problem = (self.H, self.g, np.zeros((0, n)), np.zeros(0), self.C, self.lower2, self.upper2)
+            self._exact.append(FreeOptimum.of(problem))
+        solver = self._exact[0]
+        if solver is None:
+            return None
+        from wbc.free_optimum import ACTIVE_SET_OPTIMUM, OPTIMUM
+
+        return solver.x.copy() if solver() in (OPTIMUM, ACTIVE_SET_OPTIMUM) else None
+
+    def __call__(self, problem: HorizonProblem, lib, fresh: bool = True) -> tuple[np.ndarray, ...]:
+        """(H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays, or with
+        ``fresh`` False the buffers), then G and h."""
         dyn = problem.dynamics
         self.A[:], self.B[:], self.c[:] = dyn.A, dyn.B, dyn.c
         self.x0[:], self.q[:], self.xref[:], self.unom[:] = problem.x0, problem.q, problem.x_ref, problem.u_nom
@@ -329,14 +367,17 @@ class _Work:
         lib.mpc_condense(*self.condense_args)
         lib.mpc_rows(*self.rows_args)
         # G and h as views (read at once by the stance rows, before the next call)
-        return (*(a.copy() for a in (self.H, self.g, self.C, self.lower, self.upper)), self.G, self.h)
+        out = (self.H, self.g, self.C, self.lower, self.upper)
+        if fresh:
+            out = tuple(a.copy() for a in out)
+        return (*out, self.G, self.h)
 
 
 _WORK: dict[tuple, _Work] = {}
 
 
-def _compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, ...]:
-    """(H, g, C with the normal rows, lower, upper, G, h) by ``condense.c`` (module docstring)."""
+def _work(problem: HorizonProblem, lay: _Layout) -> _Work:
+    """``condense.c``'s buffers for ``problem``'s shape (module docstring), kept per shape."""
     model = problem.model
     na = 0 if problem.actuator_matrix is None else problem.actuator_matrix.shape[2]
     key = (id(lay), id(model), na)
@@ -345,4 +386,4 @@ def _compiled(problem: HorizonProblem, lay: _Layout, lib) -> tuple[np.ndarray, .
         if len(_WORK) > 64:
             _WORK.clear()
         work = _WORK[key] = _Work(problem, lay)
-    return work(problem, lib)
+    return work

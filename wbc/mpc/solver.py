@@ -43,7 +43,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from wbc.mpc.condensed import CondensedQp, condense
+from wbc.mpc.condensed import CondensedQp, condense, solve_exact
 from wbc.mpc.horizon import HorizonProblem
 
 #: large finite bound standing for "unbounded" where a solver needs numbers
@@ -206,18 +206,20 @@ class ProxSuiteDense(MpcSolver):
 
     def solve(self, problem: HorizonProblem, previous: MpcSolution | None = None, shift: int = 1) -> MpcSolution:
         t0 = time.perf_counter()
-        cq = condense(problem, self.compiled)
+        # with the exact method first, the compiled buffers themselves (ProxSuite copies what it takes;
+        # the QP kept with the duals below is read for its structure only)
+        cq = condense(problem, self.compiled, fresh=self.exact is None)
         n, m, nc, rpf = cq.n, cq.m, problem.model.nc, cq.rows_per_foot
         count = n // nc
-        C, lo, hi = _two_sided_rows(cq)
         if self.exact is not None:
             t1 = time.perf_counter()
-            u = self.exact.solve(cq, C, lo, hi)
+            u = self.exact.solve(cq)
             if u is not None:
                 self.exact_solves += 1
                 t2 = time.perf_counter()
                 return MpcSolution(problem, u * cq.scale, "solved", 0, self.name, (t1 - t0) * 1e6, (t2 - t1) * 1e6)
         self.proxsuite_solves += 1
+        C, lo, hi = _two_sided_rows(cq)
         x = shifted_forces(problem, previous, shift) / cq.scale
         z = np.zeros(m + count)
         if previous is not None and previous.backend == self.name and previous.duals:
@@ -277,11 +279,16 @@ class ExactDense:
     def __init__(self) -> None:
         self._bound: OrderedDict[tuple[int, int], tuple[tuple[np.ndarray, ...], object]] = OrderedDict()
 
-    def solve(self, cq: CondensedQp, C: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
-        """The scaled optimum of ``cq`` with the rows ``lo <= C u <= hi`` (a fresh array), or None
-        where the method fails (an infeasible or degenerate active set, no C compiler)."""
+    def solve(self, cq: CondensedQp) -> np.ndarray | None:
+        """The scaled optimum of ``cq`` with its rows two-sided (:func:`_two_sided_rows`; a fresh
+        array), or None where the method fails (an infeasible or degenerate active set, no C
+        compiler). The compiled condensing's buffers (``condense(..., fresh=False)``) are solved
+        where they are (:func:`wbc.mpc.condensed.solve_exact`), other QPs copied in."""
         from wbc.free_optimum import ACTIVE_SET_OPTIMUM, OPTIMUM, FreeOptimum
 
+        if cq.work is not None:
+            return solve_exact(cq)
+        C, lo, hi = _two_sided_rows(cq)
         n, m = cq.n, C.shape[0]
         key = (n, m)
         hit = self._bound.get(key)
