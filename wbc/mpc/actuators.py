@@ -50,16 +50,12 @@ class LegForceMap:
         the state: ``J_feet``, ``B``, ``h``, ``force_lo``/``force_hi``), the legs' structure cached
         per robot: what :meth:`at_state` computes, without a second pass of Pinocchio."""
         joints, acts = _leg_structure(terms.robot)
-        rows, cols = joints[:, :, None], acts[:, None, :]
-        Bi = terms.B[rows, cols]  # (feet, joints, actuators): square, checked once per robot
-        J = np.asarray(terms.J_feet)  # (feet, 3, nv)
-        rhs = np.concatenate(
-            [
-                J[np.arange(len(joints))[:, None, None], np.arange(3)[None, :, None], joints[:, None, :]],
-                terms.h[joints][:, None, :],
-            ],
-            axis=1,
-        ).transpose(0, 2, 1)  # (feet, joints, 4)
+        J = terms.J_feet  # (feet, 3, nv)
+        at_b, at_j = _flat_indices(joints, acts, terms.B.shape, J.shape)
+        Bi = np.take(terms.B, at_b)  # (feet, joints, actuators): square, checked once per robot
+        rhs = np.empty((*joints.shape, 4))  # (feet, joints, 4): the leg's Jacobian columns and bias
+        rhs[:, :, :3] = np.take(J, at_j)
+        rhs[:, :, 3] = np.take(terms.h, joints)
         sol = np.linalg.solve(Bi, rhs)
         return cls(-sol[:, :, :3], sol[:, :, 3], terms.force_lo[acts], terms.force_hi[acts], acts)
 
@@ -123,3 +119,23 @@ def _leg_structure(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
         joints = np.array([nrv + np.flatnonzero(mask[i]) for i in range(len(robot.feet))])
         _STRUCTURES[key] = (joints, np.asarray(probe.actuators))
     return _STRUCTURES[key]
+
+
+_FLAT: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _flat_indices(
+    joints: np.ndarray, acts: np.ndarray, b_shape: tuple, j_shape: tuple
+) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of each leg's (joint, actuator) entries in ``B`` (nv, nu) and of its (joint,
+    component) entries in the feet's Jacobians (feet, 3, nv): ``np.take`` of them gives the leg's
+    ``B[joints][:, acts]`` and ``J[:, joints].T`` of every foot at once (once per shape)."""
+    key = (id(joints), id(acts), b_shape, j_shape)  # the arrays of _leg_structure, kept per robot
+    hit = _FLAT.get(key)
+    if hit is None:
+        nu, nv = b_shape[1], j_shape[2]
+        at_b = joints[:, :, None] * nu + acts[:, None, :]
+        feet = np.arange(joints.shape[0])[:, None, None]
+        at_j = feet * (3 * nv) + np.arange(3)[None, None, :] * nv + joints[:, :, None]
+        hit = _FLAT[key] = (at_b, at_j)
+    return hit

@@ -212,41 +212,47 @@ class RigidBodyModel:
             backend=backend,
         )
 
-    # -- layout --
-    @property
+    # -- layout (fixed by the axes: computed once, read several times a plan) --
+    @functools.cached_property
     def n_translation(self) -> int:
         return len(self.axes.translation)
 
-    @property
+    @functools.cached_property
     def n_rotation(self) -> int:
         return len(self.axes.rotation)
 
-    @property
+    @functools.cached_property
     def nx(self) -> int:
         return 2 * (self.n_translation + self.n_rotation)
 
-    @property
+    @functools.cached_property
     def nc(self) -> int:
         """Force components per foot (the translation axes)."""
         return self.n_translation
 
-    @property
+    @functools.cached_property
     def position(self) -> slice:
         return slice(0, self.n_translation)
 
-    @property
+    @functools.cached_property
     def attitude(self) -> slice:
         return slice(self.n_translation, self.n_translation + self.n_rotation)
 
-    @property
+    @functools.cached_property
     def velocity(self) -> slice:
         n = self.n_translation + self.n_rotation
         return slice(n, n + self.n_translation)
 
-    @property
+    @functools.cached_property
     def angular_velocity(self) -> slice:
         n = 2 * self.n_translation + self.n_rotation
         return slice(n, self.nx)
+
+    @functools.cached_property
+    def every_axis(self) -> bool:
+        """Whether the model has all three translation and rotation axes (the free root): its
+        components are the world's, in order."""
+        return self.axes.translation == (0, 1, 2) and self.axes.rotation == (0, 1, 2)
 
     @property
     def weight_n(self) -> float:
@@ -261,6 +267,8 @@ class RigidBodyModel:
         angular_velocity_rad_s: np.ndarray,
     ) -> np.ndarray:
         """The state vector of 3-D quantities (world frame; Euler angles roll, pitch, yaw), or of rows of them."""
+        if self.every_axis:
+            return np.concatenate((position_m, euler_rad, velocity_m_s, angular_velocity_rad_s), axis=-1)
         t, r = list(self.axes.translation), list(self.axes.rotation)
         parts = (
             np.asarray(position_m)[..., t],
@@ -274,6 +282,8 @@ class RigidBodyModel:
         """(position, euler, velocity, angular velocity) as 3-vectors (rows for rows of states), the
         axes the model does not have at zero."""
         x = np.asarray(x)
+        if self.every_axis:
+            return x[..., 0:3].copy(), x[..., 3:6].copy(), x[..., 6:9].copy(), x[..., 9:12].copy()
         out = [np.zeros((*x.shape[:-1], 3)) for _ in range(4)]
         t, r = list(self.axes.translation), list(self.axes.rotation)
         out[0][..., t] = x[..., self.position]
