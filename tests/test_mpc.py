@@ -317,7 +317,7 @@ def test_back_ends_agree(models, backend):
 
 def test_warm_start_from_the_shifted_plan(models):
     """The next problem (one step later) warm-started from the last plan takes fewer iterations and
-    has the same solution as a cold solve."""
+    has the same solution as a cold solve (without the plan-to-plan term, which only a warm solve has)."""
     from ocp.gaits import get
     from wbc.mpc.solver import ProxSuiteDense
 
@@ -328,10 +328,13 @@ def test_warm_start_from_the_shifted_plan(models):
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
     solver = ProxSuiteDense(active_set=False)
-    first = solver.solve(build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref))
+    w = MpcWeights(force_rate=0.0)
+    first = solver.solve(
+        build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref, weights=w)
+    )
     x1 = first.states[1]
     ref1 = constant_velocity_reference(model, x1, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    problem = build_horizon(model, ContactPlan.from_schedule(sched, dt / T, T, dt, N, points), x1, ref1)
+    problem = build_horizon(model, ContactPlan.from_schedule(sched, dt / T, T, dt, N, points), x1, ref1, weights=w)
     warm = solver.solve(problem, first, shift=1)
     cold = ProxSuiteDense(active_set=False).solve(problem)
     assert warm.ok and cold.ok
@@ -401,6 +404,35 @@ def test_exact_plan_is_proxsuites_optimum(models):
         np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8 * model.weight_n)
         binding += int(np.sum(np.abs(C @ u - upper) < 1e-9) + np.sum(np.abs(C @ u - lower) < 1e-9))
     assert binding > 10 and exact.exact_solves == len(range(0, N, 2)) and exact.proxsuite_solves == 0
+
+
+def test_force_rate_pulls_the_plan_to_the_last_one(models):
+    """The plan-to-plan term r_rate |u - u_last|^2: with the problem's own optimum as the last plan its
+    gradient vanishes and the plan stays that optimum; with another plan as the last one, the plan
+    moves towards it (closer than the optimum without the term) at a higher cost of the problem
+    itself; ProxSuite and the exact method plan the same with it."""
+    from ocp.gaits import get
+    from wbc.mpc.solver import ProxSuiteDense
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N, dt = 0.27, 14, 0.02
+    sched = get("bound").schedule
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    legs = LegForceMap.at_state(robot, robot.q_standing)
+    problem = build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref, legs=legs)
+    assert problem.r_rate == pytest.approx(MpcWeights().force_rate / model.weight_n**2)
+    exact, prox = ProxSuiteDense(), ProxSuiteDense(eps_abs=1e-10, active_set=False)
+    optimum = exact.solve(problem)  # no last plan: no term
+    again = exact.solve(problem, optimum, shift=0)
+    np.testing.assert_allclose(again.u, optimum.u, rtol=0, atol=1e-8 * model.weight_n)
+    plan = ContactPlan.from_schedule(sched, 0.0, T, dt, N, points)
+    slower = constant_velocity_reference(model, x0, N, dt, np.array([2.0, 0.0, 0.0]), x0[model.position][-1])
+    other = exact.solve(build_horizon(model, plan, x0, slower, legs=legs))  # the same contact pattern
+    a, b = exact.solve(problem, other, shift=0), prox.solve(problem, other, shift=0)
+    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8 * model.weight_n)
+    assert np.linalg.norm(a.u - other.u) < np.linalg.norm(optimum.u - other.u)
+    assert problem.cost(a.u) > problem.cost(optimum.u)
 
 
 # -- actuators --

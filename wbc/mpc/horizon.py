@@ -113,6 +113,12 @@ class MpcWeights:
     velocity: tuple[float, float, float] = (10.0, 10.0, 3.0)
     angular_velocity: tuple[float, float, float] = (1.0, 1.0, 1.0)
     force: float = 0.1
+    #: the planned forces against the last plan's moved on to the steps they now fall on (the
+    #: nominal forces where it had none), per foot and component, in the units of ``force``; applied by
+    #: the ``proxsuite`` back ends when they are given the last plan (:func:`wbc.mpc.solver.add_force_rate`). Solved
+    #: exactly without it, the free-root 3 m/s bound fell on 2 of 8 seeds (ProxSuite, whose warm-started
+    #: iterations stop near the last plan, on none); with it on none (docs/mpc.md, "Plan time: session 7")
+    force_rate: float = 0.1
     #: the stance legs' kinematic rows on the trunk's twist (:mod:`wbc.mpc.stance`), as a velocity
     #: weight (Froude units, per row and step); applied where ``build_horizon`` gets ``leg_directions``.
     #: Off (0) by default: at 100 the turning runs fell later (docs/mpc.md, "Turning") but turned no
@@ -127,6 +133,8 @@ class MpcWeights:
             if len(value) != 3 or not all(math.isfinite(w) and w >= 0 for w in value):
                 raise WbcError(f"MPC weights {name} must be three non-negative numbers, got {value!r}")
         _check_positive("MPC weights force", self.force)
+        if not (math.isfinite(self.force_rate) and self.force_rate >= 0):
+            raise WbcError(f"MPC weights force_rate must be a non-negative number, got {self.force_rate!r}")
         if not (math.isfinite(self.stance_twist) and self.stance_twist >= 0):
             raise WbcError(f"MPC weights stance_twist must be a non-negative number, got {self.stance_twist!r}")
 
@@ -225,6 +233,9 @@ class HorizonProblem:
     #: (N, n_rows, nx) the stance legs' weighted kinematic rows on x_{k+1}: ``sum_k |K_k x_{k+1}|^2``
     #: in the cost (:func:`wbc.mpc.stance.stance_twist_rows`); None: none (not in the ``hpipm`` back end)
     stance_rows: np.ndarray | None = None
+    #: the weight of the forces against the last plan's (per N^2, :attr:`MpcWeights.force_rate`): the
+    #: condensed back ends add ``r_rate |u - u_last|^2`` when they are given the last plan
+    r_rate: float = 0.0
 
     @property
     def steps(self) -> int:
@@ -468,6 +479,7 @@ def build_horizon(
         actuator_lower=lower,
         actuator_upper=upper,
         stance_rows=_stance_rows(model, plan, np.concatenate([x0[None], reference[1:]]), leg_directions, weights),
+        r_rate=weights.force_rate / model.weight_n**2,
     )
 
 

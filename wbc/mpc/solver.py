@@ -209,6 +209,7 @@ class ProxSuiteDense(MpcSolver):
         # with the exact method first, the compiled buffers themselves (ProxSuite copies what it takes;
         # the QP kept with the duals below is read for its structure only)
         cq = condense(problem, self.compiled, fresh=self.exact is None)
+        add_force_rate(cq, previous, shift)
         n, m, nc, rpf = cq.n, cq.m, problem.model.nc, cq.rows_per_foot
         count = n // nc
         if self.exact is not None:
@@ -253,6 +254,18 @@ class ProxSuiteDense(MpcSolver):
             (t2 - t1) * 1e6,
             (np.array(res.z), cq),
         )
+
+
+def add_force_rate(cq: CondensedQp, previous: MpcSolution | None, shift: int = 1) -> None:
+    """Add the problem's plan-to-plan term ``r_rate |U - U_last|^2`` to ``cq``'s ``H`` and ``g`` in
+    place (scaled variables), ``U_last`` the last plan moved ``shift`` steps on (:func:`shifted_forces`);
+    nothing without a last plan or with ``r_rate`` 0."""
+    p = cq.problem
+    if previous is None or p.r_rate == 0.0:
+        return
+    w = 2.0 * p.r_rate * cq.scale * cq.scale
+    cq.H[np.diag_indices(cq.n)] += w
+    cq.g[:] -= (w / cq.scale) * shifted_forces(p, previous, shift)
 
 
 def _two_sided_rows(cq: CondensedQp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
