@@ -435,6 +435,33 @@ def test_force_rate_pulls_the_plan_to_the_last_one(models):
     assert problem.cost(a.u) > problem.cost(optimum.u)
 
 
+def test_where_the_exact_method_fails_proxsuite_plans_as_alone(models):
+    """A plan the exact method cannot solve goes to ProxSuite, which then reads the condensing's
+    buffers (not copies) and its warm start from the plan before: along a stride, with every exact
+    solve failing, the plans are ProxSuite's alone, warm-started the same way, to rounding."""
+    from ocp.gaits import get
+    from wbc.mpc.solver import ExactDense, ProxSuiteDense
+
+    class Fails(ExactDense):
+        def solve(self, cq):
+            return None
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N, dt = 0.27, 14, 0.02
+    sched = get("bound").schedule
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    fallback, alone = ProxSuiteDense(), ProxSuiteDense(active_set=False)
+    fallback.exact = Fails()
+    a = b = None
+    for k in range(N):
+        problem = build_horizon(model, ContactPlan.from_schedule(sched, k * dt / T, T, dt, N, points), x0, ref)
+        a, b = fallback.solve(problem, a), alone.solve(problem, b)
+        assert a.ok and b.ok and a.iterations >= 1
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9 * model.weight_n)
+    assert fallback.proxsuite_solves == N and fallback.exact_solves == 0
+
+
 # -- actuators --
 @pytest.mark.parametrize(("name", "root"), [("pantograph", "free"), ("solo12", "free"), ("pantograph", "planar")])
 def test_actuator_rows_are_the_robots_efforts(load_robot, name, root):
