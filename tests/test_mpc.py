@@ -327,7 +327,7 @@ def test_warm_start_from_the_shifted_plan(models):
     dt = T / N
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    solver = ProxSuiteDense(active_set=False)
+    solver = ProxSuiteDense()
     w = MpcWeights(force_rate=0.0)
     first = solver.solve(
         build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref, weights=w)
@@ -336,7 +336,7 @@ def test_warm_start_from_the_shifted_plan(models):
     ref1 = constant_velocity_reference(model, x1, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
     problem = build_horizon(model, ContactPlan.from_schedule(sched, dt / T, T, dt, N, points), x1, ref1, weights=w)
     warm = solver.solve(problem, first, shift=1)
-    cold = ProxSuiteDense(active_set=False).solve(problem)
+    cold = ProxSuiteDense().solve(problem)
     assert warm.ok and cold.ok
     assert warm.iterations < cold.iterations
     np.testing.assert_allclose(warm.u, cold.u, atol=2e-3 * model.weight_n)
@@ -354,7 +354,7 @@ def test_kept_workspaces_plan_as_new_ones(models):
     T, N, dt = 0.27, 14, 0.02  # the horizon a little longer than the stride
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    kept, one = ProxSuiteDense(active_set=False), ProxSuiteDense(active_set=False)
+    kept, one = ProxSuiteDense(), ProxSuiteDense()
     one.WORKSPACES = 1
     a = b = None
     sizes = []
@@ -382,7 +382,7 @@ def test_exact_plan_is_proxsuites_optimum(models):
     legs = LegForceMap.at_state(robot, robot.q_standing)
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    exact, prox = ProxSuiteDense(), ProxSuiteDense(eps_abs=1e-10, active_set=False)
+    exact, prox = ProxSuiteDense(active_set=True), ProxSuiteDense(eps_abs=1e-10)
     binding = 0
     for k in range(0, N, 2):
         problem = build_horizon(
@@ -420,15 +420,19 @@ def test_force_rate_pulls_the_plan_to_the_last_one(models):
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
     legs = LegForceMap.at_state(robot, robot.q_standing)
-    problem = build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref, legs=legs)
-    assert problem.r_rate == pytest.approx(MpcWeights().force_rate / model.weight_n**2)
-    exact, prox = ProxSuiteDense(), ProxSuiteDense(eps_abs=1e-10, active_set=False)
+    w = MpcWeights(force_rate=0.1)
+    problem = build_horizon(
+        model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref, weights=w, legs=legs
+    )
+    assert problem.r_rate == pytest.approx(0.1 / model.weight_n**2)
+    assert build_horizon(model, problem.plan, x0, ref).r_rate == 0.0  # off by default
+    exact, prox = ProxSuiteDense(active_set=True), ProxSuiteDense(eps_abs=1e-10)
     optimum = exact.solve(problem)  # no last plan: no term
     again = exact.solve(problem, optimum, shift=0)
     np.testing.assert_allclose(again.u, optimum.u, rtol=0, atol=1e-8 * model.weight_n)
     plan = ContactPlan.from_schedule(sched, 0.0, T, dt, N, points)
     slower = constant_velocity_reference(model, x0, N, dt, np.array([2.0, 0.0, 0.0]), x0[model.position][-1])
-    other = exact.solve(build_horizon(model, plan, x0, slower, legs=legs))  # the same contact pattern
+    other = exact.solve(build_horizon(model, plan, x0, slower, weights=w, legs=legs))  # the same contact pattern
     a, b = exact.solve(problem, other, shift=0), prox.solve(problem, other, shift=0)
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8 * model.weight_n)
     assert np.linalg.norm(a.u - other.u) < np.linalg.norm(optimum.u - other.u)
@@ -451,7 +455,7 @@ def test_where_the_exact_method_fails_proxsuite_plans_as_alone(models):
     T, N, dt = 0.27, 14, 0.02
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    fallback, alone = ProxSuiteDense(), ProxSuiteDense(active_set=False)
+    fallback, alone = ProxSuiteDense(active_set=True), ProxSuiteDense()
     fallback.exact = Fails()
     a = b = None
     for k in range(N):

@@ -1,12 +1,15 @@
 """Solving the horizon problem: one interface, several QP back ends, warm-started.
 
-* ``proxsuite`` -- the condensed dense QP (:mod:`wbc.mpc.condensed`) solved exactly first by the
-  whole-body QP's C solver (:class:`ExactDense`: the free optimum, else the dual active-set method;
-  53 us against ProxSuite's ~300 on a closed loop's plans, ProxSuite's optimum at eps_abs 1e-9 to
-  1.7e-8 N median), and where that fails in ProxSuite's dense solver, one persistent workspace per
-  problem size (a new contact pattern with the same number of stance forces reuses it),
-  warm-started with the previous solution's forces and multipliers moved to the steps they now fall
-  on. ``proxsuite-only``: ProxSuite for every plan.
+* ``proxsuite`` -- the condensed dense QP (:mod:`wbc.mpc.condensed`) in ProxSuite's dense solver, one
+  persistent workspace per problem size (a new contact pattern with the same number of stance
+  forces reuses it), warm-started with the previous solution's forces and multipliers moved to
+  the steps they now fall on.
+* ``proxsuite-exact`` -- the same QP solved exactly first by the whole-body QP's C solver
+  (:class:`ExactDense`: the free optimum, else the dual active-set method), ProxSuite where that
+  fails: the solve 0.54-0.63x of ProxSuite's CPU time in the closed loop, ProxSuite's optimum at
+  eps_abs 1e-9 to 1.7e-8 N median; not the default: the free-root 3 m/s bound under it completed 6
+  of 8 seeds (ProxSuite: 8 of 8), also with a plan-to-plan force term (docs/mpc.md, "Plan time:
+  session 7").
 * ``hpipm`` -- the sparse stage-wise problem (states and forces of every step) in HPIPM, a
   Riccati-based interior-point QP, through ``casadi.conic`` with the stage structure (``N``, ``nx``,
   ``nu``, ``ng``; ``nx[0] = 0`` with ``x0`` folded into the first dynamics rows); one solver per
@@ -155,8 +158,8 @@ def _map_rows(new: CondensedQp, old: CondensedQp, values: np.ndarray, width: int
 
 
 class ProxSuiteDense(MpcSolver):
-    """The condensed QP solved exactly (:class:`ExactDense`), else in ProxSuite's dense solver (persistent
-    workspace per size, warm start); ``active_set=False``: ProxSuite for every plan.
+    """The condensed QP in ProxSuite's dense solver (persistent workspace per size, warm start); with
+    ``active_set``, solved exactly first (:class:`ExactDense`), ProxSuite only where that fails.
 
     The normal-force bounds are rows of ``C`` here, not ProxSuite's box constraints: ProxSuite 0.8
     takes no warm start of the box's multipliers, and warm-started from forces alone with boxes it
@@ -176,7 +179,7 @@ class ProxSuiteDense(MpcSolver):
     WORKSPACES: ClassVar[int] = 8
 
     def __init__(
-        self, eps_abs: float = 1e-6, max_iter: int = 200, compiled: bool = True, active_set: bool = True
+        self, eps_abs: float = 1e-6, max_iter: int = 200, compiled: bool = True, active_set: bool = False
     ) -> None:
         import proxsuite
 
@@ -543,11 +546,10 @@ BACKENDS = {
     "hpipm": HpipmStages,
     "daqp": lambda: CasadiDense("daqp"),
     "osqp": lambda: CasadiDense("osqp"),
-    "proxsuite-only": lambda: ProxSuiteDense(active_set=False),
+    "proxsuite-exact": lambda: ProxSuiteDense(active_set=True),
 }
-#: the chosen back end: the condensed QP solved exactly (free optimum or dual active set, ProxSuite
-#: the fallback; warm-started dense ProxSuite alone solves the one-stride bound in one iteration,
-#: 142 us median against HPIPM's 1520, see the module docstring)
+#: the chosen back end: warm-started dense ProxSuite solves the one-stride bound in one iteration,
+#: 142 us median against HPIPM's 1520 (see the module docstring)
 DEFAULT_BACKEND = "proxsuite"
 
 
