@@ -117,7 +117,7 @@ class MpcWeights:
     #: nominal forces where it had none), per foot and component, in the units of ``force``; applied by
     #: the ``proxsuite`` back ends when they are given the last plan (:func:`wbc.mpc.solver.add_force_rate`).
     #: Off (0) by default: at 0.1 the exactly solved free-root 3 m/s bound completed the two seeds that
-    #: fell without it but fell on another (6 of 7 against 6 of 8; docs/mpc.md, "Plan time: session 7")
+    #: fell without it but fell on a third and lost speed on a fourth (docs/mpc.md, "Plan time: session 7")
     force_rate: float = 0.0
     #: the stance legs' kinematic rows on the trunk's twist (:mod:`wbc.mpc.stance`), as a velocity
     #: weight (Froude units, per row and step); applied where ``build_horizon`` gets ``leg_directions``.

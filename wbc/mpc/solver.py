@@ -7,9 +7,9 @@
 * ``proxsuite-exact`` -- the same QP solved exactly first by the whole-body QP's C solver
   (:class:`ExactDense`: the free optimum, else the dual active-set method), ProxSuite where that
   fails: the solve 0.54-0.63x of ProxSuite's CPU time in the closed loop, ProxSuite's optimum at
-  eps_abs 1e-9 to 1.7e-8 N median; not the default: the free-root 3 m/s bound under it completed 6
-  of 8 seeds (ProxSuite: 8 of 8), also with a plan-to-plan force term (docs/mpc.md, "Plan time:
-  session 7").
+  eps_abs 1e-9 to 1.7e-8 N median; not the default: the free-root 3 m/s bound fell in 8 of 32 runs
+  under it, with or without a plan-to-plan force term (ProxSuite: none of 30; docs/mpc.md, "Plan
+  time: session 7").
 * ``hpipm`` -- the sparse stage-wise problem (states and forces of every step) in HPIPM, a
   Riccati-based interior-point QP, through ``casadi.conic`` with the stage structure (``N``, ``nx``,
   ``nu``, ``ng``; ``nx[0] = 0`` with ``x0`` folded into the first dynamics rows); one solver per
