@@ -209,9 +209,9 @@ class ProxSuiteDense(MpcSolver):
 
     def solve(self, problem: HorizonProblem, previous: MpcSolution | None = None, shift: int = 1) -> MpcSolution:
         t0 = time.perf_counter()
-        # with the exact method first, the compiled buffers themselves (ProxSuite copies what it takes;
-        # the QP kept with the duals below is read for its structure only)
-        cq = condense(problem, self.compiled, fresh=self.exact is None)
+        # the compiled buffers themselves, not copies: ProxSuite copies what it takes, and the QP kept
+        # with the duals below is read for its structure only
+        cq = condense(problem, self.compiled, fresh=False)
         add_force_rate(cq, previous, shift)
         n, m, nc, rpf = cq.n, cq.m, problem.model.nc, cq.rows_per_foot
         count = n // nc
