@@ -248,6 +248,11 @@ class GaitMode(ReferenceSource):
     * ``snap_window`` 0.12 stride: a touch-down snaps the clock only when it is within 0.12 stride of
       the plan's (a foot that lands later than that restarts its stance where it is, instead of
       rewinding the trunk reference);
+    * ``early_stances``: a foot that touches down before its planned stance, too early for the clock
+      to snap to it, is in stance from then on (the plan's force from its planned touch-down, on its own
+      clock until the stride clock enters the plan's stance); before, it was dropped back to swing on the
+      next tick and the QP held a foot on the ground at zero force (the 3 m/s least-energy gallop, whose
+      front feet land 0.2-0.3 stride early once its trunk pitches nose-down: docs/gaits.md);
     * ``posture_swing_scale`` 0.7: a swinging leg's joints weigh 0.7 of a stance leg's in the posture
       task (a swing foot's target fixes its joints, and the gait's joint angles disagree with it by
       the trunk's pitch error). At full weight the 3 m/s OCP gallop fell within 3 s; lower, the bound
@@ -271,6 +276,7 @@ class GaitMode(ReferenceSource):
         then: tuple[GaitTable, ...] = (),
         switch_after_strides: int = 2,
         switch_after_s: float = 0.0,
+        early_stances: bool = True,
     ) -> None:
         import pinocchio as pin
 
@@ -306,6 +312,12 @@ class GaitMode(ReferenceSource):
         self.t_prev: float | None = None
         self.in_stance = np.zeros(len(robot.feet), dtype=bool)
         self.swing_since = np.zeros(len(robot.feet))
+        #: a touch-down before the plan's stance starts the stance (:meth:`_stance_started`); False: the
+        #: foot is dropped back to swing on the next tick (the phase machine before)
+        self.early_stances = bool(early_stances)
+        #: an early stance's start (s) and planned touch-down phase (NaN: none, the stride clock's)
+        self.stance_t0 = np.full(len(robot.feet), np.nan)
+        self.stance_td = np.full(len(robot.feet), np.nan)
         self.events_log: list[tuple[float, int, str]] = []
         self.ref = WbcReference(contact=np.zeros(len(robot.feet), dtype=bool))
         self._lengths = [0.0] * len(robot.feet)
@@ -550,7 +562,8 @@ class GaitMode(ReferenceSource):
                                 self._strides_in_segment -= 1
                             self.phase = phase % 1.0
                             s, table = self.sample(t)
-            elif not s["contact"][i]:
+                    self._stance_started(i, t, table)
+            elif self._stance_over(i, t, s, table):
                 self.in_stance[i] = False
                 self.swing_since[i] = self.phase
                 self.events_log.append((t, i, "liftoff"))
@@ -564,7 +577,7 @@ class GaitMode(ReferenceSource):
         hf.update(t, terms.trunk_position, math.atan2(float(R[1, 0]), float(R[0, 0])))
         psi, w = hf.yaw_rad, hf.yaw_rate_rad_s
         bank = float(bank_angle(self.speed_setpoint(t), w)) if w != 0.0 else 0.0
-        ref.forces_n[:] = turn(psi, bank, s["forces"]) * ref.contact[:, None]
+        ref.forces_n[:] = turn(psi, bank, self._stance_forces(t, s, table)) * ref.contact[:, None]
         trunk = hf.trunk_reference(
             s["trunk_p"], pin.exp3(s["trunk_rotvec"]), s["trunk_v"], s["trunk_a"], terms.trunk_position, bank
         )
@@ -590,7 +603,7 @@ class GaitMode(ReferenceSource):
             ref.feet_acceleration[:, :2] += w * np.stack([-v_feet[:, 1], v_feet[:, 0]], axis=1)
         # a foot the plan has on the ground that has not touched yet reaches for it (a target on the
         # floor would hold it a hair above, and no touch-down would ever be seen)
-        late = s["contact"] & ~ref.contact
+        late = s["contact"] & ~ref.contact & self._may_touch(table)
         ref.feet_position_m[late, 2] = self.robot.foot_radius_m - self.reach_m
         ref.feet_velocity[late, 2] = -self.reach_speed_m_s
         ref.feet_acceleration[late] = 0.0
@@ -608,6 +621,45 @@ class GaitMode(ReferenceSource):
         ref.trunk_weight_scale = 1.0 if ref.contact.any() else 0.0
         self._lengths = np.linalg.norm(terms.p_feet - terms.p_hips, axis=1).tolist()
         return ref
+
+    # -- a touch-down before the plan's stance: the foot is on the ground, so it is in stance --
+    def _stance_started(self, foot: int, t: float, table: GaitTable) -> None:
+        """``foot`` touched down at ``t`` outside the plan's stance (the stride clock not snapped to it):
+        it stays in stance, on its own clock from its planned touch-down, until the stride clock enters
+        the plan's stance (:meth:`_stance_over`); inside the plan's stance it follows the stride clock."""
+        self.stance_t0[foot] = t
+        early = self.early_stances and not table.once and not table.sample(self.phase)["contact"][foot]
+        self.stance_td[foot] = table.next_touchdown(foot, self.phase) if early else math.nan
+
+    def _foot_phase(self, foot: int, t: float) -> float:
+        """The plan's phase of an early stance of ``foot`` on its own clock."""
+        return self.stance_td[foot] + (t - self.stance_t0[foot]) / self.period_s(t)
+
+    def _stance_over(self, foot: int, t: float, s: dict, table: GaitTable) -> bool:
+        """The stance of ``foot`` ends when the stride clock leaves the plan's stance; an early stance
+        (:meth:`_stance_started`) hands over to the stride clock once that enters the plan's stance."""
+        if np.isfinite(self.stance_td[foot]):
+            if not s["contact"][foot]:
+                return False
+            self.stance_td[foot] = math.nan
+        return not s["contact"][foot]
+
+    def _stance_forces(self, t: float, s: dict, table: GaitTable) -> np.ndarray:
+        """The plan's ground forces (feet, 3): an early stance's from its own clock, the rest the stride clock's."""
+        forces = s["forces"]
+        clocked = self.in_stance & np.isfinite(self.stance_td)
+        if not clocked.any():
+            return forces
+        forces = forces.copy()
+        for i in np.flatnonzero(clocked):
+            forces[i] = table.sample(self._foot_phase(i, t))["forces"][i]
+        return forces
+
+    def _may_touch(self, table: GaitTable) -> np.ndarray:
+        """Feet whose swing is long enough for a touch-down to count (``min_swing_fraction``)."""
+        swung = self.phase - self.swing_since
+        swung = swung * table.n_strides if table.once else swung % 1.0
+        return swung >= self.min_swing_fraction
 
     def use_foot_placement(self) -> bool:
         """Hold the speed by Raibert foot placement (:meth:`SpeedLoop.for_leg`) whatever the gait and
@@ -827,8 +879,25 @@ def gait_source(robot, reference: str, profile, gait: str | None = None, steerin
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
     played = files + [g for g in then if g.kind != "transition"]
     strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, played, settings.stroke_margin_m)
-    config = replace(gait_mode_config(), stroke_range_m=strokes)
+    config = gait_force_bound(replace(gait_mode_config(), stroke_range_m=strokes), robot, played)
     return SourceSetup(source, first.q[0].copy(), first.v[0].copy(), config)
+
+
+#: how far above the gaits' own largest normal force gait mode's QP lets a foot push (a fraction of it)
+GAIT_FORCE_HEADROOM = 0.1
+
+
+def gait_force_bound(config, robot, gaits, headroom: float = GAIT_FORCE_HEADROOM):
+    """``config`` with a normal-force bound per foot that the played gaits' own ground forces fit under:
+    the larger of the config's (3 m g by default) and (1 + ``headroom``) times the largest normal force
+    of any gait at any node. A least-energy plan loads one foot of a split pair up to 4.7 m g
+    (3 m/s gallop: 3.45 kN per foot for five nodes at the joint-acceleration weight 1e-3); a QP capped
+    below the plan cannot deliver its stance impulse, the trunk sinks and the next stance overloads
+    (docs/gaits.md, "Followable least-energy gaits, session 7"). The smooth gaits peak near 1.4 m g: the
+    default stays."""
+    peak = max(float(np.max(g.f[..., 2])) for g in gaits) / (robot.mass_kg * 9.81)
+    bound = max(float(config.normal_force_max_fraction_of_weight), (1.0 + headroom) * peak)
+    return replace(config, normal_force_max_fraction_of_weight=bound)
 
 
 def gait_stroke_range(robot, gaits, margin_m: float = GAIT_STROKE_MARGIN_M) -> tuple | None:

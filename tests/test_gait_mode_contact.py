@@ -1,0 +1,92 @@
+"""Gait mode follows the measured contact: a foot that touches down before its planned stance (too
+early for the stride clock to snap to it) stays in stance, with the plan's ground force of that
+stance from its planned touch-down on, and the QP's normal-force bound covers the plan's forces."""
+
+import numpy as np
+import pytest
+
+SPEED = 3.0
+
+
+def _tick(src, t, q, v, terms, contact):
+    return src.reference(t, q, v, terms, contact)
+
+
+def test_an_early_touchdown_stays_in_stance_with_the_plans_force_from_its_touchdown(load_robot, solved_gait):
+    """The 3 m/s bound's hind pair touches down 0.15 stride before the plan (beyond the 0.12 snap
+    window): the pair is in stance from that tick on, its force reference is the plan's force of its
+    stance shifted to the measured touch-down (the plan's at its touch-down phase plus the time since),
+    and once the stride clock reaches the planned touch-down it follows the clock again, to the
+    planned lift-off. Before, the phase machine dropped such a foot to swing on the next tick (zero
+    force on a foot on the ground: the 3 m/s least-energy gallop's nose-down pitch ran away)."""
+    from reference_terms import TickTerms
+
+    from wbc.sources.gait import GaitMode, GaitTable
+
+    robot = load_robot("pantograph", "planar")
+    gait = solved_gait("pantograph", "planar", "bound", SPEED, "impulse").gait
+    table = GaitTable(robot, gait)
+    src = GaitMode(robot, [table])
+    terms = TickTerms(robot)
+    q, v = gait.q[0].copy(), gait.v[0].copy()
+    terms.update(q, v)
+    hind = [2, 3]
+    td, lo = table.touchdown_phase[2], table.liftoff_phase[2]
+    early = td - 0.15
+    # the precondition: the pair has swung long enough by then for a touch-down to count
+    assert (early - lo) % 1.0 > src.min_swing_fraction and 0.15 > src.snap_window
+    T, dt = table.period_s, 1e-3
+    t = 0.0
+    ref = _tick(src, t, q, v, terms, table.sample(0.0)["contact"].copy())
+    while True:  # the plan's contacts up to the early touch-down
+        t += dt
+        if src.phase + dt / T >= early:
+            break
+        ref = _tick(src, t, q, v, terms, table.sample(src.phase + dt / T)["contact"].copy())
+        assert not ref.contact[hind].any()
+    t0 = t
+    stance_span = (lo - early) % 1.0  # from the early touch-down to the planned lift-off
+    checked_own = checked_clock = 0
+    while True:
+        contact = table.sample(src.phase + dt / T)["contact"].copy()
+        on_ground = (src.phase + dt / T - early) % 1.0 < stance_span
+        contact[hind] = on_ground
+        ref = _tick(src, t, q, v, terms, contact)
+        if not on_ground:
+            break
+        assert ref.contact[hind].all(), (t, src.phase)
+        if (src.phase - early) % 1.0 < (td - early) % 1.0:  # before the planned stance: its own clock
+            own = table.sample(td + (t - t0) / T)["forces"][hind]
+            assert np.allclose(ref.forces_n[hind], own, atol=1e-9), (t, src.phase)
+            checked_own += 1
+        else:  # inside the planned stance: the stride clock's
+            assert np.allclose(ref.forces_n[hind], table.sample(src.phase)["forces"][hind], atol=1e-9)
+            checked_clock += 1
+        t += dt
+    assert checked_own >= int(0.1 * T / dt) and checked_clock >= int(0.2 * T / dt), (checked_own, checked_clock)
+    # the pair lifted off at the planned lift-off
+    assert not ref.contact[hind].any() and ((src.phase - lo + 0.5) % 1.0 - 0.5) < 2 * dt / T
+
+
+def test_gait_modes_normal_force_bound_covers_the_gaits_own_forces(load_robot, solved_gait):
+    """``gait_force_bound``: a smooth gait (peaks near 1.4 m g) keeps the QP's 3 m g; a plan that
+    loads a foot to 4.5 m g gets a bound 10 % above that, and the QP's friction pyramid admits it."""
+    from dataclasses import replace
+
+    from wbc.qp import WbcConfig, WholeBodyQP
+    from wbc.sources.gait import GAIT_FORCE_HEADROOM, gait_force_bound
+
+    robot = load_robot("pantograph", "planar")
+    gait = solved_gait("pantograph", "planar", "bound", SPEED, "impulse").gait
+    mg = robot.mass_kg * 9.81
+    config = WbcConfig(backend="casadi-vm")
+    peak = float(gait.f[..., 2].max()) / mg
+    assert peak < 3.0 / (1.0 + GAIT_FORCE_HEADROOM)
+    assert gait_force_bound(config, robot, [gait]) == config
+    heavy = replace(gait, f=gait.f * (4.5 / peak))
+    bounded = gait_force_bound(config, robot, [gait, heavy])
+    assert bounded.normal_force_max_fraction_of_weight == pytest.approx(4.5 * (1.0 + GAIT_FORCE_HEADROOM))
+    qp = WholeBodyQP(robot, bounded)
+    (pyramid,) = [c for c in qp.inequalities if type(c).__name__ == "FrictionPyramid"]
+    assert pyramid.f_max == pytest.approx(4.5 * (1.0 + GAIT_FORCE_HEADROOM) * mg)
+    assert pyramid.f_max > float(heavy.f[..., 2].max())
