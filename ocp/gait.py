@@ -53,6 +53,7 @@ def problem_options(
     stroke_margin: float | None = None,
     trunk_height_band_m: float | None = None,
     joint_acceleration_weight: float | None = None,
+    joint_acceleration_bound_rad_s2: float | None = None,
 ):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),
@@ -86,6 +87,7 @@ def problem_options(
         ground_force_rise_s=ground_force_rise_s,
         stroke_margin=stroke_margin,
         trunk_height_band_m=trunk_height_band_m,
+        joint_acceleration_bound_rad_s2=joint_acceleration_bound_rad_s2,
         weights=weights,
     )
 

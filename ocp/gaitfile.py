@@ -268,6 +268,7 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         "ground_force_rise_s": p.options.ground_force_rise_s,
         "stroke_margin": p.options.stroke_margin,
         "trunk_height_band_m": p.options.trunk_height_band_m,
+        "joint_acceleration_bound_rad_s2": p.options.joint_acceleration_bound_rad_s2,
         "solver": solution.solver_meta(),
         "reference": reference_source or p.reference.source,
         "reference_note": p.reference.description,

@@ -194,3 +194,30 @@ def test_bad_followability_options_on_the_command_line_are_one_line(tmp_path, ca
         assert main(["gait", "bound", "--speed", "3", option, value, "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and f"'{value}'" in err and valid in err and not out.exists()
+
+
+def test_joint_acceleration_bound_caps_every_joints_acceleration(load_robot, solved_gait):
+    """``joint_acceleration_bound_rad_s2`` A: every joint's acceleration, read from the velocities
+    ((v_k+1 - v_k) / dt, the integrator's), is at most A at every node; the free smooth bound exceeds
+    0.3 krad/s^2, the bounded one meets the bound, reaches it, leaves the trunk's accelerations free
+    and passes the independent check; the cost keeps only the objective's terms."""
+    robot = load_robot("pantograph", "planar")
+    bound = 300.0
+    nrv = robot.state_map.n_root_v
+
+    def joint_acc(gait):
+        v = np.asarray(gait.v)
+        return np.abs(np.diff(v, axis=0) / gait.dt)[:, nrv:]
+
+    free = solved_gait("pantograph", "planar", "bound", 3.0, "impulse")
+    assert joint_acc(free.gait).max() > 1.1 * bound  # it binds
+    result = generate(robot, "bound", 3.0, reference="impulse", joint_acceleration_bound_rad_s2=bound)
+    acc = joint_acc(result.gait)
+    assert acc.max() <= bound * (1.0 + 1e-6)
+    assert acc.max() > 0.99 * bound  # reached
+    assert result.gait.meta["joint_acceleration_bound_rad_s2"] == bound
+    assert set(result.gait.meta["cost"]["terms"]) == set(free.gait.meta["cost"]["terms"])
+    assert gaitfile.failures(gaitfile.check(result.gait, robot)) == {}
+    for bad in (0.0, -1.0, float("nan"), "x", True):
+        with pytest.raises(OcpError, match="joint-acceleration bound"):
+            ProblemOptions(joint_acceleration_bound_rad_s2=bad)

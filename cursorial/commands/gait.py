@@ -122,6 +122,12 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         f"{per_objective(lambda o: o.weights.joint_acceleration)})",
     )
     p.add_argument(
+        "--joint-acceleration-bound",
+        default=None,
+        metavar="A",
+        help="every joint's acceleration is at most A rad/s^2 at every node (a bound, not a cost; default: none)",
+    )
+    p.add_argument(
         "--trunk-height-band",
         default=None,
         metavar="D",
@@ -132,11 +138,13 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
 def objective_options(args: argparse.Namespace) -> dict:
     """The OCP options of the parsed ``--objective``, ``--period``, ``--period-bounds``,
     ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``,
-    ``--skim-time``, ``--trunk-height-band`` and ``--joint-acceleration-weight`` (checked)."""
+    ``--skim-time``, ``--trunk-height-band``, ``--joint-acceleration-weight`` and ``--joint-acceleration-bound``
+    (checked)."""
     from ocp.gait import parse_period_bounds
     from ocp.problem.objectives import (
         check_acceleration_weight,
         check_force_rise,
+        check_joint_acceleration_bound,
         check_limit_margin,
         check_skim_time,
         check_stroke_margin,
@@ -159,6 +167,9 @@ def objective_options(args: argparse.Namespace) -> dict:
         "joint_acceleration_weight": None
         if args.joint_acceleration_weight is None
         else check_acceleration_weight(args.joint_acceleration_weight),
+        "joint_acceleration_bound_rad_s2": None
+        if args.joint_acceleration_bound is None
+        else check_joint_acceleration_bound(args.joint_acceleration_bound),
     }
 
 

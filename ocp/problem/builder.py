@@ -80,6 +80,7 @@ from ocp.problem.objectives import (
     BACKWARD_CHORD_READINGS,
     CostWeights,
     check_force_rise,
+    check_joint_acceleration_bound,
     check_limit_margin,
     check_skim_time,
     check_stroke_margin,
@@ -156,6 +157,10 @@ class ProblemOptions:
     #: the smooth objective tracks): a least-energy plan may not crouch onto its cylinders' end stops;
     #: None: no bound
     trunk_height_band_m: float | None = None
+    #: every joint's acceleration (root excluded) is at most this in size at every node (rad/s^2): a
+    #: physical limit of the actuators' rate of change (a bound, not a cost term: the cost stays the
+    #: objective's); None: no bound
+    joint_acceleration_bound_rad_s2: float | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.nodes, int) and self.nodes >= 8):
@@ -189,6 +194,12 @@ class ProblemOptions:
             object.__setattr__(self, "ground_force_rise_s", check_force_rise(self.ground_force_rise_s))
         if self.trunk_height_band_m is not None:
             object.__setattr__(self, "trunk_height_band_m", check_trunk_height_band(self.trunk_height_band_m))
+        if self.joint_acceleration_bound_rad_s2 is not None:
+            object.__setattr__(
+                self,
+                "joint_acceleration_bound_rad_s2",
+                check_joint_acceleration_bound(self.joint_acceleration_bound_rad_s2),
+            )
         if self.stroke_margin is None:
             object.__setattr__(self, "stroke_margin", objective(self.objective).stroke_margin)
         object.__setattr__(self, "stroke_margin", check_stroke_margin(self.stroke_margin))
@@ -901,6 +912,11 @@ class PeriodicGaitProblem:
         hi[self._sl("q")] = np.tile(qhi, n + 1)
         lo[self._sl("v")] = np.tile(-vmax, n + 1)
         hi[self._sl("v")] = np.tile(vmax, n + 1)
+        if self.options.joint_acceleration_bound_rad_s2 is not None:  # |a_joint| <= A (the root's free)
+            amax = np.full(self.nv, np.inf)
+            amax[self.robot.state_map.n_root_v :] = self.options.joint_acceleration_bound_rad_s2
+            lo[self._sl("a")] = np.tile(-amax, n)
+            hi[self._sl("a")] = np.tile(amax, n)
         ulo, uhi = self.force_bounds()
         lo[self._sl("u")] = np.tile(ulo, n)
         hi[self._sl("u")] = np.tile(uhi, n)

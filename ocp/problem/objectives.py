@@ -86,6 +86,11 @@ def check_acceleration_weight(value) -> float:
     return _checked(value, lambda w: w >= 0.0, "joint-acceleration weight", "a weight W >= 0 (e.g. 1e-4)")
 
 
+def check_joint_acceleration_bound(value) -> float:
+    """``value`` as a joint-acceleration bound, rad/s^2 > 0 (:class:`OcpError` naming it)."""
+    return _checked(value, lambda a: a > 0.0, "joint-acceleration bound", "an acceleration A > 0 rad/s^2 (e.g. 600)")
+
+
 def check_skim_time(value) -> float:
     """``value`` as a skim time, seconds > 0 (:class:`OcpError` naming it)."""
     return _checked(value, lambda t: t > 0.0, "skim time", "a time T > 0 s (e.g. 0.01)")
