@@ -239,6 +239,48 @@ class SpeedLoop:
         return cls(kp_s=1.6 * math.sqrt(leg_length_m / 9.81), ki=2.0, max_offset_m=0.25 * leg_length_m)
 
 
+def hermite(u: float, duration_s: float, p0, v0, p1, v1, a0=0.0, a1=0.0) -> tuple:
+    """The quintic from ``(p0, v0, a0)`` to ``(p1, v1, a1)`` over ``duration_s`` (positions m,
+    velocities m/s, accelerations m/s^2) at ``u`` = elapsed / duration in [0, 1]: its position,
+    velocity and acceleration."""
+    w = duration_s
+    d, V0, V1, A0, A1 = p1 - p0, v0 * w, v1 * w, a0 * (w * w), a1 * (w * w)
+    c3 = 10 * d - 6 * V0 - 4 * V1 - (3 * A0 - A1) / 2
+    c4 = -15 * d + 8 * V0 + 7 * V1 + (3 * A0 - 2 * A1) / 2
+    c5 = 6 * d - 3 * V0 - 3 * V1 - (A0 - A1) / 2
+    p = p0 + u * (V0 + u * (A0 / 2 + u * (c3 + u * (c4 + u * c5))))
+    v = (V0 + u * (A0 + u * (3 * c3 + u * (4 * c4 + u * 5 * c5)))) / w
+    a = (A0 + u * (6 * c3 + u * (12 * c4 + u * 20 * c5))) / (w * w)
+    return p, v, a
+
+
+@dataclass(frozen=True)
+class TouchdownRule:
+    """Ground-speed matching at touch-down (leg retraction), for every gait and robot: over the last
+    ``window`` of each swing the foot's targets get a correction that brings the foot to rest over
+    the ground fore-aft and sideways at the planned touch-down (a constant deceleration relative to
+    the gait's swing, so the foothold moves back by half the velocity shed times the window), and
+    down to ``landing_speed_m_s`` at the ground's height (:meth:`GaitMode._touchdown`).
+
+    Why: the gait's own swing lands the foot moving. Its OCP puts the impact between two nodes, so
+    the foot's velocity before it is the flight's (free-root bound library, 3-5 m/s: +0.4-0.8 m/s
+    forward, 0.5-0.7 m/s down, over the ground) and the sampled reference drops it to the stance's
+    within one node (7 ms); the speed loop's offset, ramped in over the swing, adds its rate (up to
+    0.15 m over a 0.2 s swing: 0.75 m/s); the measured trunk's excess speed adds itself.
+
+    Not switched on by the MPC: measured there (docs/mpc.md, "Touch-downs, session 7") the swing
+    feet do not follow these targets to the touch-down (they lag them by 5-10 ms and land at
+    0.4-0.6 m/s over the ground either way) and the short runs fell sooner; ``GaitMode(touchdown=
+    TouchdownRule())`` runs it."""
+
+    #: the part of the swing (by phase) over which the foot is brought to the ground's speed fore-aft
+    window: float = 0.3
+    #: the part of the swing over which its descent is brought to the landing speed
+    vertical_window: float = 0.3
+    #: the foot's downward speed at the planned touch-down (m/s; > 0, so that the touch-down is seen)
+    landing_speed_m_s: float = 0.25
+
+
 class GaitMode(ReferenceSource):
     """Gait mode: the QP tracks gait files (one, or a library blended by the speed set-point) through
     an event-driven phase machine.
@@ -267,6 +309,7 @@ class GaitMode(ReferenceSource):
         partner_gap_m: float = 0.005,
         posture_swing_scale: float = 0.7,
         speed_loop: SpeedLoop | None = None,
+        touchdown: TouchdownRule | None = None,
         steering: Steering | None = None,
         then: tuple[GaitTable, ...] = (),
         switch_after_strides: int = 2,
@@ -296,6 +339,8 @@ class GaitMode(ReferenceSource):
         #: the posture task's weight on a swinging leg's joints, relative to a stance leg's
         self.posture_swing_scale = posture_swing_scale
         self.speed_loop = speed_loop
+        #: how a swing foot lands (None: on the gait's own swing)
+        self.touchdown = touchdown
         #: where the run is going (:mod:`wbc.sources.heading`; no steering: the world's frame)
         self.heading = HeadingFrame(steering)
         self._speed_integral = 0.0  # integral of the speed error (m)
@@ -594,6 +639,8 @@ class GaitMode(ReferenceSource):
         ref.feet_position_m[late, 2] = self.robot.foot_radius_m - self.reach_m
         ref.feet_velocity[late, 2] = -self.reach_speed_m_s
         ref.feet_acceleration[late] = 0.0
+        if self.touchdown is not None:
+            self._touchdown(t, terms, table, ref, psi, bank, s)
         if self.speed_loop is not None:
             self._speed_loop(t, dt, terms, table, ref)
         ref.joint_positions = s["joints"]
@@ -615,6 +662,67 @@ class GaitMode(ReferenceSource):
         ``GaitModeHints``)."""
         self.speed_loop = SpeedLoop.for_leg(self.robot.leg_rest_length_m)
         return True
+
+    def _touchdown(self, t: float, terms, table: GaitTable, ref: WbcReference, psi, bank, now: dict) -> None:
+        """:class:`TouchdownRule` on the swing feet in the last part of their swing: the targets the
+        gait gives (relative to the measured trunk, plus the speed loop's offset, added after this by
+        :meth:`_speed_loop`, with its ramp's rate here as the velocity it adds) plus a correction,
+        a cubic in time from zero (value and rate) at the window's start to the values that put the
+        foot at the gait's foothold at the planned touch-down, at rest over the ground fore-aft and
+        sideways and coming down at the landing speed. In the gait's last node before the
+        touch-down the gait is carried on at its velocity there (the node's interpolation would
+        drop the flight's velocity to the stance's within one node)."""
+        rule = self.touchdown
+        T = self.period_s(t)
+        v_trunk = terms.trunk_velocity[:3]
+        h = self.heading.forward
+        node = 1.0 / table.N
+        for i in np.flatnonzero(~ref.contact & ~now["contact"]):
+            td = table.next_touchdown(i, self.swing_since[i])
+            if not np.isfinite(td):
+                continue
+            swing = td - self.swing_since[i]
+            done = self.phase - self.swing_since[i]
+            if not table.once:
+                done %= 1.0
+            left = swing - done
+            if swing <= 0.0 or not 0.0 < left <= max(rule.window, rule.vertical_window) * swing:
+                continue
+            last = td - min(node, 0.5 * swing)  # the gait's last swing node
+            g, _ = self.samples(t, np.array([last, td]))
+            rel = turn(psi, bank, g["feet_rel"][:, i])
+            v_rel = turn(psi, bank, g["feet_v_rel"][0, i])
+            vz = g["feet_v_rel"][0, i, 2] + g["trunk_v"][0, 2]
+            # the gait's target carried on from its last swing node to the touch-down ...
+            tail = (td - last) * T
+            end = np.r_[rel[0, :2] + v_rel[:2] * tail, g["feet_z"][0, i] + vz * tail]
+            # ... and the foot's velocity over the ground there (with the offset's ramp rate)
+            rate = self.foot_offset_m / (swing * T) * h if self.speed_loop is not None else np.zeros(3)
+            v_end = np.r_[v_trunk[:2] + v_rel[:2] + rate[:2], vz]
+            if left < td - last:  # in the last node: the carried-on target
+                back = (td - last - left) * T
+                ref.feet_position_m[i, :2] = terms.trunk_position[:2] + rel[0, :2] + v_rel[:2] * back
+                ref.feet_position_m[i, 2] = g["feet_z"][0, i] + vz * back
+                ref.feet_velocity[i, :2] = v_end[:2] - rate[:2]
+                ref.feet_velocity[i, 2] = vz
+            goal = np.r_[rel[1, :2], g["feet_z"][1, i]]
+            v_goal = np.r_[0.0, 0.0, -rule.landing_speed_m_s]
+            for axes, part in ((slice(0, 2), rule.window), (slice(2, 3), rule.vertical_window)):
+                span = part * swing
+                if left > span:
+                    continue
+                u = 1.0 - left / span
+                dp, dv = goal[axes] - end[axes], v_goal[axes] - v_end[axes]
+                if axes.start == 0:  # fore-aft: a constant deceleration, the foothold moved back by its travel
+                    w = span * T
+                    c, dc, ddc = hermite(u, w, 0.0, 0.0, dp + 0.5 * dv * w, dv, dv / w, dv / w)
+                else:
+                    c, dc, ddc = hermite(u, span * T, 0.0, 0.0, dp, dv)
+                ref.feet_position_m[i, axes] += c
+                ref.feet_velocity[i, axes] += dc
+                ref.feet_acceleration[i, axes] += ddc
+                if axes.start == 0:  # the offset's rate, blended in over the window (none at its start)
+                    ref.feet_velocity[i, axes] += rate[axes] * (u * u * (3.0 - 2.0 * u))
 
     def _speed_loop(self, t: float, dt: float, terms, table: GaitTable, ref: WbcReference) -> None:
         loop = self.speed_loop
