@@ -269,8 +269,10 @@ class TouchdownRule:
     0.15 m over a 0.2 s swing: 0.75 m/s); the measured trunk's excess speed adds itself.
 
     Not switched on by the MPC: measured there (docs/mpc.md, "Touch-downs, session 7") the swing
-    feet do not follow these targets to the touch-down (they lag them by 5-10 ms and land at
-    0.4-0.6 m/s over the ground either way) and the short runs fell sooner; ``GaitMode(touchdown=
+    feet do not follow these targets to the touch-down (they land 0.17-0.32 m/s behind their target
+    fore-aft with it or without, so the landing speed over the ground does not drop above 1.5 m/s),
+    gait mode at 3 m/s fell on one seed of four with it and the library's paper runs fell sooner
+    (median 43.0 s against 44.1, four seeds); ``GaitMode(touchdown=
     TouchdownRule())`` runs it."""
 
     #: the part of the swing (by phase) over which the foot is brought to the ground's speed fore-aft
