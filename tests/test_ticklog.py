@@ -61,11 +61,15 @@ def readable_gait(src) -> dict:
 
 def readable_source(src) -> dict:
     from wbc.sources.gait import GaitMode
+    from wbc.sources.ground_relative import GroundRelative
     from wbc.sources.predictive import PredictiveSource
     from wbc.sources.template import TemplateMode
 
     if isinstance(src, PredictiveSource):
         return {**readable_source(src.inner), "mpc_forces_n": src.planned_forces_n.copy()}
+    if isinstance(src, GroundRelative):
+        p = src.estimate.plane
+        return {**readable_source(src.inner), "ground_m": [float(p.height(src._trunk_xy)), p.slope_x, p.slope_y]}
     if isinstance(src, TemplateMode):
         return readable_template(src)
     assert isinstance(src, GaitMode), type(src)

@@ -45,15 +45,17 @@ def _mpc_controller(robot, source, config):
     """The centroidal MPC (:mod:`wbc.mpc`) planning the source's forces, above the whole-body QP,
     which tracks them with ``MpcSettings.qp_force_weight`` whatever the source's own; a gait source
     holds its speed by foot placement on every gait and root, with the actuators' full strokes
-    (free-root 3 m/s bound, 10 s: 2.80 m/s, against 2.65 with the gait's stroke range)."""
+    (free-root 3 m/s bound, 10 s: 2.80 m/s, against 2.65 with the gait's stroke range); the source's
+    references ride on the ground the feet sense (:mod:`wbc.sources.ground_relative`)."""
     from wbc.controller import WholeBodyController
+    from wbc.sources.ground_relative import GroundRelative
     from wbc.sources.predictive import MpcSettings, PredictiveSource
 
     if source.use_foot_placement():
         config = replace(config, stroke_range_m=None)
     settings = MpcSettings()
     config = settings.qp_config(config)
-    return WholeBodyController(robot, PredictiveSource(robot, source, settings), config)
+    return WholeBodyController(robot, PredictiveSource(robot, GroundRelative(robot, source), settings), config)
 
 
 #: the controllers a run can use: name -> (robot, source, QP config) -> controller

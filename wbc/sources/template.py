@@ -352,7 +352,7 @@ class TemplateMode(ReferenceSource):
           template is planar), forward along the heading.
         """
         from wbc.mpc.model import euler_zyx
-        from wbc.sources.lookahead import footholds_along, ground_height, ground_points, periodic_motion, stance_along
+        from wbc.sources.lookahead import footholds_along, ground_points, periodic_motion, stance_along
         from wbc.sources.predictive import Horizon
 
         touchdown, stance_time, T = template_timing(self.controller, self.stance_s, self.stride_s, t)
@@ -375,7 +375,6 @@ class TemplateMode(ReferenceSource):
         carried = com_now[None] + travel[:, None] * heading[None]
         hips = self._hip_p - com_now  # hips relative to the CoM now (world)
         feet_now = ground_points(terms, self.robot.foot_radius_m)
-        ground = ground_height(feet_now, ref.contact)
         reach = np.array(
             [
                 self.model.legs[j].rest_length_m * math.sin(cmd.touchdown_angle_world_rad)
@@ -383,7 +382,7 @@ class TemplateMode(ReferenceSource):
             ]
         )
         landing = carried[:steps, None, :] + hips[None] + reach[legs][None, :, None] * heading[None, None]
-        landing[..., 2] = ground
+        landing[..., 2] = 0.0  # the template's ground (wbc.sources.ground_relative puts it on the sensed one)
         footholds = footholds_along(stance, ref.contact, feet_now, landing)
         # nominal forces: a half sine over each stance, the weight's impulse per stride shared
         m, g = self.robot.mass_kg, self.model.body.gravity_m_s2
@@ -407,7 +406,7 @@ class TemplateMode(ReferenceSource):
         z_apex = z[1:][flights].max() if flights.any() else z.max()
         z = z + self.model.control.apex_height_m - z_apex
         com = carried.copy()
-        com[:, 2] = ground + z
+        com[:, 2] = z  # above the template's ground, z = 0, as the landings
         # pitch: the template's set-point, level. The periodic rocking under the nominal forces as the
         # reference instead (rocking +-0.2 rad at 3 m/s) held worse: paper bound, free root, 20 s,
         # velocity noise 0.01, seeds 0 and 1: fell at 6.3 and 19.8 s; level: one completed, one fell
