@@ -293,6 +293,9 @@ class GaitMode(ReferenceSource):
         self.snap_window = snap_window
         self.reach_m, self.reach_speed_m_s = reach_m, reach_speed_m_s
         self.partner_gap_m = partner_gap_m
+        #: the ground the feet's heights are judged above (a :class:`wbc.ground.GroundPlane`, set by
+        #: :class:`wbc.sources.ground_relative.GroundRelative`; None: the gait's own, z = 0)
+        self.ground = None
         #: the posture task's weight on a swinging leg's joints, relative to a stance leg's
         self.posture_swing_scale = posture_swing_scale
         self.speed_loop = speed_loop
@@ -523,7 +526,7 @@ class GaitMode(ReferenceSource):
         # a foot within a few mm of the floor whose partner (same planned touch-down) touches counts
         # as touching: the feet of a planar pair never touch on the same tick, and one of them alone
         # would carry the pair's force
-        near = terms.p_feet[:, 2] - self.robot.foot_radius_m < self.partner_gap_m
+        near = self._feet_clearance_m(terms) < self.partner_gap_m
         contact = contact.copy()
         for i in range(len(contact)):
             if near[i] and any(contact[j] for j in table.partners[i]):
@@ -608,6 +611,11 @@ class GaitMode(ReferenceSource):
         ref.trunk_weight_scale = 1.0 if ref.contact.any() else 0.0
         self._lengths = np.linalg.norm(terms.p_feet - terms.p_hips, axis=1).tolist()
         return ref
+
+    def _feet_clearance_m(self, terms) -> np.ndarray:
+        """The feet's heights above the ground under them (m): :attr:`ground`'s, or z = 0."""
+        gap = terms.p_feet[:, 2] - self.robot.foot_radius_m
+        return gap if self.ground is None else gap - self.ground.height(terms.p_feet)
 
     def use_foot_placement(self) -> bool:
         """Hold the speed by Raibert foot placement (:meth:`SpeedLoop.for_leg`) whatever the gait and

@@ -11,7 +11,8 @@ measured touch-downs):
 * over the MPC's horizon the same for the trunk's trajectory, and the stances to come push on the
   estimated ground (the stance feet now push where they stand).
 
-Gravity stays the world's. One rule for every source, gait, root and robot: the wrapper reads only
+A source that judges the feet's heights itself (gait mode's partner feet, within a few mm of the
+floor) is handed the plane as its ``ground``. Gravity stays the world's. One rule for every source, gait, root and robot: the wrapper reads only
 the references and the measured contacts.
 """
 
@@ -111,6 +112,8 @@ class GroundRelative(ReferenceSource):
 
     def reference(self, t: float, q: np.ndarray, v: np.ndarray, terms, contact: np.ndarray) -> WbcReference:
         plane = self.sense(t, terms, contact)
+        if hasattr(self.inner, "ground"):  # a source that judges the feet's heights itself
+            self.inner.ground = plane
         ref = self.inner.reference(t, q, v, terms, contact).copy()
         return self.on_ground(ref, plane)
 
