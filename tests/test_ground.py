@@ -115,3 +115,26 @@ def test_stances_to_come_push_on_the_ground_the_stance_feet_where_they_stand():
     assert out[3, 0, 2] == pytest.approx(0.1 * 3.5)  # its next stance on the plane
     assert out[2:, 1, 2] == pytest.approx(0.1 * np.array([2.5, 3.5]))
     assert out[0:2, 1, 2] == pytest.approx(0.0) and out[2, 0, 2] == pytest.approx(0.0)  # swing: untouched
+
+
+def test_swing_targets_that_hang_from_the_hips_are_left_where_the_source_put_them(load_robot):
+    """Template mode's swing targets follow the measured hips (the trunk already rides on the
+    ground): the plane is added to its trunk, not again to its feet."""
+    from wbc.ground import GroundPlane
+    from wbc.reference import WbcReference
+    from wbc.sources.ground_relative import GroundRelative
+    from wbc.sources.standing import StandingReference
+    from wbc.sources.template import TemplateMode
+
+    robot = load_robot("pantograph", "free")
+    assert TemplateMode.feet_targets_from_hips
+
+    class FromHips(StandingReference):
+        feet_targets_from_hips = True
+
+    ref = WbcReference()
+    ref.trunk_position_m = np.array([2.0, 0.0, 0.6])
+    ref.feet_position_m = np.array([[2.3, 0.1, 0.05], [2.3, -0.1, 0.0], [1.7, 0.1, 0.1], [1.7, -0.1, 0.02]])
+    out = GroundRelative(robot, FromHips(robot)).on_ground(ref.copy(), GroundPlane(0.05))
+    assert out.trunk_position_m[2] == pytest.approx(0.65)
+    assert np.array_equal(out.feet_position_m, ref.feet_position_m)

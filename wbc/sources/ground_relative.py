@@ -7,13 +7,14 @@ measured touch-downs):
   its vertical velocity the ground's rise under the trunk's reference velocity, and its reference
   pitch lies along the ground's slope in the direction it heads;
 * the swing feet's targets (and so their touch-downs) are their heights above the ground under
-  them;
+  them (a source whose targets hang from the measured hips, ``feet_targets_from_hips``, keeps its
+  own);
 * over the MPC's horizon the same for the trunk's trajectory, and the stances to come push on the
   estimated ground (the stance feet now push where they stand).
 
 A source that judges the feet's heights itself (gait mode's partner feet, within a few mm of the
-floor) is handed the plane as its ``ground``. Gravity stays the world's. One rule for every source, gait, root and robot: the wrapper reads only
-the references and the measured contacts.
+floor) is handed the plane as its ``ground``. Gravity stays the world's. One rule for every source,
+gait, root and robot: the wrapper reads only the references and the measured contacts.
 """
 
 from __future__ import annotations
@@ -130,6 +131,8 @@ class GroundRelative(ReferenceSource):
         pitch = plane.pitch_along(yaw)
         if pitch != 0.0:
             ref.trunk_rotation = tilt_about_left(yaw, pitch) @ R
+        if getattr(self.inner, "feet_targets_from_hips", False):  # already on what the trunk rides on
+            return ref
         feet = np.asarray(ref.feet_position_m, dtype=float).copy()
         feet_v = np.asarray(ref.feet_velocity, dtype=float).copy()
         feet[:, 2] += plane.height(feet)

@@ -66,6 +66,11 @@ log = logging.getLogger("cursorial.sim")
 
 
 class TemplateMode(ReferenceSource):
+    #: the swing targets hang from the measured hips (the legs' commanded angle and length), so they
+    #: already ride on whatever the trunk rides on (:class:`wbc.sources.ground_relative.GroundRelative`
+    #: leaves them)
+    feet_targets_from_hips = True
+
     def __init__(
         self,
         robot: Robot,
