@@ -317,8 +317,9 @@ def test_back_ends_agree(models, backend):
 
 def test_warm_start_from_the_shifted_plan(models):
     """The next problem (one step later) warm-started from the last plan takes fewer iterations and
-    has the same solution as a cold solve."""
+    has the same solution as a cold solve (without the plan-to-plan term, which only a warm solve has)."""
     from ocp.gaits import get
+    from wbc.mpc.solver import ProxSuiteDense
 
     robot, model = models("pantograph", "free")
     x0, points = standing(robot, model)
@@ -326,13 +327,16 @@ def test_warm_start_from_the_shifted_plan(models):
     dt = T / N
     sched = get("bound").schedule
     ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    solver = make_solver("proxsuite")
-    first = solver.solve(build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref))
+    solver = ProxSuiteDense()
+    w = MpcWeights(force_rate=0.0)
+    first = solver.solve(
+        build_horizon(model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref, weights=w)
+    )
     x1 = first.states[1]
     ref1 = constant_velocity_reference(model, x1, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
-    problem = build_horizon(model, ContactPlan.from_schedule(sched, dt / T, T, dt, N, points), x1, ref1)
+    problem = build_horizon(model, ContactPlan.from_schedule(sched, dt / T, T, dt, N, points), x1, ref1, weights=w)
     warm = solver.solve(problem, first, shift=1)
-    cold = make_solver("proxsuite").solve(problem)
+    cold = ProxSuiteDense().solve(problem)
     assert warm.ok and cold.ok
     assert warm.iterations < cold.iterations
     np.testing.assert_allclose(warm.u, cold.u, atol=2e-3 * model.weight_n)
@@ -361,6 +365,105 @@ def test_kept_workspaces_plan_as_new_ones(models):
         assert a.ok and b.ok
         np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-7 * model.weight_n)
     assert len(set(sizes)) > 1 and len(kept._qps) == len(set(sizes)) and len(one._qps) == 1
+
+
+def test_exact_plan_is_proxsuites_optimum(models):
+    """Along a stride of a 3 m/s bound (rows binding: tens of pyramid and normal-force rows), the exact
+    method's plans (free optimum or dual active set) are ProxSuite's at a tight tolerance, feasible;
+    the condensed Hessian's smallest eigenvalue is the force weight's 2 r s^2 (the optimum unique),
+    with one such direction per step of two stance feet (forces the single body does not see)."""
+    from ocp.gaits import get
+    from wbc.mpc.condensed import condense
+    from wbc.mpc.solver import ExactDense, ProxSuiteDense, _two_sided_rows
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N, dt = 0.27, 14, 0.02
+    legs = LegForceMap.at_state(robot, robot.q_standing)
+    sched = get("bound").schedule
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    exact, prox = ProxSuiteDense(active_set=True), ProxSuiteDense(eps_abs=1e-10)
+    binding = 0
+    for k in range(0, N, 2):
+        problem = build_horizon(
+            model, ContactPlan.from_schedule(sched, k * dt / T, T, dt, N, points), x0, ref, legs=legs
+        )
+        cq = condense(problem)
+        eig = np.linalg.eigvalsh(cq.H)
+        assert eig[0] == pytest.approx(2.0 * problem.r * model.weight_n**2, rel=1e-9)
+        pairs = int(np.sum(problem.plan.stance.sum(axis=1) == 2))
+        assert np.sum(eig < eig[0] * (1 + 1e-9)) == pairs
+        C, lower, upper = _two_sided_rows(cq)
+        u = ExactDense().solve(cq)  # copied in
+        assert u is not None
+        np.testing.assert_array_equal(u, ExactDense().solve(condense(problem, fresh=False)))  # in the buffers
+        a, b = exact.solve(problem), prox.solve(problem)
+        assert a.ok and b.ok and a.iterations == 0
+        np.testing.assert_array_equal(a.u, u * cq.scale)
+        assert problem.violation(a.u) < 1e-9 * model.weight_n
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8 * model.weight_n)
+        binding += int(np.sum(np.abs(C @ u - upper) < 1e-9) + np.sum(np.abs(C @ u - lower) < 1e-9))
+    assert binding > 10 and exact.exact_solves == len(range(0, N, 2)) and exact.proxsuite_solves == 0
+
+
+def test_force_rate_pulls_the_plan_to_the_last_one(models):
+    """The plan-to-plan term r_rate |u - u_last|^2: with the problem's own optimum as the last plan its
+    gradient vanishes and the plan stays that optimum; with another plan as the last one, the plan
+    moves towards it (closer than the optimum without the term) at a higher cost of the problem
+    itself; ProxSuite and the exact method plan the same with it."""
+    from ocp.gaits import get
+    from wbc.mpc.solver import ProxSuiteDense
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N, dt = 0.27, 14, 0.02
+    sched = get("bound").schedule
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    legs = LegForceMap.at_state(robot, robot.q_standing)
+    w = MpcWeights(force_rate=0.1)
+    problem = build_horizon(
+        model, ContactPlan.from_schedule(sched, 0.0, T, dt, N, points), x0, ref, weights=w, legs=legs
+    )
+    assert problem.r_rate == pytest.approx(0.1 / model.weight_n**2)
+    assert build_horizon(model, problem.plan, x0, ref).r_rate == 0.0  # off by default
+    exact, prox = ProxSuiteDense(active_set=True), ProxSuiteDense(eps_abs=1e-10)
+    optimum = exact.solve(problem)  # no last plan: no term
+    again = exact.solve(problem, optimum, shift=0)
+    np.testing.assert_allclose(again.u, optimum.u, rtol=0, atol=1e-8 * model.weight_n)
+    plan = ContactPlan.from_schedule(sched, 0.0, T, dt, N, points)
+    slower = constant_velocity_reference(model, x0, N, dt, np.array([2.0, 0.0, 0.0]), x0[model.position][-1])
+    other = exact.solve(build_horizon(model, plan, x0, slower, weights=w, legs=legs))  # the same contact pattern
+    a, b = exact.solve(problem, other, shift=0), prox.solve(problem, other, shift=0)
+    np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-8 * model.weight_n)
+    assert np.linalg.norm(a.u - other.u) < np.linalg.norm(optimum.u - other.u)
+    assert problem.cost(a.u) > problem.cost(optimum.u)
+
+
+def test_where_the_exact_method_fails_proxsuite_plans_as_alone(models):
+    """A plan the exact method cannot solve goes to ProxSuite, which then reads the condensing's
+    buffers (not copies) and its warm start from the plan before: along a stride, with every exact
+    solve failing, the plans are ProxSuite's alone, warm-started the same way, to rounding."""
+    from ocp.gaits import get
+    from wbc.mpc.solver import ExactDense, ProxSuiteDense
+
+    class Fails(ExactDense):
+        def solve(self, cq):
+            return None
+
+    robot, model = models("pantograph", "free")
+    x0, points = standing(robot, model)
+    T, N, dt = 0.27, 14, 0.02
+    sched = get("bound").schedule
+    ref = constant_velocity_reference(model, x0, N, dt, np.array([3.0, 0.0, 0.0]), x0[model.position][-1])
+    fallback, alone = ProxSuiteDense(active_set=True), ProxSuiteDense()
+    fallback.exact = Fails()
+    a = b = None
+    for k in range(N):
+        problem = build_horizon(model, ContactPlan.from_schedule(sched, k * dt / T, T, dt, N, points), x0, ref)
+        a, b = fallback.solve(problem, a), alone.solve(problem, b)
+        assert a.ok and b.ok and a.iterations >= 1
+        np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9 * model.weight_n)
+    assert fallback.proxsuite_solves == N and fallback.exact_solves == 0
 
 
 # -- actuators --

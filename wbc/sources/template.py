@@ -123,6 +123,10 @@ class TemplateMode(ReferenceSource):
             swing_kd_1_s = WbcConfig().swing_gains(robot)[1]
         self.swing_kd_1_s = swing_kd_1_s
         self.controller = TemplateController(template_model)
+        #: per robot foot, the axial force its leg can push at the stance configuration one stroke
+        #: below the template's rest length (:func:`foot_force_capacity`): the horizon's nominal
+        #: forces stay within it
+        self.foot_capacity_n = foot_force_capacity(robot, template_model)
         self.speed_setpoint = speed_setpoint
         #: controller memory to start from (a periodic orbit's, times relative to its section)
         self.start_memory = start_memory
@@ -389,11 +393,17 @@ class TemplateMode(ReferenceSource):
         landing = carried[:steps, None, :] + hips[None] + reach[legs][None, :, None] * heading[None, None]
         landing[..., 2] = 0.0  # the template's ground (wbc.sources.ground_relative puts it on the sensed one)
         footholds = footholds_along(stance, ref.contact, feet_now, landing)
-        # nominal forces: a half sine over each stance, the weight's impulse per stride shared
+        # nominal forces: a half sine over each stance, the weight's impulse per stride shared, flattened
+        # where its peak would exceed the foot's force capacity (:func:`capped_half_sine`)
         m, g = self.robot.mass_kg, self.model.body.gravity_m_s2
         since = (mid[:, None] - td[None]) % T
         peak = math.pi * m * g * T / (2.0 * n * dur)
-        fz = np.where(stance, peak[None] * np.sin(math.pi * np.clip(since / dur[None], 0.0, 1.0)), 0.0)
+        phase = np.clip(since / dur[None], 0.0, 1.0)
+        if np.any(peak > self.foot_capacity_n):
+            profile = capped_half_sine(phase, peak, self.foot_capacity_n)
+        else:
+            profile = peak[None] * np.sin(math.pi * phase)
+        fz = np.where(stance, profile, 0.0)
         hip_at = carried[:steps, None, :] + hips[None]
         lever = hip_at - footholds
         along = (lever @ heading) / np.maximum(lever[..., 2], 0.05)  # the leg's slope, foot to hip
@@ -590,6 +600,50 @@ class TemplateMode(ReferenceSource):
                 ref.feet_acceleration[i] = -a * u[i]
 
 
+def foot_force_capacity(robot: Robot, template_model, fraction: float = 0.95) -> np.ndarray:
+    """Per robot foot (N): ``fraction`` of its template leg's force capacity
+    (:func:`ocp.templates.effort.leg_force_capacity_n`) at one stroke (``max_length_m -
+    rest_length_m``) below the rest length, shared by the leg's feet (inf for feet of no template
+    leg). solo12's fitted bound: 25.4 N a foot (1.04 m g); the pantograph's: 3.0 m g."""
+    from ocp.templates.effort import leg_force_capacity_n
+
+    out = np.full(len(robot.feet), math.inf)
+    legs_of = template_model.robot_legs or {}
+    for j, leg in enumerate(template_model.legs):
+        feet = [LEG_ORDER.index(name) for name in legs_of.get(leg.name, ())]
+        if not feet:
+            continue
+        length = 2.0 * leg.rest_length_m - leg.max_length_m
+        out[feet] = fraction * float(leg_force_capacity_n(robot, template_model, [length])[j, 0]) / len(feet)
+    return out
+
+
+def capped_half_sine(phase: np.ndarray, peak: np.ndarray, cap: np.ndarray) -> np.ndarray:
+    """A stance force profile over ``phase`` (steps x feet, 0 to 1 over each foot's stance) with the
+    impulse of the half sine ``peak sin(pi phase)`` and at most ``cap`` (per foot): where the peak is
+    above the cap, the sine clipped at a fraction ``c`` of its height and scaled to the cap,
+    ``cap min(sin(pi phase) / c, 1)``, ``c`` chosen (bisection) so the impulse is the half sine's;
+    where even a constant force at the cap carries less (mean above the cap), that constant. Feet
+    within their cap keep the half sine."""
+    peak = np.asarray(peak, dtype=float)
+    cap = np.broadcast_to(np.asarray(cap, dtype=float), peak.shape)
+    need = (2.0 / math.pi) * peak / np.where(np.isfinite(cap), cap, np.inf)  # impulse / (cap dur)
+
+    def impulse(c):  # of min(sin(pi s), c) / c over s in [0, 1]
+        return (c * (1.0 - 2.0 * np.arcsin(c) / math.pi) + (2.0 / math.pi) * (1.0 - np.sqrt(1.0 - c * c))) / c
+
+    lo, hi = np.full(peak.shape, 1e-9), np.ones(peak.shape)
+    for _ in range(40):  # impulse(c) falls from 1 (c -> 0) to 2/pi (c = 1)
+        mid = 0.5 * (lo + hi)
+        big = impulse(mid) > need
+        lo, hi = np.where(big, mid, lo), np.where(big, hi, mid)
+    c = 0.5 * (lo + hi)
+    sine = np.sin(math.pi * phase)
+    capped = cap[None] * np.minimum(sine / c[None], 1.0)
+    flat = np.where(need[None] >= 1.0, peak[None] * (2.0 / math.pi), capped)
+    return np.where((peak > cap)[None], flat, peak[None] * sine)
+
+
 def template_timing(controller: TemplateController, stance_s: np.ndarray, stride_s: np.ndarray, t: float) -> tuple:
     """What the template expects of its legs' timing at ``t``: per template leg its last
     touch-down time (s, its controller's; ``t`` for a leg that has not touched down), the stance time
@@ -653,6 +707,8 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
         # legs where the orbit's controller has them at the section (the front legs about to land at
         # their touch-down angle), not in the standing pose: a flying start lands within a few ticks
         q = _legs_at_start_commands(robot, template_model, orbit, speed_m_s, pitch0, z0, vx0, w0)
+    else:
+        q = _legs_at_rest_length(robot, template_model, pitch0, q)
     root = robot.root_kind
     root.set_pitch(q, pitch0)
     com = pin.centerOfMass(model, data, q)
@@ -660,6 +716,38 @@ def flying_start(robot: Robot, template_model, speed_m_s: float, orbit=None) -> 
     q[root.height_index] += z0 + robot.foot_radius_m - com[2]
     root.set_sagittal_velocity(q, v, vx0, vz0, w0)
     return q, v
+
+
+def _legs_at_rest_length(robot: Robot, template_model, pitch: float, q: np.ndarray) -> np.ndarray:
+    """The start from rest: ``q`` (the standing pose) with the legs that stand more than their stroke
+    (``max_length_m - rest_length_m``) shorter than their template leg's rest length put at it, each
+    foot straight below its hip (the standing pose's lateral offset kept); the others as they are.
+
+    The template starts at its apex set-point with its legs at their rest length and lands from that
+    height. solo12's standing legs (0.23 m) are 5 cm shorter than its fitted template's (0.28 m):
+    from the standing pose it fell 6 cm and landed at 1.0 m/s, the template springs then asked 4.5
+    times the weight in the first stance (the knees' 2.7 N m give about 2), and under the MPC it
+    fell at 0.5 s. The pantograph's standing legs are within the stroke (0.58 m of 0.60 m, stroke
+    0.08 m): unchanged."""
+    import pinocchio as pin
+
+    model, data = robot.model, robot.model.createData()
+    q = q.copy()
+    robot.root_kind.set_pitch(q, pitch)
+    legs_of = template_model.robot_legs or {}
+    pin.framesForwardKinematics(model, data, q)
+    feet, hips = robot.foot_frame_ids, robot.hip_frame_ids
+    target = np.array([data.oMf[f].translation for f in feet])
+    moved = False
+    for leg in template_model.legs:
+        for name in legs_of.get(leg.name, ()):
+            i = LEG_ORDER.index(name)
+            hip = data.oMf[hips[i]].translation
+            sagittal = math.hypot(hip[0] - target[i][0], hip[2] - target[i][2])  # as template mode measures
+            if sagittal < leg.rest_length_m - (leg.max_length_m - leg.rest_length_m):
+                target[i] = (hip[0], target[i][1], hip[2] - leg.rest_length_m)
+                moved = True
+    return robot.feet_inverse_kinematics(q, target) if moved else q
 
 
 def _legs_at_start_commands(robot: Robot, template_model, orbit, speed_m_s, pitch, z, vx, pitch_rate) -> np.ndarray:
@@ -713,36 +801,41 @@ def template_mode_config():
 
 def periodic_start(template, profile):
     """For a flying start at V > 0: the template's periodic orbit at V (its apex state and controller
-    memory), so the robot starts in step instead of landing both leg pairs at once. None otherwise."""
+    memory), so the robot starts in step instead of landing both leg pairs at once; the orbit of
+    the adapting controller template mode runs (:func:`ocp.templates.periodic.closed_loop_orbit`:
+    with the frozen stride map's memory the 3 m/s bound's speed integral jumped to its bound at the
+    first touch-down). None otherwise."""
     from ocp import OcpError
-    from ocp.templates.periodic import find_orbit
+    from ocp.templates.periodic import closed_loop_orbit, find_orbit
 
     v = profile.initial_speed_m_s
     if v <= 0.0:
         return None
     try:
-        return find_orbit(template, v)
+        orbit = find_orbit(template, v)
     except OcpError as exc:
         log.warning("no periodic orbit of %s at %.2f m/s (%s); starting from a level apex", template.name, v, exc)
         return None
+    try:
+        return closed_loop_orbit(orbit, v)
+    except OcpError as exc:
+        log.warning("no closed-loop orbit of %s at %.2f m/s (%s); starting on the frozen one", template.name, v, exc)
+        return orbit
 
 
 def template_source(robot: Robot, gait: str, preset: str, profile):
     """Template mode for ``gait`` on ``robot`` (its template fitted by dynamic similarity, gains
-    ``preset``) following ``profile``: a flying start at V > 0 starts on the template's periodic
-    orbit (:func:`periodic_start`). A :class:`wbc.sources.SourceSetup`."""
+    ``preset``) following ``profile``: a flying start at V > 0 starts on the periodic orbit
+    (:func:`periodic_start`) of the template as template mode runs it (``TemplateMode.model``: the
+    swing-speed cap and the robot's pitch damping included, which change the strides). A
+    :class:`wbc.sources.SourceSetup`."""
     from ocp.templates.robot import template_for_robot
     from wbc.sources import SourceSetup
 
     template = template_for_robot(gait, robot, preset)
-    orbit = periodic_start(template, profile)
     config = template_mode_config()
-    source = TemplateMode(
-        robot,
-        template,
-        profile.speed,
-        start_memory=orbit.memory if orbit else None,
-        swing_kd_1_s=config.swing_gains(robot)[1],
-    )
-    q0, v0 = flying_start(robot, template, profile.initial_speed_m_s, orbit)
+    source = TemplateMode(robot, template, profile.speed, swing_kd_1_s=config.swing_gains(robot)[1])
+    orbit = periodic_start(source.model, profile)
+    source.start_memory = orbit.memory if orbit else None
+    q0, v0 = flying_start(robot, source.model, profile.initial_speed_m_s, orbit)
     return SourceSetup(source, q0, v0, config)
