@@ -66,6 +66,11 @@ log = logging.getLogger("cursorial.sim")
 
 
 class TemplateMode(ReferenceSource):
+    #: the swing targets hang from the measured hips (the legs' commanded angle and length), so they
+    #: already ride on whatever the trunk rides on (:class:`wbc.sources.ground_relative.GroundRelative`
+    #: leaves them)
+    feet_targets_from_hips = True
+
     def __init__(
         self,
         robot: Robot,
@@ -356,7 +361,7 @@ class TemplateMode(ReferenceSource):
           template is planar), forward along the heading.
         """
         from wbc.mpc.model import euler_zyx
-        from wbc.sources.lookahead import footholds_along, ground_height, ground_points, periodic_motion, stance_along
+        from wbc.sources.lookahead import footholds_along, ground_points, periodic_motion, stance_along
         from wbc.sources.predictive import Horizon
 
         touchdown, stance_time, T = template_timing(self.controller, self.stance_s, self.stride_s, t)
@@ -379,7 +384,6 @@ class TemplateMode(ReferenceSource):
         carried = com_now[None] + travel[:, None] * heading[None]
         hips = self._hip_p - com_now  # hips relative to the CoM now (world)
         feet_now = ground_points(terms, self.robot.foot_radius_m)
-        ground = ground_height(feet_now, ref.contact)
         reach = np.array(
             [
                 self.model.legs[j].rest_length_m * math.sin(cmd.touchdown_angle_world_rad)
@@ -387,7 +391,7 @@ class TemplateMode(ReferenceSource):
             ]
         )
         landing = carried[:steps, None, :] + hips[None] + reach[legs][None, :, None] * heading[None, None]
-        landing[..., 2] = ground
+        landing[..., 2] = 0.0  # the template's ground (wbc.sources.ground_relative puts it on the sensed one)
         footholds = footholds_along(stance, ref.contact, feet_now, landing)
         # nominal forces: a half sine over each stance, the weight's impulse per stride shared, flattened
         # where its peak would exceed the foot's force capacity (:func:`capped_half_sine`)
@@ -417,7 +421,7 @@ class TemplateMode(ReferenceSource):
         z_apex = z[1:][flights].max() if flights.any() else z.max()
         z = z + self.model.control.apex_height_m - z_apex
         com = carried.copy()
-        com[:, 2] = ground + z
+        com[:, 2] = z  # above the template's ground, z = 0, as the landings
         # pitch: the template's set-point, level. The periodic rocking under the nominal forces as the
         # reference instead (rocking +-0.2 rad at 3 m/s) held worse: paper bound, free root, 20 s,
         # velocity noise 0.01, seeds 0 and 1: fell at 6.3 and 19.8 s; level: one completed, one fell
