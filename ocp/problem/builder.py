@@ -158,7 +158,8 @@ class ProblemOptions:
     #: the smooth objective tracks): a least-energy plan may not crouch onto its cylinders' end stops;
     #: None: no bound
     trunk_height_band_m: float | None = None
-    #: every joint's acceleration (root excluded) is at most this in size at every node (rad/s^2): a
+    #: every joint's acceleration (root excluded; (v_k+1 - v_k) / dt) is at most this in size on every
+    #: interval (rad/s^2, rows of the node): a
     #: physical limit of the actuators' rate of change (a bound, not a cost term: the cost stays the
     #: objective's); None: no bound
     joint_acceleration_bound_rad_s2: float | None = None
@@ -531,6 +532,10 @@ class PeriodicGaitProblem:
         if self.options.trunk_height_band_m is not None:  # (z - z_ref) / D in [-1, 1]
             z_trunk = e.frame_position(self.robot.trunk_frame, q)[2]
             trunk_band = ca.vertcat((z_trunk - ref[1]) / self.options.trunk_height_band_m)
+        joint_acc = None
+        if self.options.joint_acceleration_bound_rad_s2 is not None:  # |a_joint| / A in [-1, 1] (the root's free)
+            n_root = self.robot.state_map.n_root_v
+            joint_acc = a[n_root:] / self.options.joint_acceleration_bound_rad_s2
         pieces = [
             ("dynamics", residual / mg),
             ("integrator_q", q1 - e.integrate(q, dt * (0.5 * (v + v1) if self.trapezoidal else v1))),
@@ -541,6 +546,7 @@ class PeriodicGaitProblem:
             *([("pair_share", ca.vertcat(*share))] if share else []),
             *([("skim", ca.vertcat(*skim))] if skim else []),
             *([("trunk_height", trunk_band)] if trunk_band is not None else []),
+            *([("joint_acceleration", joint_acc)] if joint_acc is not None else []),
         ] + [(f"actuator_{p.name}", p.expr) for p in path]
         node_g = ca.densify(ca.vertcat(*[x for _, x in pieces]))
         node_layout = []
@@ -855,6 +861,9 @@ class PeriodicGaitProblem:
         if "trunk_height" in layout:  # every node: the trunk within the band about the reference's height
             off, _ = layout["trunk_height"]
             lo[:, off], hi[:, off] = -1.0, 1.0
+        if "joint_acceleration" in layout:  # every interval: each joint's acceleration within the bound
+            off, size = layout["joint_acceleration"]
+            lo[:, off : off + size], hi[:, off : off + size] = -1.0, 1.0
         for m, (i, _) in enumerate(self.shared_pairs):  # equal forces over the pair's stance intervals
             off = layout["pair_share"][0] + 3 * m
             stance = self.contact[:, i]
@@ -916,11 +925,6 @@ class PeriodicGaitProblem:
         hi[self._sl("q")] = np.tile(qhi, n + 1)
         lo[self._sl("v")] = np.tile(-vmax, n + 1)
         hi[self._sl("v")] = np.tile(vmax, n + 1)
-        if self.options.joint_acceleration_bound_rad_s2 is not None:  # |a_joint| <= A (the root's free)
-            amax = np.full(self.nv, np.inf)
-            amax[self.robot.state_map.n_root_v :] = self.options.joint_acceleration_bound_rad_s2
-            lo[self._sl("a")] = np.tile(-amax, n)
-            hi[self._sl("a")] = np.tile(amax, n)
         ulo, uhi = self.force_bounds()
         lo[self._sl("u")] = np.tile(ulo, n)
         hi[self._sl("u")] = np.tile(uhi, n)
