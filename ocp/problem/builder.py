@@ -159,9 +159,8 @@ class ProblemOptions:
     #: None: no bound
     trunk_height_band_m: float | None = None
     #: every joint's acceleration (root excluded; (v_k+1 - v_k) / dt) is at most this in size on every
-    #: interval (rad/s^2, rows of the node): a
-    #: physical limit of the actuators' rate of change (a bound, not a cost term: the cost stays the
-    #: objective's); None: no bound
+    #: interval (rad/s^2, rows of the node): a physical limit of the actuators' rate of change (a bound,
+    #: not a cost term: the cost stays the objective's); None: no bound
     joint_acceleration_bound_rad_s2: float | None = None
 
     def __post_init__(self) -> None:
