@@ -13,6 +13,7 @@ from wbc.sources.heading import (
     banked_matrix,
     predict_path,
     rotate,
+    steered_offsets,
     turn,
     unwrap_near,
     yaw_matrix,
@@ -161,3 +162,27 @@ def test_a_ramped_command_rises_linearly_and_its_yaw_is_the_integral_of_its_rate
     np.testing.assert_allclose(path.yaw_rad, s.yaw(0.01 * np.arange(601)), atol=1e-12)
     with pytest.raises(WbcError, match="ramp_s"):
         Steering(yaw_rate_rad_s=0.5, ramp_s=-1.0)
+
+
+def test_steered_offsets_turn_each_foot_by_the_yaw_of_half_its_stance_and_stagger_a_pair():
+    """MIT Cheetah's foothold rule for a turn: foot i's offset from the trunk turned by ``W T_i / 2``
+    about the vertical (row by row against ``Rz``; one rate per row of a horizon); a pair abreast at
+    half-width ``b`` lands staggered, the inner foot ``2 b sin(W T / 2)`` behind; no turn: unchanged."""
+    rng = np.random.default_rng(5)
+    offsets = rng.normal(size=(4, 3))
+    stance = np.array([0.09, 0.09, 0.12, 0.05])
+    out = steered_offsets(offsets, 0.5, stance)
+    for i in range(4):
+        np.testing.assert_allclose(out[i], yaw_matrix(0.25 * stance[i]) @ offsets[i], atol=1e-15)
+    np.testing.assert_array_equal(steered_offsets(offsets, 0.0, stance), offsets)
+    rates = rng.uniform(-1.0, 1.0, size=6)
+    rows = rng.normal(size=(6, 4, 3))
+    many = steered_offsets(rows, rates, stance)
+    for k in range(6):
+        np.testing.assert_allclose(many[k], steered_offsets(rows[k], rates[k], stance), atol=1e-15)
+    b, x, T, W = 0.2, 0.36, 0.09, 0.5
+    pair = steered_offsets(np.array([[x, b, -0.56], [x, -b, -0.56]]), W, np.array([T, T]))
+    assert pair[0, 0] - pair[1, 0] == pytest.approx(
+        -2.0 * b * math.sin(W * T / 2.0), abs=1e-15
+    )  # left turn: left behind
+    np.testing.assert_allclose(np.linalg.norm(pair[:, :2], axis=1), math.hypot(x, b), atol=1e-15)

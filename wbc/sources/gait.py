@@ -25,7 +25,7 @@ from robots.description import LEG_ORDER
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
 from wbc.reference import WbcReference
-from wbc.sources.heading import HeadingFrame, Steering, bank_angle, rotate, turn
+from wbc.sources.heading import HeadingFrame, Steering, bank_angle, rotate, steered_offsets, turn
 
 #: the per-node arrays of a :class:`GaitTable` that :meth:`GaitTable.sample` interpolates
 _SAMPLED = (
@@ -496,6 +496,7 @@ class GaitMode(ReferenceSource):
         p[13:16] = com_offset_m
         p[16] = self.speed_setpoint(t)
         com, euler, com_v, omega, landing, forces = fn()
+        landing = self._steered_landing(t, dt_s, steps, com, landing)
         feet_now = ground_points(terms, self.robot.foot_radius_m)
         landing[..., 2] = ground_height(feet_now, ref.contact)
         footholds = footholds_along(stance, ref.contact, feet_now, landing)
@@ -556,11 +557,30 @@ class GaitMode(ReferenceSource):
         feet_now = ground_points(terms, self.robot.foot_radius_m)
         # a touch-down to come: the gait's foothold relative to the trunk (turned with the heading), on the ground
         landing = carried[:steps, None, :] + turn(psi_mid, bank_mid, mids["feet_rel"])
+        landing = self._steered_landing(t, dt_s, steps, com, landing)
         landing[..., 2] = ground_height(feet_now, ref.contact)
         footholds = footholds_along(stance, ref.contact, feet_now, landing)
         forces = turn(psi_mid, bank_mid, mids["forces"]) * stance[:, :, None]
         forces[0][ref.contact] = ref.forces_n[ref.contact]
         return Horizon(stance, footholds, com, euler, com_v, omega, forces)
+
+    def stance_durations_s(self, t: float) -> np.ndarray:
+        """(n_feet,) each foot's planned stance (s) in the stride at ``t`` (0: a foot that never stands)."""
+        lo, hi, w = self._pick(self.speed_setpoint(t))
+        table = lo if w < 0.5 else hi
+        fraction = np.nan_to_num((table.liftoff_phase - table.touchdown_phase) % 1.0, nan=0.0)
+        return fraction * self.period_s(t)
+
+    def _steered_landing(self, t: float, dt_s: float, steps: int, com: np.ndarray, landing: np.ndarray) -> np.ndarray:
+        """The horizon's touch-downs to come (``landing``, (steps, n_feet, 3)) turned about the step's
+        CoM by the heading's yaw over half of each stance (:func:`~wbc.sources.heading.steered_offsets`,
+        what the swing feet are sent to); straight on: unchanged."""
+        st = self.heading.steering
+        if st.yaw_rate_rad_s == 0.0:
+            return landing
+        rate = st.yaw_rate(t + (np.arange(steps) + 0.5) * dt_s)
+        pivot = com[:steps, None, :]
+        return pivot + steered_offsets(landing - pivot, rate, self.stance_durations_s(t))
 
     def reset(self, t, q, v) -> None:
         self.t_prev = None
@@ -640,6 +660,9 @@ class GaitMode(ReferenceSource):
         # heading), carried by the measured trunk; heights the gait's own (clearance does not depend
         # on the trunk's pitch error)
         feet_rel = turn(psi, bank, s["feet_rel"])
+        if w != 0.0:  # the swing feet land where their hips will be half-way through the stance
+            swing = ~ref.contact
+            feet_rel[swing] = steered_offsets(feet_rel, w, self.stance_durations_s(t))[swing]
         feet_v_rel = turn(psi, bank, s["feet_v_rel"])
         ref.feet_position_m = terms.trunk_position + feet_rel
         ref.feet_position_m[:, 2] = s["feet_z"]

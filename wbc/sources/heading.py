@@ -163,6 +163,23 @@ def rotate(psi: float | np.ndarray, vectors: np.ndarray) -> np.ndarray:
     return out
 
 
+def steered_offsets(offsets_m: np.ndarray, yaw_rate_rad_s: float | np.ndarray, stance_s: np.ndarray) -> np.ndarray:
+    """Feet's offsets from the trunk (n_feet, 3, world axes; or (N, n_feet, 3) with one yaw rate per
+    row) turned on about the vertical by the yaw the heading makes over half of each foot's stance,
+    ``W T_stance / 2`` (MIT Cheetah's foothold rule for a turn): a foot lands where its hip will be
+    half-way through the stance, so each leg's stroke is centred on it while the trunk turns (the inner
+    leg of a pair sweeps ``2 b W T_stance`` less than the outer, ``b`` the hips' half-width). A leg
+    without abduction can take only the rule's fore-aft part: the pair lands staggered, the inner foot
+    ``2 b sin(W T_stance / 2)`` behind. ``stance_s``: (n_feet,) stance durations (s); no turn: the
+    offsets unchanged."""
+    rate = np.asarray(yaw_rate_rad_s, dtype=float)
+    if not rate.any():
+        return np.array(offsets_m, dtype=float)
+    stance = np.asarray(stance_s, dtype=float)
+    delta = (rate[..., None] if rate.ndim else rate) * 0.5 * stance
+    return rotate(np.broadcast_to(delta, np.shape(offsets_m)[:-1]), offsets_m)
+
+
 def unwrap_near(yaw: np.ndarray, target: float) -> np.ndarray:
     """``yaw`` (a sequence of angles, rad) made continuous and shifted by whole turns so that its first
     entry is within pi of ``target`` (a measured yaw from ``atan2``)."""
