@@ -188,7 +188,7 @@ def test_a_missing_library_asked_for_twice_at_once_is_compiled_once(tmp_path, mo
 
     def ask(i):
         start.wait()
-        results[i] = compiled_terms.cached_function("twice-test", "test", "twice", build)
+        results[i] = compiled_terms.cached_function("twice-test", "terms", "twice", build)
 
     threads = [threading.Thread(target=ask, args=(i,)) for i in range(2)]
     for t in threads:
@@ -196,7 +196,7 @@ def test_a_missing_library_asked_for_twice_at_once_is_compiled_once(tmp_path, mo
     for t in threads:
         t.join()
     assert len(builds) == 1, "compiled twice"
-    assert [p.name for p in (tmp_path / "test").glob("*.so")] == ["twice-test.so"]
+    assert [p.name for p in (tmp_path / "terms").glob("*.so")] == ["twice-test.so"]
     for fn in results.values():
         assert fn.class_name() != "SXFunction"
         np.testing.assert_array_equal(np.array(fn([1.0, 2.0, 3.0])).ravel(), [2.0, 4.0, 6.0])
