@@ -86,6 +86,19 @@ def evaluation_run(model: TemplateModel):
     return engine.simulate(TemplateController(model), initial_state(model, 0.0), duration, prof.speed, log=True)
 
 
+def _level_stand(robot, model: TemplateModel):
+    """``(pinocchio model, data, q, robot_feet)``: the robot standing with its trunk level (frames
+    placed), and per template leg of ``model`` the indices of its robot feet."""
+    import pinocchio as pin
+
+    pm, data = robot.model, robot.model.createData()
+    q = robot.q_standing.copy()
+    robot.root_kind.set_pitch(q, 0.0)
+    pin.framesForwardKinematics(pm, data, q)
+    legs_of = model.robot_legs or {}
+    return pm, data, q, [[LEG_ORDER.index(n) for n in legs_of.get(leg.name, ())] for leg in model.legs]
+
+
 def stance_effort(robot, model: TemplateModel, result=None, from_s: float | None = None) -> float:
     """Largest |u| / limit over the actuators and the stance samples of ``result`` (default: the
     :func:`evaluation_run` of ``model``, from its settle time on); see the module docstring. inf if
@@ -98,17 +111,12 @@ def stance_effort(robot, model: TemplateModel, result=None, from_s: float | None
     if result.fell:
         return math.inf
     L = result.log
-    pm, data = robot.model, robot.model.createData()
+    pm, data, q, robot_feet = _level_stand(robot, model)
     nrv = robot.state_map.n_root_v
     feet, hips = robot.foot_frame_ids, robot.hip_frame_ids
     lim = robot.limits
     # the standing feet's lateral offsets from their hips, in the trunk frame
-    q = robot.q_standing.copy()
-    robot.root_kind.set_pitch(q, 0.0)
-    pin.framesForwardKinematics(pm, data, q)
     lateral = [float(data.oMf[f].translation[1] - data.oMf[h].translation[1]) for f, h in zip(feet, hips, strict=True)]
-    legs_of = model.robot_legs or {}
-    robot_feet = [[LEG_ORDER.index(n) for n in legs_of.get(leg.name, ())] for leg in model.legs]
     worst = 0.0
     t = L["t"]
     contact = L["contact"] > 0.5
@@ -335,18 +343,13 @@ def leg_force_capacity_n(robot, model: TemplateModel, lengths_m) -> np.ndarray:
     limit, a template leg's the sum over its feet. inf for a leg without robot feet."""
     import pinocchio as pin
 
-    pm, data = robot.model, robot.model.createData()
+    pm, data, q, robot_feet = _level_stand(robot, model)
     nrv = robot.state_map.n_root_v
     feet, hips = robot.foot_frame_ids, robot.hip_frame_ids
     lim = robot.limits
-    q = robot.q_standing.copy()
-    robot.root_kind.set_pitch(q, 0.0)
-    pin.framesForwardKinematics(pm, data, q)
     hip_p = np.array([data.oMf[h].translation for h in hips])
     base = np.array([data.oMf[f].translation for f in feet])
     base[:, 0] = hip_p[:, 0]
-    legs_of = model.robot_legs or {}
-    robot_feet = [[LEG_ORDER.index(n) for n in legs_of.get(leg.name, ())] for leg in model.legs]
     lengths = np.atleast_1d(np.asarray(lengths_m, dtype=float))
     out = np.full((len(model.legs), lengths.size), math.inf)
     # from the longest length down (the IK warm-started step by step keeps the knees bent one way)

@@ -763,13 +763,9 @@ class GaitMode(ReferenceSource):
         h = self.heading.forward
         node = 1.0 / table.N
         for i in np.flatnonzero(~ref.contact & ~now["contact"]):
-            td = table.next_touchdown(i, self.swing_since[i])
+            td, swing, done = self._swing_progress(i, table)
             if not np.isfinite(td):
                 continue
-            swing = td - self.swing_since[i]
-            done = self.phase - self.swing_since[i]
-            if not table.once:
-                done %= 1.0
             left = swing - done
             if swing <= 0.0 or not 0.0 < left <= max(rule.window, rule.vertical_window) * swing:
                 continue
@@ -809,6 +805,15 @@ class GaitMode(ReferenceSource):
                 if axes.start == 0:  # the offset's rate, blended in over the window (none at its start)
                     ref.feet_velocity[i, axes] += rate[axes] * (u * u * (3.0 - 2.0 * u))
 
+    def _swing_progress(self, foot: int, table: GaitTable) -> tuple[float, float, float]:
+        """``(td, swing, done)`` of a swinging ``foot``: its next planned touch-down phase (NaN: none),
+        the swing's length and how much of it has passed (fractions of the stride)."""
+        td = table.next_touchdown(foot, self.swing_since[foot])
+        done = self.phase - self.swing_since[foot]
+        if not table.once:
+            done %= 1.0
+        return td, td - self.swing_since[foot], done
+
     def _speed_loop(self, t: float, dt: float, terms, table: GaitTable, ref: WbcReference) -> None:
         loop = self.speed_loop
         h = self.heading.forward
@@ -820,13 +825,9 @@ class GaitMode(ReferenceSource):
         dx = min(max(dx, -loop.max_offset_m), loop.max_offset_m)
         self.foot_offset_m = dx
         for i in np.flatnonzero(~ref.contact):
-            td = table.next_touchdown(i, self.swing_since[i])
+            td, swing, done = self._swing_progress(i, table)
             if not np.isfinite(td):
                 continue
-            swing = td - self.swing_since[i]
-            done = self.phase - self.swing_since[i]
-            if not table.once:
-                done %= 1.0
             ref.feet_position_m[i] += (dx * (min(done / swing, 1.0) if swing > 0.0 else 1.0)) * h
 
     def touchdown_times(self, foot: int) -> list[float]:
