@@ -97,6 +97,14 @@ def _world_targets(src, table, terms, q0, v, phase, i):
     return (pb - pa) / (2 * dt) - vm, (vb - va) / (2 * dt) - am
 
 
+def _first_swing(robot, table):
+    """The foot swinging at phase 0 that touches down first: ``(foot, touch-down phase, swing length)``."""
+    swing = [i for i in range(len(robot.feet)) if not table.contact[0, i]]
+    i = min(swing, key=lambda j: table.touchdown_phase[j] % 1.0)
+    td = table.touchdown_phase[i] % 1.0
+    return i, td, (td - table.liftoff_phase[i]) % 1.0
+
+
 @pytest.mark.parametrize("left", [0.5, 0.2, 0.08])
 def test_the_touchdown_correction_has_the_velocity_and_acceleration_of_its_position(load_robot, solved_gait, left):
     """``left`` of the swing before its planned touch-down, the trunk moving at its measured
@@ -106,10 +114,7 @@ def test_the_touchdown_correction_has_the_velocity_and_acceleration_of_its_posit
     robot, gait, table, src, terms = _mode(load_robot, solved_gait, None)
     q0, v = gait.q[0].copy(), gait.v[0].copy()
     v[0] += 0.4
-    swing = [i for i in range(len(robot.feet)) if not table.contact[0, i]]
-    i = min(swing, key=lambda j: table.touchdown_phase[j] % 1.0)
-    td = table.touchdown_phase[i] % 1.0
-    span = (td - table.liftoff_phase[i]) % 1.0
+    i, td, span = _first_swing(robot, table)
     phase = td - left * span
     assert left * span > 1.0 / table.N, "before the gait's last swing node"
     with_rule = _world_targets(src, table, terms, q0, v, phase, i)
@@ -126,9 +131,7 @@ def test_in_the_gaits_last_swing_node_the_targets_are_one_trajectory(load_robot,
     robot, gait, table, src, terms = _mode(load_robot, solved_gait, None)
     q0, v = gait.q[0].copy(), gait.v[0].copy()
     v[0] += 0.4
-    swing = [i for i in range(len(robot.feet)) if not table.contact[0, i]]
-    i = min(swing, key=lambda j: table.touchdown_phase[j] % 1.0)
-    td = table.touchdown_phase[i] % 1.0
+    i, td, _ = _first_swing(robot, table)
     dv, _ = _world_targets(src, table, terms, q0, v, td - 0.5 / table.N, i)
     assert np.allclose(dv, 0.0, atol=1e-6)
 
@@ -139,10 +142,7 @@ def test_the_targets_are_the_gaits_until_the_window_and_continuous_into_it(load_
     robot, gait, table, src, terms = _mode(load_robot, solved_gait, None)
     q, v = gait.q[0].copy(), gait.v[0].copy()
     v[0] += 0.7
-    swing = [i for i in range(len(robot.feet)) if not table.contact[0, i]]
-    i = min(swing, key=lambda j: table.touchdown_phase[j] % 1.0)
-    td = table.touchdown_phase[i] % 1.0
-    span = (td - table.liftoff_phase[i]) % 1.0
+    i, td, span = _first_swing(robot, table)
     start = td - src.touchdown.window * span
     eps = 1e-6 / table.period_s  # 1 us
     before = _reference_at(src, table, terms, q, v, start - eps).feet_position_m[i].copy()
