@@ -119,13 +119,12 @@ class GroundRelative(ReferenceSource):
         return self.on_ground(ref, plane)
 
     def on_ground(self, ref: WbcReference, plane: GroundPlane) -> WbcReference:
-        """``ref`` (changed in place) with its trunk and feet on ``plane`` (module docstring)."""
-        p = np.asarray(ref.trunk_position_m, dtype=float).copy()
-        vel = np.asarray(ref.trunk_velocity, dtype=float).copy()
-        self._trunk_xy = p[:2].copy()
+        """``ref`` (changed in place: :meth:`reference` hands it a copy of the source's) with its trunk
+        and feet on ``plane`` (module docstring)."""
+        p, vel = ref.trunk_position_m, ref.trunk_velocity
+        self._trunk_xy[:] = p[:2]
         p[2] += float(plane.height(p))
         vel[2] += float(plane.rate(vel[:3]))
-        ref.trunk_position_m, ref.trunk_velocity = p, vel
         R = np.asarray(ref.trunk_rotation, dtype=float)
         yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))
         pitch = plane.pitch_along(yaw)
@@ -133,11 +132,8 @@ class GroundRelative(ReferenceSource):
             ref.trunk_rotation = tilt_about_left(yaw, pitch) @ R
         if getattr(self.inner, "feet_targets_from_hips", False):  # already on what the trunk rides on
             return ref
-        feet = np.asarray(ref.feet_position_m, dtype=float).copy()
-        feet_v = np.asarray(ref.feet_velocity, dtype=float).copy()
-        feet[:, 2] += plane.height(feet)
-        feet_v[:, 2] += plane.rate(feet_v)
-        ref.feet_position_m, ref.feet_velocity = feet, feet_v
+        ref.feet_position_m[:, 2] += plane.height(ref.feet_position_m)
+        ref.feet_velocity[:, 2] += plane.rate(ref.feet_velocity)
         return ref
 
     def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
