@@ -33,6 +33,7 @@ CACHE_FOLDERS: Mapping[str, str] = {
     "template": "template mode's generated reference and measurement",
     "template_engine": "the templates' compiled stepper",
     "template_fit": "templates fitted to a robot's leg effort",
+    "template_orbit": "templates' periodic orbits for flying starts",
     "terms": "the WBC's generated per-tick dynamics terms, per robot",
 }
 

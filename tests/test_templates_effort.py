@@ -174,7 +174,7 @@ def test_fit_cache_key(solo12):
 
     # the gallop's schedule has two-leg stance sets; under hash seeds 1 and 4 their repr differs
     code = (
-        "import hashlib; from ocp.templates import models; from ocp.templates.effort import _canonical;"
+        "import hashlib; from ocp.templates import models; from ocp.templates.digest import canonical as _canonical;"
         "m = models.build('gallop', 'tuned');"
         "print(*(hashlib.sha256(repr(x).encode()).hexdigest() for x in (m, _canonical(m))))"
     )

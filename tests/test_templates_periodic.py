@@ -96,3 +96,39 @@ def test_paper_profile_acceptance(name):
     assert s["speed_rms_error_m_s"] <= 0.1
     lo, hi = s["apex_height_range_m"]
     assert abs(lo - s["apex_height_setpoint_m"]) <= 0.05 and abs(hi - s["apex_height_setpoint_m"]) <= 0.05
+
+
+def test_periodic_orbit_is_kept_on_disk_and_read_back_exactly(bound_orbit, tmp_path, monkeypatch):
+    """A flying start's orbit is found once per cache: a later process reads the same orbit
+    (section state and controller memory bit for bit, so the stride map returns to it), an
+    unreadable entry is found again, and nothing is searched when the entry is good."""
+    monkeypatch.setenv("CURSORIAL_CACHE", str(tmp_path))
+    monkeypatch.setattr(periodic, "_ORBITS", {})
+    model = models.build("bound")
+    first = periodic.periodic_orbit(model, 3.0)
+    np.testing.assert_array_equal(first.section_state, bound_orbit.section_state)
+    (entry,) = (tmp_path / "template_orbit").iterdir()
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("the orbit was searched again instead of read from the cache")
+
+    monkeypatch.setattr(periodic, "_ORBITS", {})
+    monkeypatch.setattr(periodic, "find_orbit", no_search)
+    read = periodic.periodic_orbit(model, 3.0)
+    np.testing.assert_array_equal(read.section_state, first.section_state)
+    assert read.speed_command_m_s == first.speed_command_m_s and read.period_s == first.period_s
+    y1, period, _ = periodic.StrideMap(read.model, read.memory)(read.section_state, read.speed_command_m_s)
+    assert np.max(np.abs(y1 - read.section_state)) <= 1e-8
+    assert period == pytest.approx(first.period_s, abs=1e-12)
+    # another speed or the closed-loop orbit is another entry
+    assert periodic.orbit_key(model, 3.0, False) == entry.stem
+    assert periodic.orbit_key(model, 3.0, True) != entry.stem
+    assert periodic.orbit_key(model, 3.5, False) != entry.stem
+
+    monkeypatch.undo()
+    monkeypatch.setenv("CURSORIAL_CACHE", str(tmp_path))
+    monkeypatch.setattr(periodic, "_ORBITS", {})
+    entry.write_bytes(b"not an orbit")
+    again = periodic.periodic_orbit(model, 3.0)
+    np.testing.assert_array_equal(again.section_state, first.section_state)
+    assert entry.read_bytes() != b"not an orbit"

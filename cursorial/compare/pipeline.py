@@ -77,12 +77,12 @@ def template_step(run: GaitRun, out: Path) -> None:
     robot = robots.load(run.robot, "planar")
     notes: dict = {}
     try:
-        orbit = periodic.find_orbit(template_for_robot(run.gait, robot, "tuned"), run.speed_m_s)
+        orbit = periodic.periodic_orbit(template_for_robot(run.gait, robot, "tuned"), run.speed_m_s)
         notes["template"] = f"{run.gait} template fitted to {run.robot} (tuned gains)"
     except CursorialError as exc:
         notes["fitted_template"] = f"no periodic orbit for the template fitted to {run.robot}: {exc}"
         try:
-            orbit = periodic.find_orbit(models.build(run.gait, "tuned"), run.speed_m_s)
+            orbit = periodic.periodic_orbit(models.build(run.gait, "tuned"), run.speed_m_s)
             notes["template"] = (
                 f"{run.gait} template with the paper's body (fallback: the {run.robot}-fitted one has no orbit)"
             )

@@ -265,7 +265,7 @@ def _template_orbit_reference(gait: GaitSpec, robot, speed_m_s: float) -> Templa
     made_for = gait.template_model("tuned")
     mu = model.body.mass_kg / made_for.body.mass_kg
     lam = model.legs[0].rest_length_m / made_for.legs[0].rest_length_m
-    orbit = periodic.find_orbit(model, speed_m_s)
+    orbit = periodic.periodic_orbit(model, speed_m_s)
     description = (
         f"{gait.name} template orbit, the template fitted to {robot.name} by dynamic similarity "
         f"(mass x{mu:.3g}, length x{lam:.3g})"

@@ -210,38 +210,11 @@ def fit_key(model: TemplateModel, robot, target: float) -> str:
     model, root, frames, standing pose, leg rest length, actuation and limits), the template (its
     parameters, the name and preset included), the target, and the source of the fit
     and of the template run it evaluates (every module of ``ocp.templates``)."""
-    import hashlib
-    from pathlib import Path
-
     import pinocchio as pin
 
-    h = hashlib.sha256()
-    h.update(FIT_CACHE_VERSION.encode())
-    for path in sorted(Path(__file__).parent.rglob("*.py")):  # the templates package: the fit and its run
-        h.update(path.read_bytes())
-    h.update(pin.__version__.encode())
-    h.update(robot.digest())
-    h.update(repr((float(target), _canonical(model))).encode())
-    return h.hexdigest()[:24]
+    from .digest import canonical, templates_digest
 
-
-def _canonical(value):
-    """``value`` (a template's parameters) as nested tuples whose repr does not depend on the
-    process: sets sorted (a frozenset's order follows the string hash, salted per process)."""
-    import dataclasses
-
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        fields = dataclasses.fields(value)
-        return (type(value).__name__, tuple((f.name, _canonical(getattr(value, f.name))) for f in fields))
-    if isinstance(value, (set, frozenset)):
-        return ("set", tuple(sorted(repr(_canonical(v)) for v in value)))
-    if isinstance(value, dict):
-        return ("dict", tuple(sorted((repr(_canonical(k)), _canonical(v)) for k, v in value.items())))
-    if isinstance(value, (list, tuple)):
-        return tuple(_canonical(v) for v in value)
-    if isinstance(value, np.ndarray):
-        return ("array", value.dtype.str, value.shape, value.tobytes())
-    return value
+    return templates_digest(FIT_CACHE_VERSION, pin.__version__, robot.digest(), repr((float(target), canonical(model))))
 
 
 def fit_to_limits(model: TemplateModel, robot, target: float = EFFORT_TARGET) -> tuple[TemplateModel, EffortFit]:

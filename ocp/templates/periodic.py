@@ -315,6 +315,58 @@ def export(orbit: Orbit) -> tuple[dict, dict[str, np.ndarray]]:
     return info, arrays
 
 
+#: orbits found in this process, by :func:`orbit_key`
+_ORBITS: dict[str, Orbit] = {}
+#: bump when what a cached orbit holds changes (invalidates the orbits on disk)
+ORBIT_CACHE_VERSION = "1"
+
+
+def orbit_key(model: TemplateModel, speed_m_s: float, closed_loop: bool) -> str:
+    """The cache key of :func:`periodic_orbit`: the template's parameters, the speed, the kind of
+    orbit and the source of every module of ``ocp.templates`` (the engine, the controller, the search)."""
+    from .digest import canonical, templates_digest
+
+    return templates_digest(ORBIT_CACHE_VERSION, repr((float(speed_m_s), bool(closed_loop), canonical(model))))
+
+
+def periodic_orbit(model: TemplateModel, speed_m_s: float, closed_loop: bool = False) -> Orbit:
+    """:func:`find_orbit` of ``model`` at ``speed_m_s`` and, with ``closed_loop``, its
+    :func:`closed_loop_orbit` at that set-point: what a flying start needs. Both searches run the
+    template for a few seconds (about 1.5 s of CPU for the pantograph's bound, several times that
+    on a loaded machine, in every process of a stress campaign), so the orbit is kept in this
+    process and in the project's cache (``template_orbit/KEY.pkl``, :func:`orbit_key`); an entry
+    that cannot be read is found again. A search that fails raises :class:`ocp.OcpError` and
+    stores nothing."""
+    import pickle
+
+    from robots.cache import cache_folder, touch
+    from robots.files import atomic_write_bytes
+
+    key = orbit_key(model, speed_m_s, closed_loop)
+    if key in _ORBITS:
+        return _ORBITS[key]
+    path = cache_folder("template_orbit") / f"{key}.pkl"
+    orbit = None
+    try:
+        orbit = pickle.loads(path.read_bytes())
+        if not isinstance(orbit, Orbit):
+            orbit = None
+        else:
+            touch(path)
+    except Exception:  # noqa: BLE001 - missing, truncated or from another layout: found again below
+        orbit = None
+    if orbit is None:
+        orbit = find_orbit(model, speed_m_s)
+        if closed_loop:
+            orbit = closed_loop_orbit(orbit, speed_m_s)
+        try:
+            atomic_write_bytes(path, pickle.dumps(orbit, protocol=pickle.HIGHEST_PROTOCOL), parents=True)
+        except OSError:  # a read-only cache: the orbit is only kept in this process
+            pass
+    _ORBITS[key] = orbit
+    return orbit
+
+
 def closed_loop_orbit(
     orbit: Orbit, speed_setpoint_m_s: float | None = None, tol: float = 1e-10, max_iter: int = 30
 ) -> Orbit:

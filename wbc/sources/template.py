@@ -806,21 +806,24 @@ def periodic_start(template, profile):
     with the frozen stride map's memory the 3 m/s bound's speed integral jumped to its bound at the
     first touch-down). None otherwise."""
     from ocp import OcpError
-    from ocp.templates.periodic import closed_loop_orbit, find_orbit
+    from ocp.templates.periodic import periodic_orbit
 
     v = profile.initial_speed_m_s
     if v <= 0.0:
         return None
     try:
-        orbit = find_orbit(template, v)
+        return periodic_orbit(template, v, closed_loop=True)
+    except OcpError as exc:
+        closed_loop_exc = exc
+    try:
+        orbit = periodic_orbit(template, v)
     except OcpError as exc:
         log.warning("no periodic orbit of %s at %.2f m/s (%s); starting from a level apex", template.name, v, exc)
         return None
-    try:
-        return closed_loop_orbit(orbit, v)
-    except OcpError as exc:
-        log.warning("no closed-loop orbit of %s at %.2f m/s (%s); starting on the frozen one", template.name, v, exc)
-        return orbit
+    log.warning(
+        "no closed-loop orbit of %s at %.2f m/s (%s); starting on the frozen one", template.name, v, closed_loop_exc
+    )
+    return orbit
 
 
 def template_source(robot: Robot, gait: str, preset: str, profile):
