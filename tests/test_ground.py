@@ -117,6 +117,30 @@ def test_stances_to_come_push_on_the_ground_the_stance_feet_where_they_stand():
     assert out[0:2, 1, 2] == pytest.approx(0.0) and out[2, 0, 2] == pytest.approx(0.0)  # swing: untouched
 
 
+def test_stances_to_come_on_random_patterns_are_the_step_by_step_rule():
+    """The stances to come (put on the plane) are, on random patterns, those of the rule step by
+    step: every stance step except, for a foot down now, those from step 0 until it first lifts off."""
+    from wbc.ground import GroundPlane
+    from wbc.sources.ground_relative import on_ground_footholds
+
+    rng = np.random.default_rng(5)
+    plane = GroundPlane(0.02, 0.1, -0.05)
+    for _ in range(200):
+        steps, n = int(rng.integers(1, 16)), int(rng.integers(1, 5))
+        stance = rng.random((steps, n)) < rng.random()
+        contact = rng.random(n) < 0.5
+        feet = rng.normal(size=(steps, n, 3))
+        to_come = stance.copy()
+        for i in np.flatnonzero(contact):
+            k = 0
+            while k < steps and stance[k, i]:
+                to_come[k, i] = False
+                k += 1
+        expected = feet.copy()
+        expected[..., 2] = np.where(to_come, plane.height(feet), feet[..., 2])
+        assert np.array_equal(on_ground_footholds(feet, stance, contact, plane), expected)
+
+
 def test_swing_targets_that_hang_from_the_hips_are_left_where_the_source_put_them(load_robot):
     """Template mode's swing targets follow the measured hips (the trunk already rides on the
     ground): the plane is added to its trunk, not again to its feet."""

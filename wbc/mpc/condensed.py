@@ -319,6 +319,11 @@ class _Work:
         self.lower2[count * rpf :], self.upper2[count * rpf :] = lay.u_lower[nc - 1 :: nc], lay.u_upper[nc - 1 :: nc]
         self.lower, self.upper = self.lower2[: count * rpf], self.upper2[: count * rpf]
         self.na = na
+        #: the two-sided bounds with the infinite ones finite (:meth:`finite_bounds`), ProxSuite's
+        #: multipliers' buffer (its warm start) and the layout's columns of the stance forces
+        self._finite = (z(count * rpf + count), z(count * rpf + count))
+        self.duals = z(count * rpf + count)
+        self.columns = lay.columns
         self._exact: list = []  # the C solver bound to these buffers, made on first use
         self._keep = (lay, work, model)  # alive while cached: their ids stay theirs
 
@@ -337,6 +342,14 @@ class _Work:
             + [model.weight_n, -np.inf]
             + at(self.C, self.lower, self.upper)
         )
+
+    def finite_bounds(self, big: float) -> tuple[np.ndarray, np.ndarray]:
+        """The two-sided rows' bounds now (``lower2``, ``upper2``) clipped to ``[-big, big]``, in
+        buffers of their own (overwritten by the next call)."""
+        lo, hi = self._finite
+        np.maximum(self.lower2, -big, out=lo)
+        np.minimum(self.upper2, big, out=hi)
+        return lo, hi
 
     def exact(self) -> np.ndarray | None:
         """:func:`solve_exact` of the problem in the buffers now."""

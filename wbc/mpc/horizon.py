@@ -292,6 +292,8 @@ class HorizonProblem:
 
     def forces(self, u: np.ndarray) -> np.ndarray:
         """(N, n_feet, 3) world forces of the stacked stance forces ``u`` (zero for feet in swing)."""
+        if self.model.every_axis:  # the free root: the components are the world's
+            return self.full(u).reshape(self.steps, self.model.n_feet, 3)
         return self.model.forces_3d(self.full(u).reshape(self.steps, -1))
 
     @property

@@ -179,11 +179,19 @@ class ProxSuiteDense(MpcSolver):
     WORKSPACES: ClassVar[int] = 8
 
     def __init__(
-        self, eps_abs: float = 1e-6, max_iter: int = 200, compiled: bool = True, active_set: bool = False
+        self,
+        eps_abs: float = 1e-6,
+        max_iter: int = 200,
+        compiled: bool = True,
+        active_set: bool = False,
+        reequilibrate: bool = True,
     ) -> None:
         import proxsuite
 
         self.eps_abs, self.max_iter = eps_abs, max_iter
+        #: a kept workspace met again after another size is equilibrated anew (False: it keeps the
+        #: equilibration of its first problem, as it does from one plan to the next of the same size)
+        self.reequilibrate = reequilibrate
         #: condense with the compiled recursion (False: the numpy products, the reference)
         self.compiled = compiled
         #: solve exactly first (:class:`ExactDense`, the whole-body QP's free optimum and dual active
@@ -223,13 +231,16 @@ class ProxSuiteDense(MpcSolver):
                 t2 = time.perf_counter()
                 return MpcSolution(problem, u * cq.scale, "solved", 0, self.name, (t1 - t0) * 1e6, (t2 - t1) * 1e6)
         self.proxsuite_solves += 1
-        C, lo, hi = _two_sided_rows(cq)
-        x = shifted_forces(problem, previous, shift) / cq.scale
-        z = np.zeros(m + count)
-        if previous is not None and previous.backend == self.name and previous.duals:
-            old, last = previous.duals  # ProxSuite's multipliers and the QP they belong to
-            z[:m] = _map_rows(cq, last, old[: last.m], rpf, shift)
-            z[m:] = _map_rows(cq, last, old[last.m :], 1, shift)
+        if cq.work is not None:
+            C, lo, hi, x, z = _warm_start_buffers(cq, previous, shift, self.name)
+        else:
+            C, lo, hi = _two_sided_rows(cq)
+            x = shifted_forces(problem, previous, shift) / cq.scale
+            z = np.zeros(m + count)
+            if previous is not None and previous.backend == self.name and previous.duals:
+                old, last = previous.duals  # ProxSuite's multipliers and the QP they belong to
+                z[:m] = _map_rows(cq, last, old[: last.m], rpf, shift)
+                z[m:] = _map_rows(cq, last, old[last.m :], 1, shift)
         t1 = time.perf_counter()
         dims = (n, m + count)
         qp = self._qps.get(dims)
@@ -241,7 +252,7 @@ class ProxSuiteDense(MpcSolver):
         else:
             # a size again after another: equilibrated anew, as a new workspace would be
             self._qps.move_to_end(dims)
-            qp.update(H=cq.H, g=cq.g, C=C, l=lo, u=hi, update_preconditioner=self._dims != dims)
+            qp.update(H=cq.H, g=cq.g, C=C, l=lo, u=hi, update_preconditioner=self.reequilibrate and self._dims != dims)
         self._dims = dims
         qp.solve(x, None, z)
         t2 = time.perf_counter()
@@ -269,6 +280,33 @@ def add_force_rate(cq: CondensedQp, previous: MpcSolution | None, shift: int = 1
     w = 2.0 * p.r_rate * cq.scale * cq.scale
     cq.H[np.diag_indices(cq.n)] += w
     cq.g[:] -= (w / cq.scale) * shifted_forces(p, previous, shift)
+
+
+def _warm_start_buffers(
+    cq: CondensedQp, previous: MpcSolution | None, shift: int, backend: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """ProxSuite's (C, lower, upper, scaled guess, multipliers) of ``cq`` condensed into the compiled
+    buffers (``condense(..., fresh=False)``): the arithmetic of :func:`_two_sided_rows`,
+    :func:`shifted_forces` and :func:`_map_rows` (their readable references) with the bounds written
+    into the buffers' own arrays, the guess read by the layout's columns and the blocks mapped once.
+    ``previous``: the last plan (None: cold); its multipliers are used if it is ``backend``'s."""
+    work, p = cq.work, cq.problem
+    nc, rpf = p.model.nc, cq.rows_per_foot
+    lo, hi = work.finite_bounds(BIG)
+    x = p.u_nom.ravel()[work.columns] / cq.scale
+    z = work.duals
+    if previous is not None:
+        found, src = block_map(cq.stance, previous.problem.plan.stance, shift)
+        x.reshape(-1, nc)[found] = previous.u.reshape(-1, nc)[src] / cq.scale
+        z[:] = 0.0
+        if previous.backend == backend and previous.duals:
+            old, last = previous.duals  # ProxSuite's multipliers and the QP they belong to
+            m, count = cq.m, len(found)
+            z[:m].reshape(count, rpf)[found] = old[: last.m].reshape(-1, rpf)[src]
+            z[m:][found] = old[last.m :][src]
+    else:
+        z[:] = 0.0
+    return cq.C_normal, lo, hi, x, z
 
 
 def _two_sided_rows(cq: CondensedQp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

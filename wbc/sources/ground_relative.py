@@ -49,12 +49,8 @@ def on_ground_footholds(footholds_m: np.ndarray, stance: np.ndarray, contact_now
     """``footholds_m`` (steps, n_feet, 3) with every stance to come put on ``plane``: a foot in
     stance now keeps its (measured) point until it lifts off."""
     out = footholds_m.copy()
-    to_come = stance.copy()
-    for i in np.flatnonzero(contact_now):
-        k = 0
-        while k < stance.shape[0] and stance[k, i]:
-            to_come[k, i] = False
-            k += 1
+    # a foot down now: its stance from step 0 until it first lifts off is not to come
+    to_come = stance & ~(np.logical_and.accumulate(stance, axis=0) & contact_now[None])
     out[..., 2] = np.where(to_come, plane.height(out), out[..., 2])
     return out
 
