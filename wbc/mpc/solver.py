@@ -190,7 +190,9 @@ class ProxSuiteDense(MpcSolver):
 
         self.eps_abs, self.max_iter = eps_abs, max_iter
         #: a kept workspace met again after another size is equilibrated anew (False: it keeps the
-        #: equilibration of its first problem, as it does from one plan to the next of the same size)
+        #: equilibration of its first problem, as it does from one plan to the next of the same size:
+        #: 0.2 ms less on those plans, a third of a bound's, but one plan of 150 was 54 N from the
+        #: optimum, against 0.4-1.7 N at most re-equilibrated; docs/mpc.md, "Plan time: session 8")
         self.reequilibrate = reequilibrate
         #: condense with the compiled recursion (False: the numpy products, the reference)
         self.compiled = compiled
