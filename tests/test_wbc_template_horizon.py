@@ -13,7 +13,7 @@ from ocp import gaits
 from ocp.templates.controller import LIFTOFF, TOUCHDOWN, TemplateController
 from ocp.templates.engine import TemplateEngine
 from ocp.templates.periodic import find_orbit
-from wbc.sources.lookahead import footholds_along, footholds_along_readable, periodic_motion, stance_along
+from wbc.sources.lookahead import footholds_along, periodic_motion, stance_along
 from wbc.sources.template import template_timing
 
 DT = 0.02
@@ -39,21 +39,6 @@ def test_footholds_stay_where_a_stance_began():
     assert np.array_equal(out[3, 0], landing[3, 0])  # a new stance: its landing of the step it begins
     assert np.array_equal(out[1, 1], landing[1, 1]) and np.array_equal(out[3, 1], landing[1, 1])
     assert not out[2, 0].any() and not out[0, 1].any()
-
-
-def test_footholds_by_whole_arrays_are_the_step_by_step_ones():
-    """The whole-array footholds (the MPC's horizon, every plan) are the step-by-step reference's, bit
-    for bit, on random stance patterns (stances that begin at step 0 with and without the foot down
-    now, several stances a foot, feet never down)."""
-    rng = np.random.default_rng(7)
-    for _ in range(200):
-        steps, n = int(rng.integers(1, 16)), int(rng.integers(1, 5))
-        stance = rng.random((steps, n)) < rng.random()
-        contact = rng.random(n) < 0.5
-        now, landing = rng.normal(size=(n, 3)), rng.normal(size=(steps, n, 3))
-        assert np.array_equal(
-            footholds_along(stance, contact, now, landing), footholds_along_readable(stance, contact, now, landing)
-        )
 
 
 def test_capped_half_sine_keeps_the_impulse_within_the_cap():

@@ -47,24 +47,7 @@ def footholds_along(
 ) -> np.ndarray:
     """(steps, n_feet, 3): where each foot pushes over each step: a foot in stance now stays where it
     stands (``points_m``) until it lifts off; a stance to come is at ``landing_m[k, i]`` of the step
-    ``k`` it begins at, and stays there (zero in swing). :func:`footholds_along_readable` by whole
-    arrays: each stance step reads the landing of the step its stance began at (the same numbers)."""
-    steps, n = stance.shape
-    stance = np.asarray(stance, dtype=bool)
-    begins = stance.copy()
-    begins[1:] &= ~stance[:-1]
-    start = np.maximum.accumulate(np.where(begins, np.arange(steps)[:, None], 0), axis=0)
-    out = landing_m[start, np.arange(n)[None]]
-    now = (start == 0) & np.asarray(contact_now, dtype=bool)[None]  # the stance from step 0 on, of a foot down now
-    out[now] = np.broadcast_to(points_m, out.shape)[now]
-    out[~stance] = 0.0
-    return out
-
-
-def footholds_along_readable(
-    stance: np.ndarray, contact_now: np.ndarray, points_m: np.ndarray, landing_m: np.ndarray
-) -> np.ndarray:
-    """:func:`footholds_along` foot by foot and step by step (its reference)."""
+    ``k`` it begins at, and stays there (zero in swing)."""
     steps, n = stance.shape
     out = np.zeros((steps, n, 3))
     for i in range(n):
