@@ -171,6 +171,10 @@ class ForceLimits:
         return mu / math.sqrt(2.0) if self.inscribe_pyramid else mu
 
 
+#: the limits :func:`build_horizon` uses when given none
+_DEFAULT_LIMITS = ForceLimits()
+
+
 @dataclass(frozen=True, eq=False)
 class Stage:
     """Step k on its own: ``x_{k+1} = A x_k + B u + c`` with ``u`` the stacked forces of ``feet``
@@ -423,7 +427,7 @@ def build_horizon(
     from wbc import WbcError
 
     weights = MpcWeights() if weights is None else weights
-    limits = ForceLimits() if limits is None else limits
+    limits = _DEFAULT_LIMITS if limits is None else limits
     N, nf, nc, nx = plan.steps, model.n_feet, model.nc, model.nx
     if plan.n_feet != nf:
         raise WbcError(f"contact plan has {plan.n_feet} feet, the model {nf}")
@@ -454,11 +458,11 @@ def build_horizon(
     if legs is not None or legs_later is not None:
         now = legs if legs is not None else legs_later
         later = now if legs_later is None else legs_later
-        if later is now:  # one map for every step (the closed loop's case): the same rows, broadcast
+        if later is now:  # one map for every step (the closed loop's case): the same rows, repeated
             m_now = now.matrix if every_axis else now.matrix[..., axes]
-            matrix = np.broadcast_to(m_now, (N, *m_now.shape))
-            lower = np.broadcast_to(now.lower - now.offset, (N, *now.lower.shape))
-            upper = np.broadcast_to(now.upper - now.offset, (N, *now.upper.shape))
+            matrix = m_now[None].repeat(N, axis=0)
+            lower = (now.lower - now.offset)[None].repeat(N, axis=0)
+            upper = (now.upper - now.offset)[None].repeat(N, axis=0)
         else:
             # each foot's current stance (from step 0 to its first lift-off) uses the map at the current state
             current = np.cumprod(plan.stance, axis=0).astype(bool)[:, :, None]
@@ -480,17 +484,19 @@ def build_horizon(
         actuator_matrix=matrix,
         actuator_lower=lower,
         actuator_upper=upper,
-        stance_rows=_stance_rows(model, plan, np.concatenate([x0[None], reference[1:]]), leg_directions, weights),
+        stance_rows=_stance_rows(model, plan, x0, reference, leg_directions, weights),
         r_rate=weights.force_rate / model.weight_n**2,
     )
 
 
-def _stance_rows(model, plan, reference, leg_directions, weights: MpcWeights) -> np.ndarray | None:
-    """The weighted kinematic rows of the stance legs (:mod:`wbc.mpc.stance`), None without any."""
+def _stance_rows(model, plan, x0, reference, leg_directions, weights: MpcWeights) -> np.ndarray | None:
+    """The weighted kinematic rows of the stance legs (:mod:`wbc.mpc.stance`) along ``x0`` and then
+    ``reference``'s rows, None without any."""
     if leg_directions is None or weights.stance_twist == 0.0:
         return None
     from wbc.mpc.stance import stance_twist_rows
 
+    reference = np.concatenate([x0[None], reference[1:]])
     weight = weights.stance_twist / (model.gravity_m_s2 * model.leg_length_m)
     return stance_twist_rows(model, plan, reference, leg_directions, weight)
 
