@@ -206,6 +206,10 @@ class Stage:
         return self.C.shape[0]
 
 
+#: :attr:`HorizonProblem.variables` per contact pattern
+_VARIABLES: dict[tuple, np.ndarray] = {}
+
+
 @dataclass(frozen=True, eq=False)
 class HorizonProblem:
     """One MPC problem as arrays over the N steps and all feet (a foot's columns are used only at
@@ -253,9 +257,16 @@ class HorizonProblem:
     def variables(self) -> np.ndarray:
         """Indices of the stance feet's force components in the stacked all-feet force vector
         (N * n_feet * nc, step after step, foot after foot)."""
-        nc = self.model.nc
-        feet = np.flatnonzero(self.plan.stance.ravel())
-        return (feet[:, None] * nc + np.arange(nc)[None]).ravel()
+        stance, nc = self.plan.stance, self.model.nc
+        key = (stance.shape, stance.tobytes(), nc)
+        hit = _VARIABLES.get(key)
+        if hit is None:  # once per contact pattern (a periodic gait cycles through a few)
+            if len(_VARIABLES) > 256:
+                _VARIABLES.clear()
+            feet = np.flatnonzero(stance.ravel())
+            hit = _VARIABLES[key] = (feet[:, None] * nc + np.arange(nc)[None]).ravel()
+            hit.setflags(write=False)
+        return hit
 
     @property
     def n_forces(self) -> int:
