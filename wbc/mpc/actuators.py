@@ -52,10 +52,10 @@ class LegForceMap:
         joints, acts = _leg_structure(terms.robot)
         J = terms.J_feet  # (feet, 3, nv)
         at_b, at_j = _flat_indices(joints, acts, terms.B.shape, J.shape)
-        Bi = np.take(terms.B, at_b)  # (feet, joints, actuators): square, checked once per robot
+        Bi = terms.B.take(at_b)  # (feet, joints, actuators): square, checked once per robot
         rhs = np.empty((*joints.shape, 4))  # (feet, joints, 4): the leg's Jacobian columns and bias
-        rhs[:, :, :3] = np.take(J, at_j)
-        rhs[:, :, 3] = np.take(terms.h, joints)
+        rhs[:, :, :3] = J.take(at_j)
+        rhs[:, :, 3] = terms.h.take(joints)
         sol = np.linalg.solve(Bi, rhs)
         return cls(-sol[:, :, :3], sol[:, :, 3], terms.force_lo[acts], terms.force_hi[acts], acts)
 

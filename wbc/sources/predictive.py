@@ -230,7 +230,7 @@ class PredictiveSource(ReferenceSource):
             )
             shift = 1 if self.solution is None else max(1, int(round((t - self.t_plan) / s.dt_s)))
             solution = self.solver.solve(problem, self.solution, shift=shift)
-            ok = solution.ok and bool(np.all(np.isfinite(solution.u)))
+            ok = solution.ok and bool(np.isfinite(solution.u).all())
         except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             ok, solution = False, None
             log.warning("MPC plan failed at t=%.3f s (%s)", t, exc)
