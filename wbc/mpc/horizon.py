@@ -171,6 +171,10 @@ class ForceLimits:
         return mu / math.sqrt(2.0) if self.inscribe_pyramid else mu
 
 
+#: the limits :func:`build_horizon` uses when given none
+_DEFAULT_LIMITS = ForceLimits()
+
+
 @dataclass(frozen=True, eq=False)
 class Stage:
     """Step k on its own: ``x_{k+1} = A x_k + B u + c`` with ``u`` the stacked forces of ``feet``
@@ -200,6 +204,10 @@ class Stage:
     @property
     def ng(self) -> int:
         return self.C.shape[0]
+
+
+#: :attr:`HorizonProblem.variables` per contact pattern
+_VARIABLES: dict[tuple, np.ndarray] = {}
 
 
 @dataclass(frozen=True, eq=False)
@@ -249,9 +257,16 @@ class HorizonProblem:
     def variables(self) -> np.ndarray:
         """Indices of the stance feet's force components in the stacked all-feet force vector
         (N * n_feet * nc, step after step, foot after foot)."""
-        nc = self.model.nc
-        feet = np.flatnonzero(self.plan.stance.ravel())
-        return (feet[:, None] * nc + np.arange(nc)[None]).ravel()
+        stance, nc = self.plan.stance, self.model.nc
+        key = (stance.shape, stance.tobytes(), nc)
+        hit = _VARIABLES.get(key)
+        if hit is None:  # once per contact pattern (a periodic gait cycles through a few)
+            if len(_VARIABLES) > 256:
+                _VARIABLES.clear()
+            feet = np.flatnonzero(stance.ravel())
+            hit = _VARIABLES[key] = (feet[:, None] * nc + np.arange(nc)[None]).ravel()
+            hit.setflags(write=False)
+        return hit
 
     @property
     def n_forces(self) -> int:
@@ -292,6 +307,8 @@ class HorizonProblem:
 
     def forces(self, u: np.ndarray) -> np.ndarray:
         """(N, n_feet, 3) world forces of the stacked stance forces ``u`` (zero for feet in swing)."""
+        if self.model.every_axis:  # the free root: the components are the world's
+            return self.full(u).reshape(self.steps, self.model.n_feet, 3)
         return self.model.forces_3d(self.full(u).reshape(self.steps, -1))
 
     @property
@@ -421,7 +438,7 @@ def build_horizon(
     from wbc import WbcError
 
     weights = MpcWeights() if weights is None else weights
-    limits = ForceLimits() if limits is None else limits
+    limits = _DEFAULT_LIMITS if limits is None else limits
     N, nf, nc, nx = plan.steps, model.n_feet, model.nc, model.nx
     if plan.n_feet != nf:
         raise WbcError(f"contact plan has {plan.n_feet} feet, the model {nf}")
@@ -452,11 +469,11 @@ def build_horizon(
     if legs is not None or legs_later is not None:
         now = legs if legs is not None else legs_later
         later = now if legs_later is None else legs_later
-        if later is now:  # one map for every step (the closed loop's case): the same rows, broadcast
+        if later is now:  # one map for every step (the closed loop's case): the same rows, repeated
             m_now = now.matrix if every_axis else now.matrix[..., axes]
-            matrix = np.broadcast_to(m_now, (N, *m_now.shape))
-            lower = np.broadcast_to(now.lower - now.offset, (N, *now.lower.shape))
-            upper = np.broadcast_to(now.upper - now.offset, (N, *now.upper.shape))
+            matrix = m_now[None].repeat(N, axis=0)
+            lower = (now.lower - now.offset)[None].repeat(N, axis=0)
+            upper = (now.upper - now.offset)[None].repeat(N, axis=0)
         else:
             # each foot's current stance (from step 0 to its first lift-off) uses the map at the current state
             current = np.cumprod(plan.stance, axis=0).astype(bool)[:, :, None]
@@ -478,17 +495,19 @@ def build_horizon(
         actuator_matrix=matrix,
         actuator_lower=lower,
         actuator_upper=upper,
-        stance_rows=_stance_rows(model, plan, np.concatenate([x0[None], reference[1:]]), leg_directions, weights),
+        stance_rows=_stance_rows(model, plan, x0, reference, leg_directions, weights),
         r_rate=weights.force_rate / model.weight_n**2,
     )
 
 
-def _stance_rows(model, plan, reference, leg_directions, weights: MpcWeights) -> np.ndarray | None:
-    """The weighted kinematic rows of the stance legs (:mod:`wbc.mpc.stance`), None without any."""
+def _stance_rows(model, plan, x0, reference, leg_directions, weights: MpcWeights) -> np.ndarray | None:
+    """The weighted kinematic rows of the stance legs (:mod:`wbc.mpc.stance`) along ``x0`` and then
+    ``reference``'s rows, None without any."""
     if leg_directions is None or weights.stance_twist == 0.0:
         return None
     from wbc.mpc.stance import stance_twist_rows
 
+    reference = np.concatenate([x0[None], reference[1:]])
     weight = weights.stance_twist / (model.gravity_m_s2 * model.leg_length_m)
     return stance_twist_rows(model, plan, reference, leg_directions, weight)
 
