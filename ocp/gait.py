@@ -54,6 +54,8 @@ def problem_options(
     trunk_height_band_m: float | None = None,
     joint_acceleration_weight: float | None = None,
     joint_acceleration_bound_rad_s2: float | None = None,
+    touchdown_descent_m_s: tuple[float, float] | None = None,
+    foot_force_bound_mg: float | None = None,
 ):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),
@@ -88,6 +90,8 @@ def problem_options(
         stroke_margin=stroke_margin,
         trunk_height_band_m=trunk_height_band_m,
         joint_acceleration_bound_rad_s2=joint_acceleration_bound_rad_s2,
+        touchdown_descent_m_s=touchdown_descent_m_s,
+        foot_force_bound_mg=foot_force_bound_mg,
         weights=weights,
     )
 

@@ -269,6 +269,10 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         "stroke_margin": p.options.stroke_margin,
         "trunk_height_band_m": p.options.trunk_height_band_m,
         "joint_acceleration_bound_rad_s2": p.options.joint_acceleration_bound_rad_s2,
+        "touchdown_descent_m_s": None
+        if p.options.touchdown_descent_m_s is None
+        else list(p.options.touchdown_descent_m_s),
+        "foot_force_bound_mg": p.options.foot_force_bound_mg,
         "solver": solution.solver_meta(),
         "reference": reference_source or p.reference.source,
         "reference_note": p.reference.description,

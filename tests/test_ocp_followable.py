@@ -1,5 +1,6 @@
 """What keeps a least-energy plan followable (``ProblemOptions.skim_time_s``, ``ground_force_rise_s``,
-``stroke_margin``, ``trunk_height_band_m``).
+``stroke_margin``, ``trunk_height_band_m``, ``joint_acceleration_bound_rad_s2``, ``touchdown_descent_m_s``,
+``foot_force_bound_mg``).
 
 Cheap: solved smooth 3 m/s bounds (impulse reference, a few IPOPT iterations each) with each bound
 binding; the feet's velocities and the ground forces recomputed from the gait file with Pinocchio;
@@ -190,6 +191,9 @@ def test_bad_followability_options_on_the_command_line_are_one_line(tmp_path, ca
         ("--skim-time", "-1", "T > 0"),
         ("--trunk-height-band", "0", "D > 0 m"),
         ("--joint-acceleration-weight", "-1", "W >= 0"),
+        ("--touchdown-descent", "1:0.5", "0 <= LO < HI"),
+        ("--touchdown-descent", "fast", "0 <= LO < HI"),
+        ("--foot-force-bound", "0", "B > 0"),
     ):
         assert main(["gait", "bound", "--speed", "3", option, value, "--out", str(out)]) == 2
         err = capsys.readouterr().err
@@ -221,3 +225,75 @@ def test_joint_acceleration_bound_caps_every_joints_acceleration(load_robot, sol
     for bad in (0.0, -1.0, float("nan"), "x", True):
         with pytest.raises(OcpError, match="joint-acceleration bound"):
             ProblemOptions(joint_acceleration_bound_rad_s2=bad)
+
+
+def test_touchdown_descent_lands_each_foot_moving_straight_down(load_robot, solved_gait):
+    """``touchdown_descent_m_s`` (lo, hi): at each touch-down node the foot's velocity (recomputed with
+    Pinocchio from the gait file's q, v) points straight down at lo to hi m/s, and over the second half
+    of the swing before it the foot is at least ``min(h, lo tau)`` above the ground (``tau`` the time to
+    touch-down, ``h`` the apex clearance). The free smooth bound lands at rest (soft touch-down) and
+    comes below the approach line; the bounded one (free, it would land at 0.6-0.7 m/s) meets both with
+    the lower speed reached, carries the weight and passes the independent check."""
+    robot = load_robot("pantograph", "planar")
+    lo, hi = 0.8, 1.5
+
+    def approach(result):
+        """(touch-down vertical velocities, touch-down horizontal speeds, height over the approach line)"""
+        g = result.gait
+        h, vel = _feet_motion(robot, g)
+        c = g.contact.astype(bool)
+        before = np.roll(c, 1, axis=0)
+        grounded = c | before
+        n, dt = g.n_nodes, g.dt
+        vz, vx, over = [], [], []
+        for i in range(c.shape[1]):
+            for k in np.flatnonzero(c[:, i] & ~before[:, i]):
+                vz.append(vel[k, i, 2])
+                vx.append(abs(vel[k, i, 0]))
+                swing = []
+                for j in range(1, n):
+                    if grounded[(k - j) % n, i]:
+                        break
+                    swing.append((k - j) % n)
+                for j, m in enumerate(swing[: (len(swing) + 1) // 2], start=1):
+                    over.append(h[m, i] - min(result.problem.clearance_m, lo * j * dt))
+        return np.array(vz), np.array(vx), np.array(over)
+
+    vz0, _, over0 = approach(solved_gait("pantograph", "planar", "bound", 3.0, "impulse"))
+    assert np.all(np.abs(vz0) < 1e-6)  # at rest: the soft touch-down
+    assert over0.min() < -1e-3  # below the approach line somewhere: it binds
+    result = generate(robot, "bound", 3.0, reference="impulse", touchdown_descent_m_s=(lo, hi))
+    vz, vx, over = approach(result)
+    assert np.all(vz <= -lo + 1e-6) and np.all(vz >= -hi - 1e-6)
+    assert np.all(vx <= 1e-6)
+    assert over.min() >= -1e-6
+    assert np.min(np.abs(vz + lo)) < 1e-4  # reached
+    g = result.gait
+    mg = robot.mass_kg * 9.81
+    assert float(np.sum(g.f[:, :, 2]) * g.dt) == pytest.approx(mg * g.period_s, rel=0.02)
+    assert g.meta["touchdown_descent_m_s"] == [lo, hi]
+    assert gaitfile.failures(gaitfile.check(g, robot)) == {}
+    for bad in ((0.5, 0.5), (-0.1, 1.0), (0.1, float("nan")), "1", "a:b", True):
+        with pytest.raises(OcpError, match="touch-down descent"):
+            ProblemOptions(touchdown_descent_m_s=bad)
+
+
+def test_foot_force_bound_caps_each_foots_normal_force(load_robot, solved_gait):
+    """``foot_force_bound_mg`` B: every foot's normal force is at most B m g at every node; the free
+    smooth bound peaks at 1.14 m g, the one bounded at 1.0 m g meets the bound with it reached, still
+    carries the weight over the stride (vertical impulse m g T) and passes the independent check."""
+    robot = load_robot("pantograph", "planar")
+    mg = robot.mass_kg * 9.81
+    bound = 1.0
+    free = solved_gait("pantograph", "planar", "bound", 3.0, "impulse").gait
+    assert np.max(free.f[:, :, 2]) > 1.1 * bound * mg
+    result = generate(robot, "bound", 3.0, reference="impulse", foot_force_bound_mg=bound)
+    g = result.gait
+    assert np.max(g.f[:, :, 2]) <= bound * mg * (1 + 1e-6)
+    assert np.max(g.f[:, :, 2]) > 0.999 * bound * mg  # reached
+    assert float(np.sum(g.f[:, :, 2]) * g.dt) == pytest.approx(mg * g.period_s, rel=0.02)
+    assert g.meta["foot_force_bound_mg"] == bound
+    assert gaitfile.failures(gaitfile.check(g, robot)) == {}
+    for bad in (0.0, -1.0, float("nan"), "x", True):
+        with pytest.raises(OcpError, match="foot force bound"):
+            ProblemOptions(foot_force_bound_mg=bad)

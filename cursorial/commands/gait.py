@@ -128,6 +128,19 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         help="every joint's acceleration is at most A rad/s^2 at every node (a bound, not a cost; default: none)",
     )
     p.add_argument(
+        "--touchdown-descent",
+        default=None,
+        metavar="LO:HI",
+        help="a foot lands moving straight down at LO to HI m/s and stays above LO m/s times its time to "
+        "touch-down over the second half of its swing (default: the soft touch-down, at rest)",
+    )
+    p.add_argument(
+        "--foot-force-bound",
+        default=None,
+        metavar="B",
+        help="each foot's normal ground force is at most B times the body's weight (default: no bound)",
+    )
+    p.add_argument(
         "--trunk-height-band",
         default=None,
         metavar="D",
@@ -143,11 +156,13 @@ def objective_options(args: argparse.Namespace) -> dict:
     from ocp.gait import parse_period_bounds
     from ocp.problem.objectives import (
         check_acceleration_weight,
+        check_foot_force_bound,
         check_force_rise,
         check_joint_acceleration_bound,
         check_limit_margin,
         check_skim_time,
         check_stroke_margin,
+        check_touchdown_descent,
         check_trunk_height_band,
     )
 
@@ -170,6 +185,10 @@ def objective_options(args: argparse.Namespace) -> dict:
         "joint_acceleration_bound_rad_s2": None
         if args.joint_acceleration_bound is None
         else check_joint_acceleration_bound(args.joint_acceleration_bound),
+        "touchdown_descent_m_s": None
+        if args.touchdown_descent is None
+        else check_touchdown_descent(args.touchdown_descent),
+        "foot_force_bound_mg": None if args.foot_force_bound is None else check_foot_force_bound(args.foot_force_bound),
     }
 
 

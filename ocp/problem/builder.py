@@ -28,6 +28,11 @@ Transcription (multiple shooting, inverse-dynamics form), nodes ``k = 0..N`` wit
   force bound; cyclic when periodic);
 * with ``share_pairs``: equal forces on feet whose stance intervals are the same (a bound's pairs, a
   trot's diagonals) over those intervals;
+* with ``touchdown_descent_m_s`` (lo, hi): a foot arrives at its touch-down node moving straight down at
+  lo to hi m/s (horizontal velocity zero; the node's ground impulse stops it, in place of the soft
+  touch-down's zero velocity), and over the second half of the swing before it stays above ``min(h, lo
+  tau)``, ``tau`` the reference's time to that node: a swing that comes down onto the ground, not along it;
+* with ``foot_force_bound_mg`` B: each foot's normal force at most B m g at every node;
 * boundary conditions, by the ``boundary`` argument: periodic (None, the default): ``q_N = q_0``
   shifted by the stride length along x (the free root's quaternion by its vector part, its norm fixed
   at node 0), ``v_N = v_0``; with ``x_0 = 0`` this makes the mean speed the target; a free root also
@@ -80,11 +85,13 @@ from ocp.problem.actuation import smooth_max, smooth_positive, symbolic_actuatio
 from ocp.problem.objectives import (
     BACKWARD_CHORD_READINGS,
     CostWeights,
+    check_foot_force_bound,
     check_force_rise,
     check_joint_acceleration_bound,
     check_limit_margin,
     check_skim_time,
     check_stroke_margin,
+    check_touchdown_descent,
     check_trunk_height_band,
     objective,
 )
@@ -162,6 +169,14 @@ class ProblemOptions:
     #: interval (rad/s^2, rows of the node): a physical limit of the actuators' rate of change (a bound,
     #: not a cost term: the cost stays the objective's); None: no bound
     joint_acceleration_bound_rad_s2: float | None = None
+    #: (lo, hi) m/s: a foot's velocity at its touch-down node points straight down at lo to hi m/s (the soft
+    #: touch-down's horizontal zero kept, its vertical zero replaced), and a swing foot stays above
+    #: ``min(h, lo tau)`` over the second half of its swing (``tau`` the reference's time to touch-down, ``h`` the
+    #: apex clearance): :meth:`PeriodicGaitProblem._touchdown_approach`; None: the soft touch-down
+    touchdown_descent_m_s: tuple[float, float] | None = None
+    #: each foot's normal ground force is at most this many times the body's weight m g at every node
+    #: (:meth:`PeriodicGaitProblem._foot_force_limits`); None: no bound but friction
+    foot_force_bound_mg: float | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.nodes, int) and self.nodes >= 8):
@@ -201,6 +216,10 @@ class ProblemOptions:
                 "joint_acceleration_bound_rad_s2",
                 check_joint_acceleration_bound(self.joint_acceleration_bound_rad_s2),
             )
+        if self.touchdown_descent_m_s is not None:
+            object.__setattr__(self, "touchdown_descent_m_s", check_touchdown_descent(self.touchdown_descent_m_s))
+        if self.foot_force_bound_mg is not None:
+            object.__setattr__(self, "foot_force_bound_mg", check_foot_force_bound(self.foot_force_bound_mg))
         if self.stroke_margin is None:
             object.__setattr__(self, "stroke_margin", objective(self.objective).stroke_margin)
         object.__setattr__(self, "stroke_margin", check_stroke_margin(self.stroke_margin))
@@ -871,7 +890,38 @@ class PeriodicGaitProblem:
             off, size = layout[f"actuator_{name}"]
             lo[:, off : off + size] = lower
             hi[:, off : off + size] = upper
+        if self.options.touchdown_descent_m_s is not None:
+            self._touchdown_approach(lo, hi, layout, before)
         return lo, hi
+
+    def _touchdown_approach(self, lo: np.ndarray, hi: np.ndarray, layout: dict, before: np.ndarray) -> None:
+        """``touchdown_descent_m_s`` (lo, hi) into the node bounds, in place: at each touch-down node the
+        foot's vertical velocity in [-hi, -lo] m/s and its horizontal velocity zero (the soft touch-down's
+        rows); at the swing nodes of the swing's second half a height above the ground of at least
+        ``min(h, lo tau)``, ``tau`` the reference's time to the touch-down node, ``h`` the apex clearance
+        (cyclic when periodic; a fixed boundary's swing cut by node 0 keeps its nodes after node 0)."""
+        v_lo, v_hi = self.options.touchdown_descent_m_s
+        n, nf = self.N, self.nf
+        periodic = self.boundary is None
+        comps = (0, 1) if self.lateral_forces else (0,)
+        for i in range(nf):
+            grounded = self.contact[:, i] | before[:, i]
+            for k in np.flatnonzero(self.contact[:, i] & ~before[:, i]):  # touch-down nodes
+                off = layout["touchdown_velocity"][0] + 3 * i
+                for c in comps:
+                    lo[k, off + c] = hi[k, off + c] = 0.0
+                lo[k, off + 2], hi[k, off + 2] = -v_hi, -v_lo
+                off = layout["foot_height"][0] + i
+                swing = []  # the swing nodes before it, nearest first
+                for j in range(1, n):
+                    m = k - j
+                    if m < 0 and not periodic:
+                        break
+                    if grounded[m % n]:
+                        break
+                    swing.append(m % n)
+                for j, m in enumerate(swing[: (len(swing) + 1) // 2], start=1):  # its second half
+                    lo[m, off] = max(lo[m, off], min(self.clearance_m, v_lo * j * self.dt))
 
     def _clearance_table(self) -> np.ndarray:
         """(N, feet) minimum height above the foot radius at swing nodes (0 at the node before touch-down:
@@ -934,6 +984,8 @@ class PeriodicGaitProblem:
                 if self.contact[k, i]:
                     flo[k, i] = [-np.inf, -np.inf if self.lateral_forces else 0.0, 0.0]
                     fhi[k, i] = [np.inf, np.inf if self.lateral_forces else 0.0, np.inf]
+        if self.options.foot_force_bound_mg is not None:
+            self._foot_force_limits(fhi)
         b = self.blocks["f"].start
         lo[b : b + flo.size], hi[b : b + fhi.size] = flo.ravel(), fhi.ravel()
         if self.free_period:
@@ -950,6 +1002,12 @@ class PeriodicGaitProblem:
                 lo[q0 + idx], hi[q0 + idx] = 0.0, 0.0
             lo[q0 + 6] = 0.0
         return lo / self.scale, hi / self.scale
+
+    def _foot_force_limits(self, fhi: np.ndarray) -> None:
+        """``foot_force_bound_mg`` B into the (N, feet, 3) force upper bounds, in place: f_z <= B m g at
+        every stance node (the swing nodes' zero kept)."""
+        limit = self.options.foot_force_bound_mg * self.mass_kg * self.gravity
+        fhi[:, :, 2] = np.minimum(fhi[:, :, 2], limit)
 
     # ------------------------------------------------------------------ inspection
     def counts(self) -> dict[str, int]:

@@ -96,6 +96,27 @@ def check_skim_time(value) -> float:
     return _checked(value, lambda t: t > 0.0, "skim time", "a time T > 0 s (e.g. 0.01)")
 
 
+def check_touchdown_descent(value) -> tuple[float, float]:
+    """``value`` (``"LO:HI"`` or a pair) as a touch-down descent, the downward speed range (m/s) of a foot at
+    its touch-down node, 0 <= LO < HI (:class:`OcpError` naming it)."""
+    valid = "LO:HI m/s with 0 <= LO < HI (e.g. 0.3:1)"
+    try:
+        parts = value.split(":") if isinstance(value, str) else list(value)
+        lo, hi = (float(x) for x in parts)
+    except (TypeError, ValueError):
+        lo, hi = math.nan, math.nan
+    if isinstance(value, bool) or not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+        raise OcpError(f"touch-down descent {value!r} is invalid; valid: {valid}")
+    return lo, hi
+
+
+def check_foot_force_bound(value) -> float:
+    """``value`` as a foot force bound, a multiple B > 0 of the body's weight (:class:`OcpError` naming it)."""
+    return _checked(
+        value, lambda b: b > 0.0, "foot force bound", "a multiple B > 0 of the body's weight m g (e.g. 2.5)"
+    )
+
+
 @dataclass(frozen=True)
 class CostWeights:
     """Weights of the cost terms (each term is dimensionless, see the builder's docstring)."""
