@@ -150,7 +150,8 @@ RATIOS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
         "crocoddyl",
         ("fddp", "solve_s"),
     ),
-    # the same solves with the NLP's derivatives compiled (ocp.problem.compiled_nlp, not the default)
+    # the same solves with the NLP's derivatives compiled (ocp.problem.compiled_nlp: the default solve uses
+    # them when the cache holds them, "derivatives" says which it measured) and in CasADi's virtual machine
     "ocp_solo12_free_bound_compiled_over_fddp": (
         "ocp_solo12_free_bound_1",
         "compiled_solve_wall_s",
@@ -160,6 +161,18 @@ RATIOS: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
     "ocp_pantograph_gallop_compiled_over_fddp": (
         "ocp_pantograph_planar_gallop_3",
         "compiled_solve_wall_s",
+        "crocoddyl",
+        ("fddp", "solve_s"),
+    ),
+    "ocp_solo12_free_bound_vm_over_fddp": (
+        "ocp_solo12_free_bound_1",
+        "vm_solve_wall_s",
+        "crocoddyl",
+        ("fddp", "solve_s"),
+    ),
+    "ocp_pantograph_gallop_vm_over_fddp": (
+        "ocp_pantograph_planar_gallop_3",
+        "vm_solve_wall_s",
         "crocoddyl",
         ("fddp", "solve_s"),
     ),
@@ -264,6 +277,12 @@ def compare(path: Path, rounds: int = MIN_ROUNDS, quick: bool = False, progress=
         out[key] = _median([rnd["ratios"][key] for rnd in per_round])
     out["per_round_ratios"] = {key: [rnd["ratios"][key] for rnd in per_round] for key in RATIOS}
     out["medians"] = _figure_medians(per_round)
+    # what each OCP case's default solve measured, per round ("compiled" when the cache held its library)
+    out["derivatives_per_round"] = {
+        name: [rnd["results"].get(name, {}).get("derivatives") for rnd in per_round]
+        for kind, name in ROUND
+        if kind == "own" and any("derivatives" in rnd["results"].get(name, {}) for rnd in per_round)
+    }
     out["missing"] = missing
     out["rounds"] = rounds
     out["order"] = [name for _, name in ROUND]

@@ -10,7 +10,9 @@ repeats); ``problem_build_s`` and ``solver_build_s`` the one-time construction (
 cached per problem structure, so every later speed and repeat skips it); ``first_solve_total_s`` the
 three together for the first solve in a fresh process, ``first_build_s`` the two builds, ``build_cache``
 whether they read the on-disk build cache (:mod:`ocp.problem.build_cache`: ``hit``, ``miss``, ``partial``,
-``off``). ``guess_s`` builds the initial guess (IK and
+``off``); ``derivatives`` how the default solve evaluated the NLP's derivatives (``compiled``: a compiled
+library was in the cache for the problem's structure and rows, which the default ``compiled="auto"`` then
+uses; ``virtual machine`` otherwise: :mod:`ocp.problem.compiled_nlp`). ``guess_s`` builds the initial guess (IK and
 the per-node QPs for the template start), ``guess_plus_solve_s`` adds it to ``solve_wall_s``;
 ``guess_objective`` and ``guess_violation`` (largest violation per constraint block, those above 1e-9) describe it.
 ``bound_3_optimum_as_primal_start_iterations``: IPOPT restarted at the bound's own optimum without
@@ -74,6 +76,7 @@ def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
         "first_solve_total_s": round(problem_s + builds[0] + walls[0], 3),
         "first_build_s": round(problem_s + builds[0], 3),
         "build_cache": _cache_state(problem),
+        "derivatives": solution.derivatives,
         "reference": problem.reference.source,
         "objective": float(f"{solution.objective:.10g}"),
         "guess_s": round(statistics.median(guesses), 3),
@@ -88,8 +91,11 @@ def _case(robot, gait: str, speed: float, start: str, repeats: int) -> dict:
 def solve_case(robot_name: str, root: str, gait: str, speed_m_s: float) -> dict:
     """One solve of ``gait`` at ``speed_m_s`` on ``robot_name`` (impulse reference, template start):
     IPOPT's wall time and iterations, the one-time builds, the problem's size (what ``cursorial bench
-    --peers`` sets against Crocoddyl's FDDP); ``compiled_*`` the same solve with the derivatives compiled
-    (``SolverSettings(compiled=True)``; ``compiled_build_s`` includes compiling them when the cache lacks them)."""
+    --peers`` sets against Crocoddyl's FDDP). The default solve (``solve_wall_s``) is the user's default,
+    ``compiled="auto"``: ``derivatives`` says whether it found compiled derivatives in the cache.
+    ``compiled_*`` the same solve with them compiled (``compiled="always"``; ``compiled_build_s`` includes
+    compiling them when the cache lacks them, so every later default solve of the structure uses them),
+    ``vm_*`` with CasADi's virtual machine (``compiled="never"``: a fresh cache's default)."""
     import robots
     from ocp import warmstart
     from ocp.problem import SolverSettings, solve
@@ -103,7 +109,13 @@ def solve_case(robot_name: str, root: str, gait: str, speed_m_s: float) -> dict:
     compiled = solve(
         problem,
         warmstart.template_guess(problem),
-        SolverSettings.for_start("template", compiled=True),
+        SolverSettings.for_start("template", compiled="always"),
+        start="template",
+    )
+    vm = solve(
+        problem,
+        warmstart.template_guess(problem),
+        SolverSettings.for_start("template", compiled="never"),
         start="template",
     )
     case.update(
@@ -112,6 +124,10 @@ def solve_case(robot_name: str, root: str, gait: str, speed_m_s: float) -> dict:
             "compiled_iterations": int(compiled.iterations),
             "compiled_build_s": round(compiled.build_s, 3),
             "compiled_objective_rel_diff": float(f"{abs(compiled.objective / solution.objective - 1.0):.2g}"),
+            "compiled_derivatives": compiled.derivatives,
+            "vm_solve_wall_s": round(vm.wall_s, 3),
+            "vm_iterations": int(vm.iterations),
+            "vm_objective_rel_diff": float(f"{abs(vm.objective / solution.objective - 1.0):.2g}"),
         }
     )
     case.update(

@@ -355,8 +355,9 @@ def test_active_rows_reach_the_optimum_of_every_row(bound3, load_robot):
 
 @pytest.mark.slow
 def test_compiled_derivatives_give_the_virtual_machines_solve(load_robot, tmp_path, monkeypatch):
-    """The NLP's derivatives compiled to C (``SolverSettings(compiled=True)``, ~30 s to compile): the
-    same IPOPT run, iterate for iterate (the same bits), and a second problem loads the cached library."""
+    """The NLP's derivatives compiled to C (``SolverSettings(compiled="always")``, ~30 s to compile): the
+    same IPOPT run, iterate for iterate (the same bits), and a second problem loads the cached library;
+    the default (``"auto"``) solves in the virtual machine until the library is in the cache, then with it."""
     from ocp.problem import compiled_nlp
 
     monkeypatch.setenv("CURSORIAL_CACHE", str(tmp_path))
@@ -364,7 +365,9 @@ def test_compiled_derivatives_give_the_virtual_machines_solve(load_robot, tmp_pa
     problem = build_problem(robot, "bound", 3.0, reference="impulse", nodes=10)
     x0 = warmstart.template_guess(problem)
     vm = solve(problem, x0, SolverSettings.for_start("template"), start="template")
-    compiled = solve(problem, x0, SolverSettings.for_start("template", compiled=True), start="template")
+    assert vm.derivatives == "virtual machine"  # auto, nothing in the cache
+    compiled = solve(problem, x0, SolverSettings.for_start("template", compiled="always"), start="template")
+    assert compiled.derivatives == "compiled"
     assert list((tmp_path / "ocp_nlp").glob("*.so"))
     assert compiled.iterations == vm.iterations
     np.testing.assert_array_equal(compiled.x, vm.x)
@@ -376,6 +379,24 @@ def test_compiled_derivatives_give_the_virtual_machines_solve(load_robot, tmp_pa
     again = solve(problem, x0, SolverSettings.for_start("template", compiled=True), start="template")
     assert again.build_s < 10.0  # loaded (compiling took ~30 s)
     np.testing.assert_array_equal(again.x, vm.x)
+    compiled_nlp._LOADED.clear()
+    solve_module._SOLVERS.clear()
+    default = solve(problem, x0, SolverSettings.for_start("template"), start="template")
+    assert default.derivatives == "compiled"  # auto: the library is in the cache
+    np.testing.assert_array_equal(default.x, vm.x)
+    never = solve(problem, x0, SolverSettings.for_start("template", compiled="never"), start="template")
+    assert never.derivatives == "virtual machine"
+    np.testing.assert_array_equal(never.x, vm.x)
+
+
+def test_compiled_setting_is_checked():
+    """``SolverSettings.compiled`` takes auto, always, never (or True / False); anything else is one error
+    naming the choices."""
+    from ocp.problem.solve import compiled_mode
+
+    assert [compiled_mode(SolverSettings(compiled=c)) for c in ("auto", True, False)] == ["auto", "always", "never"]
+    with pytest.raises(OcpError, match="auto, always, never"):
+        compiled_mode(SolverSettings(compiled="sometimes"))
 
 
 def test_stage_ordered_nlp_is_the_same_problem(load_robot):

@@ -20,7 +20,11 @@ this problem's nodes (a mesh refinement: the least-energy 80-node bound from the
 progress line (IPOPT iteration, objective, constraint violation) on a terminal, nothing on a pipe;
 then a summary with the cost per term, the positive actuator work per stride and the cost of
 transport. A failed solve (e.g. a speed the robot cannot
-reach) is one error line with IPOPT's status, exit code 2, and no file.
+reach) is one error line with IPOPT's status, exit code 2, and no file. ``--compile-derivatives``
+compiles the NLP's derivatives to C before the solve and caches them (:mod:`ocp.problem.compiled_nlp`:
+tens of seconds once per problem structure); this and every later solve of that structure (any speed
+of the same gait, robot, nodes and options, in any process) then uses them by default. The summary
+says which derivatives the solve used.
 """
 
 from __future__ import annotations
@@ -128,6 +132,12 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         help="every joint's acceleration is at most A rad/s^2 at every node (a bound, not a cost; default: none)",
     )
     p.add_argument(
+        "--compile-derivatives",
+        action="store_true",
+        help="compile the NLP's derivatives to C first (tens of seconds, once per problem structure and cached: "
+        "every later solve of the same gait, robot, nodes and options uses them by default)",
+    )
+    p.add_argument(
         "--trunk-height-band",
         default=None,
         metavar="D",
@@ -187,6 +197,20 @@ def _run(args: argparse.Namespace) -> int:
     warm = None if args.warm_start is None else gaitfile.load(args.warm_start, robot, args.gait)
     if warm is not None and warm.kind != "periodic":
         raise OcpError(f"warm start {args.warm_start} is a {warm.kind}, not a periodic stride; valid: a gait file")
+    if args.compile_derivatives:
+        import time
+
+        from ocp.gait import build_problem
+        from ocp.problem import compile_derivatives
+
+        t0 = time.perf_counter()
+        problem = build_problem(robot, args.gait, speed, args.reference, args.nodes, **options)
+        done = compile_derivatives(problem, "neighbour" if warm is not None else args.start)
+        print(
+            f"  derivatives compiled and cached ({time.perf_counter() - t0:.1f} s)"
+            if done
+            else "  derivatives not compiled (no C compiler or no writable cache): CasADi's virtual machine"
+        )
     with progress_bar(f"{args.gait} {speed:g} m/s (IPOPT)") as bar:
         result = generate(
             robot,
@@ -212,7 +236,7 @@ def _run(args: argparse.Namespace) -> int:
     )
     print(
         f"  IPOPT {s.status}: {s.iterations} iterations, {s.wall_s:.2f} s solve (+{s.build_s:.2f} s build), "
-        f"start {s.start}, reference {meta['reference']}"
+        f"start {s.start}, reference {meta['reference']}, derivatives {s.derivatives}"
     )
     print(f"  reference: {meta['reference_note']}")
     period = meta["period"]

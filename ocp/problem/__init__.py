@@ -29,7 +29,7 @@ from ocp.problem.reference import (
     reference_from_orbit_export,
     template_reference,
 )
-from ocp.problem.solve import GaitSolution, SolveError, SolverSettings, solve
+from ocp.problem.solve import GaitSolution, SolveError, SolverSettings, compile_derivatives, solve
 
 __all__ = [
     "INTEGRATOR",
@@ -45,6 +45,7 @@ __all__ = [
     "ProblemOptions",
     "SolveError",
     "SolverSettings",
+    "compile_derivatives",
     "TemplateReference",
     "impulse_reference",
     "objective",

@@ -9,20 +9,24 @@ a third of an iteration of the solo12 bound. :func:`compiled_derivatives` writes
 
 The library is keyed by everything the generated code depends on: the robot's digest, the problem's
 structure key, its variable scaling, the rows, the source of the modules that build the NLP and the
-CasADi version. Compiling takes a while (about 15-35 s for the solo12 free-root bound on a busy
-core), so it is asked for (``SolverSettings(compiled=True)``; ``cursorial bench`` reports it), never
-implied; once compiled, every later process loads it in milliseconds. Without a C compiler, or
-when compiling fails, the caller keeps the virtual machine's functions.
+CasADi version. Compiling takes a while (about 15-50 s for the solo12 free-root bound on a busy
+core), so a solve compiles only when asked (``SolverSettings(compiled="always")``, ``cursorial gait
+--compile-derivatives``); by default (``"auto"``) it uses a library already in the cache
+(:func:`cached`) and CasADi's virtual machine otherwise. Once compiled, every later process loads it in
+milliseconds. Without a C compiler, or when compiling fails, the caller keeps the virtual machine's
+functions.
 """
 
 from __future__ import annotations
 
 import hashlib
+import inspect
 import logging
 import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -50,7 +54,6 @@ def _generator_modules():
 
     return (
         sys.modules[__name__],
-        sys.modules["ocp.problem.solve"],
         *ocp.dynamics.generator_modules(),
         ocp.problem.actuation,
         ocp.problem.builder,
@@ -69,6 +72,11 @@ def library_key(problem, rows: np.ndarray) -> str:
     h.update(np.asarray(rows, dtype=np.int64).tobytes())
     h.update(repr((problem.nw, problem.g.shape[0], problem.p.shape[0])).encode())
     h.update(source_digest(*_generator_modules()))
+    # of ocp.problem.solve only the functions that make the virtual machine's row subset (its IPOPT options
+    # change no generated code)
+    solve = sys.modules["ocp.problem.solve"]
+    for fn in (solve._derivatives, solve._rows_of_g, solve._row_derivatives):
+        h.update(inspect.getsource(fn).encode())
     return h.hexdigest()[:32]
 
 
@@ -93,21 +101,39 @@ def _compile(functions: list[ca.Function], library: Path) -> bool:
     return True
 
 
+def library_path(problem, rows: np.ndarray) -> Path:
+    """Where ``problem``'s compiled derivatives on the constraint rows ``rows`` live in the cache (the key
+    is computed once per problem and rows)."""
+    keys = problem.__dict__.setdefault("_compiled_library_keys", {})
+    index = hashlib.sha256(np.asarray(rows, dtype=np.int64).tobytes()).hexdigest()
+    if index not in keys:
+        keys[index] = library_key(problem, rows)
+    return cache_folder("ocp_nlp") / f"{keys[index]}.so"
+
+
+def cached(problem, rows: np.ndarray) -> bool:
+    """Whether ``problem``'s compiled derivatives on the rows ``rows`` are loaded or in the cache (what
+    ``SolverSettings(compiled="auto")`` uses without compiling)."""
+    library = library_path(problem, rows)
+    return library.stem in _LOADED or library.exists()
+
+
 def compiled_derivatives(
-    problem, rows: np.ndarray, jac_g: ca.Function, hess_lag: ca.Function
+    problem, rows: np.ndarray, virtual_machine: Callable[[], tuple[ca.Function, ca.Function]]
 ) -> tuple[ca.Function, ca.Function, ca.Function] | None:
-    """``(jac_g, hess_lag, grad_f)`` of ``problem`` on the rows ``rows`` (the two virtual-machine functions
-    given are those rows'), compiled and loaded from the cache (compiled first when missing); None
-    when that is not possible."""
-    key = library_key(problem, rows)
+    """``(jac_g, hess_lag, grad_f)`` of ``problem`` on the rows ``rows``, compiled and loaded from the
+    cache (compiled first when missing, from the virtual machine's ``jac_g`` and ``hess_lag`` on those
+    rows that ``virtual_machine()`` returns: called only then); None when that is not possible."""
+    library = library_path(problem, rows)
+    key = library.stem
     if key in _LOADED:
         return _LOADED[key]
-    library = cache_folder("ocp_nlp") / f"{key}.so"
     try:
         if not library.exists():
             library.parent.mkdir(parents=True, exist_ok=True)
             with compile_lock(library):
                 if not library.exists():  # another process may have compiled it while this one waited
+                    jac_g, hess_lag = virtual_machine()
                     w, p = problem.w, problem.p
                     grad_f = ca.Function(
                         "grad_f", [w, p], [problem.cost, ca.gradient(problem.cost, w)], ["x", "p"], ["f", "grad_f_x"]

@@ -11,9 +11,12 @@ from a touch-down, a friction row in swing: a quarter of the rows) constrains no
 a slack and a row of every KKT system (``rows="all"``, the naive start's and the fallback's, keeps
 them); the solution's ``lam_g`` has every row (zero on the left-out ones). Built solvers are
 cached per problem structure and set of active rows, the derivative functions per structure, so every
-further speed of a gait reuses them. With ``compiled=True`` the derivatives are generated as C,
-compiled once and cached across processes (:mod:`ocp.problem.compiled_nlp`: the same iterates, each
-call several times faster; compiling takes tens of seconds, so it is asked for, not the default).
+further speed of a gait reuses them. Compiled derivatives (:mod:`ocp.problem.compiled_nlp`: generated as
+C, compiled once and cached across processes; the same iterates, each call several times faster):
+``compiled="auto"`` (the default) uses a library already in the cache for the problem's structure and
+rows and CasADi's virtual machine otherwise, ``"always"`` compiles one when missing (tens of seconds
+per structure: asked for, e.g. ``cursorial gait --compile-derivatives``, never implied), ``"never"``
+keeps the virtual machine. The solution says which it used (:attr:`GaitSolution.derivatives`).
 FATROP (CasADi's structure-exploiting interior-point solver) was measured on the stage-ordered form of
 the same NLP (:mod:`ocp.problem.staged`) and not adopted: docs/bench.md.
 
@@ -39,6 +42,8 @@ from robots.errors import choices_message
 DERIVATIVES = ("assembled", "expand")
 #: which constraint rows IPOPT sees (see SolverSettings.rows)
 ROWS = ("active", "all")
+#: when the derivatives are compiled C (see SolverSettings.compiled; True and False mean "always", "never")
+COMPILED = ("auto", "always", "never")
 #: IPOPT statuses accepted as a solved problem
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -142,8 +147,9 @@ class SolverSettings:
     derivatives: str = "assembled"
     #: "all" (every row of ``problem.g``) or "active" (the rows with a finite bound; the warm starts')
     rows: str = "all"
-    #: the derivatives compiled to C and cached across processes (:mod:`ocp.problem.compiled_nlp`)
-    compiled: bool = False
+    #: the derivatives as compiled C (:mod:`ocp.problem.compiled_nlp`): "auto" when the cache holds them for
+    #: this structure and rows (else CasADi's virtual machine), "always" (compiled when missing), "never"
+    compiled: str | bool = "auto"
     extra: dict = field(default_factory=dict)
     #: settings to solve again with, from the same start, when this solve does not succeed
     fallback: SolverSettings | None = None
@@ -203,6 +209,8 @@ class GaitSolution:
     lam_g: np.ndarray | None = None
     #: the first settings did not succeed and this is the fallback's result (counts and times are the sum)
     fell_back: bool = False
+    #: how IPOPT evaluated the derivatives: "compiled" (C from the cache), "virtual machine" or "expand"
+    derivatives: str = "virtual machine"
 
     def arrays(self) -> dict[str, np.ndarray]:
         return self.problem.unpack(self.x)
@@ -218,6 +226,7 @@ class GaitSolution:
             "objective": float(self.objective),
             "start": self.start,
             "fell_back": self.fell_back,
+            "derivatives": self.derivatives,
         }
 
 
@@ -288,19 +297,23 @@ def _derivatives(problem) -> tuple[ca.Function, ca.Function]:
     return _DERIVATIVES[key]
 
 
-def _row_subset(problem, rows: np.ndarray) -> tuple[ca.MX, ca.Function, ca.Function]:
-    """``g``, ``jac_g`` and ``hess_lag`` of ``problem`` on the constraint rows ``rows`` only."""
+def _rows_of_g(problem, rows: np.ndarray) -> ca.MX:
+    """``problem.g`` on the constraint rows ``rows``."""
+    return problem.g if rows.size == problem.g.shape[0] else problem.g[rows.tolist()]
+
+
+def _row_derivatives(problem, rows: np.ndarray) -> tuple[ca.Function, ca.Function]:
+    """The virtual machine's ``jac_g`` and ``hess_lag`` of ``problem`` on the constraint rows ``rows``."""
     jac, hess = _derivatives(problem)
     ng = problem.g.shape[0]
     if rows.size == ng:
-        return problem.g, jac, hess
+        return jac, hess
     sel = rows.tolist()
     w, p = problem.w, problem.p
     g, jac_g = jac(w, p)
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", rows.size)
     scatter = ca.DM(ca.Sparsity.triplet(ng, rows.size, sel, list(range(rows.size))), 1.0)
     return (
-        problem.g[sel],
         ca.Function("jac_g", [w, p], [g[sel], jac_g[sel, :]], ["x", "p"], ["g", "jac_g_x"]),
         ca.Function(
             "hess_lag",
@@ -312,37 +325,65 @@ def _row_subset(problem, rows: np.ndarray) -> tuple[ca.MX, ca.Function, ca.Funct
     )
 
 
-def _solver(problem, settings: SolverSettings, progress) -> tuple[ca.Function, np.ndarray]:
-    """The nlpsol of ``problem``'s structure and the ``problem.g`` rows it sees (cached; with a progress
-    callback never cached)."""
+def compile_derivatives(problem, start: str = "template") -> bool:
+    """Compile ``problem``'s derivatives on the rows a solve from ``start`` sees into the cache
+    (:mod:`ocp.problem.compiled_nlp`; tens of seconds, once per structure and rows): every later default
+    solve (``compiled="auto"``) of a problem of that structure, in any process, uses them. False when
+    that is not possible (no C compiler, compiling failed, the cache cannot be written)."""
+    from ocp.problem import compiled_nlp
+
+    settings = SolverSettings.for_start(start)
+    rows = active_rows(problem) if settings.rows == "active" else np.arange(problem.g.shape[0])
+    return compiled_nlp.compiled_derivatives(problem, rows, lambda: _row_derivatives(problem, rows)) is not None
+
+
+def compiled_mode(settings: SolverSettings) -> str:
+    """``settings.compiled`` as one of :data:`COMPILED` (True is "always", False "never")."""
+    mode = {True: "always", False: "never"}.get(settings.compiled, settings.compiled)
+    if mode not in COMPILED:
+        raise OcpError(choices_message("compiled", settings.compiled, COMPILED))
+    return mode
+
+
+def _solver(problem, settings: SolverSettings, progress) -> tuple[ca.Function, np.ndarray, str]:
+    """The nlpsol of ``problem``'s structure, the ``problem.g`` rows it sees and how it evaluates the
+    derivatives (cached; with a progress callback never cached)."""
     if settings.derivatives not in DERIVATIVES:
         raise OcpError(choices_message("derivatives", settings.derivatives, DERIVATIVES))
     if settings.rows not in ROWS:
         raise OcpError(choices_message("rows", settings.rows, ROWS))
+    mode = compiled_mode(settings)
     rows = active_rows(problem) if settings.rows == "active" else np.arange(problem.g.shape[0])
+    compiled = False
+    if settings.derivatives == "assembled" and mode != "never":
+        from ocp.problem import compiled_nlp
+
+        compiled = mode == "always" or compiled_nlp.cached(problem, rows)
     opts = {"ipopt": settings.ipopt_options(), "print_time": False, "error_on_fail": False}
     key = (
         problem.structure_key,
         settings.derivatives,
         settings.rows,
-        settings.compiled,
+        compiled,
         hash(rows.tobytes()),
         repr(sorted(opts["ipopt"].items())),
     )
     if progress is None and key in _SOLVERS:
         return _SOLVERS[key]
-    g = problem.g
+    g = _rows_of_g(problem, rows)
+    derivatives = "virtual machine"
     if settings.derivatives == "expand":
         opts["expand"] = True
-        g = g[rows.tolist()] if rows.size < problem.g.shape[0] else g
+        derivatives = "expand"
     else:
-        g, opts["jac_g"], opts["hess_lag"] = _row_subset(problem, rows)
-        if settings.compiled:
-            from ocp.problem.compiled_nlp import compiled_derivatives
-
-            loaded = compiled_derivatives(problem, rows, opts["jac_g"], opts["hess_lag"])
-            if loaded is not None:
-                opts["jac_g"], opts["hess_lag"], opts["grad_f"] = loaded
+        loaded = None
+        if compiled:  # the virtual machine's functions are built only to compile them or without a library
+            loaded = compiled_nlp.compiled_derivatives(problem, rows, lambda: _row_derivatives(problem, rows))
+        if loaded is not None:
+            opts["jac_g"], opts["hess_lag"], opts["grad_f"] = loaded
+            derivatives = "compiled"
+        else:
+            opts["jac_g"], opts["hess_lag"] = _row_derivatives(problem, rows)
     callback = None
     if progress is not None:
         callback = _Progress(problem, progress, rows)
@@ -351,8 +392,8 @@ def _solver(problem, settings: SolverSettings, progress) -> tuple[ca.Function, n
     solver = ca.nlpsol("gait", "ipopt", nlp, opts)
     solver.progress_callback = callback  # IPOPT calls it: it must live as long as the solver
     if progress is None:
-        _remember(_SOLVERS, key, (solver, rows))
-    return solver, rows
+        _remember(_SOLVERS, key, (solver, rows, derivatives))
+    return solver, rows, derivatives
 
 
 def solve(
@@ -391,7 +432,7 @@ def solve(
 def _attempt(problem, x0, settings: SolverSettings, progress, start: str, multipliers) -> GaitSolution:
     """One IPOPT run with ``settings`` (its result, successful or not)."""
     t0 = time.perf_counter()
-    solver, rows = _solver(problem, settings, progress)
+    solver, rows, derivatives = _solver(problem, settings, progress)
     build_s = time.perf_counter() - t0
     x0 = np.clip(np.asarray(x0, dtype=float), problem.lbw, problem.ubw)
     t1 = time.perf_counter()
@@ -422,6 +463,7 @@ def _attempt(problem, x0, settings: SolverSettings, progress, start: str, multip
         start=start,
         lam_x=np.array(res["lam_x"]).ravel(),
         lam_g=_full_rows(problem, rows, np.array(res["lam_g"]).ravel()),
+        derivatives=derivatives,
     )
 
 
