@@ -105,11 +105,18 @@ PRIMAL_DUAL_WARM_START_OPTIONS = {
 #: the clearance profile imposed only near mid-swing (8-11, but the feet then skim the ground, under
 #: 1 mm, for four nodes after lift-off); a ground bound at the swing nodes the profile leaves free
 #: (keeps the optimum, slows only the naive start).
+#: Since session 8 also no least-squares estimate of the equality multipliers at the start
+#: (``constr_mult_init_max 0``: they start at zero; the estimate was one more KKT factorisation and
+#: solve): the same iterations and optima (to 10 digits) on every case above (planar bound and
+#: gallop at 1, 3, 5 m/s, free-root bound and gallop at 3, solo12's free bound at 0.5-2 m/s), each
+#: under 1e-10 perturbations, except solo12's planar bound at 1 m/s, 17 -> 11 iterations
+#: (docs/bench.md, "The OCP's solve, session 8").
 PRIMAL_WARM_START_OPTIONS = {
     "bound_mult_init_method": "mu-based",
     "mu_init": 1e-2,
     "mu_oracle": "loqo",
     "corrector_type": "affine",
+    "constr_mult_init_max": 0.0,
 }
 
 #: iterations a primal warm start gets under :data:`PRIMAL_WARM_START_OPTIONS` before the solve is
@@ -131,8 +138,13 @@ WARM_START_MAX_ITER = 60
 #: The naive start and the fallback keep IPOPT's defaults on every row: at an unreachable speed (the
 #: planar bound at 12 m/s) they detect the infeasibility (212 iterations), where either change alone ran
 #: into the 300-iteration limit.
+#: Since session 8 the warm starts also skip the one iterative-refinement step IPOPT takes after every
+#: KKT solve by default (``min_refinement_steps 0``; it still refines when a solve's residual is large):
+#: the same iterations and optima to 10 digits on every case measured (the list at
+#: :data:`PRIMAL_WARM_START_OPTIONS`, 1e-10 perturbations), 0.95x the instructions of solo12's solve
+#: (docs/bench.md, "The OCP's solve, session 8").
 WARM_START_ROWS = "active"
-WARM_START_LINEAR_OPTIONS = {"mumps_pivot_order": 5}
+WARM_START_LINEAR_OPTIONS = {"mumps_pivot_order": 5, "min_refinement_steps": 0}
 
 
 @dataclass
