@@ -638,7 +638,10 @@ class GaitMode(ReferenceSource):
                 self.swing_since[i] = self.phase
                 self.events_log.append((t, i, "liftoff"))
         ref = self.ref
-        ref.contact[:] = self.in_stance & contact
+        # a foot in stance stays one until its planned lift-off, through the measured contact's gaps
+        # (a stance foot's contact flickers for a tick or a few as it bounces; with a late sensor those
+        # gaps come when the foot is on the ground, and dropping its force there broke the stance)
+        ref.contact[:] = self.in_stance
         # the gait runs straight along the heading frame's x (:mod:`wbc.sources.heading`): its
         # references are turned into the world by the frame's yaw; the forward position is free
         # (the speed is tracked, not x)
