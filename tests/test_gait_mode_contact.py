@@ -12,13 +12,8 @@ def _tick(src, t, q, v, terms, contact):
     return src.reference(t, q, v, terms, contact)
 
 
-def test_an_early_touchdown_stays_in_stance_with_the_plans_force_from_its_touchdown(load_robot, solved_gait):
-    """The 3 m/s bound's hind pair touches down 0.15 stride before the plan (beyond the 0.12 snap
-    window): the pair is in stance from that tick on, its force reference is the plan's force of its
-    stance shifted to the measured touch-down (the plan's at its touch-down phase plus the time since),
-    and once the stride clock reaches the planned touch-down it follows the clock again, to the
-    planned lift-off. Before, the phase machine dropped such a foot to swing on the next tick (zero
-    force on a foot on the ground: the 3 m/s least-energy gallop's nose-down pitch ran away)."""
+def _bound_gait_mode(load_robot, solved_gait):
+    """Gait mode on the planar pantograph's 3 m/s bound, its terms at the gait's first node."""
     from reference_terms import TickTerms
 
     from wbc.sources.gait import GaitMode, GaitTable
@@ -26,10 +21,20 @@ def test_an_early_touchdown_stays_in_stance_with_the_plans_force_from_its_touchd
     robot = load_robot("pantograph", "planar")
     gait = solved_gait("pantograph", "planar", "bound", SPEED, "impulse").gait
     table = GaitTable(robot, gait)
-    src = GaitMode(robot, [table])
     terms = TickTerms(robot)
     q, v = gait.q[0].copy(), gait.v[0].copy()
     terms.update(q, v)
+    return table, GaitMode(robot, [table]), terms, q, v
+
+
+def test_an_early_touchdown_stays_in_stance_with_the_plans_force_from_its_touchdown(load_robot, solved_gait):
+    """The 3 m/s bound's hind pair touches down 0.15 stride before the plan (beyond the 0.12 snap
+    window): the pair is in stance from that tick on, its force reference is the plan's force of its
+    stance shifted to the measured touch-down (the plan's at its touch-down phase plus the time since),
+    and once the stride clock reaches the planned touch-down it follows the clock again, to the
+    planned lift-off. Before, the phase machine dropped such a foot to swing on the next tick (zero
+    force on a foot on the ground: the 3 m/s least-energy gallop's nose-down pitch ran away)."""
+    table, src, terms, q, v = _bound_gait_mode(load_robot, solved_gait)
     hind = [2, 3]
     td, lo = table.touchdown_phase[2], table.liftoff_phase[2]
     early = td - 0.15
@@ -74,17 +79,7 @@ def test_a_stance_foot_keeps_its_stance_and_force_through_gaps_in_the_measured_c
     force on every tick of the gap, and lifts off at the planned lift-off. Before, the reference
     dropped the pair's contact and force for the gap (the 3 m/s free-root bound under the MPC fell
     with a 20 ms contact delay)."""
-    from reference_terms import TickTerms
-
-    from wbc.sources.gait import GaitMode, GaitTable
-
-    robot = load_robot("pantograph", "planar")
-    gait = solved_gait("pantograph", "planar", "bound", SPEED, "impulse").gait
-    table = GaitTable(robot, gait)
-    src = GaitMode(robot, [table])
-    terms = TickTerms(robot)
-    q, v = gait.q[0].copy(), gait.v[0].copy()
-    terms.update(q, v)
+    table, src, terms, q, v = _bound_gait_mode(load_robot, solved_gait)
     hind = [2, 3]
     td, lo = table.touchdown_phase[2], table.liftoff_phase[2]
     gap = ((td + 0.5 * ((lo - td) % 1.0)) % 1.0, 5)  # the gap's phase (mid-stance) and ticks
