@@ -73,40 +73,6 @@ def test_an_early_touchdown_stays_in_stance_with_the_plans_force_from_its_touchd
     assert not ref.contact[hind].any() and ((src.phase - lo + 0.5) % 1.0 - 0.5) < 2 * dt / T
 
 
-def test_a_stance_foot_keeps_its_stance_and_force_through_gaps_in_the_measured_contact(load_robot, solved_gait):
-    """Mid-stance the hind pair's measured contact drops for 5 ticks (a bounce; with a late contact
-    sensor such gaps come while the foot is on the ground): the pair stays in stance with the plan's
-    force on every tick of the gap, and lifts off at the planned lift-off. Before, the reference
-    dropped the pair's contact and force for the gap (the 3 m/s free-root bound under the MPC fell
-    with a 20 ms contact delay)."""
-    table, src, terms, q, v = _bound_gait_mode(load_robot, solved_gait)
-    hind = [2, 3]
-    td, lo = table.touchdown_phase[2], table.liftoff_phase[2]
-    gap = ((td + 0.5 * ((lo - td) % 1.0)) % 1.0, 5)  # the gap's phase (mid-stance) and ticks
-    T, dt = table.period_s, 1e-3
-    t, left, in_gap, lifted = 0.0, gap[1], 0, False
-    ref = _tick(src, t, q, v, terms, table.sample(0.0)["contact"].copy())
-    for _ in range(int(2.0 * T / dt)):
-        t += dt
-        contact = table.sample(src.phase + dt / T)["contact"].copy()
-        if t > T and left and (src.phase + dt / T - gap[0]) % 1.0 < 0.05:  # second stride, from mid-stance
-            contact[hind] = False
-            left -= 1
-            in_gap = 1
-        else:
-            in_gap = 0
-        ref = _tick(src, t, q, v, terms, contact)
-        if in_gap:
-            assert ref.contact[hind].all(), (t, src.phase)
-            assert np.allclose(ref.forces_n[hind], table.sample(src.phase)["forces"][hind], atol=1e-9)
-            assert (ref.forces_n[hind, 2] > 0.0).all()
-        if left == 0 and not ref.contact[hind].any():
-            lifted = True
-            assert abs((src.phase - lo + 0.5) % 1.0 - 0.5) < 2 * dt / T, src.phase
-            break
-    assert left == 0 and lifted
-
-
 def test_gait_modes_normal_force_bound_covers_the_gaits_own_forces(load_robot, solved_gait):
     """``gait_force_bound``: a smooth gait (peaks near 1.4 m g) keeps the QP's 3 m g; a plan that
     loads a foot to 4.5 m g gets a bound 10 % above that, and the QP's friction pyramid admits it."""

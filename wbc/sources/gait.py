@@ -638,10 +638,10 @@ class GaitMode(ReferenceSource):
                 self.swing_since[i] = self.phase
                 self.events_log.append((t, i, "liftoff"))
         ref = self.ref
-        # a foot in stance stays one until its planned lift-off, through the measured contact's gaps
-        # (a stance foot's contact flickers for a tick or a few as it bounces; with a late sensor those
-        # gaps come when the foot is on the ground, and dropping its force there broke the stance)
-        ref.contact[:] = self.in_stance
+        # a stance foot's contact and force follow the measured contact (keeping them through its gaps
+        # held a 20 ms contact delay under the MPC but made the flat 3 m/s free-root bound fall in 3-4
+        # of 8 seeds: docs/robustness.md, "Pushes and contact delay under the MPC, session 8")
+        ref.contact[:] = self.in_stance & contact
         # the gait runs straight along the heading frame's x (:mod:`wbc.sources.heading`): its
         # references are turned into the world by the frame's yaw; the forward position is free
         # (the speed is tracked, not x)
