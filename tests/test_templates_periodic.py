@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -117,6 +119,10 @@ def test_periodic_orbit_is_kept_on_disk_and_read_back_exactly(bound_orbit, tmp_p
     read = periodic.periodic_orbit(model, 3.0)
     np.testing.assert_array_equal(read.section_state, first.section_state)
     assert read.speed_command_m_s == first.speed_command_m_s and read.period_s == first.period_s
+    np.testing.assert_array_equal(read.floquet_multipliers, first.floquet_multipliers)
+    from ocp.templates.controller import memory_to_json
+
+    assert json.dumps(memory_to_json(read.memory)) == json.dumps(memory_to_json(first.memory))
     y1, period, _ = periodic.StrideMap(read.model, read.memory)(read.section_state, read.speed_command_m_s)
     assert np.max(np.abs(y1 - read.section_state)) <= 1e-8
     assert period == pytest.approx(first.period_s, abs=1e-12)

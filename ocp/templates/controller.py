@@ -78,6 +78,7 @@ group's stance.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -200,6 +201,19 @@ class _Mem:
     fp_n: float = 0.0
     t_stride0: float = 0.0
     stride_period: float = 0.4
+
+
+def memory_to_json(mem: _Mem) -> dict:
+    """``mem`` (a :meth:`TemplateController.snapshot`) as plain JSON values: every field is a scalar
+    (infinities and NaN written as JSON's ``Infinity``/``NaN``), so :func:`memory_from_json` returns
+    it bit for bit."""
+    return dataclasses.asdict(mem)
+
+
+def memory_from_json(data: dict) -> _Mem:
+    """The memory :func:`memory_to_json` wrote; KeyError/TypeError on another layout."""
+    rest = {k: v for k, v in data.items() if k not in ("legs", "groups")}
+    return _Mem(legs=[_LegMem(**leg) for leg in data["legs"]], groups=[_GroupMem(**g) for g in data["groups"]], **rest)
 
 
 def _shift(mem: _Mem, dt: float) -> None:

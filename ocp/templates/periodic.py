@@ -334,37 +334,72 @@ def periodic_orbit(model: TemplateModel, speed_m_s: float, closed_loop: bool = F
     :func:`closed_loop_orbit` at that set-point: what a flying start needs. Both searches run the
     template for a few seconds (about 1.5 s of CPU for the pantograph's bound, several times that
     on a loaded machine, in every process of a stress campaign), so the orbit is kept in this
-    process and in the project's cache (``template_orbit/KEY.pkl``, :func:`orbit_key`); an entry
+    process and in the project's cache (``template_orbit/KEY.json``, :func:`orbit_key`); an entry
     that cannot be read is found again. A search that fails raises :class:`ocp.OcpError` and
     stores nothing."""
-    import pickle
-
     from robots.cache import cache_folder, touch
-    from robots.files import atomic_write_bytes
+    from robots.files import atomic_write_json
 
     key = orbit_key(model, speed_m_s, closed_loop)
     if key in _ORBITS:
         return _ORBITS[key]
-    path = cache_folder("template_orbit") / f"{key}.pkl"
-    orbit = None
-    try:
-        orbit = pickle.loads(path.read_bytes())
-        if not isinstance(orbit, Orbit):
-            orbit = None
-        else:
-            touch(path)
-    except Exception:  # noqa: BLE001 - missing, truncated or from another layout: found again below
-        orbit = None
-    if orbit is None:
+    path = cache_folder("template_orbit") / f"{key}.json"
+    orbit = _orbit_from_json(path, model)
+    if orbit is not None:
+        touch(path)
+    else:
         orbit = find_orbit(model, speed_m_s)
         if closed_loop:
             orbit = closed_loop_orbit(orbit, speed_m_s)
         try:
-            atomic_write_bytes(path, pickle.dumps(orbit, protocol=pickle.HIGHEST_PROTOCOL), parents=True)
+            atomic_write_json(path, _orbit_to_json(orbit), parents=True)
         except OSError:  # a read-only cache: the orbit is only kept in this process
             pass
     _ORBITS[key] = orbit
     return orbit
+
+
+def _orbit_to_json(orbit: Orbit) -> dict:
+    """``orbit`` without its template (the cache key holds it) as JSON values; the Floquet
+    multipliers as (real, imaginary) pairs."""
+    from .controller import memory_to_json
+
+    mult = np.asarray(orbit.floquet_multipliers, dtype=complex)
+    return {
+        "section_state": [float(v) for v in orbit.section_state],
+        "speed_command_m_s": float(orbit.speed_command_m_s),
+        "period_s": float(orbit.period_s),
+        "stride_length_m": float(orbit.stride_length_m),
+        "floquet_multipliers": [[float(m.real), float(m.imag)] for m in mult],
+        "fixed_point_residual": float(orbit.fixed_point_residual),
+        "newton_iterations": int(orbit.newton_iterations),
+        "memory": memory_to_json(orbit.memory),
+    }
+
+
+def _orbit_from_json(path, model: TemplateModel) -> Orbit | None:
+    """The orbit of ``model`` :func:`_orbit_to_json` wrote to ``path``; None when it is missing or
+    unreadable (it is then found again)."""
+    import json
+
+    from .controller import memory_from_json
+
+    try:
+        d = json.loads(path.read_text())
+        mult = np.array([complex(re, im) for re, im in d["floquet_multipliers"]])
+        return Orbit(
+            model=model,
+            section_state=np.array(d["section_state"], dtype=float),
+            speed_command_m_s=float(d["speed_command_m_s"]),
+            period_s=float(d["period_s"]),
+            stride_length_m=float(d["stride_length_m"]),
+            floquet_multipliers=mult if np.any(mult.imag) else mult.real,
+            fixed_point_residual=float(d["fixed_point_residual"]),
+            newton_iterations=int(d["newton_iterations"]),
+            memory=memory_from_json(d["memory"]),
+        )
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def closed_loop_orbit(
