@@ -158,6 +158,11 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _checked(value, check):
+    """``check(value)`` for an option given on the command line, None for one left out."""
+    return None if value is None else check(value)
+
+
 def objective_options(args: argparse.Namespace) -> dict:
     """The OCP options of the parsed ``--objective``, ``--period``, ``--period-bounds``,
     ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``,
@@ -180,25 +185,17 @@ def objective_options(args: argparse.Namespace) -> dict:
         "objective": args.objective,
         "period": args.period,
         "period_bounds": parse_period_bounds(args.period_bounds),
-        "limit_margin": None if args.limit_margin is None else check_limit_margin(args.limit_margin),
+        "limit_margin": _checked(args.limit_margin, check_limit_margin),
         "share_pairs": bool(args.share_pairs),
-        "force_rise_s": None if args.force_rise is None else check_force_rise(args.force_rise),
-        "stroke_margin": None if args.stroke_margin is None else check_stroke_margin(args.stroke_margin),
-        "ground_force_rise_s": None if args.ground_force_rise is None else check_force_rise(args.ground_force_rise),
-        "skim_time_s": None if args.skim_time is None else check_skim_time(args.skim_time),
-        "trunk_height_band_m": None
-        if args.trunk_height_band is None
-        else check_trunk_height_band(args.trunk_height_band),
-        "joint_acceleration_weight": None
-        if args.joint_acceleration_weight is None
-        else check_acceleration_weight(args.joint_acceleration_weight),
-        "joint_acceleration_bound_rad_s2": None
-        if args.joint_acceleration_bound is None
-        else check_joint_acceleration_bound(args.joint_acceleration_bound),
-        "touchdown_descent_m_s": None
-        if args.touchdown_descent is None
-        else check_touchdown_descent(args.touchdown_descent),
-        "foot_force_bound_mg": None if args.foot_force_bound is None else check_foot_force_bound(args.foot_force_bound),
+        "force_rise_s": _checked(args.force_rise, check_force_rise),
+        "stroke_margin": _checked(args.stroke_margin, check_stroke_margin),
+        "ground_force_rise_s": _checked(args.ground_force_rise, check_force_rise),
+        "skim_time_s": _checked(args.skim_time, check_skim_time),
+        "trunk_height_band_m": _checked(args.trunk_height_band, check_trunk_height_band),
+        "joint_acceleration_weight": _checked(args.joint_acceleration_weight, check_acceleration_weight),
+        "joint_acceleration_bound_rad_s2": _checked(args.joint_acceleration_bound, check_joint_acceleration_bound),
+        "touchdown_descent_m_s": _checked(args.touchdown_descent, check_touchdown_descent),
+        "foot_force_bound_mg": _checked(args.foot_force_bound, check_foot_force_bound),
     }
 
 
