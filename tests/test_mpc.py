@@ -725,3 +725,60 @@ def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_
         if a is not None:
             np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
     assert sources[0].stats.plans > 10 and sources[0].stats.failures == 0
+
+
+@pytest.mark.parametrize("root", ROOTS)
+def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(load_robot, gait_file, root):
+    """Gait mode's whole contact plan on a sloped ground estimate in one generated call
+    (:meth:`GaitMode.horizon_on_ground`: the stance along the clock, the steered footholds, the
+    nominal forces, the ground wrapper's heights, rates, pitch and stances to come) is the readable
+    chain's (:meth:`GroundRelative.horizon_readable` over :meth:`GaitMode.horizon_readable`) to
+    rounding, stance exactly, and the MPC plans the same forces from it (to 1e-8 N), along the
+    gait's nodes: one source chain and MPC per path, each warm-started from its own plans."""
+    from ocp import gaitfile
+    from wbc.compiled_terms import CompiledTickTerms
+    from wbc.ground import GroundPlane
+    from wbc.sources.gait import GaitMode, GaitTable
+    from wbc.sources.ground_relative import GroundRelative
+    from wbc.sources.heading import Steering
+    from wbc.sources.predictive import PredictiveSource
+
+    robot = load_robot("pantograph", root)
+    table = GaitTable(robot, gaitfile.load(gait_file("pantograph", root, "bound", 3.0), robot))
+    steering = Steering(0.5, 0.2, 0.01) if root == "free" else None
+    plane = GroundPlane(0.012, 0.06, -0.04 if root == "free" else 0.0)
+    sources = []
+    for _ in range(2):
+        ground = GroundRelative(robot, GaitMode(robot, [table], steering=steering))
+        ground.estimate.plane = ground.estimate._fit = plane  # held: the estimate follows its fit
+        sources.append(PredictiveSource(robot, ground))
+    readable = sources[1].inner
+    readable.horizon = readable.horizon_readable  # the readable chain in the second one
+    readable.inner.horizon = readable.inner.horizon_readable
+    terms = CompiledTickTerms(robot, compiled=False)
+    gait = table.gait
+    steps = sources[0].n_steps
+    swings = 0
+    for n in range(0, 3 * gait.n_nodes, 3):
+        k = n % gait.n_nodes
+        q, v = gait.q[k].copy(), gait.v[k].copy()
+        q[robot.root_kind.height_index] += 0.01
+        terms.update(q, v)
+        t = 0.001 * n
+        contact = table.contact[k].copy()
+        refs = [src.inner.reference(t, q, v, terms, contact) for src in sources]
+        hz = [
+            src.inner.horizon(t, terms, ref, 0.02, steps, src.com_offset_m)
+            for src, ref in zip(sources, refs, strict=True)
+        ]
+        assert np.array_equal(hz[0].stance, hz[1].stance)
+        swings += int((~hz[0].stance).any())
+        for name, x, y in zip(hz[0]._fields, *hz, strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=name)
+        for src, ref in zip(sources, refs, strict=True):
+            src._plan(t, q, v, terms, ref)
+        a, b = (src.solution for src in sources)
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
+    assert swings > 10 and sources[0].stats.plans > 10 and sources[0].stats.failures == 0

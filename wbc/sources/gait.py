@@ -467,10 +467,51 @@ class GaitMode(ReferenceSource):
         return s, (lo if w < 0.5 else hi)
 
     def prepare_horizon(self, steps: int) -> None:
-        """Load (or generate and compile) the generated horizon of ``steps`` steps now, not in a tick."""
-        from wbc.sources.gait_horizon import generated
+        """Load (or generate and compile) the generated horizons of ``steps`` steps now, not in a tick."""
+        from wbc.sources.gait_horizon import generated, generated_plan
 
         generated(steps, len(self.robot.feet))
+        generated_plan(steps, len(self.robot.feet))
+
+    def horizon_on_ground(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m, plane):
+        """:meth:`horizon` put on ``plane`` (:class:`wbc.ground.GroundPlane`) as
+        :meth:`wbc.sources.ground_relative.GroundRelative.horizon` puts it, all in one generated call
+        (:mod:`wbc.sources.gait_horizon`'s on-ground function: the stance along the clock, the
+        footholds and the ground too; the same to rounding, tests/test_mpc.py); None for a
+        transition's table (its stance is a table's, not the clock's): the caller takes the readable
+        path."""
+        from wbc.mpc.model import euler_zyx
+        from wbc.sources.gait_horizon import generated_plan, set_samples
+        from wbc.sources.predictive import Horizon
+
+        lo, hi, w = self._pick(self.speed_setpoint(t))
+        table = lo if w < 0.5 else hi
+        if table.once:
+            return None
+        hf = self.heading
+        T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
+        fn = generated_plan(steps, len(self.robot.feet))
+        set_samples(fn, lo, hi, w, self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T))
+        st = hf.steering
+        p = fn.params
+        p[0:3] = t, dt_s, hf.yaw_rad
+        p[3:6] = hf.origin_m
+        p[6:9] = st.yaw_rate_rad_s, st.lateral_speed_m_s, st.start_s
+        p[9:12] = terms.trunk_position
+        p[12] = euler_zyx(terms.trunk_rotation)[2]
+        p[13:16] = com_offset_m
+        p[16] = self.speed_setpoint(t)
+        fn.plan[:5] = self.phase, T, plane.height_m, plane.slope_x, plane.slope_y
+        feet = fn.feet
+        feet[0], feet[1] = table.schedule.touchdown, table.schedule.duty
+        feet[2] = ref.contact
+        if st.yaw_rate_rad_s != 0.0:  # the touch-downs are steered (:meth:`_steered_landing`)
+            feet[3] = np.nan_to_num((table.liftoff_phase - table.touchdown_phase) % 1.0, nan=0.0) * T
+        xyz = fn.feet_xyz
+        xyz[0] = terms.p_feet
+        xyz[0, :, 2] -= self.robot.foot_radius_m  # ground_points
+        xyz[1] = ref.forces_n
+        return Horizon(*fn())
 
     def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
         """:meth:`horizon_readable` with its arithmetic in one generated call

@@ -6,9 +6,16 @@ smooth part -- from the gait's samples at the steps' ends and midpoints, the hea
 steering command and the measured trunk to the CoM, Euler angles, velocities, the landing points and
 the rotated forces -- is the same formulas written once more for CasADi here, generated, compiled and
 cached like the MPC's linearisation (:func:`wbc.compiled_terms.cached_function`), and called through
-fixed buffers. What is logic, not arithmetic (the stance along the clock, the footholds of the
-stance feet, the ground's height), stays numpy. The readable :meth:`GaitMode.horizon_readable` is the
-reference; ``tests/test_mpc.py`` checks that the two agree.
+fixed buffers. The readable :meth:`GaitMode.horizon_readable` is the reference; ``tests/test_mpc.py``
+checks that the two agree.
+
+A second function (``on_ground``, :class:`GeneratedPlan`) is the whole contact plan the MPC gets
+through the ground wrapper in the same call: the above, then the stance along the clock, the steered
+touch-downs, the footholds and the stance feet's nominal forces, then the trunk's trajectory and the
+stances to come on the estimated ground plane (:meth:`GaitMode.horizon_on_ground`; the readable chain
+is :meth:`wbc.sources.ground_relative.GroundRelative.horizon_readable` over
+:meth:`GaitMode.horizon_readable`). In the closed loop it took the plan to 0.875x of its CPU time
+(docs/mpc.md, "Plan time: session 9").
 
 Inputs, one flat vector each: ``ends`` (N + 1 rows of the gait's ``trunk_p``, ``trunk_rotvec``,
 ``trunk_v``), ``mids`` (N rows of ``feet_rel``, ``forces``), ``params`` (:data:`PARAMS`). Output:
@@ -77,8 +84,10 @@ def _rotvec_matrix(ca, r):
     return ca.SX.eye(3) + sinc * K + cosc * ca.mtimes(K, K)
 
 
-def build(steps: int, n_feet: int):
-    """The generated function of a horizon of ``steps`` steps and ``n_feet`` feet."""
+def build(steps: int, n_feet: int, on_ground: bool = False):
+    """The generated function of a horizon of ``steps`` steps and ``n_feet`` feet; ``on_ground``: the
+    whole contact plan on the estimated ground in the same call (:func:`_on_ground`, a fourth input
+    :data:`PLAN_PARAMS`)."""
     import casadi as ca
 
     N, nf = steps, n_feet
@@ -180,8 +189,75 @@ def build(steps: int, n_feet: int):
             landing.append(carried[k] + _rot(ca, c, s, _bank(ca, cb, sb, row[3 * i : 3 * i + 3])))
         for i in range(nf):
             forces.append(_rot(ca, c, s, _bank(ca, cb, sb, row[3 * (nf + i) : 3 * (nf + i) + 3])))
-    out = ca.vertcat(*com, *euler, *com_v, *omega, *landing, *forces)
-    return ca.Function(FUNCTION_NAME, [ends, mids, par], [out], {"cse": True})
+    if not on_ground:
+        out = ca.vertcat(*com, *euler, *com_v, *omega, *landing, *forces)
+        return ca.Function(FUNCTION_NAME, [ends, mids, par], [out], {"cse": True})
+    plan = ca.SX.sym("plan", plan_width(nf))
+    rows = _on_ground(ca, N, nf, P, plan, ts, com, euler, com_v, omega, landing, forces)
+    return ca.Function(PLAN_FUNCTION_NAME, [ends, mids, par, plan], [ca.vertcat(*rows)], {"cse": True})
+
+
+#: the scalars that open the on-ground call's ``plan`` input; then per foot its schedule's touch-down
+#: phase and duty, the measured contact (1/0), its planned stance (s), and per foot (x, y, z) its
+#: ground point now and this tick's reference force
+PLAN_PARAMS = ("phase", "period", "plane_height", "plane_slope_x", "plane_slope_y")
+PLAN_FUNCTION_NAME = "gait_plan"
+
+
+def plan_width(n_feet: int) -> int:
+    """Entries of the on-ground call's ``plan`` input."""
+    return len(PLAN_PARAMS) + 4 * n_feet + 6 * n_feet
+
+
+def _on_ground(ca, N, nf, P, plan, ts, com, euler, com_v, omega, landing, forces):
+    """The rest of the contact plan in the generated call, the same formulas as the readable path's:
+    the stance along the clock (:func:`wbc.sources.lookahead.stance_along`), the steered touch-downs
+    (:meth:`GaitMode._steered_landing`), the footholds (:func:`~wbc.sources.lookahead.footholds_along`)
+    and the nominal forces of the stance feet, then the ground wrapper's
+    (:meth:`wbc.sources.ground_relative.GroundRelative.horizon`): the trunk's trajectory on the
+    plane and the stances to come on it (:func:`~wbc.sources.ground_relative.on_ground_footholds`).
+    Rows: com, euler, com_v, omega (N + 1, 3), footholds, forces (N, n_feet, 3), stance (N, n_feet; 1/0)."""
+    n0 = len(PLAN_PARAMS)
+    phase, period, h, sx, sy = (plan[i] for i in range(n0))
+    touchdown, duty, contact, stance_s = (plan[n0 + j * nf : n0 + (j + 1) * nf] for j in range(4))
+    base = n0 + 4 * nf
+    points = [plan[base + 3 * i : base + 3 * i + 3] for i in range(nf)]
+    ref_forces = [plan[base + 3 * (nf + i) : base + 3 * (nf + i) + 3] for i in range(nf)]
+    dt, W, start = P["dt"], P["yaw_rate"], P["start"]
+    stance = [[contact[i] for i in range(nf)]]
+    for k in range(1, N):
+        mid = phase + ((k + 0.5) * dt) / period
+        rel = [mid - touchdown[i] for i in range(nf)]
+        stance.append([ca.if_else(r - ca.floor(r) < duty[i], 1.0, 0.0) for r, i in zip(rel, range(nf), strict=True)])
+    footholds, nominal = [], []
+    for k in range(N):
+        rate = ca.if_else(ts[0] + (k + 0.5) * dt >= start, W, 0.0)
+        for i in range(nf):
+            pivot = com[k]
+            d = landing[k * nf + i] - pivot
+            a = rate * 0.5 * stance_s[i]
+            steered = pivot + _rot(ca, ca.cos(a), ca.sin(a), d)
+            land = ca.if_else(W == 0, landing[k * nf + i], steered)
+            on = stance[k][i] > 0.5
+            current = contact[i] > 0.5  # still in the stance it stands in now
+            for j in range(1, k + 1):
+                current = ca.logic_and(current, stance[j][i] > 0.5)
+            if k == 0:
+                new = ca.logic_not(current)
+                last = ca.SX.zeros(3)
+            else:
+                new = stance[k - 1][i] < 0.5
+                last = footholds[(k - 1) * nf + i]
+            xy = ca.if_else(current, points[i], ca.if_else(new, land, last))
+            z = ca.if_else(current, points[i][2], (h + sx * xy[0]) + sy * xy[1])
+            footholds.append(ca.if_else(on, ca.vertcat(xy[0], xy[1], z), ca.SX.zeros(3)))
+            f = ref_forces[i] if k == 0 else forces[k * nf + i]
+            nominal.append(ca.if_else(on, f, ca.SX.zeros(3)))
+    ground_com = [ca.vertcat(c[0], c[1], c[2] + ((h + sx * c[0]) + sy * c[1])) for c in com]
+    ground_v = [ca.vertcat(v[0], v[1], v[2] + (sx * v[0] + sy * v[1])) for v in com_v]
+    ground_euler = [ca.vertcat(e[0], e[1] + -ca.atan(sx * ca.cos(e[2]) + sy * ca.sin(e[2])), e[2]) for e in euler]
+    flags = [s for row in stance for s in row]
+    return [*ground_com, *ground_euler, *ground_v, *omega, *footholds, *nominal, *flags]
 
 
 class GeneratedHorizon:
@@ -223,6 +299,55 @@ def generated(steps: int, n_feet: int, compiled: bool = True) -> GeneratedHorizo
     return GeneratedHorizon(steps, n_feet, compiled)
 
 
+class GeneratedPlan:
+    """The on-ground generated call (:func:`build` with ``on_ground``) of one horizon size, called
+    through fixed buffers: :attr:`ends`, :attr:`mids`, :attr:`params` as :class:`GeneratedHorizon`'s,
+    :attr:`plan` (:data:`PLAN_PARAMS`, then the per-foot rows: set through :attr:`feet` and
+    :attr:`feet_xyz`)."""
+
+    def __init__(self, steps: int, n_feet: int, compiled: bool = True) -> None:
+        from robots.files import source_digest
+        from wbc.compiled_terms import cached_function, host_isa
+
+        self.steps, self.n_feet = steps, n_feet
+        h = hashlib.sha256(source_digest(sys.modules[__name__]))
+        h.update(f"{host_isa()}|{steps}|{n_feet}|on_ground".encode())
+        name = PLAN_FUNCTION_NAME
+        fn = cached_function(h.hexdigest()[:24], "mpc", name, lambda: build(steps, n_feet, True), compiled)
+        N, nf = steps, n_feet
+        self.ends = np.zeros((N + 1, END_WIDTH))
+        self.mids = np.zeros((N, 2, nf, 3))
+        self.params = np.zeros(len(PARAMS))
+        self.plan = np.zeros(plan_width(nf))
+        n0 = len(PLAN_PARAMS)
+        #: views of :attr:`plan`: (4, n_feet) touch-down phase, duty, contact, stance (s); (2, n_feet, 3)
+        #: the ground points now and the reference forces
+        self.feet = self.plan[n0 : n0 + 4 * nf].reshape(4, nf)
+        self.feet_xyz = self.plan[n0 + 4 * nf :].reshape(2, nf, 3)
+        self.out = np.zeros(4 * (N + 1) * 3 + 2 * N * nf * 3 + N * nf)
+        self._buffer, self._eval = fn.buffer()
+        for i, arr in enumerate((self.ends, self.mids, self.params, self.plan)):
+            self._buffer.set_arg(i, memoryview(arr))
+        self._buffer.set_res(0, memoryview(self.out))
+
+    def __call__(self) -> tuple[np.ndarray, ...]:
+        """(stance, footholds, com, euler, com_v, omega, forces): :class:`wbc.sources.predictive.Horizon`'s
+        fields (fresh arrays)."""
+        self._eval()
+        N, nf = self.steps, self.n_feet
+        out = self.out.copy()
+        a, b = 4 * (N + 1) * 3, 2 * N * nf * 3
+        com, euler, com_v, omega = out[:a].reshape(4, N + 1, 3)
+        footholds, forces = out[a : a + b].reshape(2, N, nf, 3)
+        return out[a + b :].reshape(N, nf) > 0.5, footholds, com, euler, com_v, omega, forces
+
+
+@functools.lru_cache(maxsize=8)
+def generated_plan(steps: int, n_feet: int, compiled: bool = True) -> GeneratedPlan:
+    """The on-ground generated call of ``steps`` steps and ``n_feet`` feet (once per process)."""
+    return GeneratedPlan(steps, n_feet, compiled)
+
+
 _COLUMNS: dict[int, tuple] = {}
 
 
@@ -248,7 +373,7 @@ def _interpolate(table, phases: np.ndarray) -> np.ndarray:
     return P[k] * (1.0 - w) + P[k + 1] * w
 
 
-def set_samples(fn: GeneratedHorizon, lo, hi, w: float, phases: np.ndarray) -> None:
+def set_samples(fn: GeneratedHorizon | GeneratedPlan, lo, hi, w: float, phases: np.ndarray) -> None:
     """``fn``'s ``ends`` and ``mids`` from the gait tables ``lo`` and ``hi`` blended by ``w``
     (:meth:`GaitMode.samples`, only the columns the horizon reads) at ``phases``: the steps' ends
     (N + 1) and then their midpoints (N)."""

@@ -133,6 +133,17 @@ class GroundRelative(ReferenceSource):
         return ref
 
     def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
+        """The source's horizon (:class:`wbc.sources.predictive.Horizon`) on the estimated ground: the
+        source's own on-ground call where it has one (gait mode's, :meth:`GaitMode.horizon_on_ground`:
+        the same to rounding), else :meth:`horizon_readable`."""
+        fused = getattr(self.inner, "horizon_on_ground", None)
+        if fused is not None:
+            hz = fused(t, terms, ref, dt_s, steps, com_offset_m, self.estimate.plane)
+            if hz is not None:
+                return hz
+        return self.horizon_readable(t, terms, ref, dt_s, steps, com_offset_m)
+
+    def horizon_readable(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):
         """The source's horizon (:class:`wbc.sources.predictive.Horizon`) on the estimated ground."""
         hz = self.inner.horizon(t, terms, ref, dt_s, steps, com_offset_m)
         plane = self.estimate.plane
