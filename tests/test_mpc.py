@@ -782,3 +782,34 @@ def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(loa
         if a is not None:
             np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
     assert swings > 10 and sources[0].stats.plans > 10 and sources[0].stats.failures == 0
+
+
+@pytest.mark.parametrize("name, root", [("pantograph", "free"), ("pantograph", "planar"), ("solo12", "free")])
+def test_compiled_leg_maps_are_the_numpy_solves(load_robot, name, root):
+    """``actuators.c``'s leg maps (Gaussian elimination with partial pivoting) are the batched
+    ``np.linalg.solve`` of :meth:`LegForceMap.from_terms_readable` to rounding at random states, and
+    each foot's map turns its force into the efforts that hold it: ``B_i u = -J_i^T f + h_i``."""
+    from wbc.compiled_terms import CompiledTickTerms
+    from wbc.mpc.actuators import _leg_structure, _library
+
+    if _library() is None:
+        pytest.skip("no C compiler: the numpy solves are the only path")
+    robot = load_robot(name, root)
+    terms = CompiledTickTerms(robot, compiled=False)
+    joints, acts = _leg_structure(robot)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        q = robot.q_standing.copy()
+        nr = robot.state_map.n_root_q
+        q[nr:] += rng.normal(scale=0.1, size=robot.nq - nr)
+        terms.update(q, rng.normal(scale=0.5, size=robot.nv))
+        a, b = LegForceMap.from_terms(terms), LegForceMap.from_terms_readable(terms)
+        for key in ("matrix", "offset", "lower", "upper"):
+            x, y = getattr(a, key), getattr(b, key)
+            assert np.max(np.abs(x - y)) <= 1e-12 * max(1.0, np.max(np.abs(y))), key
+        f = rng.normal(scale=100.0, size=3)
+        for i in range(len(robot.feet)):
+            u = a.matrix[i] @ f + a.offset[i]
+            Bi = terms.B[np.ix_(joints[i], acts[i])]
+            held = -terms.J_feet[i][:, joints[i]].T @ f + terms.h[joints[i]]
+            np.testing.assert_allclose(Bi @ u, held, rtol=1e-10, atol=1e-8 * np.max(np.abs(held)))

@@ -16,7 +16,9 @@ state: for cylinders the force-velocity envelope at the current rod speeds
 
 from __future__ import annotations
 
+import ctypes
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -49,6 +51,19 @@ class LegForceMap:
         """The map from a controller's tick terms (:class:`wbc.compiled_terms.CompiledTickTerms` at
         the state: ``J_feet``, ``B``, ``h``, ``force_lo``/``force_hi``), the legs' structure cached
         per robot: what :meth:`at_state` computes, without a second pass of Pinocchio."""
+        joints, acts = _leg_structure(terms.robot)
+        bound = _compiled_call(terms, joints, acts)
+        if bound is not None:  # actuators.c: the same arithmetic in one call
+            call, args, matrix, offset = bound
+            status = call(*args)
+            if status:
+                raise np.linalg.LinAlgError(f"the leg of foot {status - 1}: singular actuation matrix")
+            return cls(matrix.copy(), offset.copy(), terms.force_lo[acts], terms.force_hi[acts], acts)
+        return cls.from_terms_readable(terms)
+
+    @classmethod
+    def from_terms_readable(cls, terms) -> LegForceMap:
+        """:meth:`from_terms` by numpy (batched ``np.linalg.solve``): the reference of the compiled call."""
         joints, acts = _leg_structure(terms.robot)
         J = terms.J_feet  # (feet, 3, nv)
         at_b, at_j = _flat_indices(joints, acts, terms.B.shape, J.shape)
@@ -139,3 +154,69 @@ def _flat_indices(
         at_j = feet * (3 * nv) + np.arange(3)[None, None, :] * nv + joints[:, :, None]
         hit = _FLAT[key] = (at_b, at_j)
     return hit
+
+
+SOURCE = Path(__file__).with_name("actuators.c")
+_LIB: list = []  # the loaded library (or None), once per process
+_BOUND: dict[int, tuple] = {}
+
+
+def _library():
+    """The compiled ``actuators.c`` (cached like the condensing's, :func:`wbc.mpc.condensed.library`);
+    None when that is not possible (the numpy path is used)."""
+    if _LIB:
+        return _LIB[0]
+    from ocp.compiled import c_library
+    from wbc.compiled_terms import host_isa
+    from wbc.mpc.condensed import C_FLAGS
+
+    lib = c_library(
+        SOURCE,
+        "mpc",
+        C_FLAGS,
+        what="the MPC's compiled leg maps",
+        fallback="numpy",
+        args=(),
+        key=host_isa().encode(),
+        loader=ctypes.PyDLL,
+    )
+    if lib is not None:
+        i, p, n = ctypes.c_int, ctypes.c_void_p, ctypes.c_long
+        lib.mpc_leg_maps.argtypes = [i, i, i, n, n] + [p] * 8
+        lib.mpc_leg_maps.restype = i
+    _LIB.append(lib)
+    return lib
+
+
+def _compiled_call(terms, joints: np.ndarray, acts: np.ndarray):
+    """(function, arguments, matrix, offset) of ``actuators.c`` bound to ``terms``' arrays (kept per
+    terms object while they are the same arrays: the tick terms' fixed views), or None (no library,
+    or arrays not laid out for it)."""
+    B, J, h = terms.B, terms.J_feet, terms.h
+    key = id(terms)
+    hit = _BOUND.get(key)
+    if hit is not None and hit[0] is terms and hit[1] is B and hit[2] is J and hit[3] is h:
+        return hit[4]
+    lib = _library()
+    ok = (
+        lib is not None
+        and all(a.dtype == np.float64 for a in (B, J, h))
+        and J.flags.c_contiguous
+        and h.flags.c_contiguous
+        and joints.dtype == np.int64
+        and acts.dtype == np.int64
+    )
+    bound = keep = None
+    if ok:
+        nf, nj = joints.shape
+        joints, acts = np.ascontiguousarray(joints), np.ascontiguousarray(acts)
+        matrix, offset = np.zeros((nf, nj, 3)), np.zeros((nf, nj))
+        work = np.zeros(nj * (nj + 4))
+        strides = [s // 8 for s in B.strides]
+        keep = (joints, acts, matrix, offset, work)
+        args = [nf, nj, J.shape[2], *strides] + [a.ctypes.data for a in (joints, acts, B, J, h, matrix, offset, work)]
+        bound = (lib.mpc_leg_maps, args, matrix, offset)
+    if len(_BOUND) > 16:
+        _BOUND.clear()
+    _BOUND[key] = (terms, B, J, h, bound, keep)  # keep: the arrays the addresses point into
+    return bound
