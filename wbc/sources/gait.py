@@ -14,6 +14,7 @@ library, the two gaits around the speed set-point are blended at the same phase.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -473,6 +474,12 @@ class GaitMode(ReferenceSource):
         generated(steps, len(self.robot.feet))
         generated_plan(steps, len(self.robot.feet))
 
+    @functools.cached_property
+    def _foot_radius_z(self) -> np.ndarray:
+        """(0, 0, foot radius): a foot's centre less this is its ground point
+        (:func:`~wbc.sources.lookahead.ground_points`)."""
+        return np.array([0.0, 0.0, self.robot.foot_radius_m])
+
     def horizon_on_ground(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m, plane):
         """:meth:`horizon` put on ``plane`` (:class:`wbc.ground.GroundPlane`) as
         :meth:`wbc.sources.ground_relative.GroundRelative.horizon` puts it, all in one generated call
@@ -480,36 +487,53 @@ class GaitMode(ReferenceSource):
         footholds and the ground too; the same to rounding, tests/test_mpc.py); None for a
         transition's table (its stance is a table's, not the clock's): the caller takes the readable
         path."""
-        from wbc.mpc.model import euler_zyx
-        from wbc.sources.gait_horizon import generated_plan, set_samples
+        from wbc.sources.gait_horizon import generated_plan, interpolate_into
         from wbc.sources.predictive import Horizon
 
-        lo, hi, w = self._pick(self.speed_setpoint(t))
+        hf = self.heading
+        st = hf.steering
+        if st.ramp_s != 0.0:  # the generated heading path steps its command (no ramp)
+            return None
+        speed = self.speed_setpoint(t)
+        lo, hi, w = self._pick(speed)
         table = lo if w < 0.5 else hi
         if table.once:
             return None
-        hf = self.heading
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
         fn = generated_plan(steps, len(self.robot.feet))
-        set_samples(fn, lo, hi, w, self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T))
-        st = hf.steering
-        p = fn.params
-        p[0:3] = t, dt_s, hf.yaw_rad
-        p[3:6] = hf.origin_m
-        p[6:9] = st.yaw_rate_rad_s, st.lateral_speed_m_s, st.start_s
-        p[9:12] = terms.trunk_position
-        p[12] = euler_zyx(terms.trunk_rotation)[2]
-        p[13:16] = com_offset_m
-        p[16] = self.speed_setpoint(t)
+        interpolate_into(fn.rows, lo, hi, w, self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T))
+        R, o, x, c = terms.trunk_rotation, hf.origin_m, terms.trunk_position, com_offset_m
+        yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))  # euler_zyx(R)[2]
+        W, VY, start = st.yaw_rate_rad_s, st.lateral_speed_m_s, st.start_s
+        fn.params[:] = (
+            t,
+            dt_s,
+            hf.yaw_rad,
+            o[0],
+            o[1],
+            o[2],
+            W,
+            VY,
+            start,
+            x[0],
+            x[1],
+            x[2],
+            yaw,
+            c[0],
+            c[1],
+            c[2],
+            speed,
+        )
         fn.plan[:5] = self.phase, T, plane.height_m, plane.slope_x, plane.slope_y
         feet = fn.feet
-        feet[0], feet[1] = table.schedule.touchdown, table.schedule.duty
+        if fn.table is not table:
+            feet[0], feet[1] = table.schedule.touchdown, table.schedule.duty
+            fn.table = table
         feet[2] = ref.contact
-        if st.yaw_rate_rad_s != 0.0:  # the touch-downs are steered (:meth:`_steered_landing`)
+        if W != 0.0:  # the touch-downs are steered (:meth:`_steered_landing`)
             feet[3] = np.nan_to_num((table.liftoff_phase - table.touchdown_phase) % 1.0, nan=0.0) * T
         xyz = fn.feet_xyz
-        xyz[0] = terms.p_feet
-        xyz[0, :, 2] -= self.robot.foot_radius_m  # ground_points
+        np.subtract(terms.p_feet, self._foot_radius_z, out=xyz[0])  # ground_points
         xyz[1] = ref.forces_n
         return Horizon(*fn())
 
@@ -522,6 +546,8 @@ class GaitMode(ReferenceSource):
         from wbc.sources.predictive import Horizon
 
         hf = self.heading
+        if hf.steering.ramp_s != 0.0:  # the generated heading path steps its command (no ramp)
+            return self.horizon_readable(t, terms, ref, dt_s, steps, com_offset_m)
         lo, hi, w = self._pick(self.speed_setpoint(t))
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
         fn = generated(steps, len(self.robot.feet))

@@ -91,8 +91,14 @@ def build(steps: int, n_feet: int, on_ground: bool = False):
     import casadi as ca
 
     N, nf = steps, n_feet
-    ends = ca.SX.sym("ends", (N + 1) * END_WIDTH)
-    mids = ca.SX.sym("mids", N * nf * 6)
+    if on_ground:  # one input of the samples' rows: the ends' (N + 1) and then the midpoints' (N)
+        width = END_WIDTH + 6 * nf
+        rows = ca.SX.sym("rows", (2 * N + 1) * width)
+        ends = ca.vertcat(*[rows[j * width : j * width + END_WIDTH] for j in range(N + 1)])
+        mids = ca.vertcat(*[rows[j * width + END_WIDTH : (j + 1) * width] for j in range(N + 1, 2 * N + 1)])
+    else:
+        ends = ca.SX.sym("ends", (N + 1) * END_WIDTH)
+        mids = ca.SX.sym("mids", N * nf * 6)
     par = ca.SX.sym("params", len(PARAMS))
     P = {name: par[i] for i, name in enumerate(PARAMS)}
     t, dt, W, VY, start = P["t"], P["dt"], P["yaw_rate"], P["lateral_speed"], P["start"]
@@ -193,8 +199,8 @@ def build(steps: int, n_feet: int, on_ground: bool = False):
         out = ca.vertcat(*com, *euler, *com_v, *omega, *landing, *forces)
         return ca.Function(FUNCTION_NAME, [ends, mids, par], [out], {"cse": True})
     plan = ca.SX.sym("plan", plan_width(nf))
-    rows = _on_ground(ca, N, nf, P, plan, ts, com, euler, com_v, omega, landing, forces)
-    return ca.Function(PLAN_FUNCTION_NAME, [ends, mids, par, plan], [ca.vertcat(*rows)], {"cse": True})
+    out = _on_ground(ca, N, nf, P, plan, ts, com, euler, com_v, omega, landing, forces)
+    return ca.Function(PLAN_FUNCTION_NAME, [rows, par, plan], [ca.vertcat(*out)], {"cse": True})
 
 
 #: the scalars that open the on-ground call's ``plan`` input; then per foot its schedule's touch-down
@@ -301,9 +307,9 @@ def generated(steps: int, n_feet: int, compiled: bool = True) -> GeneratedHorizo
 
 class GeneratedPlan:
     """The on-ground generated call (:func:`build` with ``on_ground``) of one horizon size, called
-    through fixed buffers: :attr:`ends`, :attr:`mids`, :attr:`params` as :class:`GeneratedHorizon`'s,
-    :attr:`plan` (:data:`PLAN_PARAMS`, then the per-foot rows: set through :attr:`feet` and
-    :attr:`feet_xyz`)."""
+    through fixed buffers: :attr:`rows` (the gait's samples at the steps' ends and then midpoints,
+    :func:`interpolate_into`), :attr:`params` as :class:`GeneratedHorizon`'s, :attr:`plan`
+    (:data:`PLAN_PARAMS`, then the per-foot rows: set through :attr:`feet` and :attr:`feet_xyz`)."""
 
     def __init__(self, steps: int, n_feet: int, compiled: bool = True) -> None:
         from robots.files import source_digest
@@ -315,10 +321,11 @@ class GeneratedPlan:
         name = PLAN_FUNCTION_NAME
         fn = cached_function(h.hexdigest()[:24], "mpc", name, lambda: build(steps, n_feet, True), compiled)
         N, nf = steps, n_feet
-        self.ends = np.zeros((N + 1, END_WIDTH))
-        self.mids = np.zeros((N, 2, nf, 3))
+        self.rows = np.zeros((2 * N + 1, END_WIDTH + 6 * nf))
         self.params = np.zeros(len(PARAMS))
         self.plan = np.zeros(plan_width(nf))
+        #: the table whose schedule :attr:`feet` holds
+        self.table = None
         n0 = len(PLAN_PARAMS)
         #: views of :attr:`plan`: (4, n_feet) touch-down phase, duty, contact, stance (s); (2, n_feet, 3)
         #: the ground points now and the reference forces
@@ -326,7 +333,7 @@ class GeneratedPlan:
         self.feet_xyz = self.plan[n0 + 4 * nf :].reshape(2, nf, 3)
         self.out = np.zeros(4 * (N + 1) * 3 + 2 * N * nf * 3 + N * nf)
         self._buffer, self._eval = fn.buffer()
-        for i, arr in enumerate((self.ends, self.mids, self.params, self.plan)):
+        for i, arr in enumerate((self.rows, self.params, self.plan)):
             self._buffer.set_arg(i, memoryview(arr))
         self._buffer.set_res(0, memoryview(self.out))
 
@@ -373,7 +380,7 @@ def _interpolate(table, phases: np.ndarray) -> np.ndarray:
     return P[k] * (1.0 - w) + P[k + 1] * w
 
 
-def set_samples(fn: GeneratedHorizon | GeneratedPlan, lo, hi, w: float, phases: np.ndarray) -> None:
+def set_samples(fn: GeneratedHorizon, lo, hi, w: float, phases: np.ndarray) -> None:
     """``fn``'s ``ends`` and ``mids`` from the gait tables ``lo`` and ``hi`` blended by ``w``
     (:meth:`GaitMode.samples`, only the columns the horizon reads) at ``phases``: the steps' ends
     (N + 1) and then their midpoints (N)."""
@@ -383,3 +390,15 @@ def set_samples(fn: GeneratedHorizon | GeneratedPlan, lo, hi, w: float, phases: 
     n = fn.steps + 1
     fn.ends[:] = rows[:n, :END_WIDTH]
     fn.mids.reshape(fn.steps, -1)[:] = rows[n:, END_WIDTH:]
+
+
+def interpolate_into(out: np.ndarray, lo, hi, w: float, phases: np.ndarray) -> None:
+    """:func:`set_samples`'s rows (the same arithmetic) written into ``out`` (len(phases), width)."""
+    P = _columns(lo)
+    s = (np.clip(phases, 0.0, 1.0) if lo.once else phases % 1.0) * lo.N
+    k = np.minimum(s.astype(int), lo.N - 1)
+    f = (s - k)[:, None]
+    np.multiply(P[k], 1.0 - f, out=out)
+    out += P[k + 1] * f
+    if hi is not lo:
+        out[:] = (1.0 - w) * out + w * _interpolate(hi, phases)
