@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wbc import WbcError
 from wbc.mpc.actuators import LegForceMap
 from wbc.mpc.model import DiscreteDynamics, RigidBodyModel
 
@@ -39,8 +40,6 @@ INF = math.inf
 
 
 def _check_positive(name: str, value: float) -> float:
-    from wbc import WbcError
-
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise WbcError(f"{name} must be a positive number, got {value!r}")
     return float(value)
@@ -58,8 +57,6 @@ class ContactPlan:
     contact_points_m: np.ndarray
 
     def __post_init__(self) -> None:
-        from wbc import WbcError
-
         _check_positive("contact plan dt_s", self.dt_s)
         stance = np.asarray(self.stance, dtype=bool)
         points = np.asarray(self.contact_points_m, dtype=float)
@@ -126,8 +123,6 @@ class MpcWeights:
     stance_twist: float = 0.0
 
     def __post_init__(self) -> None:
-        from wbc import WbcError
-
         for name in ("position", "attitude", "velocity", "angular_velocity"):
             value = getattr(self, name)
             if len(value) != 3 or not all(math.isfinite(w) and w >= 0 for w in value):
@@ -296,6 +291,8 @@ class HorizonProblem:
     @functools.cached_property
     def u_nom(self) -> np.ndarray:
         """(N, n_feet * nc) nominal forces in the model's components."""
+        if self.model.every_axis:  # the free root: the components are the world's (a view)
+            return self.nominal_forces.reshape(self.steps, -1)
         axes = list(self.model.axes.translation)
         return self.nominal_forces[:, :, axes].reshape(self.steps, -1)
 
@@ -435,8 +432,6 @@ def build_horizon(
     (trunk frame, :func:`wbc.mpc.stance.leg_null_directions`), their rows on the trunk's twist weighted
     by ``weights.stance_twist`` (None: no rows).
     """
-    from wbc import WbcError
-
     weights = MpcWeights() if weights is None else weights
     limits = _DEFAULT_LIMITS if limits is None else limits
     N, nf, nc, nx = plan.steps, model.n_feet, model.nc, model.nx

@@ -14,6 +14,7 @@ source's own forces are used until the next plan; the loop never stops for it.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -129,6 +130,16 @@ class MpcStats:
         return out
 
 
+@functools.cache
+def _mpc():
+    """What :meth:`PredictiveSource._plan` calls of :mod:`wbc.mpc` (imported on first use, once:
+    an import statement in the plan costs its lookup every plan)."""
+    from wbc.mpc import ContactPlan, LegForceMap, build_horizon
+    from wbc.mpc.stance import leg_null_directions
+
+    return ContactPlan, LegForceMap, build_horizon, leg_null_directions
+
+
 class PredictiveSource(ReferenceSource):
     """``inner``'s references with the MPC's forces and trunk accelerations (module docstring)."""
 
@@ -204,9 +215,7 @@ class PredictiveSource(ReferenceSource):
 
     # -- the plan --
     def _plan(self, t: float, q: np.ndarray, v: np.ndarray, terms, ref: WbcReference) -> None:
-        from wbc.mpc import ContactPlan, LegForceMap, build_horizon
-        from wbc.mpc.stance import leg_null_directions
-
+        ContactPlan, LegForceMap, build_horizon, leg_null_directions = _mpc()
         model, s = self.model, self.settings
         t0 = time.perf_counter()
         steps = self.n_steps
