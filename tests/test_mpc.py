@@ -727,14 +727,18 @@ def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_
     assert sources[0].stats.plans > 10 and sources[0].stats.failures == 0
 
 
-@pytest.mark.parametrize("root", ROOTS)
-def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(load_robot, gait_file, root):
+@pytest.mark.parametrize(("root", "blended"), [("free", False), ("planar", False), ("free", True)])
+def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(load_robot, gait_file, root, blended):
     """Gait mode's whole contact plan on a sloped ground estimate in one generated call
-    (:meth:`GaitMode.horizon_on_ground`: the stance along the clock, the steered footholds, the
-    nominal forces, the ground wrapper's heights, rates, pitch and stances to come) is the readable
-    chain's (:meth:`GroundRelative.horizon_readable` over :meth:`GaitMode.horizon_readable`) to
-    rounding, stance exactly, and the MPC plans the same forces from it (to 1e-8 N), along the
-    gait's nodes: one source chain and MPC per path, each warm-started from its own plans."""
+    (:meth:`GaitMode.horizon_on_ground`: the gait's samples, the stance along the clock, the steered
+    footholds, the nominal forces, the ground wrapper's heights, rates, pitch and stances to come) is
+    the readable chain's (:meth:`GroundRelative.horizon_readable` over :meth:`GaitMode.horizon_readable`)
+    to rounding, stance exactly, and the MPC plans the same forces from it (to 1e-8 N), along the
+    gait's nodes: one source chain and MPC per path, each warm-started from its own plans. ``blended``:
+    two tables blended by the speed set-point (the second the gait slower in its period, its nodes'
+    values scaled: another table), as a gait library's."""
+    import copy
+
     from ocp import gaitfile
     from wbc.compiled_terms import CompiledTickTerms
     from wbc.ground import GroundPlane
@@ -747,9 +751,15 @@ def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(loa
     table = GaitTable(robot, gaitfile.load(gait_file("pantograph", root, "bound", 3.0), robot))
     steering = Steering(0.5, 0.2, 0.01) if root == "free" else None
     plane = GroundPlane(0.012, 0.06, -0.04 if root == "free" else 0.0)
+    tables, setpoint = [table], None
+    if blended:
+        other = copy.copy(table)
+        other.speed_m_s, other.period_s = table.speed_m_s + 0.5, table.period_s * 1.05
+        other._packed = table._packed * 1.02
+        tables, setpoint = [table, other], lambda t: table.speed_m_s + 0.2  # 0.4 of the way
     sources = []
     for _ in range(2):
-        ground = GroundRelative(robot, GaitMode(robot, [table], steering=steering))
+        ground = GroundRelative(robot, GaitMode(robot, tables, speed_setpoint=setpoint, steering=steering))
         ground.estimate.plane = ground.estimate._fit = plane  # held: the estimate follows its fit
         sources.append(PredictiveSource(robot, ground))
     readable = sources[1].inner

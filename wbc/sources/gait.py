@@ -497,7 +497,7 @@ class GaitMode(ReferenceSource):
         speed = self.speed_setpoint(t)
         lo, hi, w = self._pick(speed)
         table = lo if w < 0.5 else hi
-        if table.once:
+        if lo.once or hi.once:
             return None
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
         fn = generated_plan(steps, len(self.robot.feet))
