@@ -698,7 +698,7 @@ def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_
 
     robot = load_robot("pantograph", root)
     table = GaitTable(robot, gaitfile.load(gait_file("pantograph", root, "bound", 3.0), robot))
-    steering = Steering(0.5, 0.2, 0.01) if root == "free" else None
+    steering = Steering(0.5, 0.2, 0.01, 0.06) if root == "free" else None  # ramped over 0.06 s, as sim's
     sources = [PredictiveSource(robot, GaitMode(robot, [table], steering=steering)) for _ in range(2)]
     readable = sources[1].inner
     readable.horizon = readable.horizon_readable  # the readable path in the second one
@@ -749,7 +749,8 @@ def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(loa
 
     robot = load_robot("pantograph", root)
     table = GaitTable(robot, gaitfile.load(gait_file("pantograph", root, "bound", 3.0), robot))
-    steering = Steering(0.5, 0.2, 0.01) if root == "free" else None
+    # a step command, or one ramped over 0.06 s (as ``sim``'s, over 2 s)
+    steering = Steering(0.5, 0.2, 0.01, 0.06 if blended else 0.0) if root == "free" else None
     plane = GroundPlane(0.012, 0.06, -0.04 if root == "free" else 0.0)
     tables, setpoint = [table], None
     if blended:

@@ -492,8 +492,6 @@ class GaitMode(ReferenceSource):
 
         hf = self.heading
         st = hf.steering
-        if st.ramp_s != 0.0:  # the generated heading path steps its command (no ramp)
-            return None
         speed = self.speed_setpoint(t)
         lo, hi, w = self._pick(speed)
         table = lo if w < 0.5 else hi
@@ -523,6 +521,7 @@ class GaitMode(ReferenceSource):
             c[1],
             c[2],
             speed,
+            st.ramp_s,
         )
         fn.plan[:5] = self.phase, T, plane.height_m, plane.slope_x, plane.slope_y
         feet = fn.feet
@@ -546,8 +545,6 @@ class GaitMode(ReferenceSource):
         from wbc.sources.predictive import Horizon
 
         hf = self.heading
-        if hf.steering.ramp_s != 0.0:  # the generated heading path steps its command (no ramp)
-            return self.horizon_readable(t, terms, ref, dt_s, steps, com_offset_m)
         lo, hi, w = self._pick(self.speed_setpoint(t))
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
         fn = generated(steps, len(self.robot.feet))
@@ -562,6 +559,7 @@ class GaitMode(ReferenceSource):
         p[12] = euler_zyx(terms.trunk_rotation)[2]
         p[13:16] = com_offset_m
         p[16] = self.speed_setpoint(t)
+        p[17] = hf.steering.ramp_s
         com, euler, com_v, omega, landing, forces = fn()
         landing = self._steered_landing(t, dt_s, steps, com, landing)
         feet_now = ground_points(terms, self.robot.foot_radius_m)

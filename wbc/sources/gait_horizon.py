@@ -52,6 +52,7 @@ PARAMS = (
     "offset_y",
     "offset_z",
     "speed_setpoint",
+    "ramp",
 )
 #: columns of an end row and a mid row
 END_WIDTH = 12
@@ -84,6 +85,14 @@ def _rotvec_matrix(ca, r):
     return ca.SX.eye(3) + sinc * K + cosc * ca.mtimes(K, K)
 
 
+def _fraction(ca, P, time):
+    """:meth:`wbc.sources.heading.Steering.fraction`: 0 before the start, then rising to 1 over the ramp
+    (a step without one)."""
+    start, ramp = P["start"], P["ramp"]
+    ramped = ca.fmin(ca.fmax((time - start) / ca.if_else(ramp > 0.0, ramp, 1.0), 0.0), 1.0)
+    return ca.if_else(ramp > 0.0, ramped, ca.if_else(time >= start, 1.0, 0.0))
+
+
 def build(steps: int, n_feet: int, on_ground: bool = False):
     """The generated function of a horizon of ``steps`` steps and ``n_feet`` feet; ``on_ground``: the
     whole contact plan on the estimated ground in the same call (:func:`_on_ground`, a fourth input
@@ -101,17 +110,17 @@ def build(steps: int, n_feet: int, on_ground: bool = False):
         mids = ca.SX.sym("mids", N * nf * 6)
     par = ca.SX.sym("params", len(PARAMS))
     P = {name: par[i] for i, name in enumerate(PARAMS)}
-    t, dt, W, VY, start = P["t"], P["dt"], P["yaw_rate"], P["lateral_speed"], P["start"]
+    t, dt, W, VY = P["t"], P["dt"], P["yaw_rate"], P["lateral_speed"]
     E = [ends[k * END_WIDTH : (k + 1) * END_WIDTH] for k in range(N + 1)]
     trunk_p = [e[0:3] for e in E]
     rotvec = [e[3:6] for e in E]
     trunk_v = [e[6:12] for e in E]
 
     def rate(time):  # Steering.yaw_rate / lateral_speed
-        return ca.if_else(time >= start, W, 0.0)
+        return W * _fraction(ca, P, time)
 
     def lateral(time):
-        return ca.if_else(time >= start, VY, 0.0)
+        return VY * _fraction(ca, P, time)
 
     ts = [t + k * dt for k in range(N + 1)]
     # predict_path: the heading frame over the horizon
@@ -229,7 +238,7 @@ def _on_ground(ca, N, nf, P, plan, ts, com, euler, com_v, omega, landing, forces
     base = n0 + 4 * nf
     points = [plan[base + 3 * i : base + 3 * i + 3] for i in range(nf)]
     ref_forces = [plan[base + 3 * (nf + i) : base + 3 * (nf + i) + 3] for i in range(nf)]
-    dt, W, start = P["dt"], P["yaw_rate"], P["start"]
+    dt, W = P["dt"], P["yaw_rate"]
     stance = [[contact[i] for i in range(nf)]]
     for k in range(1, N):
         mid = phase + ((k + 0.5) * dt) / period
@@ -237,7 +246,7 @@ def _on_ground(ca, N, nf, P, plan, ts, com, euler, com_v, omega, landing, forces
         stance.append([ca.if_else(r - ca.floor(r) < duty[i], 1.0, 0.0) for r, i in zip(rel, range(nf), strict=True)])
     footholds, nominal = [], []
     for k in range(N):
-        rate = ca.if_else(ts[0] + (k + 0.5) * dt >= start, W, 0.0)
+        rate = W * _fraction(ca, P, ts[0] + (k + 0.5) * dt)
         for i in range(nf):
             pivot = com[k]
             d = landing[k * nf + i] - pivot
