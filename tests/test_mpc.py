@@ -698,7 +698,7 @@ def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_
 
     robot = load_robot("pantograph", root)
     table = GaitTable(robot, gaitfile.load(gait_file("pantograph", root, "bound", 3.0), robot))
-    steering = Steering(0.5, 0.2, 0.01) if root == "free" else None
+    steering = Steering(0.5, 0.2, 0.01, 0.06) if root == "free" else None  # ramped over 0.06 s, as sim's
     sources = [PredictiveSource(robot, GaitMode(robot, [table], steering=steering)) for _ in range(2)]
     readable = sources[1].inner
     readable.horizon = readable.horizon_readable  # the readable path in the second one
@@ -725,3 +725,102 @@ def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_
         if a is not None:
             np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
     assert sources[0].stats.plans > 10 and sources[0].stats.failures == 0
+
+
+@pytest.mark.parametrize(("root", "blended"), [("free", False), ("planar", False), ("free", True)])
+def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(load_robot, gait_file, root, blended):
+    """Gait mode's whole contact plan on a sloped ground estimate in one generated call
+    (:meth:`GaitMode.horizon_on_ground`: the gait's samples, the stance along the clock, the steered
+    footholds, the nominal forces, the ground wrapper's heights, rates, pitch and stances to come) is
+    the readable chain's (:meth:`GroundRelative.horizon_readable` over :meth:`GaitMode.horizon_readable`)
+    to rounding, stance exactly, and the MPC plans the same forces from it (to 1e-8 N), along the
+    gait's nodes: one source chain and MPC per path, each warm-started from its own plans. ``blended``:
+    two tables blended by the speed set-point (the second the gait slower in its period, its nodes'
+    values scaled: another table), as a gait library's."""
+    import copy
+
+    from ocp import gaitfile
+    from wbc.compiled_terms import CompiledTickTerms
+    from wbc.ground import GroundPlane
+    from wbc.sources.gait import GaitMode, GaitTable
+    from wbc.sources.ground_relative import GroundRelative
+    from wbc.sources.heading import Steering
+    from wbc.sources.predictive import PredictiveSource
+
+    robot = load_robot("pantograph", root)
+    table = GaitTable(robot, gaitfile.load(gait_file("pantograph", root, "bound", 3.0), robot))
+    # a step command, or one ramped over 0.06 s (as ``sim``'s, over 2 s)
+    steering = Steering(0.5, 0.2, 0.01, 0.06 if blended else 0.0) if root == "free" else None
+    plane = GroundPlane(0.012, 0.06, -0.04 if root == "free" else 0.0)
+    tables, setpoint = [table], None
+    if blended:
+        other = copy.copy(table)
+        other.speed_m_s, other.period_s = table.speed_m_s + 0.5, table.period_s * 1.05
+        other._packed = table._packed * 1.02
+        tables, setpoint = [table, other], lambda t: table.speed_m_s + 0.2  # 0.4 of the way
+    sources = []
+    for _ in range(2):
+        ground = GroundRelative(robot, GaitMode(robot, tables, speed_setpoint=setpoint, steering=steering))
+        ground.estimate.plane = ground.estimate._fit = plane  # held: the estimate follows its fit
+        sources.append(PredictiveSource(robot, ground))
+    readable = sources[1].inner
+    readable.horizon = readable.horizon_readable  # the readable chain in the second one
+    readable.inner.horizon = readable.inner.horizon_readable
+    terms = CompiledTickTerms(robot, compiled=False)
+    gait = table.gait
+    steps = sources[0].n_steps
+    swings = 0
+    for n in range(0, 3 * gait.n_nodes, 3):
+        k = n % gait.n_nodes
+        q, v = gait.q[k].copy(), gait.v[k].copy()
+        q[robot.root_kind.height_index] += 0.01
+        terms.update(q, v)
+        t = 0.001 * n
+        contact = table.contact[k].copy()
+        refs = [src.inner.reference(t, q, v, terms, contact) for src in sources]
+        hz = [
+            src.inner.horizon(t, terms, ref, 0.02, steps, src.com_offset_m)
+            for src, ref in zip(sources, refs, strict=True)
+        ]
+        assert np.array_equal(hz[0].stance, hz[1].stance)
+        swings += int((~hz[0].stance).any())
+        for name, x, y in zip(hz[0]._fields, *hz, strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=name)
+        for src, ref in zip(sources, refs, strict=True):
+            src._plan(t, q, v, terms, ref)
+        a, b = (src.solution for src in sources)
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
+    assert swings > 10 and sources[0].stats.plans > 10 and sources[0].stats.failures == 0
+
+
+@pytest.mark.parametrize("name, root", [("pantograph", "free"), ("pantograph", "planar"), ("solo12", "free")])
+def test_compiled_leg_maps_are_the_numpy_solves(load_robot, name, root):
+    """``actuators.c``'s leg maps (Gaussian elimination with partial pivoting) are the batched
+    ``np.linalg.solve`` of :meth:`LegForceMap.from_terms_readable` to rounding at random states, and
+    each foot's map turns its force into the efforts that hold it: ``B_i u = -J_i^T f + h_i``."""
+    from wbc.compiled_terms import CompiledTickTerms
+    from wbc.mpc.actuators import _leg_structure, _library
+
+    if _library() is None:
+        pytest.skip("no C compiler: the numpy solves are the only path")
+    robot = load_robot(name, root)
+    terms = CompiledTickTerms(robot, compiled=False)
+    joints, acts = _leg_structure(robot)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        q = robot.q_standing.copy()
+        nr = robot.state_map.n_root_q
+        q[nr:] += rng.normal(scale=0.1, size=robot.nq - nr)
+        terms.update(q, rng.normal(scale=0.5, size=robot.nv))
+        a, b = LegForceMap.from_terms(terms), LegForceMap.from_terms_readable(terms)
+        for key in ("matrix", "offset", "lower", "upper"):
+            x, y = getattr(a, key), getattr(b, key)
+            assert np.max(np.abs(x - y)) <= 1e-12 * max(1.0, np.max(np.abs(y))), key
+        f = rng.normal(scale=100.0, size=3)
+        for i in range(len(robot.feet)):
+            u = a.matrix[i] @ f + a.offset[i]
+            Bi = terms.B[np.ix_(joints[i], acts[i])]
+            held = -terms.J_feet[i][:, joints[i]].T @ f + terms.h[joints[i]]
+            np.testing.assert_allclose(Bi @ u, held, rtol=1e-10, atol=1e-8 * np.max(np.abs(held)))

@@ -6,9 +6,16 @@ smooth part -- from the gait's samples at the steps' ends and midpoints, the hea
 steering command and the measured trunk to the CoM, Euler angles, velocities, the landing points and
 the rotated forces -- is the same formulas written once more for CasADi here, generated, compiled and
 cached like the MPC's linearisation (:func:`wbc.compiled_terms.cached_function`), and called through
-fixed buffers. What is logic, not arithmetic (the stance along the clock, the footholds of the
-stance feet, the ground's height), stays numpy. The readable :meth:`GaitMode.horizon_readable` is the
-reference; ``tests/test_mpc.py`` checks that the two agree.
+fixed buffers. The readable :meth:`GaitMode.horizon_readable` is the reference; ``tests/test_mpc.py``
+checks that the two agree.
+
+A second function (``on_ground``, :class:`GeneratedPlan`) is the whole contact plan the MPC gets
+through the ground wrapper in the same call: the above, then the stance along the clock, the steered
+touch-downs, the footholds and the stance feet's nominal forces, then the trunk's trajectory and the
+stances to come on the estimated ground plane (:meth:`GaitMode.horizon_on_ground`; the readable chain
+is :meth:`wbc.sources.ground_relative.GroundRelative.horizon_readable` over
+:meth:`GaitMode.horizon_readable`). In the closed loop it took the plan to 0.875x of its CPU time
+(docs/mpc.md, "Plan time: session 9").
 
 Inputs, one flat vector each: ``ends`` (N + 1 rows of the gait's ``trunk_p``, ``trunk_rotvec``,
 ``trunk_v``), ``mids`` (N rows of ``feet_rel``, ``forces``), ``params`` (:data:`PARAMS`). Output:
@@ -45,6 +52,7 @@ PARAMS = (
     "offset_y",
     "offset_z",
     "speed_setpoint",
+    "ramp",
 )
 #: columns of an end row and a mid row
 END_WIDTH = 12
@@ -77,26 +85,42 @@ def _rotvec_matrix(ca, r):
     return ca.SX.eye(3) + sinc * K + cosc * ca.mtimes(K, K)
 
 
-def build(steps: int, n_feet: int):
-    """The generated function of a horizon of ``steps`` steps and ``n_feet`` feet."""
+def _fraction(ca, P, time):
+    """:meth:`wbc.sources.heading.Steering.fraction`: 0 before the start, then rising to 1 over the ramp
+    (a step without one)."""
+    start, ramp = P["start"], P["ramp"]
+    ramped = ca.fmin(ca.fmax((time - start) / ca.if_else(ramp > 0.0, ramp, 1.0), 0.0), 1.0)
+    return ca.if_else(ramp > 0.0, ramped, ca.if_else(time >= start, 1.0, 0.0))
+
+
+def build(steps: int, n_feet: int, on_ground: bool = False):
+    """The generated function of a horizon of ``steps`` steps and ``n_feet`` feet; ``on_ground``: the
+    whole contact plan on the estimated ground in the same call (:func:`_on_ground`, a fourth input
+    :data:`PLAN_PARAMS`)."""
     import casadi as ca
 
     N, nf = steps, n_feet
-    ends = ca.SX.sym("ends", (N + 1) * END_WIDTH)
-    mids = ca.SX.sym("mids", N * nf * 6)
+    if on_ground:  # one input of the samples' rows: the ends' (N + 1) and then the midpoints' (N)
+        width = END_WIDTH + 6 * nf
+        rows = ca.SX.sym("rows", (2 * N + 1) * width)
+        ends = ca.vertcat(*[rows[j * width : j * width + END_WIDTH] for j in range(N + 1)])
+        mids = ca.vertcat(*[rows[j * width + END_WIDTH : (j + 1) * width] for j in range(N + 1, 2 * N + 1)])
+    else:
+        ends = ca.SX.sym("ends", (N + 1) * END_WIDTH)
+        mids = ca.SX.sym("mids", N * nf * 6)
     par = ca.SX.sym("params", len(PARAMS))
     P = {name: par[i] for i, name in enumerate(PARAMS)}
-    t, dt, W, VY, start = P["t"], P["dt"], P["yaw_rate"], P["lateral_speed"], P["start"]
+    t, dt, W, VY = P["t"], P["dt"], P["yaw_rate"], P["lateral_speed"]
     E = [ends[k * END_WIDTH : (k + 1) * END_WIDTH] for k in range(N + 1)]
     trunk_p = [e[0:3] for e in E]
     rotvec = [e[3:6] for e in E]
     trunk_v = [e[6:12] for e in E]
 
     def rate(time):  # Steering.yaw_rate / lateral_speed
-        return ca.if_else(time >= start, W, 0.0)
+        return W * _fraction(ca, P, time)
 
     def lateral(time):
-        return ca.if_else(time >= start, VY, 0.0)
+        return VY * _fraction(ca, P, time)
 
     ts = [t + k * dt for k in range(N + 1)]
     # predict_path: the heading frame over the horizon
@@ -180,8 +204,75 @@ def build(steps: int, n_feet: int):
             landing.append(carried[k] + _rot(ca, c, s, _bank(ca, cb, sb, row[3 * i : 3 * i + 3])))
         for i in range(nf):
             forces.append(_rot(ca, c, s, _bank(ca, cb, sb, row[3 * (nf + i) : 3 * (nf + i) + 3])))
-    out = ca.vertcat(*com, *euler, *com_v, *omega, *landing, *forces)
-    return ca.Function(FUNCTION_NAME, [ends, mids, par], [out], {"cse": True})
+    if not on_ground:
+        out = ca.vertcat(*com, *euler, *com_v, *omega, *landing, *forces)
+        return ca.Function(FUNCTION_NAME, [ends, mids, par], [out], {"cse": True})
+    plan = ca.SX.sym("plan", plan_width(nf))
+    out = _on_ground(ca, N, nf, P, plan, ts, com, euler, com_v, omega, landing, forces)
+    return ca.Function(PLAN_FUNCTION_NAME, [rows, par, plan], [ca.vertcat(*out)], {"cse": True})
+
+
+#: the scalars that open the on-ground call's ``plan`` input; then per foot its schedule's touch-down
+#: phase and duty, the measured contact (1/0), its planned stance (s), and per foot (x, y, z) its
+#: ground point now and this tick's reference force
+PLAN_PARAMS = ("phase", "period", "plane_height", "plane_slope_x", "plane_slope_y")
+PLAN_FUNCTION_NAME = "gait_plan"
+
+
+def plan_width(n_feet: int) -> int:
+    """Entries of the on-ground call's ``plan`` input."""
+    return len(PLAN_PARAMS) + 4 * n_feet + 6 * n_feet
+
+
+def _on_ground(ca, N, nf, P, plan, ts, com, euler, com_v, omega, landing, forces):
+    """The rest of the contact plan in the generated call, the same formulas as the readable path's:
+    the stance along the clock (:func:`wbc.sources.lookahead.stance_along`), the steered touch-downs
+    (:meth:`GaitMode._steered_landing`), the footholds (:func:`~wbc.sources.lookahead.footholds_along`)
+    and the nominal forces of the stance feet, then the ground wrapper's
+    (:meth:`wbc.sources.ground_relative.GroundRelative.horizon`): the trunk's trajectory on the
+    plane and the stances to come on it (:func:`~wbc.sources.ground_relative.on_ground_footholds`).
+    Rows: com, euler, com_v, omega (N + 1, 3), footholds, forces (N, n_feet, 3), stance (N, n_feet; 1/0)."""
+    n0 = len(PLAN_PARAMS)
+    phase, period, h, sx, sy = (plan[i] for i in range(n0))
+    touchdown, duty, contact, stance_s = (plan[n0 + j * nf : n0 + (j + 1) * nf] for j in range(4))
+    base = n0 + 4 * nf
+    points = [plan[base + 3 * i : base + 3 * i + 3] for i in range(nf)]
+    ref_forces = [plan[base + 3 * (nf + i) : base + 3 * (nf + i) + 3] for i in range(nf)]
+    dt, W = P["dt"], P["yaw_rate"]
+    stance = [[contact[i] for i in range(nf)]]
+    for k in range(1, N):
+        mid = phase + ((k + 0.5) * dt) / period
+        rel = [mid - touchdown[i] for i in range(nf)]
+        stance.append([ca.if_else(r - ca.floor(r) < duty[i], 1.0, 0.0) for r, i in zip(rel, range(nf), strict=True)])
+    footholds, nominal = [], []
+    for k in range(N):
+        rate = W * _fraction(ca, P, ts[0] + (k + 0.5) * dt)
+        for i in range(nf):
+            pivot = com[k]
+            d = landing[k * nf + i] - pivot
+            a = rate * 0.5 * stance_s[i]
+            steered = pivot + _rot(ca, ca.cos(a), ca.sin(a), d)
+            land = ca.if_else(W == 0, landing[k * nf + i], steered)
+            on = stance[k][i] > 0.5
+            current = contact[i] > 0.5  # still in the stance it stands in now
+            for j in range(1, k + 1):
+                current = ca.logic_and(current, stance[j][i] > 0.5)
+            if k == 0:
+                new = ca.logic_not(current)
+                last = ca.SX.zeros(3)
+            else:
+                new = stance[k - 1][i] < 0.5
+                last = footholds[(k - 1) * nf + i]
+            xy = ca.if_else(current, points[i], ca.if_else(new, land, last))
+            z = ca.if_else(current, points[i][2], (h + sx * xy[0]) + sy * xy[1])
+            footholds.append(ca.if_else(on, ca.vertcat(xy[0], xy[1], z), ca.SX.zeros(3)))
+            f = ref_forces[i] if k == 0 else forces[k * nf + i]
+            nominal.append(ca.if_else(on, f, ca.SX.zeros(3)))
+    ground_com = [ca.vertcat(c[0], c[1], c[2] + ((h + sx * c[0]) + sy * c[1])) for c in com]
+    ground_v = [ca.vertcat(v[0], v[1], v[2] + (sx * v[0] + sy * v[1])) for v in com_v]
+    ground_euler = [ca.vertcat(e[0], e[1] + -ca.atan(sx * ca.cos(e[2]) + sy * ca.sin(e[2])), e[2]) for e in euler]
+    flags = [s for row in stance for s in row]
+    return [*ground_com, *ground_euler, *ground_v, *omega, *footholds, *nominal, *flags]
 
 
 class GeneratedHorizon:
@@ -223,6 +314,56 @@ def generated(steps: int, n_feet: int, compiled: bool = True) -> GeneratedHorizo
     return GeneratedHorizon(steps, n_feet, compiled)
 
 
+class GeneratedPlan:
+    """The on-ground generated call (:func:`build` with ``on_ground``) of one horizon size, called
+    through fixed buffers: :attr:`rows` (the gait's samples at the steps' ends and then midpoints,
+    :func:`interpolate_into`), :attr:`params` as :class:`GeneratedHorizon`'s, :attr:`plan`
+    (:data:`PLAN_PARAMS`, then the per-foot rows: set through :attr:`feet` and :attr:`feet_xyz`)."""
+
+    def __init__(self, steps: int, n_feet: int, compiled: bool = True) -> None:
+        from robots.files import source_digest
+        from wbc.compiled_terms import cached_function, host_isa
+
+        self.steps, self.n_feet = steps, n_feet
+        h = hashlib.sha256(source_digest(sys.modules[__name__]))
+        h.update(f"{host_isa()}|{steps}|{n_feet}|on_ground".encode())
+        name = PLAN_FUNCTION_NAME
+        fn = cached_function(h.hexdigest()[:24], "mpc", name, lambda: build(steps, n_feet, True), compiled)
+        N, nf = steps, n_feet
+        self.rows = np.zeros((2 * N + 1, END_WIDTH + 6 * nf))
+        self.params = np.zeros(len(PARAMS))
+        self.plan = np.zeros(plan_width(nf))
+        #: the table whose schedule :attr:`feet` holds
+        self.table = None
+        n0 = len(PLAN_PARAMS)
+        #: views of :attr:`plan`: (4, n_feet) touch-down phase, duty, contact, stance (s); (2, n_feet, 3)
+        #: the ground points now and the reference forces
+        self.feet = self.plan[n0 : n0 + 4 * nf].reshape(4, nf)
+        self.feet_xyz = self.plan[n0 + 4 * nf :].reshape(2, nf, 3)
+        self.out = np.zeros(4 * (N + 1) * 3 + 2 * N * nf * 3 + N * nf)
+        self._buffer, self._eval = fn.buffer()
+        for i, arr in enumerate((self.rows, self.params, self.plan)):
+            self._buffer.set_arg(i, memoryview(arr))
+        self._buffer.set_res(0, memoryview(self.out))
+
+    def __call__(self) -> tuple[np.ndarray, ...]:
+        """(stance, footholds, com, euler, com_v, omega, forces): :class:`wbc.sources.predictive.Horizon`'s
+        fields (fresh arrays)."""
+        self._eval()
+        N, nf = self.steps, self.n_feet
+        out = self.out.copy()
+        a, b = 4 * (N + 1) * 3, 2 * N * nf * 3
+        com, euler, com_v, omega = out[:a].reshape(4, N + 1, 3)
+        footholds, forces = out[a : a + b].reshape(2, N, nf, 3)
+        return out[a + b :].reshape(N, nf) > 0.5, footholds, com, euler, com_v, omega, forces
+
+
+@functools.lru_cache(maxsize=8)
+def generated_plan(steps: int, n_feet: int, compiled: bool = True) -> GeneratedPlan:
+    """The on-ground generated call of ``steps`` steps and ``n_feet`` feet (once per process)."""
+    return GeneratedPlan(steps, n_feet, compiled)
+
+
 _COLUMNS: dict[int, tuple] = {}
 
 
@@ -258,3 +399,15 @@ def set_samples(fn: GeneratedHorizon, lo, hi, w: float, phases: np.ndarray) -> N
     n = fn.steps + 1
     fn.ends[:] = rows[:n, :END_WIDTH]
     fn.mids.reshape(fn.steps, -1)[:] = rows[n:, END_WIDTH:]
+
+
+def interpolate_into(out: np.ndarray, lo, hi, w: float, phases: np.ndarray) -> None:
+    """:func:`set_samples`'s rows (the same arithmetic) written into ``out`` (len(phases), width)."""
+    P = _columns(lo)
+    s = (np.clip(phases, 0.0, 1.0) if lo.once else phases % 1.0) * lo.N
+    k = np.minimum(s.astype(int), lo.N - 1)
+    f = (s - k)[:, None]
+    np.multiply(P[k], 1.0 - f, out=out)
+    out += P[k + 1] * f
+    if hi is not lo:
+        out[:] = (1.0 - w) * out + w * _interpolate(hi, phases)
