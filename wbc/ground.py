@@ -123,3 +123,50 @@ class GroundEstimate:
         sy = p.slope_y + a_s * (self._fit.slope_y - p.slope_y)
         self.plane = GroundPlane(z - sx * float(c[0]) - sy * float(c[1]), sx, sy)
         return self.plane
+
+
+def smoothstep5(x: float) -> tuple[float, float, float]:
+    """The quintic from 0 (x <= 0) to 1 (x >= 1) with zero slope and curvature at both ends: its value,
+    slope and curvature at ``x``."""
+    if x <= 0.0 or x >= 1.0:
+        return (0.0 if x <= 0.0 else 1.0), 0.0, 0.0
+    return x**3 * (10.0 - 15.0 * x + 6.0 * x * x), 30.0 * x * x * (1.0 - x) ** 2, 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x)
+
+
+@dataclass(frozen=True)
+class SwingClearance:
+    """A floor under every swing foot, for every gait and robot: over its swing the foot's target stays
+    at least ``height_m`` above the ground it lifted off and will land on (the plane the source's
+    references stand on), rising to that height over the first ``rise`` of the swing and coming down
+    from it over the last ``fall`` (quintic ramps: zero rate and curvature at both ends); where the
+    gait's own swing is higher it is kept (:meth:`GaitMode._swing_clearance`).
+
+    Why: the gait's swing is solved on flat ground and skims it after lift-off and before touch-down
+    (free-root 3 m/s bound: the front feet 0.8 cm up 7 cm past their lift-off point, 2.7 cm at 28 cm,
+    their 5.1 cm apex only mid-swing), so a step's face or a bump anywhere in the first third of a
+    swing stops the foot (docs/robustness.md, "Terrain under the MPC, session 9")."""
+
+    #: the floor's height above the ground (m)
+    height_m: float
+    #: the part of the swing (by phase) over which the floor rises from the ground to its height
+    rise: float = 0.25
+    #: the part of the swing over which it comes down to the ground at touch-down
+    fall: float = 0.3
+
+    @classmethod
+    def for_leg(cls, leg_length_m: float) -> SwingClearance:
+        """A floor of 0.1 leg lengths (the pantograph's 0.6 m leg: 6 cm; solo12's 0.24 m: 2.4 cm)."""
+        return cls(height_m=0.1 * leg_length_m)
+
+    def floor(self, u: float, swing_s: float) -> tuple[float, float, float]:
+        """The floor's height above the ground (m), its rate (m/s) and its curvature (m/s^2) at ``u``
+        (elapsed / swing in [0, 1]) of a swing of ``swing_s``."""
+        a, da, dda = smoothstep5(u / self.rise)
+        b, db, ddb = smoothstep5((1.0 - u) / self.fall)
+        ra, rb = 1.0 / (self.rise * swing_s), 1.0 / (self.fall * swing_s)
+        h = self.height_m
+        # the product of the two ramps: one of them is 1 wherever the other moves (rise + fall <= 1)
+        val = a * b
+        rate = da * ra * b - a * db * rb
+        curv = dda * ra * ra * b - 2.0 * da * ra * db * rb + a * ddb * rb * rb
+        return h * val, h * rate, h * curv
