@@ -24,7 +24,6 @@ import numpy as np
 from robots.description import LEG_ORDER
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
-from wbc.ground import SwingClearance
 from wbc.reference import WbcReference
 from wbc.sources.heading import HeadingFrame, Steering, bank_angle, rotate, steered_offsets, turn
 
@@ -323,7 +322,6 @@ class GaitMode(ReferenceSource):
         switch_after_strides: int = 2,
         switch_after_s: float = 0.0,
         early_stances: bool = True,
-        swing_clearance: SwingClearance | None = None,
     ) -> None:
         import pinocchio as pin
 
@@ -354,9 +352,6 @@ class GaitMode(ReferenceSource):
         self.speed_loop = speed_loop
         #: how a swing foot lands (None: on the gait's own swing)
         self.touchdown = touchdown
-        #: the floor under the swing feet (None: the gait's own swing; the ground-relative wrapper,
-        #: :class:`wbc.sources.ground_relative.GroundRelative`, switches it on)
-        self.swing_clearance = swing_clearance
         #: where the run is going (:mod:`wbc.sources.heading`; no steering: the world's frame)
         self.heading = HeadingFrame(steering)
         self._speed_integral = 0.0  # integral of the speed error (m)
@@ -692,8 +687,6 @@ class GaitMode(ReferenceSource):
             self._touchdown(t, terms, table, ref, psi, bank, s)
         if self.speed_loop is not None:
             self._speed_loop(t, dt, terms, table, ref)
-        if self.swing_clearance is not None:
-            self._swing_clearance(t, table, ref, s)
         ref.joint_positions = s["joints"]
         if self.posture_swing_scale != 1.0:
             js = self._joint_scale
@@ -814,22 +807,6 @@ class GaitMode(ReferenceSource):
                 ref.feet_acceleration[i, axes] += ddc
                 if axes.start == 0:  # the offset's rate, blended in over the window (none at its start)
                     ref.feet_velocity[i, axes] += rate[axes] * (u * u * (3.0 - 2.0 * u))
-
-    def _swing_clearance(self, t: float, table: GaitTable, ref: WbcReference, now: dict) -> None:
-        """:class:`SwingClearance` on the feet in the plan's swing: each target's height (the gait's, above
-        its ground z = 0) raised to the floor where it lies below it, with the floor's rate and curvature."""
-        rule = self.swing_clearance
-        T = self.period_s(t)
-        r = self.robot.foot_radius_m
-        for i in np.flatnonzero(~ref.contact & ~now["contact"]):
-            td, swing, done = self._swing_progress(i, table)
-            if not np.isfinite(td) or swing <= 0.0:
-                continue
-            h, dh, ddh = rule.floor(min(done / swing, 1.0), swing * T)
-            if r + h > ref.feet_position_m[i, 2]:
-                ref.feet_position_m[i, 2] = r + h
-                ref.feet_velocity[i, 2] = dh
-                ref.feet_acceleration[i, 2] = ddh
 
     def _swing_progress(self, foot: int, table: GaitTable) -> tuple[float, float, float]:
         """``(td, swing, done)`` of a swinging ``foot``: its next planned touch-down phase (NaN: none),

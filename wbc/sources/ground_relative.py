@@ -25,7 +25,7 @@ import numpy as np
 
 from robots.robot import Robot
 from wbc.controller import ReferenceSource
-from wbc.ground import GroundEstimate, GroundPlane, GroundSettings, SwingClearance
+from wbc.ground import GroundEstimate, GroundPlane, GroundSettings
 from wbc.reference import WbcReference
 from wbc.ticklog import writer_of
 
@@ -62,8 +62,6 @@ class GroundRelative(ReferenceSource):
         self.robot = robot
         self.inner = inner
         self.estimate = GroundEstimate(len(robot.feet), settings)
-        if getattr(inner, "swing_clearance", False) is None:  # a source whose swing feet can clear the ground
-            inner.swing_clearance = SwingClearance.for_leg(robot.leg_rest_length_m)
         self._contact = np.ones(len(robot.feet), dtype=bool)  # a run starting in stance is no touch-down
         self._trunk_xy = np.zeros(2)
 
