@@ -110,6 +110,28 @@ def actuator_travel_behind(robot, Q: np.ndarray, V: np.ndarray, dt: float) -> np
     return np.array([dt * robot.actuator_rates(Q[k], V[k], robot.update_kinematics(Q[k], data)) for k in range(len(Q))])
 
 
+def ground_dissipation_j(gait, robot) -> float:
+    """The energy the ground takes out of the robot per stride (J): at each node the ground impulse ``dt f_k``
+    on each foot times the mean of the foot's chords behind and ahead of the node (the negative part). Over
+    a periodic stride the node impulses' net work (``net_work_chords_j``) makes it up: the touch-downs'
+    impacts are the model's one loss (:meth:`ocp.problem.PeriodicGaitProblem._ground_dissipation`)."""
+    import pinocchio as pin
+
+    model, n, dt = robot.model, gait.n_nodes, gait.dt
+    data = model.createData()
+    frames = [model.getFrameId(name) for name in robot.feet]
+
+    def feet(q):
+        pin.framesForwardKinematics(model, data, q)
+        return np.array([data.oMf[i].translation for i in frames])
+
+    total = 0.0
+    for k in range(n):
+        chord = feet(gait.q[k + 1]) - feet(pin.integrate(model, gait.q[k], -dt * gait.v[k]))
+        total += float(np.maximum(-np.einsum("ij,ij->i", gait.f[k], chord) / 2.0, 0.0).sum())
+    return total
+
+
 def stride_energy(gait, robot) -> dict[str, float | None]:
     """Work per stride of a gait file (:class:`ocp.gaitfile.Gait`) on ``robot`` (J), and per metre.
 
@@ -125,7 +147,8 @@ def stride_energy(gait, robot) -> dict[str, float | None]:
     chord behind each node (:func:`actuator_travel_behind`) ``positive_work_back_chord_j``, their mean
     ``positive_work_chords_j`` (the node impulses' positive work, the ``energy`` objective's reading),
     ``chord_reading_spread`` (the two chords' difference over their mean) and ``net_work_chords_j``
-    (the net work of the node impulses: about 0 on a periodic stride without losses)."""
+    (the net work of the node impulses: about 0 on a periodic stride without losses) and
+    ``ground_dissipation_j`` (:func:`ground_dissipation_j`, what that net work makes up)."""
     n, dt = gait.n_nodes, gait.dt
     late = actuator_powers(robot, gait.q[:n], gait.v[1 : n + 1], gait.u)
     early = actuator_powers(robot, gait.q[:n], gait.v[:n], gait.u)
@@ -172,6 +195,7 @@ def stride_energy(gait, robot) -> dict[str, float | None]:
         "positive_work_chords_j": chords_work,
         "chord_reading_spread": abs(chord_work - back_work) / chords_work if chords_work > 0 else 0.0,
         "net_work_chords_j": float(0.5 * (gait.u * (travel + behind)).sum()),
+        "ground_dissipation_j": ground_dissipation_j(gait, robot),
         "supply_cp_j": cp,
         "supply_ls_j": ls,
         "supply_cp_j_per_m": per_metre(cp),

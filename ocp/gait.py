@@ -53,6 +53,7 @@ def problem_options(
     stroke_margin: float | None = None,
     trunk_height_band_m: float | None = None,
     joint_acceleration_weight: float | None = None,
+    impact_weight: float | None = None,
     joint_acceleration_bound_rad_s2: float | None = None,
     touchdown_descent_m_s: tuple[float, float] | None = None,
     foot_force_bound_mg: float | None = None,
@@ -61,14 +62,15 @@ def problem_options(
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),
     the ``period`` (``fixed`` or ``free`` within ``period_bounds`` times the template's) and the
     ``limit_margin`` (None: the objective's), ``joint_acceleration_weight`` (None: the objective's, else its
-    weights with this joint-acceleration weight); an unknown gait, a bad count, objective, period, margin
+    weights with this joint-acceleration weight), ``impact_weight`` (the weights' ``ground_dissipation``;
+    None: 0); an unknown gait, a bad count, objective, period, margin
     or an empty period range raises :class:`OcpError` (the minimum is
     :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
     from dataclasses import replace
 
     from ocp import gaits
     from ocp.problem import ProblemOptions
-    from ocp.problem.objectives import check_acceleration_weight
+    from ocp.problem.objectives import check_acceleration_weight, check_impact_weight
     from ocp.problem.objectives import objective as objective_spec
 
     spec = gaits.get(gait)
@@ -76,6 +78,10 @@ def problem_options(
     if joint_acceleration_weight is not None:  # the objective's weights with this joint-acceleration weight
         weights = replace(
             objective_spec(objective).weights, joint_acceleration=check_acceleration_weight(joint_acceleration_weight)
+        )
+    if impact_weight is not None:  # and with this weight on the ground's dissipation
+        weights = replace(
+            weights or objective_spec(objective).weights, ground_dissipation=check_impact_weight(impact_weight)
         )
     return ProblemOptions(
         nodes=spec.nodes if nodes is None else nodes,

@@ -132,6 +132,13 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         f"{per_objective(lambda o: o.weights.joint_acceleration)})",
     )
     p.add_argument(
+        "--impact-weight",
+        default=None,
+        metavar="W",
+        help="an energy objective also costs the energy the ground dissipates at the touch-downs, W times per "
+        "distance like the work (default: 0, not costed)",
+    )
+    p.add_argument(
         "--joint-acceleration-bound",
         default=None,
         metavar="A",
@@ -166,13 +173,15 @@ def _checked(value, check):
 def objective_options(args: argparse.Namespace) -> dict:
     """The OCP options of the parsed ``--objective``, ``--period``, ``--period-bounds``,
     ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``,
-    ``--skim-time``, ``--trunk-height-band``, ``--joint-acceleration-weight`` and ``--joint-acceleration-bound``
+    ``--skim-time``, ``--trunk-height-band``, ``--joint-acceleration-weight``, ``--impact-weight`` and
+    ``--joint-acceleration-bound``
     (checked)."""
     from ocp.gait import parse_period_bounds
     from ocp.problem.objectives import (
         check_acceleration_weight,
         check_foot_force_bound,
         check_force_rise,
+        check_impact_weight,
         check_joint_acceleration_bound,
         check_limit_margin,
         check_skim_time,
@@ -193,6 +202,7 @@ def objective_options(args: argparse.Namespace) -> dict:
         "skim_time_s": _checked(args.skim_time, check_skim_time),
         "trunk_height_band_m": _checked(args.trunk_height_band, check_trunk_height_band),
         "joint_acceleration_weight": _checked(args.joint_acceleration_weight, check_acceleration_weight),
+        "impact_weight": _checked(args.impact_weight, check_impact_weight),
         "joint_acceleration_bound_rad_s2": _checked(args.joint_acceleration_bound, check_joint_acceleration_bound),
         "touchdown_descent_m_s": _checked(args.touchdown_descent, check_touchdown_descent),
         "foot_force_bound_mg": _checked(args.foot_force_bound, check_foot_force_bound),
@@ -278,6 +288,7 @@ def _run(args: argparse.Namespace) -> int:
             f"  node impulses per stride: positive work {e['positive_work_chords_j']:.1f} J (the mean of the chords "
             f"ahead, {e['positive_work_chord_j']:.1f} J, and behind, {e['positive_work_back_chord_j']:.1f} J), "
             f"net {e['net_work_chords_j']:.1f} J"
+            + (f", the ground dissipates {e['ground_dissipation_j']:.1f} J" if "ground_dissipation_j" in e else "")
         )
     if e.get("supply_cp_j") is not None:
         print(

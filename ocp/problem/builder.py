@@ -338,6 +338,7 @@ class PeriodicGaitProblem:
                 f"the chord behind node k from q_k and v_k); integrator {opts.integrator!r} takes the readings "
                 "chord, larger"
             )
+        self._check_ground_dissipation()
         self.stride_length_m = reference.stride_length_m
         self.speed_m_s = reference.speed_m_s
         if boundary is None:
@@ -590,6 +591,9 @@ class PeriodicGaitProblem:
                     wts.positive_work * self._power_cost(q, v, u, q1, v1, dt, mg) * ref[n_ref - 1],
                 )
             )
+        if wts.ground_dissipation:
+            dissipated = self._ground_dissipation(q, v, f, p1, dt, mg, feet_positions)
+            terms.append(("ground_dissipation", wts.ground_dissipation * dissipated * ref[n_ref - 1]))
         tracking = (
             ("body_x", wts.body_x * ((pos[0] - ref[0]) / 0.05) ** 2),
             ("body_z", wts.body_z * ((pos[2] - ref[1]) / 0.05) ** 2),
@@ -774,6 +778,39 @@ class PeriodicGaitProblem:
         if spec.reading == "chords":
             return ca.sum1(0.5 * (back + ahead))
         return ca.sum1(smooth_max(back, ahead, eps))
+
+    def _check_ground_dissipation(self) -> None:
+        """The ground dissipation term (:attr:`CostWeights.ground_dissipation`) is per distance, like an energy
+        objective's power, and reads the foot's chord behind node k (semi-implicit Euler): else :class:`OcpError`."""
+        if not self.options.weights.ground_dissipation:
+            return
+        if not self.energy:
+            raise OcpError(
+                f"an impact weight needs an energy objective (it costs the ground's dissipation per distance); "
+                f"objective {self.options.objective!r}; valid: "
+                + ", ".join(name for name, o in OBJECTIVE_REGISTRY.items() if o.power is not None)
+            )
+        if self.trapezoidal:
+            raise OcpError(
+                "an impact weight needs the semi-implicit Euler integrator (it reads the feet's chord behind)"
+            )
+
+    def _ground_dissipation(self, q, v, f, p1, dt, mg: float, feet_positions: ca.Function) -> ca.SX:
+        """The power (W, summed over the feet) the ground takes out of the robot at one node: the node's ground
+        impulse ``dt f_k`` on each foot times the mean of the foot's velocities before and after it (the chords
+        behind, from ``integrate(q_k, -dt v_k)``, and ahead, to ``q_k+1``: exact for semi-implicit Euler), its
+        negative part. Zero on a foot at rest; at a touch-down node with the foot coming down at ``w`` it is
+        ``f_z w / 2``: the model's one loss, which the actuators' net work makes up over a periodic stride
+        (docs/gaits.md, session 9). It scales with ``dt`` (the body's load on the landing foot over half a node),
+        so an optimum that lands feet loaded gains work on coarse grids."""
+        eps = POWER_SMOOTHING * mg * math.sqrt(self.gravity * self.leg_length)
+        pb = feet_positions(self.dyn.expressions.integrate(q, -dt * v))
+        velocity = (p1 - pb) / (2.0 * dt)  # 3 x feet: the mean of the chords behind and ahead
+        total = 0.0
+        for i in range(self.nf):
+            power = ca.dot(f[3 * i : 3 * i + 3], velocity[:, i])
+            total += smooth_positive(-power, eps)
+        return total
 
     # ------------------------------------------------------------------ derivatives
     def derivative_functions(self) -> tuple[ca.Function, ca.Function]:

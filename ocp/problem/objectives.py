@@ -110,6 +110,11 @@ def check_touchdown_descent(value) -> tuple[float, float]:
     return lo, hi
 
 
+def check_impact_weight(value) -> float:
+    """``value`` as the ground dissipation's weight, >= 0 (:class:`OcpError` naming it)."""
+    return _checked(value, lambda w: w >= 0.0, "impact weight", "a weight W >= 0 (e.g. 1: costed like the work)")
+
+
 def check_foot_force_bound(value) -> float:
     """``value`` as a foot force bound, a multiple B > 0 of the body's weight (:class:`OcpError` naming it)."""
     return _checked(
@@ -130,6 +135,9 @@ class CostWeights:
     lateral: float = 10.0  # free root: y per (0.05 m)^2, roll and yaw per (0.1 rad)^2
     joint_acceleration: float = 1e-3  # per (g / l0)^2
     positive_work: float = 0.0  # per unit cost of transport of the objective's power (/ (m g distance))
+    #: per unit cost of transport of the energy the ground dissipates at the feet (/ (m g distance)): the
+    #: touch-downs' impacts (``PeriodicGaitProblem._ground_dissipation``); energy objectives only
+    ground_dissipation: float = 0.0
 
 
 @dataclass(frozen=True)
