@@ -194,3 +194,25 @@ def test_the_mpc_controller_tracks_its_forces_at_one_weight_for_every_source(gai
     assert weights["qp"] == pytest.approx(gait_mode_config().force_weight)
     assert weights["mpc"] == pytest.approx(MpcSettings().qp_force_weight)
     assert MpcSettings().qp_force_weight != gait_mode_config().force_weight
+
+
+def test_the_trunk_task_holds_the_speed_where_no_foot_placement_does(gait_file):
+    """Gait mode's QP weighs the trunk's forward speed by ``STROKE_RANGE_FORWARD_WEIGHT`` on the gaits
+    without foot placement (the planar gallop: the stroke range's) and by gait mode's 0.1 on those with it
+    (the planar bound), relative to the same pitch weight; under the MPC every gait places its feet and
+    the forward weight is foot placement's again."""
+    from wbc.sim.run import SimRequest, build
+    from wbc.sources.gait import STROKE_RANGE_FORWARD_WEIGHT, gait_mode_config
+    from wbc.tasks.trunk import TrunkTask
+
+    def forward_over_pitch(gait, controller):
+        path = str(gait_file("pantograph", "planar", gait, SPEED))
+        setup = build(SimRequest(gait=gait, profile="flying:3", reference=path, controller=controller))
+        (task,) = [t for t in setup.controller.qp.tasks if isinstance(t, TrunkTask)]
+        return task.w0[0] / task.w0[4]
+
+    pitch = gait_mode_config().trunk.weight[4]
+    assert STROKE_RANGE_FORWARD_WEIGHT > gait_mode_config().trunk.weight[0]
+    assert forward_over_pitch("gallop", "qp") == pytest.approx(STROKE_RANGE_FORWARD_WEIGHT / pitch)
+    assert forward_over_pitch("bound", "qp") == pytest.approx(gait_mode_config().trunk.weight[0] / pitch)
+    assert forward_over_pitch("gallop", "mpc") == pytest.approx(gait_mode_config().trunk.weight[0] / pitch)

@@ -110,7 +110,12 @@ SPEC = register(
             reasons=(
                 "measured on the planar pantograph, 20 s flying starts at 3 m/s: foot placement ran at 2.2-2.6 m/s "
                 "with full strokes and fell or overshot (3.3 m/s) with stroke ranges; the stroke range alone runs "
-                "at 2.86 m/s. The gallop's four staggered stances need more than a fore-aft foothold shift"
+                "at 2.86 m/s. The gallop's four staggered stances need more than a fore-aft foothold shift. "
+                "Session 9 (docs/gaits.md, 'Least-energy gaits in gait mode, session 9'): with the stroke range the "
+                "trunk task's forward weight is 2 (wbc.sources.gait.STROKE_RANGE_FORWARD_WEIGHT; 0.1 before): the "
+                "smooth gallop 4 of 4 at 2.98-2.99 m/s (2.83-2.86 before), the least-energy gallop 5 of 6 for 20 s "
+                "(none before). Foot placement with full strokes ran the least-energy gallop 6 of 6 but the smooth "
+                "one 2 of 4 within 0.3 m/s (2.47-2.86)"
             ),
         ),
         description="rotary gallop: FR, FL, HL, HR footfalls, two flights",

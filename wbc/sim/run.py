@@ -51,8 +51,10 @@ def _mpc_controller(robot, source, config):
     from wbc.sources.ground_relative import GroundRelative
     from wbc.sources.predictive import MpcSettings, PredictiveSource
 
-    if source.use_foot_placement():
-        config = replace(config, stroke_range_m=None)
+    if source.use_foot_placement():  # foot placement's strokes and forward weight
+        from wbc.sources.gait import gait_mode_config
+
+        config = replace(config, stroke_range_m=None, trunk=gait_mode_config().trunk)
     settings = MpcSettings()
     config = settings.qp_config(config)
     return WholeBodyController(robot, PredictiveSource(robot, GroundRelative(robot, source), settings), config)

@@ -859,13 +859,14 @@ class GaitMode(ReferenceSource):
         return write
 
 
-def gait_mode_config():
+def gait_mode_config(forward_weight: float = 0.1):
     """QP weights for gait mode: the gait's trunk motion and forces are both references.
 
     With one leg pair in stance the planar trunk has three degrees of freedom (x, z, pitch) and the
     pair two: the trunk task cannot meet all three, and pitch errors (which the next flight turns into
     a late or early touch-down) matter more than a transient speed error. Pitch weighs 3, forward
-    speed 0.1 (the phase clock and the force reference carry the speed).
+    speed ``forward_weight``: 0.1 with foot placement (the phase clock, the force reference and the
+    loop carry the speed), :data:`STROKE_RANGE_FORWARD_WEIGHT` without (:func:`gait_mode_settings`).
 
     The posture task (the gait's joint angles, rates and accelerations) weighs 0.3: at 1.0 it
     overrode the trunk and swing tasks (the 3 m/s bound fell at 3.5 s; at 0.5 its speed decayed to
@@ -877,11 +878,18 @@ def gait_mode_config():
     from wbc.qp import WbcConfig
     from wbc.tasks import TrunkGains
 
-    return WbcConfig(trunk=TrunkGains(weight=(0.1, 10.0, 1.0, 10.0, 3.0, 10.0)), force_weight=3.0, posture_weight=0.3)
+    w = (forward_weight, 10.0, 1.0, 10.0, 3.0, 10.0)
+    return WbcConfig(trunk=TrunkGains(weight=w), force_weight=3.0, posture_weight=0.3)
 
 
 #: how far gait mode lets a cylinder stroke beyond the gaits' own envelope (m)
 GAIT_STROKE_MARGIN_M = 0.01
+#: the trunk task's weight on the forward speed where no foot placement holds the speed (the stroke range's
+#: gaits): there the trunk task is the speed loop. At gait_mode_config's 0.1 the QP gave up forward speed for
+#: pitch and height: the 3 m/s least-energy gallop's front-right foot braked up to 107 N s per second while
+#: its plan pushed, 2.95 -> 1.23 m/s in 8 s, a fall at 8-15 s in 6 of 6 runs; at 2 it ran 20 s in 5 of 6 and
+#: the smooth gallop 2.98-2.99 m/s (2.83-2.86 at 0.1; docs/gaits.md, "Least-energy gaits in gait mode, session 9")
+STROKE_RANGE_FORWARD_WEIGHT = 2.0
 
 
 @dataclass(frozen=True)
@@ -893,6 +901,8 @@ class GaitModeSettings:
 
     speed_loop: SpeedLoop | None = None
     stroke_margin_m: float | None = None
+    #: the trunk task's weight on the forward speed (:func:`gait_mode_config`)
+    forward_weight: float = 0.1
 
 
 def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
@@ -906,7 +916,9 @@ def gait_mode_settings(gait: str, robot) -> GaitModeSettings:
 
     if robot.root in gaits.get(gait).gait_mode.foot_placement_roots:
         return GaitModeSettings(speed_loop=SpeedLoop.for_leg(robot.leg_rest_length_m), stroke_margin_m=None)
-    return GaitModeSettings(speed_loop=None, stroke_margin_m=GAIT_STROKE_MARGIN_M)
+    return GaitModeSettings(
+        speed_loop=None, stroke_margin_m=GAIT_STROKE_MARGIN_M, forward_weight=STROKE_RANGE_FORWARD_WEIGHT
+    )
 
 
 #: what separates the gait files of a sequence in ``sim --reference`` (``A.npz,T.npz,B.npz``)
@@ -1024,7 +1036,7 @@ def gait_source(robot, reference: str, profile, gait: str | None = None, steerin
     first = min(tables, key=lambda tb: abs(tb.speed_m_s - profile.speed(0.0))).gait
     played = files + [g for g in then if g.kind != "transition"]
     strokes = None if settings.stroke_margin_m is None else gait_stroke_range(robot, played, settings.stroke_margin_m)
-    config = gait_force_bound(replace(gait_mode_config(), stroke_range_m=strokes), robot, played)
+    config = gait_force_bound(replace(gait_mode_config(settings.forward_weight), stroke_range_m=strokes), robot, played)
     return SourceSetup(source, first.q[0].copy(), first.v[0].copy(), config)
 
 
