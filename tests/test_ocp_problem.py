@@ -460,3 +460,48 @@ def test_accelerations_eliminated_reach_the_optimum_with_accelerations_as_variab
         size = np.abs(theirs[name]).max()
         np.testing.assert_allclose(mine[name], theirs[name], rtol=0, atol=1e-6 * size, err_msg=name)
     np.testing.assert_allclose(mine["a"], theirs_a, rtol=0, atol=1e-6 * np.abs(theirs_a).max())
+
+
+def test_joint_speed_limits_as_velocity_bounds_reach_the_optimum_of_the_rows(load_robot):
+    """A joint motor's speed limit ``|B^T v_k| <= v_max`` (k < N) is a bound on the velocity variables,
+    not a row (no slack and KKT row per joint and node): ``lbw``/``ubw`` hold ``-+v_max`` on exactly
+    those components. Tightened until it binds, the bound form and the row form (the limits as rows
+    ``B^T v_k / v_max`` in [-1, 1]) reach one optimum under IPOPT (tolerance 1e-10)."""
+    import casadi as ca
+
+    robot = load_robot("solo12", "planar")
+    problem = build_problem(robot, "bound", 1.0, reference="impulse")
+    assert "actuator_joint_speed" not in {name for name, _, _ in problem.constraint_blocks}
+    vmax = np.asarray(robot.actuation.limits.velocity_max, dtype=float)
+    joints = np.asarray(robot.actuation.v_index, dtype=int)
+    n, nv, v0 = problem.N, problem.nv, problem.blocks["v"].start
+    limited = np.concatenate([v0 + k * nv + joints for k in range(n)])
+    np.testing.assert_array_equal(problem.ubw[limited] * problem.scale[limited], np.tile(vmax, n))
+    np.testing.assert_array_equal(problem.lbw[limited] * problem.scale[limited], -np.tile(vmax, n))
+    model_limit = np.asarray(robot.model.velocityLimit)[joints]
+    last = v0 + n * nv + joints  # node N keeps the model's limits (periodic: v_N = v_0)
+    np.testing.assert_array_equal(problem.ubw[last] * problem.scale[last], model_limit)
+
+    x0 = warmstart.template_guess(problem)
+    opts = {"ipopt": SolverSettings(tol=1e-10, constr_viol_tol=1e-10).ipopt_options(), "print_time": False}
+    loose = solve(problem, x0, SolverSettings.for_start("template"), start="template")
+    limit = 0.8 * np.abs(loose.arrays()["v"][:n, joints]).max(axis=0)  # binds on every joint
+    v = ca.reshape(problem.w[problem.blocks["v"].start : problem.blocks["v"].start + n * nv], nv, n)
+    rows = ca.reshape(ca.mtimes(ca.DM(np.diag(1.0 / limit)), v[joints.tolist(), :]), -1, 1)
+    forms = {}
+    for form in ("bounds", "rows"):
+        lbw, ubw = problem.lbw.copy(), problem.ubw.copy()
+        g, lbg, ubg = problem.g, problem.lbg, problem.ubg
+        if form == "bounds":
+            lbw[limited], ubw[limited] = -np.tile(limit, n), np.tile(limit, n)
+        else:
+            lbw[limited], ubw[limited] = -np.inf, np.inf
+            g = ca.vertcat(g, rows)
+            lbg, ubg = np.r_[lbg, -np.ones(rows.shape[0])], np.r_[ubg, np.ones(rows.shape[0])]
+        nlp = ca.nlpsol(form, "ipopt", {"x": problem.w, "p": problem.p, "f": problem.cost, "g": g}, opts)
+        res = nlp(x0=np.clip(x0, lbw, ubw), p=problem.parameters, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+        assert nlp.stats()["return_status"] == "Solve_Succeeded", form
+        forms[form] = (float(res["f"]), np.array(res["x"]).ravel())
+    assert forms["bounds"][0] == pytest.approx(forms["rows"][0], rel=1e-6)
+    assert forms["bounds"][0] > loose.objective * (1 + 1e-6)  # the tightened limit binds
+    np.testing.assert_allclose(forms["bounds"][1], forms["rows"][1], rtol=0, atol=1e-5)

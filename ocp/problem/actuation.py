@@ -51,12 +51,18 @@ STALL_SWITCH_SMOOTHING = 0.01
 
 @dataclass
 class PathConstraint:
-    """``lower <= expr <= upper`` at every node (expr: SX column, bounds: arrays of its size)."""
+    """``lower <= expr <= upper`` at every node (expr: SX column, bounds: arrays of its size).
+
+    ``velocity_bound`` (``v_index``, ``v_lower``, ``v_upper``, SI), when given, is the same constraint as
+    bounds on single velocity components, ``v_lower <= v[v_index] <= v_upper``: the OCP then takes it as
+    bounds on its velocity variables, not as rows (``PeriodicGaitProblem._path_velocity_bounds``).
+    """
 
     name: str
     expr: ca.SX
     lower: np.ndarray
     upper: np.ndarray
+    velocity_bound: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def smooth_positive(x: ca.SX, eps: float) -> ca.SX:
@@ -234,10 +240,31 @@ class JointTorqueSX:
         return self.margin * lo, self.margin * hi
 
     def path_constraints(self, q: ca.SX, v: ca.SX, u: ca.SX) -> list[PathConstraint]:
+        """The joint-speed limits ``|B^T v| <= v_max``; with ``B`` a selection (one nonzero ``b`` per
+        column) each is ``|v_i| <= v_max / |b|`` on one velocity component (its ``velocity_bound``)."""
         if self.limits.velocity_max is None:
             return []
         vmax = np.asarray(self.limits.velocity_max, dtype=float)
-        return [PathConstraint("joint_speed", self.rates(q, v) / vmax, -np.ones(self.nu), np.ones(self.nu))]
+        return [
+            PathConstraint(
+                "joint_speed", self.rates(q, v) / vmax, -np.ones(self.nu), np.ones(self.nu), self._speed_bound(vmax)
+            )
+        ]
+
+    def _speed_bound(self, vmax: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """``|B^T v| <= vmax`` as bounds on single velocity components, or None when a column of ``B``
+        has more than one nonzero (then it stays a row)."""
+        index, limit = [], []
+        for j in range(self.nu):
+            nonzero = np.flatnonzero(self.B[:, j])
+            if nonzero.size != 1:
+                return None
+            index.append(int(nonzero[0]))
+            limit.append(vmax[j] / abs(self.B[nonzero[0], j]))
+        if len(set(index)) != len(index):
+            return None
+        limit = np.asarray(limit)
+        return np.asarray(index), -limit, limit
 
     def effort(self, q: ca.SX, v: ca.SX, u: ca.SX, power_weight: float, force_weight: float) -> ca.SX:
         """``sum (u / tau_max)^2`` (times ``force_weight + power_weight``: no hydraulics)."""

@@ -23,7 +23,8 @@ Transcription (multiple shooting, inverse-dynamics form), nodes ``k = 0..N`` wit
   ``soft_touchdown`` a foot's velocity ``J v`` is zero at its touch-down node (no impacts in the model);
 * actuator force bounds, the actuation kind's path constraints (strokes, rod speeds, force-velocity
   envelope; joint speeds), both at ``limit_margin`` times the robot's, joint position and speed limits
-  of the model;
+  of the model; a path constraint on single velocity components (a joint motor's speed limit) is a bound
+  on ``v_k``, ``k < N``, not a row;
 * with ``force_rise_s`` T: ``|u_k+1 - u_k| <= F dt / T`` between neighbouring nodes (F the margined
   force bound; cyclic when periodic);
 * with ``share_pairs``: equal forces on feet whose stance intervals are the same (a bound's pairs, a
@@ -492,6 +493,10 @@ class PeriodicGaitProblem:
         self._motor_constant = None if mc is None else np.asarray(mc, dtype=float)
         self.path_names = list(meta["path_names"])
         self._path_bounds = [(name, np.asarray(lo), np.asarray(hi)) for name, lo, hi in meta["path_bounds"]]
+        self._velocity_bounds = [
+            (name, np.asarray(idx, dtype=int), np.asarray(lo), np.asarray(hi))
+            for name, idx, lo, hi in meta["velocity_bounds"]
+        ]
         self._node_layout = [tuple(x) for x in meta["node_layout"]]
         self.ng_node = int(meta["ng_node"])
         self.cost_terms = tuple(meta["cost_terms"])
@@ -537,7 +542,9 @@ class PeriodicGaitProblem:
             cone += [mu_eff * fz - fx, mu_eff * fz + fx]
             if self.lateral_forces:
                 cone += [mu_eff * fz - fy, mu_eff * fz + fy]
-        path = self.act.path_constraints(q, v, u)
+        path_all = self.act.path_constraints(q, v, u)
+        # limits on single velocity components are the velocities' bounds (:meth:`_path_velocity_bounds`), not rows
+        path = [p for p in path_all if p.velocity_bound is None]
         share = [(f[3 * i : 3 * i + 3] - f[3 * j : 3 * j + 3]) / mg for i, j in self.shared_pairs]
         skim = []
         if self.options.skim_time_s is not None:  # h / T + v0 -+ v_c >= 0 (c = x, z; y), in units of sqrt(g l0)
@@ -621,8 +628,11 @@ class PeriodicGaitProblem:
             "mass_kg": float(self.mass_kg),
             "force_bounds": (np.asarray(lo_u, dtype=float), np.asarray(hi_u, dtype=float)),
             "motor_constant": None if motor_constant is None else np.asarray(motor_constant, dtype=float),
-            "path_names": [p.name for p in path],
+            "path_names": [p.name for p in path_all],
             "path_bounds": [(p.name, np.asarray(p.lower), np.asarray(p.upper)) for p in path],
+            "velocity_bounds": [
+                (p.name, *(np.asarray(x) for x in p.velocity_bound)) for p in path_all if p.velocity_bound is not None
+            ],
             "node_layout": node_layout,
             "ng_node": int(offset),
             "cost_terms": [name for name, _ in terms],
@@ -974,6 +984,7 @@ class PeriodicGaitProblem:
         hi[self._sl("q")] = np.tile(qhi, n + 1)
         lo[self._sl("v")] = np.tile(-vmax, n + 1)
         hi[self._sl("v")] = np.tile(vmax, n + 1)
+        self._path_velocity_bounds(lo, hi)
         ulo, uhi = self.force_bounds()
         lo[self._sl("u")] = np.tile(ulo, n)
         hi[self._sl("u")] = np.tile(uhi, n)
@@ -1002,6 +1013,18 @@ class PeriodicGaitProblem:
                 lo[q0 + idx], hi[q0 + idx] = 0.0, 0.0
             lo[q0 + 6] = 0.0
         return lo / self.scale, hi / self.scale
+
+    def _path_velocity_bounds(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """The actuation's path constraints on single velocity components (a joint motor's speed limit,
+        :attr:`~ocp.problem.actuation.PathConstraint.velocity_bound`) into the SI variable bounds, in place:
+        at nodes 0..N-1, where the node's rows would hold them (the same feasible set, without a row and a
+        slack per limit and node in IPOPT's KKT system: docs/bench.md, "The OCP's solve, session 9")."""
+        v0 = self.blocks["v"].start
+        for _, index, lower, upper in self._velocity_bounds:
+            for k in range(self.N):
+                at = v0 + k * self.nv + index
+                lo[at] = np.maximum(lo[at], lower)
+                hi[at] = np.minimum(hi[at], upper)
 
     def _foot_force_limits(self, fhi: np.ndarray) -> None:
         """``foot_force_bound_mg`` B into the (N, feet, 3) force upper bounds, in place: f_z <= B m g at
