@@ -143,8 +143,12 @@ WARM_START_MAX_ITER = 60
 #: the same iterations and optima to 10 digits on every case measured (the list at
 #: :data:`PRIMAL_WARM_START_OPTIONS`, 1e-10 perturbations), 0.95x the instructions of solo12's solve
 #: (docs/bench.md, "The OCP's solve, session 8").
+#: Since session 9 a refinement step is taken only when a KKT solve's residual ratio exceeds 1e-6
+#: (``residual_ratio_max``, IPOPT's default 1e-10, which refined 19 of the solo12 bound's 53 solves): the
+#: same iterations and optima on every template-start case of that list and the library steps
+#: (docs/bench.md, "The OCP's solve, session 9"), 0.91x the instructions of solo12's solve.
 WARM_START_ROWS = "active"
-WARM_START_LINEAR_OPTIONS = {"mumps_pivot_order": 5, "min_refinement_steps": 0}
+WARM_START_LINEAR_OPTIONS = {"mumps_pivot_order": 5, "min_refinement_steps": 0, "residual_ratio_max": 1e-6}
 
 
 @dataclass
@@ -371,7 +375,9 @@ def _solver(problem, settings: SolverSettings, progress) -> tuple[ca.Function, n
         from ocp.problem import compiled_nlp
 
         compiled = mode == "always" or compiled_nlp.cached(problem, rows)
-    opts = {"ipopt": settings.ipopt_options(), "print_time": False, "error_on_fail": False}
+    # no multipliers of the parameters (calc_lam_p: one more gradient of the Lagrangian, in the virtual machine,
+    # after every solve): nothing reads them
+    opts = {"ipopt": settings.ipopt_options(), "print_time": False, "error_on_fail": False, "calc_lam_p": False}
     key = (
         problem.structure_key,
         settings.derivatives,
