@@ -682,6 +682,14 @@ def test_compiled_condensing_plans_the_numpy_products_forces(models, name, root)
         a, b = fast.solve(problem, a), slow.solve(problem, b)
         assert a.ok and b.ok
         np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
+        # the pattern again from another state, in the buffers themselves: condense.c leaves the
+        # entries of G and C that are zero for the pattern as they were made (zeros)
+        other = build_horizon(model, plan, x0 + 0.05 * rng.normal(size=model.nx), ref, legs=legs)
+        r, q = condense(other, fresh=False), condense(other, compiled=False)
+        assert r.work is not None
+        for x, y in ((r.work.G, q.G), (r.C_normal, q.C_normal), (r.H, q.H)):
+            assert np.array_equal(x == 0.0, y == 0.0)
+            assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(y))
 
 
 @pytest.mark.parametrize("root", ROOTS)

@@ -19,7 +19,8 @@
  * among step k's nu force components;
  * A (N, nx, nx), B (N, nx, nu), c (N, nx), x0 (nx), q (nx), xref (N, nx);
  * unom (N, nu): the nominal forces, r their weight, s the forces' scale;
- * out: G (N, nx, n), h (N, nx), H (n, n) = 2 s^2 (G^T Q G + r I) (both triangles),
+ * out: G (N, nx, n; zeroed by the caller once: step k's columns from ends[k + 1] on are not written),
+ * h (N, nx), H (n, n) = 2 s^2 (G^T Q G + r I) (both triangles),
  * gq (n) = 2 s (G^T Q (h - xref) - r unom's stance entries);
  * work: 2 nx^2 + 2 nx + nx n doubles. */
 void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *cols, const double *A,
@@ -57,7 +58,8 @@ void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *co
             hk[i] = acc + c[(size_t)k * nx + i];
             const double *Bi = B + ((size_t)k * nx + i) * nu;
             for (int j = lo; j < hi; ++j) row[j] = Bi[cols[j]];
-            for (int j = hi; j < n; ++j) row[j] = 0.0;
+            /* row[hi:] (later steps' variables) is zero and left so: G is zeroed when made, for one
+             * layout (ends) */
         }
     }
     /* backward: W_j and lambda_j, and H's columns / g's entries of step j */
@@ -143,13 +145,13 @@ void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *co
 /* The condensed QP's rows in the scaled variables, ProxSuite's layout: for each of the count stance
  * blocks (step steps[b], foot feet[b]) its rpf rows (the npyr pyramid faces, then the na actuator
  * rows of act[step, foot]) over its nc columns, each row divided by its norm; then one row per block
- * picking its normal force. C (count * rpf + count, count * nc) is written whole; lower and upper
+ * picking its normal force. C (count * rpf + count, count * nc): its blocks' entries are written, the
+ * rest left as it is (zeroed by the caller once: the same entries every call); lower and upper
  * (count * rpf) are the rows' bounds divided by s times the row's norm (pyramid: -inf and 0). */
 void mpc_rows(int count, int rpf, int npyr, int nc, int na, int n_feet, const long *steps, const long *feet,
               const double *pyr, const double *act, const double *act_lo, const double *act_hi, double s,
               double neg_inf, double *C, double *lower, double *upper) {
     int n = count * nc, m = count * rpf;
-    memset(C, 0, sizeof(double) * (size_t)(m + count) * n);
     for (int b = 0; b < count; ++b) {
         for (int r = 0; r < rpf; ++r) {
             const double *src;

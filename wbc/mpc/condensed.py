@@ -308,6 +308,8 @@ class _Work:
         z = np.zeros
         self.A, self.B, self.c = z((N, nx, nx)), z((N, nx, nu)), z((N, nx))
         self.x0, self.q, self.xref, self.unom = z(nx), z(nx), z((N, nx)), z((N, nu))
+        # G's and C's entries that are zero for this layout are zeroed here only: condense.c writes
+        # the others (the same ones every call)
         self.G, self.h, self.H, self.g = z((N * nx, n)), z(N * nx), z((n, n)), z(n)
         work = z(2 * nx * nx + 2 * nx + nx * n)
         self.pyr = z(problem.pyramid.shape)
