@@ -692,6 +692,36 @@ def test_compiled_condensing_plans_the_numpy_products_forces(models, name, root)
             assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(y))
 
 
+def _horizons_and_plans_agree_along_the_gait(sources, table, terms, lift_m: float = 0.0) -> list:
+    """Two source chains along every third node of ``table``'s gait (the trunk lifted by ``lift_m``):
+    their horizons agree to rounding, and their MPCs then plan the same forces (to 1e-8 N) from them,
+    each warm-started from its own plans. Returns each node's pair of horizons."""
+    robot, gait, steps = sources[0].robot, table.gait, sources[0].n_steps
+    pairs = []
+    for n in range(0, 3 * gait.n_nodes, 3):
+        k = n % gait.n_nodes
+        q, v = gait.q[k].copy(), gait.v[k].copy()
+        q[robot.root_kind.height_index] += lift_m
+        terms.update(q, v)
+        t = 0.001 * n
+        contact = table.contact[k].copy()
+        refs = [src.inner.reference(t, q, v, terms, contact) for src in sources]
+        hz = [
+            src.inner.horizon(t, terms, ref, 0.02, steps, src.com_offset_m)
+            for src, ref in zip(sources, refs, strict=True)
+        ]
+        for name, x, y in zip(hz[0]._fields, *hz, strict=True):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=name)
+        for src, ref in zip(sources, refs, strict=True):
+            src._plan(t, q, v, terms, ref)
+        a, b = (src.solution for src in sources)
+        assert (a is None) == (b is None)
+        if a is not None:
+            np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
+        pairs.append(hz)
+    return pairs
+
+
 @pytest.mark.parametrize("root", ROOTS)
 def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_file, root):
     """Gait mode's horizon in one generated call is the readable one to rounding (the free root
@@ -711,27 +741,7 @@ def test_generated_gait_horizon_plans_the_readable_ones_forces(load_robot, gait_
     readable = sources[1].inner
     readable.horizon = readable.horizon_readable  # the readable path in the second one
     terms = CompiledTickTerms(robot, compiled=False)
-    gait = table.gait
-    steps = sources[0].n_steps
-    for n in range(0, 3 * gait.n_nodes, 3):
-        k = n % gait.n_nodes
-        q, v = gait.q[k].copy(), gait.v[k].copy()
-        terms.update(q, v)
-        t = 0.001 * n
-        contact = table.contact[k].copy()
-        refs = [src.inner.reference(t, q, v, terms, contact) for src in sources]
-        hz = [
-            src.inner.horizon(t, terms, ref, 0.02, steps, src.com_offset_m)
-            for src, ref in zip(sources, refs, strict=True)
-        ]
-        for name, x, y in zip(hz[0]._fields, *hz, strict=True):
-            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=name)
-        for src, ref in zip(sources, refs, strict=True):
-            src._plan(t, q, v, terms, ref)
-        a, b = (src.solution for src in sources)
-        assert (a is None) == (b is None)
-        if a is not None:
-            np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
+    _horizons_and_plans_agree_along_the_gait(sources, table, terms)
     assert sources[0].stats.plans > 10 and sources[0].stats.failures == 0
 
 
@@ -775,31 +785,10 @@ def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(loa
     readable.horizon = readable.horizon_readable  # the readable chain in the second one
     readable.inner.horizon = readable.inner.horizon_readable
     terms = CompiledTickTerms(robot, compiled=False)
-    gait = table.gait
-    steps = sources[0].n_steps
-    swings = 0
-    for n in range(0, 3 * gait.n_nodes, 3):
-        k = n % gait.n_nodes
-        q, v = gait.q[k].copy(), gait.v[k].copy()
-        q[robot.root_kind.height_index] += 0.01
-        terms.update(q, v)
-        t = 0.001 * n
-        contact = table.contact[k].copy()
-        refs = [src.inner.reference(t, q, v, terms, contact) for src in sources]
-        hz = [
-            src.inner.horizon(t, terms, ref, 0.02, steps, src.com_offset_m)
-            for src, ref in zip(sources, refs, strict=True)
-        ]
+    pairs = _horizons_and_plans_agree_along_the_gait(sources, table, terms, lift_m=0.01)
+    for hz in pairs:
         assert np.array_equal(hz[0].stance, hz[1].stance)
-        swings += int((~hz[0].stance).any())
-        for name, x, y in zip(hz[0]._fields, *hz, strict=True):
-            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=name)
-        for src, ref in zip(sources, refs, strict=True):
-            src._plan(t, q, v, terms, ref)
-        a, b = (src.solution for src in sources)
-        assert (a is None) == (b is None)
-        if a is not None:
-            np.testing.assert_allclose(a.forces_n, b.forces_n, rtol=0, atol=1e-8)
+    swings = sum(int((~hz[0].stance).any()) for hz in pairs)
     assert swings > 10 and sources[0].stats.plans > 10 and sources[0].stats.failures == 0
 
 

@@ -161,31 +161,20 @@ _LIB: list = []  # the loaded library (or None), once per process
 _BOUND: dict[int, tuple] = {}
 
 
-def _library():
-    """The compiled ``actuators.c`` (cached like the condensing's, :func:`wbc.mpc.condensed.library`);
-    None when that is not possible (the numpy path is used)."""
-    if _LIB:
-        return _LIB[0]
-    from ocp.compiled import c_library
-    from wbc.compiled_terms import host_isa
-    from wbc.mpc.condensed import C_FLAGS
+def _declare_leg_maps(lib) -> None:
+    i, p, n = ctypes.c_int, ctypes.c_void_p, ctypes.c_long
+    lib.mpc_leg_maps.argtypes = [i, i, i, n, n] + [p] * 8
+    lib.mpc_leg_maps.restype = i
 
-    lib = c_library(
-        SOURCE,
-        "mpc",
-        C_FLAGS,
-        what="the MPC's compiled leg maps",
-        fallback="numpy",
-        args=(),
-        key=host_isa().encode(),
-        loader=ctypes.PyDLL,
-    )
-    if lib is not None:
-        i, p, n = ctypes.c_int, ctypes.c_void_p, ctypes.c_long
-        lib.mpc_leg_maps.argtypes = [i, i, i, n, n] + [p] * 8
-        lib.mpc_leg_maps.restype = i
-    _LIB.append(lib)
-    return lib
+
+def _library():
+    """The compiled ``actuators.c`` (:func:`wbc.mpc.condensed.compiled_library`, cached like the
+    condensing's), once per process; None when that is not possible (the numpy path is used)."""
+    if not _LIB:
+        from wbc.mpc.condensed import compiled_library
+
+        _LIB.append(compiled_library(SOURCE, "the MPC's compiled leg maps", _declare_leg_maps))
+    return _LIB[0]
 
 
 def _compiled_call(terms, joints: np.ndarray, acts: np.ndarray):

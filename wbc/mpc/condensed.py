@@ -208,33 +208,37 @@ def _add_stance_rows(problem: HorizonProblem, G: np.ndarray, h: np.ndarray, H: n
     g += (2.0 * s) * (KG.T @ Kh)
 
 
-def library() -> ctypes.PyDLL | None:
-    """The compiled ``condense.c`` (compiled and cached when missing, :func:`ocp.compiled.c_library`,
-    keyed by its source, flags and machine); None when that is not possible."""
-    if _LIB:
-        return _LIB[0]
+def compiled_library(source: Path, what: str, declare) -> ctypes.PyDLL | None:
+    """One of the MPC's C files compiled and cached when missing (:func:`ocp.compiled.c_library`, keyed
+    by its source, :data:`C_FLAGS` and the machine), its functions' signatures set by ``declare(lib)``;
+    None when that is not possible (the caller's numpy path is used). ``ctypes.PyDLL`` keeps the GIL:
+    a call of some 10 us."""
     from ocp.compiled import c_library
     from wbc.compiled_terms import host_isa
 
     lib = c_library(
-        SOURCE,
-        "mpc",
-        C_FLAGS,
-        what="the MPC's compiled condensing",
-        fallback="numpy",
-        args=(),
-        key=host_isa().encode(),
-        loader=ctypes.PyDLL,  # keeps the GIL: a call of some 10 us
+        source, "mpc", C_FLAGS, what=what, fallback="numpy", args=(), key=host_isa().encode(), loader=ctypes.PyDLL
     )
     if lib is not None:
-        i, p = ctypes.c_int, ctypes.c_void_p
-        d = ctypes.c_double
-        lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
-        lib.mpc_condense.restype = None
-        lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
-        lib.mpc_rows.restype = None
-    _LIB.append(lib)
+        declare(lib)
     return lib
+
+
+def _declare_condense(lib) -> None:
+    i, p = ctypes.c_int, ctypes.c_void_p
+    d = ctypes.c_double
+    lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
+    lib.mpc_condense.restype = None
+    lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
+    lib.mpc_rows.restype = None
+
+
+def library() -> ctypes.PyDLL | None:
+    """The compiled ``condense.c`` (:func:`compiled_library`), once per process; None when that is not
+    possible."""
+    if not _LIB:
+        _LIB.append(compiled_library(SOURCE, "the MPC's compiled condensing", _declare_condense))
+    return _LIB[0]
 
 
 def _products_numpy(problem: HorizonProblem, lay: _Layout) -> tuple[np.ndarray, ...]:
