@@ -84,6 +84,7 @@ class WholeBodyController:
         self.soft_fallbacks = 0  # ... and the soft-contact QP gave the command
         self.iterate_fallbacks = 0  # ... and the soft QP's unconverged iterate gave it
         self.held = 0  # ... and the last good command was held
+        self.moving_soft = 0  # ticks given to the soft-contact QP because a stance foot moved
         self.reference_faults = 0  # ticks whose reference had non-finite values
         self.ticks = 0
         from dataclasses import replace
@@ -121,6 +122,12 @@ class WholeBodyController:
                 np.nan_to_num(ref.forces_n, copy=False)
                 np.nan_to_num(ref.feet_position_m, copy=False)
             t2 = time.perf_counter()
+            vmax = qp.config.soft_above_foot_speed_m_s
+            if vmax is not None and ref.contact.any():
+                v_feet = np.asarray(qp.terms.v_feet).reshape(-1, 3)[ref.contact]
+                if float(np.einsum("ij,ij->i", v_feet, v_feet).max()) > vmax * vmax:
+                    qp = self.fallback_qp
+                    self.moving_soft += 1
             qp.assemble(ref)
             t3 = time.perf_counter()
             sol = qp.solve()

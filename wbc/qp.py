@@ -88,6 +88,9 @@ class WbcConfig:
     #: stance feet as a weighted cost instead of equalities: always feasible (the fallback QP)
     soft_contacts: bool = False
     soft_contact_weight: float = 30.0
+    #: a tick on which a stance foot's measured speed exceeds this (m/s) is solved by the soft-contact
+    #: QP instead of the hard one (the controller's ``moving_soft`` count); None: never (the QP alone)
+    soft_above_foot_speed_m_s: float | None = None
     #: where the generated terms and assembly run (:data:`BACKENDS`)
     backend: str = "compiled"
     #: solve over [a, f] with u eliminated through the joint rows of the dynamics when every joint

@@ -136,6 +136,7 @@ def summarize(robot: Robot, slog: SimLog, controller, profile, duration_s: float
         out.update(source.summary(out["sim_time_s"]))
     out["qp_failures"] = int(getattr(controller, "failures", 0))
     out["qp_soft_fallbacks"] = int(getattr(controller, "soft_fallbacks", 0))
+    out["qp_moving_soft"] = int(getattr(controller, "moving_soft", 0))
     out["qp_iterate_fallbacks"] = int(getattr(controller, "iterate_fallbacks", 0))
     out["qp_held_last_command"] = int(getattr(controller, "held", 0))
     times = controller.times.summary() if hasattr(controller, "times") else {}

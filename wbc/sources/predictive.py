@@ -93,6 +93,13 @@ class MpcSettings:
     #: has it scaled up (``WbcConfig.swing_task_weight``; solo12's free-root 1.5 m/s bound fell at 1.95 s
     #: without, its hind feet reaching half their clearance)
     swing_reference_leg_mass_fraction: float = 0.02
+    #: a tick on which a stance foot moves faster than this (m/s: a landing, or a bounce after a
+    #: one-tick contact gap) is solved by the soft-contact QP (``WbcConfig.soft_above_foot_speed_m_s``;
+    #: None: never). With the hard stance rows such a foot took 10-50 m/s^2 of correction and the QP put
+    #: its pair's load on one foot at the bound and none on the other; free-root 3 m/s bound, 10 s,
+    #: seeds 0-15: 16 of 16 complete at 2.99-3.01 m/s, against 12 (3 lost speed, 1 fell) without
+    #: (docs/robustness.md, "The flat MPC run's falls")
+    qp_soft_above_foot_speed_m_s: float | None = 0.3
 
     def qp_config(self, config):
         """The whole-body QP's ``config`` under the MPC: the plan's forces weighed by
@@ -103,6 +110,7 @@ class MpcSettings:
             force_weight=self.qp_force_weight,
             swing_reference_leg_m=self.swing_reference_leg_m,
             swing_reference_leg_mass_fraction=self.swing_reference_leg_mass_fraction,
+            soft_above_foot_speed_m_s=self.qp_soft_above_foot_speed_m_s,
         )
 
 
