@@ -148,8 +148,11 @@ class WholeBodyController:
         tm.total_us.append((t4 - t0) * 1e6)
         if not sol.ok:
             self.failures += 1
-            self.fallback_qp.assemble(ref)
-            soft = self.fallback_qp.solve()
+            if qp is self.fallback_qp:  # the tick was the soft QP's already (a moving stance foot)
+                soft = sol
+            else:
+                self.fallback_qp.assemble(ref)
+                soft = self.fallback_qp.solve()
             if soft.ok:
                 self.soft_fallbacks += 1
                 self._log(t, sol.status, "used the soft-contact QP")
