@@ -95,3 +95,51 @@ def test_gait_modes_normal_force_bound_covers_the_gaits_own_forces(load_robot, s
     (pyramid,) = [c for c in qp.inequalities if type(c).__name__ == "FrictionPyramid"]
     assert pyramid.f_max == pytest.approx(4.5 * (1.0 + GAIT_FORCE_HEADROOM) * mg)
     assert pyramid.f_max > float(heavy.f[..., 2].max())
+
+
+def test_a_late_foot_reaches_for_the_ground_at_the_sources_speed_and_under_the_mpc_faster(load_robot, solved_gait):
+    """A foot the plan has on the ground that has not touched it reaches 2 cm below the floor at the
+    source's reach speed (gait mode's 0.3 m/s); under the MPC (:meth:`MpcSettings.late_reach_m_s`,
+    wired by the MPC controller) at 1.0 m/s on the pantograph's 0.6 m leg, Froude-scaled on others.
+    At 0.3 m/s the free-root gallop's second front foot hovered 3-9 mm high for 60 ms and every run fell
+    (docs/mpc.md, "The free-root gallop under the MPC, session 10")."""
+    import math
+
+    from wbc.sim.run import _mpc_controller
+    from wbc.sources.gait import gait_mode_config
+    from wbc.sources.predictive import MpcSettings
+
+    table, src, terms, q, v = _bound_gait_mode(load_robot, solved_gait)
+    robot = src.robot
+    front = [0, 1]
+    td = table.touchdown_phase[0]
+    T, dt = table.period_s, 1e-3
+
+    def late_reference(source):
+        """Ticks on the plan's contacts, the front pair held in the air past its planned touch-down."""
+        t, ref = 0.0, None
+        while True:
+            contact = table.sample(source.phase + dt / T)["contact"].copy()
+            contact[front] = False
+            ref = _tick(source, t, q, v, terms, contact)
+            if table.sample(source.phase)["contact"][0] and (source.phase - td) % 1.0 > 2 * dt / T:
+                return ref
+            t += dt
+
+    ref = late_reference(src)
+    assert src.reach_speed_m_s == 0.3
+    assert np.allclose(ref.feet_velocity[front, 2], -0.3)
+    assert np.allclose(ref.feet_position_m[front, 2], robot.foot_radius_m - src.reach_m)
+    fast = MpcSettings().late_reach_m_s(robot.leg_rest_length_m)
+    assert fast == pytest.approx(1.0, abs=1e-3)
+    # the MPC controller switches the source to it (and its foot placement), whatever the gait
+    src2 = _bound_gait_mode(load_robot, solved_gait)[1]
+    _mpc_controller(robot, src2, gait_mode_config())
+    assert src2.reach_speed_m_s == pytest.approx(fast) and src2.speed_loop is not None
+    src3 = _bound_gait_mode(load_robot, solved_gait)[1]
+    src3.reach_late_feet(fast)
+    ref = late_reference(src3)
+    assert np.allclose(ref.feet_velocity[front, 2], -fast)
+    # Froude units: the same fraction of sqrt(g l) on a 0.24 m leg (solo12's)
+    assert MpcSettings().late_reach_m_s(0.24) == pytest.approx(fast * math.sqrt(0.24 / 0.6))
+    assert MpcSettings(late_reach_froude=None).late_reach_m_s(0.6) is None

@@ -54,6 +54,10 @@ class ReferenceSource:
         the actuators' full strokes); a source with a speed law of its own keeps it (False)."""
         return False
 
+    def reach_late_feet(self, speed_m_s: float) -> None:
+        """A foot the source has on the ground that has not touched it yet reaches down at ``speed_m_s``
+        (m/s) from now on; a source without such feet ignores it."""
+
 
 @dataclass
 class TickTimes:

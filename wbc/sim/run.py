@@ -56,6 +56,9 @@ def _mpc_controller(robot, source, config):
 
         config = replace(config, stroke_range_m=None, trunk=gait_mode_config().trunk)
     settings = MpcSettings()
+    reach = settings.late_reach_m_s(robot.leg_rest_length_m)
+    if reach is not None:  # a late foot reaches for the ground faster (the gallop's hovering second foot)
+        source.reach_late_feet(reach)
     config = settings.qp_config(config)
     return WholeBodyController(robot, PredictiveSource(robot, GroundRelative(robot, source), settings), config)
 

@@ -816,6 +816,11 @@ class GaitMode(ReferenceSource):
         self.speed_loop = SpeedLoop.for_leg(self.robot.leg_rest_length_m)
         return True
 
+    def reach_late_feet(self, speed_m_s: float) -> None:
+        """A foot the plan has on the ground that has not touched reaches for it at ``speed_m_s`` (m/s;
+        gait mode's own: ``reach_speed_m_s``, 0.3)."""
+        self.reach_speed_m_s = float(speed_m_s)
+
     def _touchdown(self, t: float, terms, table: GaitTable, ref: WbcReference, psi, bank, now: dict) -> None:
         """:class:`TouchdownRule` on the swing feet in the last part of their swing: the targets the
         gait gives (relative to the measured trunk, plus the speed loop's offset, added after this by

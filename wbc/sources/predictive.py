@@ -100,6 +100,23 @@ class MpcSettings:
     #: seeds 0-15: 16 of 16 complete at 2.99-3.01 m/s, against 12 (3 lost speed, 1 fell) without
     #: (docs/robustness.md, "The flat MPC run's falls")
     qp_soft_above_foot_speed_m_s: float | None = 0.3
+    #: how fast a foot the plan has on the ground but that has not touched it reaches down, in Froude
+    #: units of the robot's leg (``sqrt(g l)``; the pantograph's 0.6 m leg: 1.0 m/s; :meth:`late_reach_m_s`),
+    #: against gait mode's own 0.3 m/s (None: the source's own). At 0.3 m/s the free-root 3 m/s gallop's
+    #: second front foot, a few mm above the floor when the first landed late and rewound the clock,
+    #: hovered 3-9 mm high for 60 ms: the first stood alone up to 2.5 times as long as planned, its
+    #: fore-aft force turned and sped up the trunk, and every 10 s run fell (seeds 0-5 at 3.1-5.9 s);
+    #: at 1.0 m/s seeds 0-7 complete at 3.00-3.01 m/s (docs/mpc.md, "The free-root gallop under the MPC,
+    #: session 10")
+    late_reach_froude: float | None = 0.412
+
+    def late_reach_m_s(self, leg_length_m: float) -> float | None:
+        """:attr:`late_reach_froude` in m/s on a leg of ``leg_length_m`` (None: the source's own speed)."""
+        if self.late_reach_froude is None:
+            return None
+        from ocp.templates.conventions import GRAVITY_M_S2
+
+        return self.late_reach_froude * math.sqrt(GRAVITY_M_S2 * leg_length_m)
 
     def qp_config(self, config):
         """The whole-body QP's ``config`` under the MPC: the plan's forces weighed by
