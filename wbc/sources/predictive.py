@@ -105,7 +105,7 @@ class MpcSettings:
     #: against gait mode's own 0.3 m/s (None: the source's own). At 0.3 m/s the free-root 3 m/s gallop's
     #: second front foot, a few mm above the floor when the first landed late and rewound the clock,
     #: hovered 3-9 mm high for 60 ms: the first stood alone up to 2.5 times as long as planned, its
-    #: fore-aft force turned and sped up the trunk, and every 10 s run fell (seeds 0-5 at 3.1-5.9 s);
+    #: fore-aft force turned and sped up the trunk, and every 10 s run fell (seeds 0-7 at 3.1-6.2 s);
     #: at 1.0 m/s seeds 0-7 complete at 3.00-3.01 m/s (docs/mpc.md, "The free-root gallop under the MPC,
     #: session 10")
     late_reach_froude: float | None = 0.412
