@@ -59,6 +59,16 @@ class ReferenceSource:
         (m/s) from now on; a source without such feet ignores it."""
 
 
+def _stance_foot_faster(v_feet: np.ndarray, contact: np.ndarray, speed_m_s: float) -> bool:
+    """Whether a foot in ``contact`` moves faster than ``speed_m_s`` (``v_feet``: n_feet x 3, m/s). Plain
+    floats over the few feet: about 1 us a tick, where numpy's boolean index and einsum took 9."""
+    limit = speed_m_s * speed_m_s
+    for on, (x, y, z) in zip(contact.tolist(), v_feet.reshape(-1, 3).tolist(), strict=True):
+        if on and x * x + y * y + z * z > limit:
+            return True
+    return False
+
+
 @dataclass
 class TickTimes:
     """Per-tick wall times (microseconds) of the controller's parts."""
@@ -127,11 +137,9 @@ class WholeBodyController:
                 np.nan_to_num(ref.feet_position_m, copy=False)
             t2 = time.perf_counter()
             vmax = qp.config.soft_above_foot_speed_m_s
-            if vmax is not None and ref.contact.any():
-                v_feet = np.asarray(qp.terms.v_feet).reshape(-1, 3)[ref.contact]
-                if float(np.einsum("ij,ij->i", v_feet, v_feet).max()) > vmax * vmax:
-                    qp = self.fallback_qp
-                    self.moving_soft += 1
+            if vmax is not None and _stance_foot_faster(qp.terms.v_feet, ref.contact, vmax):
+                qp = self.fallback_qp
+                self.moving_soft += 1
             qp.assemble(ref)
             t3 = time.perf_counter()
             sol = qp.solve()
