@@ -333,3 +333,25 @@ def test_every_task_and_constraint_equals_its_numpy_twin(load_robot, name, root)
                     type(part).__name__,
                     key,
                 )
+
+
+
+def test_a_failed_solve_is_repeated_cold_only_after_a_warm_update(load_robot):
+    """A truly infeasible instance (every joint at 30 rad/s: the stance feet's drift correction needs
+    more than the cylinders give; quadprog finds no feasible point either): a fresh solver's failure
+    is not solved again (the same problem from the same start would repeat it), a failed warm update
+    of the persistent solver is re-solved cold once; each solve stops at the outer-iteration cap."""
+    from wbc.qp import WbcConfig
+
+    robot = load_robot("pantograph", "planar")
+    qp = WholeBodyQP(robot, WbcConfig(free_optimum=False))  # every problem to ProxSuite
+    q, v, ref = random_instance(robot, np.random.default_rng(12))
+    fast = 30.0 * np.where(np.arange(robot.nv) % 2, 1.0, -1.0)
+    assert qp.step(q, v, ref).ok  # the persistent solver, from a feasible problem
+    r0 = qp.retries
+    assert not qp.step(q, fast, ref).ok and qp.retries == r0 + 1  # a failed warm update: one cold re-solve
+    with pytest.raises(ValueError, match="inconsistent"):
+        solve_with_quadprog(qp)
+    assert qp._info.iter_ext == qp.config.max_iter
+    assert not qp.step(q, fast, ref).ok and qp.retries == r0 + 1  # after a failure the solver is fresh: one solve
+    assert qp.step(q, v, ref).ok

@@ -73,7 +73,11 @@ class WbcConfig:
     #: ProxSuite's absolute tolerance on the solved (scaled, possibly reduced) problem; the reduced
     #: problem has directions of curvature ~regularisation^2, where 1e-6 leaves errors of ~1 m/s^2
     eps_abs: float = 1e-9
-    max_iter: int = 200
+    #: ProxSuite's outer iterations per solve. Its solves in the loop (they follow the direct and
+    #: active-set methods' misses: paper profiles, latency and push runs, both roots) took at most
+    #: 18 outer (72 inner) iterations when they converged; one that does not converge ran 200 outer
+    #: iterations for 9-80 ms (docs/bench.md, "A failing QP's cost"), so the cap bounds a failing tick
+    max_iter: int = 50
     #: ProxSuite's proximal parameter (its default 1e-6 is the size of the weakest curvatures here,
     #: the regularisation's squared, and slows the warm-started solves: see docs/bench.md)
     proximal_rho: float = 1e-9
@@ -395,8 +399,8 @@ class WholeBodyQP:
         dual active-set method's optimum (``WbcConfig.active_set``), both in :mod:`wbc.free_optimum`;
         when those cannot solve it, a warm-started update of the persistent ProxSuite solver (the
         preconditioner is kept: recomputing it costs ~20x a solve); a new solver when the contacts
-        changed and the contacts are eliminated. If that fails, one cold solve with a fresh
-        preconditioner follows."""
+        changed and the contacts are eliminated. If a warm update fails, one cold solve with a fresh
+        preconditioner follows (not after a fresh solver's failure: it would repeat it)."""
         t0 = time.perf_counter()
         free = self._free
         answer = 0 if free is None else free()
@@ -413,14 +417,15 @@ class WholeBodyQP:
             sol = self.last_solution = WbcSolution(a, f, u, True, status, 0, solve_us, 0.0)
             return sol
         qp = self._qp
-        if qp is None or not warm_start or self._restart:
+        fresh = qp is None or not warm_start or self._restart
+        if fresh:
             qp = self._use(self._new_solver(warm_start))
         else:
             qp.update(*self.problem)
         qp.solve()
         self._restart = False
         ok = self._ok()
-        if not ok and warm_start:
+        if not ok and not fresh:  # (a fresh solver's failure would only repeat: same problem, same start)
             self.retries += 1
             qp = self._use(self._new_solver(warm_start=True))
             qp.solve()
