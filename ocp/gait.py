@@ -54,6 +54,7 @@ def problem_options(
     trunk_height_band_m: float | None = None,
     joint_acceleration_weight: float | None = None,
     impact_weight: float | None = None,
+    supply_cp_weight: float | None = None,
     joint_acceleration_bound_rad_s2: float | None = None,
     touchdown_descent_m_s: tuple[float, float] | None = None,
     foot_force_bound_mg: float | None = None,
@@ -63,14 +64,14 @@ def problem_options(
     the ``period`` (``fixed`` or ``free`` within ``period_bounds`` times the template's) and the
     ``limit_margin`` (None: the objective's), ``joint_acceleration_weight`` (None: the objective's, else its
     weights with this joint-acceleration weight), ``impact_weight`` (the weights' ``ground_dissipation``;
-    None: 0); an unknown gait, a bad count, objective, period, margin
-    or an empty period range raises :class:`OcpError` (the minimum is
+    None: 0), ``supply_cp_weight`` (the weights' ``constant_pressure_supply``; None: 0); an unknown gait, a
+    bad count, objective, period, margin or an empty period range raises :class:`OcpError` (the minimum is
     :class:`~ocp.problem.ProblemOptions`'s) before anything is computed."""
     from dataclasses import replace
 
     from ocp import gaits
     from ocp.problem import ProblemOptions
-    from ocp.problem.objectives import check_acceleration_weight, check_impact_weight
+    from ocp.problem.objectives import check_acceleration_weight, check_impact_weight, check_supply_cp_weight
     from ocp.problem.objectives import objective as objective_spec
 
     spec = gaits.get(gait)
@@ -82,6 +83,11 @@ def problem_options(
     if impact_weight is not None:  # and with this weight on the ground's dissipation
         weights = replace(
             weights or objective_spec(objective).weights, ground_dissipation=check_impact_weight(impact_weight)
+        )
+    if supply_cp_weight is not None:  # and with this weight on the constant-pressure supply
+        weights = replace(
+            weights or objective_spec(objective).weights,
+            constant_pressure_supply=check_supply_cp_weight(supply_cp_weight),
         )
     return ProblemOptions(
         nodes=spec.nodes if nodes is None else nodes,

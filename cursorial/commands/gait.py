@@ -139,6 +139,13 @@ def add_objective_arguments(p: argparse.ArgumentParser) -> None:
         "distance like the work (default: 0, not costed)",
     )
     p.add_argument(
+        "--supply-cp-weight",
+        default=None,
+        metavar="W",
+        help="an objective costing another power (energy, supply-ls) also costs the constant-pressure supply "
+        "on the actuators' travel, W times per distance (default: 0, not costed)",
+    )
+    p.add_argument(
         "--joint-acceleration-bound",
         default=None,
         metavar="A",
@@ -173,8 +180,8 @@ def _checked(value, check):
 def objective_options(args: argparse.Namespace) -> dict:
     """The OCP options of the parsed ``--objective``, ``--period``, ``--period-bounds``,
     ``--limit-margin``, ``--share-pairs``, ``--force-rise``, ``--stroke-margin``, ``--ground-force-rise``,
-    ``--skim-time``, ``--trunk-height-band``, ``--joint-acceleration-weight``, ``--impact-weight`` and
-    ``--joint-acceleration-bound``
+    ``--skim-time``, ``--trunk-height-band``, ``--joint-acceleration-weight``, ``--impact-weight``,
+    ``--supply-cp-weight`` and ``--joint-acceleration-bound``
     (checked)."""
     from ocp.gait import parse_period_bounds
     from ocp.problem.objectives import (
@@ -186,6 +193,7 @@ def objective_options(args: argparse.Namespace) -> dict:
         check_limit_margin,
         check_skim_time,
         check_stroke_margin,
+        check_supply_cp_weight,
         check_touchdown_descent,
         check_trunk_height_band,
     )
@@ -203,6 +211,7 @@ def objective_options(args: argparse.Namespace) -> dict:
         "trunk_height_band_m": _checked(args.trunk_height_band, check_trunk_height_band),
         "joint_acceleration_weight": _checked(args.joint_acceleration_weight, check_acceleration_weight),
         "impact_weight": _checked(args.impact_weight, check_impact_weight),
+        "supply_cp_weight": _checked(args.supply_cp_weight, check_supply_cp_weight),
         "joint_acceleration_bound_rad_s2": _checked(args.joint_acceleration_bound, check_joint_acceleration_bound),
         "touchdown_descent_m_s": _checked(args.touchdown_descent, check_touchdown_descent),
         "foot_force_bound_mg": _checked(args.foot_force_bound, check_foot_force_bound),

@@ -340,6 +340,7 @@ class PeriodicGaitProblem:
                 "chord, larger"
             )
         self._check_ground_dissipation()
+        self._check_supply_cp()
         self.stride_length_m = reference.stride_length_m
         self.speed_m_s = reference.speed_m_s
         if boundary is None:
@@ -598,6 +599,9 @@ class PeriodicGaitProblem:
                     wts.positive_work * self._power_cost(q, v, u, q1, v1, dt, mg) * ref[n_ref - 1],
                 )
             )
+        if wts.constant_pressure_supply:
+            supply = self._chord_power("constant_pressure", q, v, u, q1, v1, dt, mg)
+            terms.append(("supply_constant_pressure", wts.constant_pressure_supply * supply * ref[n_ref - 1]))
         if wts.ground_dissipation:
             dissipated = self._ground_dissipation(q, v, f, p1, dt, mg, feet_positions)
             terms.append(("ground_dissipation", wts.ground_dissipation * dissipated * ref[n_ref - 1]))
@@ -776,9 +780,7 @@ class PeriodicGaitProblem:
             p0 = self.act.cost_power(spec.power, u, self.act.rates(q, v), eps)
             p1 = self.act.cost_power(spec.power, u, self.act.rates(q, v1), eps)
             return ca.sum1(smooth_max(p0, p1, eps))
-        step = 0.5 * (v + v1) if self.trapezoidal else v1  # the integrator's step velocity
-        rate = self.act.displacements(q, q1, step, dt) / dt  # chord: the exact travel over the interval
-        ahead = self.act.cost_power(spec.power, u, rate, eps)
+        ahead = self._chord_power(spec.power, q, v, u, q1, v1, dt, mg, summed=False)
         if spec.reading == "chord":
             return ca.sum1(ahead)
         # the chord v_k moved the actuators along, from q_k-1 = integrate(q_k, -dt v_k) (exact for
@@ -788,6 +790,29 @@ class PeriodicGaitProblem:
         if spec.reading == "chords":
             return ca.sum1(0.5 * (back + ahead))
         return ca.sum1(smooth_max(back, ahead, eps))
+
+    def _chord_power(self, model: str, q, v, u, q1, v1, dt, mg: float, summed: bool = True) -> ca.SX:
+        """Each actuator's power of ``model`` (:data:`~ocp.problem.actuation.POWER_MODELS`) on the chord, the
+        exact travel over the interval (the ``chord`` reading), smoothed within :data:`POWER_SMOOTHING`;
+        summed over the actuators unless ``summed`` is False."""
+        eps = POWER_SMOOTHING * mg * math.sqrt(self.gravity * self.leg_length)
+        step = 0.5 * (v + v1) if self.trapezoidal else v1  # the integrator's step velocity
+        rate = self.act.displacements(q, q1, step, dt) / dt  # chord: the exact travel over the interval
+        power = self.act.cost_power(model, u, rate, eps)
+        return ca.sum1(power) if summed else power
+
+    def _check_supply_cp(self) -> None:
+        """The constant-pressure supply's weight (:attr:`CostWeights.constant_pressure_supply`) is per distance
+        beside another costed power: an objective with a power other than the constant-pressure one, else
+        :class:`OcpError` naming the objective and the valid ones."""
+        if not self.options.weights.constant_pressure_supply:
+            return
+        if not self.energy or self.objective_spec.power == "constant_pressure":
+            valid = [n for n, o in OBJECTIVE_REGISTRY.items() if o.power not in (None, "constant_pressure")]
+            raise OcpError(
+                f"a supply-cp weight needs an objective costing another power (it adds the constant-pressure supply "
+                f"per distance to it); objective {self.options.objective!r}; valid: " + ", ".join(valid)
+            )
 
     def _check_ground_dissipation(self) -> None:
         """The ground dissipation term (:attr:`CostWeights.ground_dissipation`) is per distance, like an energy

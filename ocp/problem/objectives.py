@@ -115,6 +115,16 @@ def check_impact_weight(value) -> float:
     return _checked(value, lambda w: w >= 0.0, "impact weight", "a weight W >= 0 (e.g. 1: costed like the work)")
 
 
+def check_supply_cp_weight(value) -> float:
+    """``value`` as the constant-pressure supply's weight beside another power, >= 0 (:class:`OcpError` naming it)."""
+    return _checked(
+        value,
+        lambda w: w >= 0.0,
+        "supply-cp weight",
+        "a weight W >= 0 (e.g. 0.05: a joule of supply costs as 0.05 J of work)",
+    )
+
+
 def check_foot_force_bound(value) -> float:
     """``value`` as a foot force bound, a multiple B > 0 of the body's weight (:class:`OcpError` naming it)."""
     return _checked(
@@ -138,6 +148,10 @@ class CostWeights:
     #: per unit cost of transport of the energy the ground dissipates at the feet (/ (m g distance)): the
     #: touch-downs' impacts (``PeriodicGaitProblem._ground_dissipation``); energy objectives only
     ground_dissipation: float = 0.0
+    #: per unit cost of transport of the constant-pressure supply on the chord (``F_stall |ds| / dt``, the
+    #: ``supply-cp`` objective's power), beside an objective costing another power (``energy``, ``supply-ls``):
+    #: a weighted sum of the two (``PeriodicGaitProblem._check_supply_cp``; measured in docs/gaits.md)
+    constant_pressure_supply: float = 0.0
 
 
 @dataclass(frozen=True)
