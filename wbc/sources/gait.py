@@ -136,6 +136,7 @@ class GaitTable:
             cols.append(arr.reshape(N + 1, width))
             r += width
         self._packed = np.hstack(cols)
+        self._forces_columns = next(sl for key, sl, _ in self._fields if key == "forces")
         #: feet the plan puts down together (same touch-down node), e.g. the left/right feet of a pair
         self.partners = [
             [j for j in range(c.shape[1]) if j != i and np.array_equal(c[:, i], c[:, j]) and c[:, i].any()]
@@ -180,6 +181,33 @@ class GaitTable:
         stance = self.contact[k].copy()
         stance[0] = contact_now
         return stance
+
+    def step_nodes(self, phases: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """(steps,) the node interval whose forces a horizon step takes (:meth:`held_forces`): the one
+        holding the step's midpoint phase ``phases[k]``, or, where that interval's contact row is not
+        the plan's ``stance[k]`` (a schedule edge between the midpoint and the interval's own midpoint,
+        which decides :attr:`contact`), the nearer neighbour whose row is (unchanged if neither is)."""
+        ph = np.asarray(phases, dtype=float)
+        N = self.N
+        s = (np.clip(ph, 0.0, 1.0) if self.once else ph % 1.0) * N
+        k = np.minimum(s.astype(int), N - 1)
+        for j in np.flatnonzero((self.contact[k] != stance).any(axis=1)):
+            side = 1 if s[j] - k[j] >= 0.5 else -1
+            for c in (k[j] + side, k[j] - side):
+                c = min(max(c, 0), N - 1) if self.once else c % N
+                if np.array_equal(self.contact[c], stance[j]):
+                    k[j] = c
+                    break
+        return k
+
+    def held_forces(self, phases: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """(steps, feet, 3) the gait's forces over horizon steps of midpoint phases ``phases`` and
+        planned ``stance`` (steps, feet): each step's one node interval (:meth:`step_nodes`), held over
+        the step as the gait holds it over the interval. Not interpolated between nodes: across a
+        contact change that mixes two intervals' contact sets into one step (a pair's forces into its
+        first foot's lone stance), forces the plan's stance of that step does not have."""
+        rows = self._packed[self.step_nodes(phases, stance), self._forces_columns]
+        return rows.reshape(len(phases), *self.forces.shape[1:])
 
     def sample_many(self, phases: np.ndarray) -> dict:
         """:meth:`sample` at each of ``phases`` at once: every array with a leading axis (no contacts)."""
@@ -467,6 +495,14 @@ class GaitMode(ReferenceSource):
             s = {key: (1.0 - w) * s[key] + w * other[key] for key in s}
         return s, (lo if w < 0.5 else hi)
 
+    def _held_forces(self, lo, hi, w: float, phases: np.ndarray, stance: np.ndarray) -> np.ndarray:
+        """(steps, feet, 3) the nominal forces of horizon steps of midpoint phases ``phases`` and
+        planned ``stance``: :meth:`GaitTable.held_forces` of ``lo`` and ``hi`` blended by ``w``."""
+        forces = lo.held_forces(phases, stance)
+        if hi is not lo:
+            forces = (1.0 - w) * forces + w * hi.held_forces(phases, stance)
+        return forces
+
     def prepare_horizon(self, steps: int) -> None:
         """Load (or generate and compile) the generated horizons of ``steps`` steps now, not in a tick."""
         from wbc.sources.gait_horizon import generated, generated_plan
@@ -487,7 +523,7 @@ class GaitMode(ReferenceSource):
         footholds and the ground too; the same to rounding, tests/test_mpc.py); None for a
         transition's table (its stance is a table's, not the clock's): the caller takes the readable
         path."""
-        from wbc.sources.gait_horizon import generated_plan, interpolate_into
+        from wbc.sources.gait_horizon import END_WIDTH, generated_plan, interpolate_into
         from wbc.sources.predictive import Horizon
 
         hf = self.heading
@@ -499,7 +535,14 @@ class GaitMode(ReferenceSource):
             return None
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
         fn = generated_plan(steps, len(self.robot.feet))
-        interpolate_into(fn.rows, lo, hi, w, self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T))
+        phases = self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T)
+        interpolate_into(fn.rows, lo, hi, w, phases)
+        # the nominal forces held per node interval (:meth:`GaitTable.held_forces`) on the stance the
+        # generated call puts along the clock
+        stance = table.stance_along(self.phase, T, dt_s, steps, ref.contact)
+        nf = len(self.robot.feet)
+        forces = fn.rows[steps + 1 :, END_WIDTH + 3 * nf :]
+        forces[:] = self._held_forces(lo, hi, w, phases[steps + 1 :], stance).reshape(steps, 3 * nf)
         R, o, x, c = terms.trunk_rotation, hf.origin_m, terms.trunk_position, com_offset_m
         yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))  # euler_zyx(R)[2]
         W, VY, start = st.yaw_rate_rad_s, st.lateral_speed_m_s, st.start_s
@@ -548,8 +591,10 @@ class GaitMode(ReferenceSource):
         lo, hi, w = self._pick(self.speed_setpoint(t))
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
         fn = generated(steps, len(self.robot.feet))
-        set_samples(fn, lo, hi, w, self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T))
+        phases = self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T)
+        set_samples(fn, lo, hi, w, phases)
         stance = (lo if w < 0.5 else hi).stance_along(self.phase, T, dt_s, steps, ref.contact)
+        fn.mids[:, 1] = self._held_forces(lo, hi, w, phases[steps + 1 :], stance)
         st = hf.steering
         p = fn.params
         p[0:3] = t, dt_s, hf.yaw_rad
@@ -625,7 +670,9 @@ class GaitMode(ReferenceSource):
         landing = self._steered_landing(t, dt_s, steps, com, landing)
         landing[..., 2] = ground_height(feet_now, ref.contact)
         footholds = footholds_along(stance, ref.contact, feet_now, landing)
-        forces = turn(psi_mid, bank_mid, mids["forces"]) * stance[:, :, None]
+        lo, hi, w = self._pick(self.speed_setpoint(t))
+        held = self._held_forces(lo, hi, w, phases[steps + 1 :], stance)  # not the midpoints' interpolation
+        forces = turn(psi_mid, bank_mid, held) * stance[:, :, None]
         forces[0][ref.contact] = ref.forces_n[ref.contact]
         return Horizon(stance, footholds, com, euler, com_v, omega, forces)
 
