@@ -712,6 +712,15 @@ def _horizons_and_plans_agree_along_the_gait(sources, table, terms, lift_m: floa
         ]
         for name, x, y in zip(hz[0]._fields, *hz, strict=True):
             np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12, err_msg=name)
+        # the nominal forces beyond this tick's are the gait's held per node interval on the plan's
+        # stance (:meth:`GaitTable.held_forces`), turned with the heading (the same lengths)
+        mode = sources[0].inner
+        mode = getattr(mode, "inner", mode)
+        lo, hi, w = mode._pick(mode.speed_setpoint(t))
+        mids = mode.phase + (np.arange(steps) + 0.5) * 0.02 / mode.period_s(t)
+        held = mode._held_forces(lo, hi, w, mids, hz[0].stance) * hz[0].stance[:, :, None]
+        lengths = np.linalg.norm(hz[0].forces_n, axis=2)
+        np.testing.assert_allclose(lengths[1:], np.linalg.norm(held, axis=2)[1:], rtol=1e-12, atol=1e-9)
         for src, ref in zip(sources, refs, strict=True):
             src._plan(t, q, v, terms, ref)
         a, b = (src.solution for src in sources)
@@ -790,6 +799,44 @@ def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(loa
         assert np.array_equal(hz[0].stance, hz[1].stance)
     swings = sum(int((~hz[0].stance).any()) for hz in pairs)
     assert swings > 10 and sources[0].stats.plans > 10 and sources[0].stats.failures == 0
+
+
+def test_nominal_forces_are_one_node_intervals_with_the_plans_stance(load_robot, gait_file):
+    """The MPC's nominal forces over a step of the gallop (each foot landing alone) are the gait's forces
+    of one node interval -- the one holding the step's midpoint, or its neighbour where a schedule edge
+    falls between the midpoint and the interval's own (the contact table's) -- whose contact row is the
+    plan's stance of the step: no foot in swing has a force, and the lone foot of a pair has its lone
+    force until the plan puts its partner down. The midpoints' interpolation between nodes that this
+    replaces breaks both across the gallop's touch-downs. And the held forces carry the gait's impulse
+    over the stride: their mean over fine steps is the gait's mean force per node interval, but for
+    the steps moved to a neighbour."""
+    from ocp import gaitfile
+    from wbc.sources.gait import GaitTable
+
+    robot = load_robot("pantograph", "planar")
+    table = GaitTable(robot, gaitfile.load(gait_file("pantograph", "planar", "gallop", 3.0), robot))
+    sched, N = table.schedule, table.N
+    mids = (np.arange(20 * N) + 0.5) / (20 * N) + 0.013  # 20 steps a node interval, off the grid
+    stance = ((mids[:, None] - np.asarray(sched.touchdown)) % 1.0) < np.asarray(sched.duty)
+    nodes = table.step_nodes(mids, stance)
+    held = table.held_forces(mids, stance)
+    holding = np.floor((mids % 1.0) * N).astype(int)
+    assert ((nodes - holding + 1) % N <= 2).all()  # the interval holding the midpoint or a neighbour
+    moved = nodes != holding
+    assert moved.any() and moved.mean() < 0.1  # the schedule's edges off the node grid: a few steps
+    np.testing.assert_array_equal(table.contact[nodes], stance)
+    np.testing.assert_array_equal(held, table.forces[nodes])
+    in_stance = np.abs(held[:, :, 2]) > 0.0
+    np.testing.assert_array_equal(in_stance, stance)
+    # the midpoints' interpolation: forces on feet the plan has in swing, and values of no interval
+    interpolated = table.sample_many(mids)["forces"]
+    swing_force = np.abs(interpolated[:, :, 2]) * ~stance
+    assert swing_force.max() > 0.05 * np.abs(table.forces[:, :, 2]).max()
+    of_no_interval = [not np.isclose(table.forces[:N], f).all(axis=(1, 2)).any() for f in interpolated]
+    assert np.mean(of_no_interval) > 0.5
+    # the stride's impulse is the gait's but for the steps moved to a neighbour (the schedule's edges)
+    bound = moved.mean() * np.abs(table.forces).max(axis=0)
+    assert (np.abs(held.mean(axis=0) - table.forces[:N].mean(axis=0)) <= bound).all()
 
 
 @pytest.mark.parametrize("name, root", [("pantograph", "free"), ("pantograph", "planar"), ("solo12", "free")])
