@@ -137,6 +137,9 @@ class GaitTable:
             r += width
         self._packed = np.hstack(cols)
         self._forces_columns = next(sl for key, sl, _ in self._fields if key == "forces")
+        #: each node interval's contact row as one integer (bit i: foot i), for :meth:`step_nodes`
+        self._contact_bits = 1 << np.arange(c.shape[1])
+        self._contact_codes = c @ self._contact_bits
         #: feet the plan puts down together (same touch-down node), e.g. the left/right feet of a pair
         self.partners = [
             [j for j in range(c.shape[1]) if j != i and np.array_equal(c[:, i], c[:, j]) and c[:, i].any()]
@@ -191,13 +194,16 @@ class GaitTable:
         N = self.N
         s = (np.clip(ph, 0.0, 1.0) if self.once else ph % 1.0) * N
         k = np.minimum(s.astype(int), N - 1)
-        for j in np.flatnonzero((self.contact[k] != stance).any(axis=1)):
-            side = 1 if s[j] - k[j] >= 0.5 else -1
-            for c in (k[j] + side, k[j] - side):
-                c = min(max(c, 0), N - 1) if self.once else c % N
-                if np.array_equal(self.contact[c], stance[j]):
-                    k[j] = c
-                    break
+        want = stance @ self._contact_bits  # each row's contact set as one integer
+        wrong = self._contact_codes[k] != want
+        if not wrong.any():
+            return k
+        side = np.where(s - k >= 0.5, 1, -1)
+        for c in (k + side, k - side):
+            c = np.clip(c, 0, N - 1) if self.once else c % N
+            take = wrong & (self._contact_codes[c] == want)
+            k = np.where(take, c, k)
+            wrong &= ~take
         return k
 
     def held_forces(self, phases: np.ndarray, stance: np.ndarray) -> np.ndarray:
