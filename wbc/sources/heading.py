@@ -259,11 +259,18 @@ class HeadingFrame:
     behind after 0.8 s, the QP's lateral acceleration 14 m/s^2; it fell at 3.1 s)."""
 
     def __init__(
-        self, steering: Steering | None = None, max_yaw_lead_rad: float = 0.05, max_offset_m: float = 0.05
+        self,
+        steering: Steering | None = None,
+        max_yaw_lead_rad: float = 0.05,
+        max_offset_m: float = 0.05,
+        straight_offset_m: float = math.inf,
     ) -> None:
         self.steering = steering or Steering()
         self.max_yaw_lead_rad = max_yaw_lead_rad
         self.max_offset_m = max_offset_m
+        #: without a command, how far the trunk may be off the path (the world's x axis) before the path
+        #: shifts with it (m; inf: never, the world's frame however far the trunk strays)
+        self.straight_offset_m = straight_offset_m
         self.reset()
 
     def reset(self) -> None:
@@ -316,8 +323,8 @@ class HeadingFrame:
         self.lateral_speed_m_s = s.lateral_speed(t)
         n = self.left
         d = float((p - self.origin_m) @ n)
-        if leashed:
-            d = min(max(d, -self.max_offset_m), self.max_offset_m)
+        limit = self.max_offset_m if leashed else self.straight_offset_m
+        d = min(max(d, -limit), limit)
         self.origin_m = p - d * n
         self._p = p
 
