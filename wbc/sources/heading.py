@@ -10,9 +10,14 @@ profile's speed is along it), its y axis ``n = (-sin psi, cos psi, 0)`` "left", 
 Its origin is a point ``c`` on the commanded path kept abreast of the trunk (:meth:`HeadingFrame.update`):
 each tick it moves by the trunk's measured progress along ``h`` (forward position stays free, as the
 sources treat it: the speed is tracked, not x) and by ``VY dt`` along ``n``; the trunk's offset from
-the path is ``d = (p - c) . n``. With no command the frame is the world's (psi = 0, ``c`` on the
-world's x axis, ``d`` the trunk's y; the path shifts with a trunk more than ``max_offset_m`` off it):
-a straight run is unchanged.
+the path is ``d = (p - c) . n``. With no command the frame's axes are the world's (psi = 0) and its
+path a line along x that shifts with a trunk more than ``straight_offset_m`` off it (0 by default:
+abreast of the trunk, so that a straight run's lateral position is free like its forward position
+and only its lateral speed is tracked; inf: the world's x axis, ``d`` the trunk's y). Legs without
+abduction can move the trunk sideways over their stance feet only by rolling it: a trunk drifting
+off the world's axis (the free-root gallop's 0.004-0.005 rad of yaw at 3 m/s, 8-14 cm in 20 s) was
+pulled back by rolling it 0.4 rad per metre off until its lone stances broke (docs/mpc.md, "The
+free-root gallop for 20 s, session 11").
 
 A reference source writes its references in the heading frame (the gait's or template's trajectory,
 as if running straight along x) and rotates them into the world here (:func:`yaw_matrix`,
@@ -251,7 +256,8 @@ class HeadingFrame:
 
     While steering, the frame is on a leash: its yaw stays within ``max_yaw_lead_rad`` of the trunk's
     and the trunk within ``max_offset_m`` of the path (the frame waits, or the path shifts, beyond);
-    without a command it stays the world's (a straight run's references are today's). As in MIT
+    without a command its yaw stays the world's and the trunk within ``straight_offset_m`` of a path
+    along x (module docstring). As in MIT
     Cheetah 3's reference, which re-starts the yaw from the measured one: without it an error the
     legs cannot take out at once (the legs of the pantograph have no abduction: a front stance can
     yaw the trunk only about its feet, which moves the CoM outwards) grows while the frame turns on,
@@ -263,13 +269,13 @@ class HeadingFrame:
         steering: Steering | None = None,
         max_yaw_lead_rad: float = 0.05,
         max_offset_m: float = 0.05,
-        straight_offset_m: float = math.inf,
+        straight_offset_m: float = 0.0,
     ) -> None:
         self.steering = steering or Steering()
         self.max_yaw_lead_rad = max_yaw_lead_rad
         self.max_offset_m = max_offset_m
-        #: without a command, how far the trunk may be off the path (the world's x axis) before the path
-        #: shifts with it (m; inf: never, the world's frame however far the trunk strays)
+        #: without a command, how far the trunk may be off the path (a line along the world's x) before
+        #: the path shifts with it (m; 0: abreast of the trunk; inf: never, the world's x axis)
         self.straight_offset_m = straight_offset_m
         self.reset()
 
