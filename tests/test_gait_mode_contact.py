@@ -100,7 +100,8 @@ def test_gait_modes_normal_force_bound_covers_the_gaits_own_forces(load_robot, s
 def test_a_late_foot_reaches_for_the_ground_at_the_sources_speed_and_under_the_mpc_faster(load_robot, solved_gait):
     """A foot the plan has on the ground that has not touched it reaches 2 cm below the floor at the
     source's reach speed (gait mode's 0.3 m/s); under the MPC (:meth:`MpcSettings.late_reach_m_s`,
-    wired by the MPC controller) at 1.0 m/s on the pantograph's 0.6 m leg, Froude-scaled on others.
+    wired by the MPC controller, which also frees a straight run's lateral position) at 1.0 m/s on the
+    pantograph's 0.6 m leg, Froude-scaled on others.
     At 0.3 m/s the free-root gallop's second front foot hovered 3-9 mm high for 60 ms and every run fell
     (docs/mpc.md, "The free-root gallop under the MPC, session 10")."""
     import math
@@ -136,6 +137,10 @@ def test_a_late_foot_reaches_for_the_ground_at_the_sources_speed_and_under_the_m
     src2 = _bound_gait_mode(load_robot, solved_gait)[1]
     _mpc_controller(robot, src2, gait_mode_config())
     assert src2.reach_speed_m_s == pytest.approx(fast) and src2.speed_loop is not None
+    # and frees a straight run's lateral position (the path abreast of the trunk; gait mode alone: the
+    # world's x axis)
+    assert src2.heading.straight_offset_m == MpcSettings().straight_offset_m == 0.0
+    assert src.heading.straight_offset_m == math.inf
     src3 = _bound_gait_mode(load_robot, solved_gait)[1]
     src3.reach_late_feet(fast)
     ref = late_reference(src3)

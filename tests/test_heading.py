@@ -91,7 +91,7 @@ def test_the_frame_waits_for_a_trunk_that_does_not_turn_and_drags_the_path_along
     assert frame.yaw_rad == pytest.approx(0.05)
     assert abs(frame.lateral_offset_m(np.array([3.0, 0.0, 0.6]))) <= 0.05 + 1e-12
     # no command: the world's axes whatever the trunk's yaw, and a path along x that the trunk drags
-    # along beyond ``straight_offset_m`` (the default: abreast of it; inf: the world's x axis)
+    # along beyond ``straight_offset_m`` (the default inf: the world's x axis; the MPC's 0: abreast of it)
     for limit, offset in ((math.inf, 0.21), (0.05, 0.05), (0.0, 0.0)):
         straight = HeadingFrame(straight_offset_m=limit)
         straight.update(0.0, np.array([0.0, 0.02, 0.6]), 0.0)
@@ -99,7 +99,7 @@ def test_the_frame_waits_for_a_trunk_that_does_not_turn_and_drags_the_path_along
         assert straight.yaw_rad == 0.0 and straight.forward @ [1.0, 0.0, 0.0] == 1.0
         assert straight.lateral_offset_m(np.array([0.003, 0.21, 0.6])) == pytest.approx(offset, abs=1e-15)
         assert straight.origin_m[1] == pytest.approx(0.21 - offset, abs=1e-15)
-    assert HeadingFrame().straight_offset_m == 0.0
+    assert HeadingFrame().straight_offset_m == math.inf
 
 
 def test_unwrap_near_a_measured_yaw():

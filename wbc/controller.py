@@ -58,6 +58,11 @@ class ReferenceSource:
         """A foot the source has on the ground that has not touched it yet reaches down at ``speed_m_s``
         (m/s) from now on; a source without such feet ignores it."""
 
+    def free_straight_path(self, offset_m: float) -> None:
+        """Without a steering command, let the trunk be at most ``offset_m`` off its path before the path
+        shifts with it (:attr:`wbc.sources.heading.HeadingFrame.straight_offset_m`); a source without a
+        heading frame ignores it."""
+
 
 def _stance_foot_faster(v_feet: np.ndarray, contact: np.ndarray, speed_m_s: float) -> bool:
     """Whether a foot in ``contact`` moves faster than ``speed_m_s`` (``v_feet``: n_feet x 3, m/s). Plain

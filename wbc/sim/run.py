@@ -59,6 +59,8 @@ def _mpc_controller(robot, source, config):
     reach = settings.late_reach_m_s(robot.leg_rest_length_m)
     if reach is not None:  # a late foot reaches for the ground faster (the gallop's hovering second foot)
         source.reach_late_feet(reach)
+    if settings.straight_offset_m is not None:  # a straight run's lateral position free (the gallop's roll drift)
+        source.free_straight_path(settings.straight_offset_m)
     config = settings.qp_config(config)
     return WholeBodyController(robot, PredictiveSource(robot, GroundRelative(robot, source), settings), config)
 

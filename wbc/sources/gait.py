@@ -874,6 +874,10 @@ class GaitMode(ReferenceSource):
         gait mode's own: ``reach_speed_m_s``, 0.3)."""
         self.reach_speed_m_s = float(speed_m_s)
 
+    def free_straight_path(self, offset_m: float) -> None:
+        """The heading frame's :attr:`~wbc.sources.heading.HeadingFrame.straight_offset_m` (m)."""
+        self.heading.straight_offset_m = float(offset_m)
+
     def _touchdown(self, t: float, terms, table: GaitTable, ref: WbcReference, psi, bank, now: dict) -> None:
         """:class:`TouchdownRule` on the swing feet in the last part of their swing: the targets the
         gait gives (relative to the measured trunk, plus the speed loop's offset, added after this by

@@ -11,9 +11,10 @@ Its origin is a point ``c`` on the commanded path kept abreast of the trunk (:me
 each tick it moves by the trunk's measured progress along ``h`` (forward position stays free, as the
 sources treat it: the speed is tracked, not x) and by ``VY dt`` along ``n``; the trunk's offset from
 the path is ``d = (p - c) . n``. With no command the frame's axes are the world's (psi = 0) and its
-path a line along x that shifts with a trunk more than ``straight_offset_m`` off it (0 by default:
-abreast of the trunk, so that a straight run's lateral position is free like its forward position
-and only its lateral speed is tracked; inf: the world's x axis, ``d`` the trunk's y). Legs without
+path a line along x that shifts with a trunk more than ``straight_offset_m`` off it (by default inf:
+the world's x axis, ``d`` the trunk's y; under the MPC 0, ``MpcSettings.straight_offset_m``: abreast
+of the trunk, so that a straight run's lateral position is free like its forward position and only
+its lateral speed is tracked). Legs without
 abduction can move the trunk sideways over their stance feet only by rolling it: a trunk drifting
 off the world's axis (the free-root gallop's 0.004-0.005 rad of yaw at 3 m/s, 8-14 cm in 20 s) was
 pulled back by rolling it 0.4 rad per metre off until its lone stances broke (docs/mpc.md, "The
@@ -269,13 +270,13 @@ class HeadingFrame:
         steering: Steering | None = None,
         max_yaw_lead_rad: float = 0.05,
         max_offset_m: float = 0.05,
-        straight_offset_m: float = 0.0,
+        straight_offset_m: float = math.inf,
     ) -> None:
         self.steering = steering or Steering()
         self.max_yaw_lead_rad = max_yaw_lead_rad
         self.max_offset_m = max_offset_m
         #: without a command, how far the trunk may be off the path (a line along the world's x) before
-        #: the path shifts with it (m; 0: abreast of the trunk; inf: never, the world's x axis)
+        #: the path shifts with it (m; 0: abreast of the trunk, the MPC's; inf: never, the world's x axis)
         self.straight_offset_m = straight_offset_m
         self.reset()
 

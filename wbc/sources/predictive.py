@@ -109,6 +109,13 @@ class MpcSettings:
     #: at 1.0 m/s seeds 0-7 complete at 3.00-3.01 m/s (docs/mpc.md, "The free-root gallop under the MPC,
     #: session 10")
     late_reach_froude: float | None = 0.412
+    #: without a steering command, how far the trunk may be off its path before the path shifts with it
+    #: (m, :meth:`ReferenceSource.free_straight_path`; None: the source's own, gait mode's the world's x
+    #: axis). On the world's axis the free-root 3 m/s gallop, drifting sideways at its 0.004-0.005 rad of
+    #: yaw, was pulled back by rolling its trunk 0.4 rad per metre off (legs without abduction), until
+    #: the lone stances broke: 30 s, 2 of 8 seeds complete; with the path abreast (0) 8 of 8, max |roll|
+    #: 0.013-0.015 rad (docs/mpc.md, "The free-root gallop for 20 s, session 11")
+    straight_offset_m: float | None = 0.0
 
     def late_reach_m_s(self, leg_length_m: float) -> float | None:
         """:attr:`late_reach_froude` in m/s on a leg of ``leg_length_m`` (None: the source's own speed)."""
