@@ -14,11 +14,10 @@ the path is ``d = (p - c) . n``. With no command the frame's axes are the world'
 path a line along x that shifts with a trunk more than ``straight_offset_m`` off it (by default inf:
 the world's x axis, ``d`` the trunk's y; under the MPC 0, ``MpcSettings.straight_offset_m``: abreast
 of the trunk, so that a straight run's lateral position is free like its forward position and only
-its lateral speed is tracked). Legs without
-abduction can move the trunk sideways over their stance feet only by rolling it: a trunk drifting
-off the world's axis (the free-root gallop's 0.004-0.005 rad of yaw at 3 m/s, 8-14 cm in 20 s) was
-pulled back by rolling it 0.4 rad per metre off until its lone stances broke (docs/mpc.md, "The
-free-root gallop for 20 s, session 11").
+its lateral speed is tracked). Legs without abduction can move the trunk sideways over their stance
+feet only by rolling it: a trunk drifting off the world's axis (the free-root gallop's 0.004-0.005 rad
+of yaw at 3 m/s, 4-14 cm in 20 s) was pulled back by rolling it 0.4 rad per metre off until its lone
+stances broke (docs/mpc.md, "The free-root gallop for 20 s, session 11").
 
 A reference source writes its references in the heading frame (the gait's or template's trajectory,
 as if running straight along x) and rotates them into the world here (:func:`yaw_matrix`,

@@ -113,7 +113,7 @@ class MpcSettings:
     #: (m, :meth:`ReferenceSource.free_straight_path`; None: the source's own, gait mode's the world's x
     #: axis). On the world's axis the free-root 3 m/s gallop, drifting sideways at its 0.004-0.005 rad of
     #: yaw, was pulled back by rolling its trunk 0.4 rad per metre off (legs without abduction), until
-    #: the lone stances broke: 30 s, 2 of 8 seeds complete; with the path abreast (0) 8 of 8, max |roll|
+    #: the lone stances broke: 30 s, 3 of 8 seeds complete; with the path abreast (0) 8 of 8, max |roll|
     #: 0.013-0.015 rad (docs/mpc.md, "The free-root gallop for 20 s, session 11")
     straight_offset_m: float | None = 0.0
 
