@@ -143,3 +143,46 @@ def test_a_late_foot_reaches_for_the_ground_at_the_sources_speed_and_under_the_m
     # Froude units: the same fraction of sqrt(g l) on a 0.24 m leg (solo12's)
     assert MpcSettings().late_reach_m_s(0.24) == pytest.approx(fast * math.sqrt(0.24 / 0.6))
     assert MpcSettings(late_reach_froude=None).late_reach_m_s(0.6) is None
+
+
+def test_a_blended_library_switches_its_contact_schedule_only_at_a_stride_start(load_robot, solved_gait):
+    """A library of two gaits whose schedules differ (the 3 m/s bound and its stride started two nodes
+    later, labelled 0.5 m/s faster), the set-point ramping across the pair's middle: the contact
+    schedule played (the table ``sample`` returns, its stance along the horizon, the sample's
+    contacts) is the nearer gait's as each stride starts and stays that one through the stride, while
+    the blended values follow the set-point tick by tick."""
+    import copy
+
+    from wbc.sources.gait import GaitMode, GaitTable
+
+    table, _, terms, q, v = _bound_gait_mode(load_robot, solved_gait)
+    robot = load_robot("pantograph", "planar")
+    gait = solved_gait("pantograph", "planar", "bound", SPEED, "impulse").gait
+    other = GaitTable(robot, gait.shifted(2))
+    other = copy.copy(other)
+    other.speed_m_s = table.speed_m_s + 0.5
+    T = table.period_s
+    ramp_s = 2.3 * T  # the middle (w = 0.5) is passed 1.15 strides in: inside the second stride
+    src = GaitMode(robot, [table, other], speed_setpoint=lambda t: table.speed_m_s + 0.5 * min(t / ramp_s, 1.0))
+    none = np.zeros(4, dtype=bool)
+    played, phases = [], []
+    t = 0.0
+    while t < 4.0 * T:
+        src.reference(t, q, v, terms, none)
+        s, tb = src.sample(t)
+        played.append(tb)
+        phases.append(src.phase)
+        np.testing.assert_array_equal(s["contact"], tb.sample(src.phase)["contact"])
+        np.testing.assert_array_equal(
+            src.samples(t, np.array([src.phase]))[1].stance_along(src.phase, T, 0.02, 3, none),
+            tb.stance_along(src.phase, T, 0.02, 3, none),
+        )
+        t += 0.001
+    starts = [0] + [k for k in range(1, len(phases)) if phases[k] < phases[k - 1]]
+    for a, b in zip(starts, [*starts[1:], len(phases)], strict=True):
+        assert all(tb is played[a] for tb in played[a:b]), "the schedule changed inside a stride"
+        w = min(a * 0.001 / ramp_s, 1.0)
+        assert played[a] is (table if w < 0.5 else other)
+    # the middle is passed inside the second stride: it plays the slower gait's schedule to its end
+    mid = int(0.5 * ramp_s / 0.001)
+    assert starts[1] < mid < starts[2] and played[mid] is table and played[starts[2]] is other

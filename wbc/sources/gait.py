@@ -208,10 +208,11 @@ class GaitTable:
         return out
 
 
-def blend(a: dict, b: dict, w: float) -> dict:
-    """Node-wise blend of two samples (w = 0: a, w = 1: b); contacts from the nearer one."""
+def blend(a: dict, b: dict, w: float, contact_from_b: bool | None = None) -> dict:
+    """Node-wise blend of two samples (w = 0: a, w = 1: b); contacts from ``b`` if ``contact_from_b``
+    (None: from the nearer one)."""
     out = {key: (1.0 - w) * a[key] + w * b[key] for key in a if key != "contact"}
-    out["contact"] = a["contact"] if w < 0.5 else b["contact"]
+    out["contact"] = b["contact"] if (w >= 0.5 if contact_from_b is None else contact_from_b) else a["contact"]
     return out
 
 
@@ -370,6 +371,8 @@ class GaitMode(ReferenceSource):
         self.stance_t0 = np.full(len(robot.feet), np.nan)
         self.stance_td = np.full(len(robot.feet), np.nan)
         self.events_log: list[tuple[float, int, str]] = []
+        #: the gait of a blended library pair whose contact schedule this stride plays (:meth:`_schedule`)
+        self._held: GaitTable | None = None
         self.ref = WbcReference(contact=np.zeros(len(robot.feet), dtype=bool))
         self._lengths = [0.0] * len(robot.feet)
 
@@ -382,6 +385,7 @@ class GaitMode(ReferenceSource):
         """The clock passed the end of the table's stride at ``phase`` (>= 1): count it, switch to the next
         segment if it is due, and return the phase in the (new) table's units."""
         self._strides_in_segment += 1
+        self._held = None  # the next stride plays the schedule of the gait nearest the speed then
         nxt = self.segment + 1
         due = nxt < len(self.segments) and (
             self.tables[0].once or (self._strides_in_segment >= self.switch_after_strides and t >= self.switch_after_s)
@@ -443,6 +447,18 @@ class GaitMode(ReferenceSource):
                 return lo, hi, (speed - lo.speed_m_s) / (hi.speed_m_s - lo.speed_m_s)
         return tb[-1], tb[-1], 0.0
 
+    def _schedule(self, lo: GaitTable, hi: GaitTable, w: float) -> GaitTable:
+        """The gait of the blended pair (``lo``, ``hi``, weight ``w``) whose contact schedule (stances,
+        touch-down and lift-off phases) is played: the nearer one, chosen at the stride's start and held
+        through the stride. The pair's schedules differ by a few hundredths of a stride (the library's
+        4 and 4.5 m/s bounds: hind touch-down at 0.625 and 0.65); switching them mid-stride, as the set-
+        point passed the pair's middle, moved a landing foot's planned touch-down from behind it to ahead
+        of it (docs/mpc.md, "The paper profile on the free root, session 11")."""
+        held = self._held
+        if held is None or (held is not lo and held is not hi):
+            held = self._held = lo if w < 0.5 else hi
+        return held
+
     def period_s(self, t: float) -> float:
         """Stride period at the speed set-point (blended like the samples)."""
         lo, hi, w = self._pick(self.speed_setpoint(t))
@@ -452,11 +468,12 @@ class GaitMode(ReferenceSource):
         """The gait at the speed set-point of ``t`` and stride ``phase`` (None: the clock's)."""
         phase = self.phase if phase is None else phase
         lo, hi, w = self._pick(self.speed_setpoint(t))
+        table = self._schedule(lo, hi, w)
         s = lo.sample(phase)
         if hi is not lo:
-            s = blend(s, hi.sample(phase), w)
+            s = blend(s, hi.sample(phase), w, contact_from_b=table is hi)
         s["period_s"] = (1.0 - w) * lo.period_s + w * hi.period_s
-        return s, (lo if w < 0.5 else hi)
+        return s, table
 
     def samples(self, t: float, phases: np.ndarray) -> tuple[dict, GaitTable]:
         """The gait at the speed set-point of ``t`` at each of ``phases`` (arrays with a leading axis)."""
@@ -465,7 +482,7 @@ class GaitMode(ReferenceSource):
         if hi is not lo:
             other = hi.sample_many(phases)
             s = {key: (1.0 - w) * s[key] + w * other[key] for key in s}
-        return s, (lo if w < 0.5 else hi)
+        return s, self._schedule(lo, hi, w)
 
     def prepare_horizon(self, steps: int) -> None:
         """Load (or generate and compile) the generated horizons of ``steps`` steps now, not in a tick."""
@@ -494,7 +511,7 @@ class GaitMode(ReferenceSource):
         st = hf.steering
         speed = self.speed_setpoint(t)
         lo, hi, w = self._pick(speed)
-        table = lo if w < 0.5 else hi
+        table = self._schedule(lo, hi, w)
         if lo.once or hi.once:
             return None
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
@@ -549,7 +566,7 @@ class GaitMode(ReferenceSource):
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
         fn = generated(steps, len(self.robot.feet))
         set_samples(fn, lo, hi, w, self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T))
-        stance = (lo if w < 0.5 else hi).stance_along(self.phase, T, dt_s, steps, ref.contact)
+        stance = self._schedule(lo, hi, w).stance_along(self.phase, T, dt_s, steps, ref.contact)
         st = hf.steering
         p = fn.params
         p[0:3] = t, dt_s, hf.yaw_rad
@@ -632,7 +649,7 @@ class GaitMode(ReferenceSource):
     def stance_durations_s(self, t: float) -> np.ndarray:
         """(n_feet,) each foot's planned stance (s) in the stride at ``t`` (0: a foot that never stands)."""
         lo, hi, w = self._pick(self.speed_setpoint(t))
-        table = lo if w < 0.5 else hi
+        table = self._schedule(lo, hi, w)
         fraction = np.nan_to_num((table.liftoff_phase - table.touchdown_phase) % 1.0, nan=0.0)
         return fraction * self.period_s(t)
 
