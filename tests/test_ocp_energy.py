@@ -12,6 +12,7 @@ solve that passes the independent check.
 import casadi as ca
 import numpy as np
 import pytest
+from cost_checks import assert_cost_gradient_is_central_differences
 
 from ocp import OcpError, gaitfile, warmstart
 from ocp.energy import actuator_travel, actuator_travel_behind, stride_energy
@@ -32,15 +33,8 @@ def test_energy_cost_gradient_matches_finite_differences(load_robot, robot_name)
     assert "positive_work" in problem.cost_terms
     rng = np.random.default_rng(1)
     x = warmstart.template_guess(problem) + 0.01 * rng.normal(size=problem.nw)
-    grad = np.array(
-        ca.Function("grad", [problem.w, problem.p], [ca.gradient(problem.cost, problem.w)])(x, problem.parameters)
-    ).ravel()
+    grad = assert_cost_gradient_is_central_differences(problem, x, rng, directions=6)
     assert np.abs(grad).max() > 0
-    h = 1e-6
-    for _ in range(6):
-        d = rng.normal(size=problem.nw)
-        fd = (problem.objective(x + h * d) - problem.objective(x - h * d)) / (2 * h)
-        assert fd == pytest.approx(grad @ d, rel=1e-5, abs=1e-9)
 
 
 def test_energy_free_period_assembled_derivatives_equal_casadi_autodiff(load_robot):

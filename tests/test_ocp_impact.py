@@ -8,10 +8,10 @@ builder's cost term (CasADi); the term's gradient against central differences; b
 one-line errors.
 """
 
-import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from cost_checks import assert_cost_gradient_is_central_differences
 
 from ocp import OcpError, warmstart
 from ocp.energy import ground_dissipation_j, stride_energy
@@ -90,15 +90,9 @@ def test_impact_weight_costs_the_ground_dissipation_per_distance(landings):
     lost = ground_dissipation_j(hard, robot)
     eps = POWER_SMOOTHING * mg * np.sqrt(problem.gravity * problem.leg_length)
     assert lost <= per_stride <= lost + len(robot.feet) * NODES * eps / 2.0 * problem.dt + 1e-9
-    grad_fun = ca.Function("grad", [problem.w, problem.p], [ca.gradient(problem.cost, problem.w)])
     rng = np.random.default_rng(3)
     x = warmstart.template_guess(problem) + 0.01 * rng.normal(size=problem.nw)
-    grad = np.array(grad_fun(x, problem.parameters)).ravel()
-    h = 1e-6
-    for _ in range(4):
-        d = rng.normal(size=problem.nw)
-        fd = (problem.objective(x + h * d) - problem.objective(x - h * d)) / (2 * h)
-        assert fd == pytest.approx(grad @ d, rel=1e-5, abs=1e-9)
+    assert_cost_gradient_is_central_differences(problem, x, rng, directions=4)
     smooth = ProblemOptions(nodes=NODES, weights=CostWeights(ground_dissipation=1.0))
     with pytest.raises(OcpError, match="impact weight needs an energy objective"):
         PeriodicGaitProblem(robot, problem.reference, smooth)

@@ -7,9 +7,9 @@ energy objective's cost with and without the weight (the term adds to it, nothin
 gradient against central differences; bad values and objectives are one-line errors.
 """
 
-import casadi as ca
 import numpy as np
 import pytest
+from cost_checks import assert_cost_gradient_is_central_differences
 
 from ocp import OcpError, warmstart
 from ocp.energy import stride_energy
@@ -53,15 +53,9 @@ def test_supply_cp_weight_costs_the_constant_pressure_supply_per_distance(bound)
     slack = NODES * robot.actuation.nu * eps * weighted.dt
     assert per_stride == pytest.approx(supply, rel=0.01, abs=slack)
     assert weighted.objective(x) - plain.objective(x) == pytest.approx(term, rel=1e-9)
-    grad_fun = ca.Function("grad", [weighted.w, weighted.p], [ca.gradient(weighted.cost, weighted.w)])
     rng = np.random.default_rng(5)
     x = warmstart.template_guess(weighted) + 0.01 * rng.normal(size=weighted.nw)
-    grad = np.array(grad_fun(x, weighted.parameters)).ravel()
-    h = 1e-6
-    for _ in range(3):
-        d = rng.normal(size=weighted.nw)
-        fd = (weighted.objective(x + h * d) - weighted.objective(x - h * d)) / (2 * h)
-        assert fd == pytest.approx(grad @ d, rel=1e-5, abs=1e-9)
+    assert_cost_gradient_is_central_differences(weighted, x, rng, directions=3)
 
 
 def test_supply_cp_weight_needs_another_power_and_a_weight_at_least_0(bound):
