@@ -769,7 +769,7 @@ class PeriodicGaitProblem:
         """One interval's costed actuator power (W, summed over actuators) of the objective
         (:class:`ocp.problem.objectives.Objective`: its power model and reading)."""
         spec = self.objective_spec
-        eps = POWER_SMOOTHING * mg * math.sqrt(self.gravity * self.leg_length)
+        eps = self._power_smoothing(mg)
         if spec.reading == "larger" and spec.power == "positive":
             # the first energy objective, as it was: the larger of the two readings of the interval's rate
             # (at v_k and v_k+1), then max(., 0) (their mean, and the mean velocity's reading, let IPOPT
@@ -791,11 +791,15 @@ class PeriodicGaitProblem:
             return ca.sum1(0.5 * (back + ahead))
         return ca.sum1(smooth_max(back, ahead, eps))
 
+    def _power_smoothing(self, mg: float) -> float:
+        """The smoothing width of the powers' kinks (W): :data:`POWER_SMOOTHING` of the weight times sqrt(g l)."""
+        return POWER_SMOOTHING * mg * math.sqrt(self.gravity * self.leg_length)
+
     def _chord_power(self, model: str, q, v, u, q1, v1, dt, mg: float, summed: bool = True) -> ca.SX:
         """Each actuator's power of ``model`` (:data:`~ocp.problem.actuation.POWER_MODELS`) on the chord, the
         exact travel over the interval (the ``chord`` reading), smoothed within :data:`POWER_SMOOTHING`;
         summed over the actuators unless ``summed`` is False."""
-        eps = POWER_SMOOTHING * mg * math.sqrt(self.gravity * self.leg_length)
+        eps = self._power_smoothing(mg)
         step = 0.5 * (v + v1) if self.trapezoidal else v1  # the integrator's step velocity
         rate = self.act.displacements(q, q1, step, dt) / dt  # chord: the exact travel over the interval
         power = self.act.cost_power(model, u, rate, eps)
@@ -838,7 +842,7 @@ class PeriodicGaitProblem:
         ``f_z w / 2``: the model's one loss, which the actuators' net work makes up over a periodic stride
         (docs/gaits.md, session 9). It scales with ``dt`` (the body's load on the landing foot over half a node),
         so an optimum that lands feet loaded gains work on coarse grids."""
-        eps = POWER_SMOOTHING * mg * math.sqrt(self.gravity * self.leg_length)
+        eps = self._power_smoothing(mg)
         pb = feet_positions(self.dyn.expressions.integrate(q, -dt * v))
         velocity = (p1 - pb) / (2.0 * dt)  # 3 x feet: the mean of the chords behind and ahead
         total = 0.0

@@ -245,8 +245,10 @@ class GaitTable:
 def blend(a: dict, b: dict, w: float, contact_from_b: bool | None = None) -> dict:
     """Node-wise blend of two samples (w = 0: a, w = 1: b); contacts from ``b`` if ``contact_from_b``
     (None: from the nearer one)."""
+    if contact_from_b is None:
+        contact_from_b = w >= 0.5
     out = {key: (1.0 - w) * a[key] + w * b[key] for key in a if key != "contact"}
-    out["contact"] = b["contact"] if (w >= 0.5 if contact_from_b is None else contact_from_b) else a["contact"]
+    out["contact"] = b["contact"] if contact_from_b else a["contact"]
     return out
 
 
