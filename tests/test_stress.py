@@ -108,6 +108,7 @@ def test_onsets_spread_over_a_stride_and_pushes_over_strides():
         (["--suite", "huge"], ["huge", "quick", "full"]),
         (["--reference", "missing.npz"], ["missing.npz"]),
         (["--robot", "nope"], ["nope", "pantograph"]),
+        (["--watch", "1"], ["watch", "4", "1"]),
     ],
 )
 def test_stress_bad_input_is_one_line_and_writes_nothing(tmp_path, args, words):
@@ -123,7 +124,8 @@ def test_stress_bad_input_is_one_line_and_writes_nothing(tmp_path, args, words):
 
 def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
     """Template bound at 2.5 m/s, the latency family only (quick suite, one seed), on a local Dask
-    cluster: a baseline, a ladder walk and a bisection of real closed-loop runs on its workers.
+    cluster: a baseline, a ladder walk and a bisection of real closed-loop runs on its workers, each
+    case watched 4 s after its onset (the default 10 s is the same code for longer).
     (Not the default 3 m/s: its noise-free baseline is chaotic, main's build completes it, the
     active-set QP's falls at 7.9 s, and 1e-10 perturbations of either complete; docs/bench.md.)"""
     import distributed  # in the dev extra the suite is installed with: missing, it is an error
@@ -137,6 +139,8 @@ def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
             "2.5",
             "--families",
             "latency",
+            "--watch",
+            "4",
             "--scheduler",
             cl.scheduler_address,
             "--out",
@@ -146,6 +150,7 @@ def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     rec = json.loads((out / "stress.json").read_text())
     assert rec["schema"] == "cursorial.stress/1"
+    assert rec["post_onset_s"] == rec["request"]["watch_s"] == 4.0
     (base,) = rec["baselines"]
     assert base["status"] == "completed" and base["criterion"] == "set-point"
     assert 0.2 < base["stride_period_s"] < 0.5 and base["steady_from_s"] < S.SETTLE_MAX_S
@@ -168,6 +173,8 @@ def test_a_small_campaign_on_a_dask_cluster_writes_its_record(tmp_path):
         assert c["survived"] == (not c["fell"] and abs(c["final_mean_speed_m_s"] - 2.5) <= 0.25)
         if not c["survived"] and c["fell"]:
             assert c["fall_time_s"] > c["onset_s"]
+        if c["survived"]:  # watched 4 s after the onset, no more than a stride and the margin beyond
+            assert c["onset_s"] + 4.0 - 0.01 <= c["sim_time_s"] <= c["onset_s"] + 4.0 + 0.5 + 0.5
     tried = [c["magnitude"] for c in cases]
     assert tried[0] == 1 and len(set(tried)) == len(tried)
     entry = rec["largest_survived"]["latency"]["-"]

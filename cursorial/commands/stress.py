@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="robustness campaign: largest disturbance survived per family (stress.json, table.md, plot)",
         description="From a steady run at the speed, every disturbance family at increasing magnitudes "
         "(bisection to the largest survived), over seeds and, for pushes, stride phases. Survived: no fall "
-        "within 10 s of the disturbance and the speed back within 10 %% of the set-point.",
+        "within the watch (10 s) after the disturbance and the speed back within 10 %% of the set-point.",
     )
     p.add_argument("gait", choices=GAITS)
     p.add_argument("--robot", default="pantograph", type=robot_argument, help=ROBOT_HELP)
@@ -41,6 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="flying: start at the speed; ramp: in place, then the paper's ramp",
     )
     p.add_argument("--velocity-noise", type=float, default=0.0, help="background noise on measured velocities (std)")
+    p.add_argument(
+        "--watch",
+        type=float,
+        default=None,
+        metavar="S",
+        help="seconds each case runs after its disturbance (default 10; shorter: a quicker, less strict campaign)",
+    )
     p.add_argument("--workers", type=int, default=2, help="local processes, or parallel cases on a cluster")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:8786)")
     p.add_argument("--out", required=True, help="output folder")
@@ -52,7 +59,7 @@ def _run(args: argparse.Namespace) -> int:
     from cursorial.progress import progress_bar
     from ocp.library import make_executor
     from robots.files import check_output_folder
-    from wbc.sim.stress import StressRequest, reference_payload, run_campaign, write_outputs
+    from wbc.sim.stress import POST_ONSET_S, StressRequest, reference_payload, run_campaign, write_outputs
 
     families = tuple(f.strip() for f in args.families.split(",") if f.strip()) if args.families else None
     request = StressRequest(
@@ -67,6 +74,7 @@ def _run(args: argparse.Namespace) -> int:
         families=families,
         start=args.start,
         velocity_noise=args.velocity_noise,
+        watch_s=args.watch if args.watch is not None else POST_ONSET_S,
     )
     request.validate()
     robots.load(args.robot, args.root)  # an unknown robot is one line here, not in a worker

@@ -7,7 +7,8 @@ set-point), its stride period and where the trunk is when. Then, for every distu
 ladder of magnitudes from that steady state until a run does not survive, and bisects between the
 last magnitude survived and the first failed.
 
-* **Survived**: no fall within :data:`POST_ONSET_S` (10 s) after the disturbance's onset, and the
+* **Survived**: no fall within the watch (:data:`POST_ONSET_S`, 10 s, unless the request says
+  otherwise: ``StressRequest.watch_s``) after the disturbance's onset, and the
   mean forward speed over the run's last 3 s within 10 % of the set-point (``sim``'s "lost speed"
   test). When the undisturbed run itself does not hold the set-point, the campaign judges against
   the undisturbed run's own final speed instead and says so (``criterion``).
@@ -45,8 +46,10 @@ from wbc import WbcError
 from wbc.sim import disturbances as D
 
 SCHEMA = "cursorial.stress/1"
-#: every case runs this long after its disturbance's onset (s)
+#: every case runs this long after its disturbance's onset (s): the default watch
 POST_ONSET_S = 10.0
+#: the shortest watch a request may ask for (s): the speed test's final window and one stride
+MIN_WATCH_S = 4.0
 #: the speed must come back within this fraction of the criterion speed
 SPEED_TOLERANCE = 0.10
 #: the baseline may take this long to become steady (s, after the start of the speed hold)
@@ -389,7 +392,7 @@ def run_case(case: dict) -> dict:
     out["max_abs_roll_rad"] = float(np.abs(tilt[:, 1]).max()) if tilt.size else None
     c = criterion if criterion is not None else float(setup.profile.speed(t[-1] if t.size else 0.0))
     tol = SPEED_TOLERANCE * abs(c)
-    held_to_end = onset is not None and out["sim_time_s"] >= onset + POST_ONSET_S - 0.01
+    held_to_end = onset is not None and out["sim_time_s"] >= onset + case.get("watch_s", POST_ONSET_S) - 0.01
     out["survived"] = bool(
         not out["fell"]
         and held_to_end
@@ -428,7 +431,8 @@ def _baseline_measures(robot, t, vx, A, speed_fn, touchdowns, case) -> dict:
     tol_c = SPEED_TOLERANCE * abs(criterion)
     outside = np.flatnonzero((t >= hold_from) & (np.abs(ma - criterion) > tol_c))
     settle = float(t[outside[-1]]) if outside.size else hold_from
-    steady = settle <= hold_from + SETTLE_MAX_S and t.size and t[-1] >= settle + POST_ONSET_S - 0.01
+    watch = case.get("watch_s", POST_ONSET_S)
+    steady = settle <= hold_from + SETTLE_MAX_S and t.size and t[-1] >= settle + watch - 0.01
     td = np.asarray([s for s in touchdowns if s >= max(settle, hold_from)])
     stride = float(np.median(np.diff(td))) if td.size > 2 and steady else None
     step = max(1, len(t) // 2000)
@@ -461,6 +465,8 @@ class StressRequest:
     start: str = "flying"
     #: background white noise on the measured velocities (std), seeded per seed
     velocity_noise: float = 0.0
+    #: how long each case runs after its disturbance's onset, and the baseline after it is steady (s)
+    watch_s: float = POST_ONSET_S
 
     def validate(self) -> None:
         from wbc.sim.run import SimRequest
@@ -475,6 +481,8 @@ class StressRequest:
             raise WbcError(f"seeds must be a whole number from 1 to 100, got {self.seeds!r}")
         if not (math.isfinite(self.speed_m_s) and 0.0 < self.speed_m_s <= 20.0):
             raise WbcError(f"speed must be in (0, 20] m/s, got {self.speed_m_s!r}")
+        if not (math.isfinite(self.watch_s) and MIN_WATCH_S <= self.watch_s <= 120.0):
+            raise WbcError(f"watch must be from {MIN_WATCH_S:g} to 120 s after the onset, got {self.watch_s!r}")
         if not (math.isfinite(self.velocity_noise) and self.velocity_noise >= 0.0):
             raise WbcError(f"velocity noise must be a standard deviation >= 0, got {self.velocity_noise!r}")
         for name in self.families or ():
@@ -545,9 +553,10 @@ def run_campaign(request: StressRequest, executor, on_case: Callable[[dict], Non
         "velocity_noise": request.velocity_noise,
         "speed_m_s": request.speed_m_s,
         "hold_from_s": request.hold_from_s(),
+        "watch_s": request.watch_s,
     }
     t_wall = time.perf_counter()
-    baseline_duration = request.hold_from_s() + SETTLE_MAX_S + POST_ONSET_S
+    baseline_duration = request.hold_from_s() + SETTLE_MAX_S + request.watch_s
     futures = {
         executor.submit(run_case, {**base_case, "baseline": True, "seed": s, "duration_s": baseline_duration}): s
         for s in range(request.seeds)
@@ -561,7 +570,7 @@ def run_campaign(request: StressRequest, executor, on_case: Callable[[dict], Non
         "robot_mass_kg": robot.mass_kg,
         "baselines": [{k: v for k, v in b.items() if k != "trunk_x_m"} | {"seed": s} for s, b in baselines.items()],
         "ladders": {c.family.name: list(c.ladder) for c in plan_chains(request, robot)[0]},
-        "post_onset_s": POST_ONSET_S,
+        "post_onset_s": request.watch_s,
         "speed_tolerance": SPEED_TOLERANCE,
         "cases": [],
         "skipped": [],
@@ -590,7 +599,7 @@ def run_campaign(request: StressRequest, executor, on_case: Callable[[dict], Non
             "spec": dist.spec(),
             "onset_s": t_on,
             "x_onset_m": x_on,
-            "duration_s": t_on + POST_ONSET_S + (b.get("stride_period_s") or 0.3) + 0.5,
+            "duration_s": t_on + request.watch_s + (b.get("stride_period_s") or 0.3) + 0.5,
             "criterion_speed_m_s": criterion[chain.seed],
         }
 
