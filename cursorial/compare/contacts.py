@@ -7,8 +7,10 @@ import numpy as np
 from robots.errors import CursorialError
 
 #: closed loop: ignore touch-downs before this time (s), then average the last ``STRIDES`` strides
+#: (20: the demo's 8 s give 24 after the settling; over 5 its closed-loop impulse ratio differed by
+#: 1.6 % between two runs of one build, over all its strides by 0.3 %)
 SETTLE_S = 1.0
-STRIDES = 5
+STRIDES = 20
 
 
 def first_touchdown(t: np.ndarray, contact: np.ndarray, period_s: float) -> float:
