@@ -58,6 +58,7 @@ def problem_options(
     joint_acceleration_bound_rad_s2: float | None = None,
     touchdown_descent_m_s: tuple[float, float] | None = None,
     foot_force_bound_mg: float | None = None,
+    schedule_nodes: int | None = None,
 ):
     """The :class:`~ocp.problem.ProblemOptions` of ``gait`` with ``nodes`` shooting intervals (None:
     the gait's own, :attr:`ocp.gaits.GaitSpec.nodes`), the ``objective`` (``smooth`` or ``energy``),
@@ -104,6 +105,7 @@ def problem_options(
         joint_acceleration_bound_rad_s2=joint_acceleration_bound_rad_s2,
         touchdown_descent_m_s=touchdown_descent_m_s,
         foot_force_bound_mg=foot_force_bound_mg,
+        schedule_nodes=schedule_nodes,
         weights=weights,
     )
 

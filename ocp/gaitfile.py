@@ -273,6 +273,7 @@ def from_solution(solution, reference_source: str | None = None) -> Gait:
         if p.options.touchdown_descent_m_s is None
         else list(p.options.touchdown_descent_m_s),
         "foot_force_bound_mg": p.options.foot_force_bound_mg,
+        "schedule_nodes": p.options.schedule_nodes,
         "solver": solution.solver_meta(),
         "reference": reference_source or p.reference.source,
         "reference_note": p.reference.description,

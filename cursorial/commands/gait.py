@@ -58,6 +58,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_objective_arguments(p)
     p.add_argument(
+        "--schedule-nodes",
+        default=None,
+        metavar="M",
+        help="the contact schedule's touch-downs and lift-offs on a grid of M intervals (M dividing --nodes): the "
+        "same stance times at every node count M divides, for a grid-convergence check (default: the nodes')",
+    )
+    p.add_argument(
         "--compile-derivatives",
         action="store_true",
         help="compile the NLP's derivatives to C first (tens of seconds, once per problem structure and cached: "
@@ -225,7 +232,7 @@ def _run(args: argparse.Namespace) -> int:
     from ocp.gait import check_speed, generate, problem_options
 
     speed = check_speed(args.speed)
-    options = objective_options(args)
+    options = {**objective_options(args), "schedule_nodes": args.schedule_nodes}
     problem_options(args.gait, args.nodes, **options)
     out = gaitfile.check_output_path(args.out)
     robot = robots.load(args.robot, args.root)

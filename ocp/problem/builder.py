@@ -34,6 +34,8 @@ Transcription (multiple shooting, inverse-dynamics form), nodes ``k = 0..N`` wit
   touch-down's zero velocity), and over the second half of the swing before it stays above ``min(h, lo
   tau)``, ``tau`` the reference's time to that node: a swing that comes down onto the ground, not along it;
 * with ``foot_force_bound_mg`` B: each foot's normal force at most B m g at every node;
+* with ``schedule_nodes`` M (dividing N): the stance table is the schedule's on M intervals, each split
+  into N / M (the same touch-down and lift-off times at every N that M divides);
 * boundary conditions, by the ``boundary`` argument: periodic (None, the default): ``q_N = q_0``
   shifted by the stride length along x (the free root's quaternion by its vector part, its norm fixed
   at node 0), ``v_N = v_0``; with ``x_0 = 0`` this makes the mean speed the target; a free root also
@@ -90,6 +92,7 @@ from ocp.problem.objectives import (
     check_force_rise,
     check_joint_acceleration_bound,
     check_limit_margin,
+    check_schedule_nodes,
     check_skim_time,
     check_stroke_margin,
     check_touchdown_descent,
@@ -98,6 +101,7 @@ from ocp.problem.objectives import (
 )
 from ocp.problem.objectives import OBJECTIVES as OBJECTIVE_REGISTRY
 from ocp.problem.reference import TemplateReference
+from ocp.schedule import ContactSchedule
 from robots.errors import choices_message
 
 #: the configuration integrators (:attr:`ProblemOptions.integrator`): ``semi_implicit_euler``
@@ -178,6 +182,11 @@ class ProblemOptions:
     #: each foot's normal ground force is at most this many times the body's weight m g at every node
     #: (:meth:`PeriodicGaitProblem._foot_force_limits`); None: no bound but friction
     foot_force_bound_mg: float | None = None
+    #: the contact schedule's touch-downs and lift-offs on a grid of this many intervals (an M dividing
+    #: ``nodes``): the stance table of M intervals, each split into ``nodes / M``, so problems at every node
+    #: count M divides have the same stance times (a grid-convergence check refines one problem; each grid's
+    #: own rounding moves a stance by up to half an interval: docs/gaits.md, session 12); None: ``nodes``
+    schedule_nodes: int | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.nodes, int) and self.nodes >= 8):
@@ -221,6 +230,8 @@ class ProblemOptions:
             object.__setattr__(self, "touchdown_descent_m_s", check_touchdown_descent(self.touchdown_descent_m_s))
         if self.foot_force_bound_mg is not None:
             object.__setattr__(self, "foot_force_bound_mg", check_foot_force_bound(self.foot_force_bound_mg))
+        if self.schedule_nodes is not None:
+            object.__setattr__(self, "schedule_nodes", check_schedule_nodes(self.schedule_nodes, self.nodes))
         if self.stroke_margin is None:
             object.__setattr__(self, "stroke_margin", objective(self.objective).stroke_margin)
         object.__setattr__(self, "stroke_margin", check_stroke_margin(self.stroke_margin))
@@ -318,6 +329,8 @@ class PeriodicGaitProblem:
                 raise OcpError(
                     f"the boundary's stance table has {boundary.contact.shape[0]} intervals, nodes {opts.nodes}"
                 )
+            if opts.schedule_nodes is not None:
+                raise OcpError("schedule nodes apply to a periodic stride; a fixed boundary has its own stance table")
             if boundary.q_initial.size != robot.nq or boundary.q_final.size != robot.nq:
                 raise OcpError(f"the boundary's states have nq {boundary.q_initial.size}, robot {robot.nq}")
         self._dyn = self._act = None  # built on first use (:attr:`dyn`, :attr:`act`): a cached build needs neither
@@ -345,6 +358,9 @@ class PeriodicGaitProblem:
         self.speed_m_s = reference.speed_m_s
         if boundary is None:
             self.schedule = reference.schedule()
+            if opts.schedule_nodes is not None:  # the schedule on the coarser grid: its stance table, refined
+                coarse = self.schedule.stance_table(opts.schedule_nodes)
+                self.schedule = ContactSchedule.from_stance_table(self.schedule.name, coarse)
             self.contact = self.schedule.stance_table(n)
         else:  # a transition's schedule is its own (ocp.transition); its stance table is the boundary's
             self.schedule = None

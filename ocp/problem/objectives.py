@@ -125,6 +125,23 @@ def check_supply_cp_weight(value) -> float:
     )
 
 
+def check_schedule_nodes(value, nodes: int) -> int:
+    """``value`` as a schedule grid, an integer M >= 8 dividing the problem's ``nodes`` N (:class:`OcpError`
+    naming it and the valid ones)."""
+    try:
+        m = int(float(value)) if float(value) == int(float(value)) else None
+    except (TypeError, ValueError, OverflowError):
+        m = None
+    if isinstance(value, bool) or m is None or m < 8 or nodes % m:
+        divisors = [d for d in range(8, nodes + 1) if nodes % d == 0]
+        raise OcpError(
+            f"schedule nodes {value!r} is invalid for {nodes} nodes; valid: an integer M >= 8 dividing the nodes ("
+            + ", ".join(str(d) for d in divisors)
+            + ")"
+        )
+    return m
+
+
 def check_foot_force_bound(value) -> float:
     """``value`` as a foot force bound, a multiple B > 0 of the body's weight (:class:`OcpError` naming it)."""
     return _checked(
