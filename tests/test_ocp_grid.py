@@ -26,9 +26,10 @@ def _stance_times(problem) -> np.ndarray:
 
 
 def test_schedule_nodes_give_every_grid_the_same_stance_times(load_robot):
-    """The template orbit's 3 m/s bound. With ``schedule_nodes`` 40 the 80- and 120-node strides' stance tables are the 40-node table with each
-    interval split in two and three (the same touch-down times and durations to rounding), where each grid's own
-    rounding gives the 80-node stride stance times up to half a 40-node interval away (so the check can fail)."""
+    """The template orbit's 3 m/s bound. With ``schedule_nodes`` 40 the 80- and 120-node strides' stance tables are
+    the 40-node table with each interval split in two and three (the same touch-down times and durations to
+    rounding), where each grid's own rounding gives the 80-node stride stance times up to half a 40-node interval
+    away (so the check can fail)."""
     robot = load_robot("pantograph", "planar")
     p40 = build_problem(robot, "bound", 3.0, reference="template", nodes=40)
     own80 = build_problem(robot, "bound", 3.0, reference="template", nodes=80)
