@@ -180,6 +180,39 @@ def test_gait_rejects_speed_out_of_range(tmp_path, speed):
     assert listing(tmp_path) == []
 
 
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--ipopt", "not_an_option=1"], ["not_an_option", "No such IPOPT option"]),
+        (["--ipopt", "mu_strategy=bogus"], ["mu_strategy", "bogus", "not a valid setting"]),
+        (["--ipopt", "mu_init=-1"], ["mu_init", "-1"]),
+        (["--ipopt", "mu_init"], ["'mu_init'", "KEY=VALUE"]),
+        (["--ipopt", "max_iter=5"], ["max_iter", "--max-iter"]),
+        (["--max-iter", "0"], ["max iter 0", "1 to 100000"]),
+    ],
+)
+def test_gait_rejects_bad_ipopt_options_before_solving(tmp_path, args, words):
+    proc = cursorial("gait", "bound", "--speed", "3", *args, "--out", str(tmp_path / "g.npz"))
+    assert_one_line_error(proc, *words)
+    assert listing(tmp_path) == []
+
+
+def test_gait_ipopt_options_reach_the_solve_and_its_file(tmp_path):
+    """``--ipopt`` and ``--max-iter`` are IPOPT's: an iteration limit below what the 3 m/s bound needs
+    ends the solve unsolved (nothing written); enough iterations with the monotone barrier solve it,
+    and the file records the options."""
+    out = tmp_path / "g.npz"
+    monotone = ["--ipopt", "mu_strategy=monotone", "--ipopt", "mu_init=1e-3"]
+    short = cursorial("gait", "bound", "--speed", "3", *monotone, "--max-iter", "2", "--out", str(out))
+    assert short.returncode != 0 and "Maximum_Iterations_Exceeded" in short.stderr, short.stderr[-500:]
+    assert listing(tmp_path) == []
+    proc = cursorial("gait", "bound", "--speed", "3", *monotone, "--max-iter", "200", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    g = gaitfile.load(out)
+    assert g.meta["solver"]["ipopt_options"] == {"max_iter": 200, "mu_strategy": "monotone", "mu_init": 1e-3}
+    assert g.meta["solver"]["success"] and 2 < g.meta["solver"]["iterations"] <= 200
+
+
 @pytest.mark.parametrize("speed", ["nan", "inf", "-1"])
 def test_template_periodic_rejects_speed_out_of_range(tmp_path, speed):
     out = tmp_path / "orbit"

@@ -30,6 +30,7 @@ says which derivatives the solve used.
 from __future__ import annotations
 
 import argparse
+import sys
 
 from cursorial.commands.robots import ROBOT_HELP, robot_argument
 
@@ -63,6 +64,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="M",
         help="the contact schedule's touch-downs and lift-offs on a grid of M intervals (M dividing --nodes): the "
         "same stance times at every node count M divides, for a grid-convergence check (default: the nodes')",
+    )
+    p.add_argument(
+        "--ipopt",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an IPOPT option for this solve (repeatable; e.g. --ipopt mu_strategy=monotone --ipopt mu_init=1e-4): "
+        "the solve then takes IPOPT's settings as given, without the warm starts' own options or their fallback",
+    )
+    p.add_argument(
+        "--max-iter",
+        type=int,
+        default=None,
+        metavar="N",
+        help="IPOPT's iteration limit (default 300, 1500 for the energy objectives; with --ipopt the same)",
     )
     p.add_argument(
         "--compile-derivatives",
@@ -225,6 +241,71 @@ def objective_options(args: argparse.Namespace) -> dict:
     }
 
 
+def ipopt_value(text: str):
+    """An IPOPT option's value from the command line: an integer, a number, or the text."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def _ipopt_refuses(key: str, value) -> str | None:
+    """Why IPOPT refuses the option ``key`` = ``value`` (None: it takes it), from a probe solver built
+    with it (what IPOPT prints about it is captured, not shown)."""
+    import os
+    import tempfile
+
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    opts = {"ipopt": {"print_level": 0, "sb": "yes", key: value}, "print_time": False}
+    with tempfile.TemporaryFile(mode="w+") as sink:
+        sys.stdout.flush()
+        saved = os.dup(1)
+        os.dup2(sink.fileno(), 1)
+        try:
+            ca.nlpsol("probe", "ipopt", {"x": x, "f": x * x}, opts)
+            return None
+        except RuntimeError as exc:
+            said = str(exc).strip().splitlines()[-1].split(": ", 1)[-1] if str(exc).strip() else "refused"
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+        sink.seek(0)
+        printed = next((line.strip() for line in sink if line.strip().startswith("Setting:")), None)
+    return printed.rstrip(".").split(" Check")[0].rstrip(".") if printed else said
+
+
+def solver_settings(pairs: list[str], max_iter: int | None, options: dict):
+    """The solve's :class:`~ocp.problem.SolverSettings` from ``--ipopt KEY=VALUE`` and ``--max-iter`` (None:
+    neither given, the start's own settings)."""
+    from ocp import OcpError
+    from ocp.gait import ENERGY_MAX_ITER
+    from ocp.problem import SolverSettings
+
+    if not pairs and max_iter is None:
+        return None
+    if max_iter is not None and not 1 <= max_iter <= 100_000:
+        raise OcpError(f"max iter {max_iter} is invalid; valid: 1 to 100000 iterations")
+    extra = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip() or not value.strip() or key.strip() == "max_iter":
+            raise OcpError(
+                f"IPOPT option {pair!r} is invalid; valid: KEY=VALUE with an IPOPT option name (max_iter: --max-iter)"
+            )
+        extra[key.strip()] = ipopt_value(value.strip())
+    for key, value in extra.items():
+        why = _ipopt_refuses(key, value)
+        if why:
+            raise OcpError(f"IPOPT option {key}={value!r} is invalid: {why}; valid: IPOPT's options and their settings")
+    if max_iter is None:
+        max_iter = ENERGY_MAX_ITER if options.get("objective", "smooth") != "smooth" else SolverSettings.max_iter
+    return SolverSettings(max_iter=max_iter, extra=extra)
+
+
 def _run(args: argparse.Namespace) -> int:
     import robots
     from cursorial.progress import ipopt_callback, progress_bar
@@ -253,6 +334,7 @@ def _run(args: argparse.Namespace) -> int:
             if done
             else "  derivatives not compiled (no C compiler or no writable cache): CasADi's virtual machine"
         )
+    settings = solver_settings(args.ipopt, args.max_iter, options)
     with progress_bar(f"{args.gait} {speed:g} m/s (IPOPT)") as bar:
         result = generate(
             robot,
@@ -263,8 +345,11 @@ def _run(args: argparse.Namespace) -> int:
             nodes=args.nodes,
             neighbour=warm,
             progress=ipopt_callback(bar),
+            settings=settings,
             **options,
         )
+    if settings is not None:  # what reproduces the solve (the start's own settings are the default)
+        result.gait.meta["solver"]["ipopt_options"] = {"max_iter": settings.max_iter, **settings.extra}
     residuals = gaitfile.check(result.gait, robot)
     bad = gaitfile.failures(residuals)
     if bad:
