@@ -87,6 +87,8 @@ class Root(ABC):
     angular_velocity: ClassVar[slice]
     #: q entries of the unit quaternion (x, y, z, w); None for a root without one
     quaternion: ClassVar[slice | None]
+    #: q entries of the trunk's orientation (the quaternion, or the pitch on rails)
+    orientation: ClassVar[slice]
     #: names of the MuJoCo joints of the root on the trunk body, in coordinate order
     mujoco_joints: ClassVar[tuple[str, ...]]
 
@@ -162,6 +164,7 @@ class PlanarRoot(Root):
     rotation_axes: ClassVar[tuple[int, ...]] = (1,)
     angular_velocity: ClassVar[slice] = slice(2, 3)
     quaternion: ClassVar[slice | None] = None
+    orientation: ClassVar[slice] = slice(2, 3)
     mujoco_joints: ClassVar[tuple[str, ...]] = ("root_x", "root_z", "root_pitch")
 
     def rotation(self, q: np.ndarray) -> np.ndarray:
@@ -224,6 +227,7 @@ class FreeRoot(Root):
     rotation_axes: ClassVar[tuple[int, ...]] = (0, 1, 2)
     angular_velocity: ClassVar[slice] = slice(3, 6)
     quaternion: ClassVar[slice | None] = slice(3, 7)
+    orientation: ClassVar[slice] = slice(3, 7)
     mujoco_joints: ClassVar[tuple[str, ...]] = ("root",)
 
     def rotation(self, q: np.ndarray) -> np.ndarray:

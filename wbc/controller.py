@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from robots.robot import Robot
+from wbc.attitude import AttitudeFilter
 from wbc.qp import WbcConfig, WholeBodyQP
 from wbc.reference import WbcReference
 from wbc.ticklog import writer_of
@@ -109,6 +110,8 @@ class WholeBodyController:
         from dataclasses import replace
 
         self.fallback_qp = WholeBodyQP(robot, replace(self.qp.config, soft_contacts=True), terms=self.qp.terms)
+        tau = self.qp.config.attitude_filter_s
+        self.attitude = None if tau is None else AttitudeFilter(robot, tau)
         self.last_u = np.zeros(robot.nu)
         self.last_reference: WbcReference | None = None
         self.last_solution = None
@@ -119,6 +122,8 @@ class WholeBodyController:
         return self.qp.terms
 
     def reset(self, t: float, q: np.ndarray, v: np.ndarray, u0: np.ndarray | None = None) -> None:
+        if self.attitude is not None:
+            self.attitude.reset()
         self.source.reset(t, q, v)
         if u0 is not None:
             self.last_u = np.array(u0, dtype=float)
@@ -126,6 +131,8 @@ class WholeBodyController:
     def step(self, t: float, q: np.ndarray, v: np.ndarray, contact: np.ndarray) -> np.ndarray:
         t0 = time.perf_counter()
         qp = self.qp
+        if self.attitude is not None:  # the orientation fused with the gyro (the source sees it too)
+            q = self.attitude.estimate(t, q, v)
         try:
             qp.terms.update(q, v)
             if not math.isfinite(qp.terms.state_sum[0]):  # a NaN or inf in q or v (a numpy sum costs 3 us here)

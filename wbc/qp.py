@@ -95,6 +95,9 @@ class WbcConfig:
     #: a tick on which a stance foot's measured speed exceeds this (m/s) is solved by the soft-contact
     #: QP instead of the hard one (the controller's ``moving_soft`` count); None: never (the QP alone)
     soft_above_foot_speed_m_s: float | None = None
+    #: the controller's trunk orientation: the measured one fused with the gyro by a complementary
+    #: filter of this time constant (s, :class:`wbc.attitude.AttitudeFilter`); None: the measured one
+    attitude_filter_s: float | None = None
     #: where the generated terms and assembly run (:data:`BACKENDS`)
     backend: str = "compiled"
     #: solve over [a, f] with u eliminated through the joint rows of the dynamics when every joint

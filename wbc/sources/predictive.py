@@ -116,6 +116,10 @@ class MpcSettings:
     #: the lone stances broke: 30 s, 3 of 8 seeds complete; with the path abreast (0) 8 of 8, max |roll|
     #: 0.013-0.015 rad (docs/mpc.md, "The free-root gallop for 20 s, session 11")
     straight_offset_m: float | None = 0.0
+    #: the controller's trunk orientation fused with the gyro over this time constant (s,
+    #: ``WbcConfig.attitude_filter_s``, :class:`wbc.attitude.AttitudeFilter`; None: the IMU's orientation
+    #: as measured). See docs/mpc.md, "The free-root paper bound, session 12"
+    attitude_filter_s: float | None = 0.02
 
     def late_reach_m_s(self, leg_length_m: float) -> float | None:
         """:attr:`late_reach_froude` in m/s on a leg of ``leg_length_m`` (None: the source's own speed)."""
@@ -128,13 +132,14 @@ class MpcSettings:
     def qp_config(self, config):
         """The whole-body QP's ``config`` under the MPC: the plan's forces weighed by
         :attr:`qp_force_weight`, the swing feet's gains in Froude units of the robot's leg and their
-        weight scaled by its legs' mass."""
+        weight scaled by its legs' mass, the trunk's orientation filtered (:attr:`attitude_filter_s`)."""
         return replace(
             config,
             force_weight=self.qp_force_weight,
             swing_reference_leg_m=self.swing_reference_leg_m,
             swing_reference_leg_mass_fraction=self.swing_reference_leg_mass_fraction,
             soft_above_foot_speed_m_s=self.qp_soft_above_foot_speed_m_s,
+            attitude_filter_s=self.attitude_filter_s,
         )
 
 

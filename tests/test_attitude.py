@@ -1,0 +1,67 @@
+"""The controller's attitude filter (wbc.attitude): exact sensing is followed, white orientation noise is
+cut to the complementary filter's closed form, on both root kinds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robots import load as load_robot
+from wbc.attitude import AttitudeFilter
+
+DT = 0.001
+
+
+def _motion(robot, n: int, rate=(0.4, 1.5, -0.3)):
+    """A trunk turning at a rate that changes through the run: configurations and velocities at 1 kHz
+    (the orientation from the rate's exact integral, a small rotation per tick)."""
+    root = robot.root_kind
+    q = robot.q_standing.copy()
+    axes = list(root.rotation_axes)
+    qs, vs = [], []
+    for k in range(n):
+        t = k * DT
+        w = np.asarray(rate)[axes] * math.sin(2.0 * math.pi * 1.5 * t + 0.3)
+        v = np.zeros(robot.nv)
+        v[root.angular_velocity] = w
+        qs.append(q.copy())
+        vs.append(v)
+        t1 = t + DT  # the rate's integral over the tick (one axis at a time: a sine's exact integral)
+        phase = 2.0 * math.pi * 1.5
+        turn = (np.asarray(rate)[axes] / phase) * (math.cos(phase * t + 0.3) - math.cos(phase * t1 + 0.3))
+        root.rotate(q, turn)
+    return np.array(qs), np.array(vs)
+
+
+@pytest.mark.parametrize("root", ["planar", "free"])
+def test_attitude_filter_follows_exact_sensing_and_cuts_white_noise(root):
+    robot = load_robot("pantograph", root)
+    rk = robot.root_kind
+    n, tau = 2000, 0.02
+    qs, vs = _motion(robot, n)
+    filt = AttitudeFilter(robot, tau)
+    pairs = enumerate(zip(qs, vs, strict=True))
+    err = np.array([rk.rotation_between(filt.estimate(k * DT, q, v), q) for k, (q, v) in pairs])
+    assert np.abs(err).max() < 2e-4  # the integration's error only (rates to 1.5 rad/s, 14 rad/s^2)
+    # the non-orientation coordinates are the measured ones
+    filt.reset()
+    q_out = filt.estimate(0.0, qs[5], vs[5])
+    keep = np.ones(robot.nq, dtype=bool)
+    keep[rk.orientation] = False
+    assert np.array_equal(q_out[keep], qs[5][keep])
+    # white noise on the orientation: the estimate's error is ANG sqrt(a / (2 - a)), a = dt / tau
+    rng = np.random.default_rng(3)
+    ang = 0.005
+    filt.reset()
+    raw, est = [], []
+    for k, (q, v) in enumerate(zip(qs, vs, strict=True)):
+        qm = q.copy()
+        rk.rotate(qm, rng.normal(scale=ang, size=len(rk.rotation_axes)))
+        raw.append(rk.rotation_between(q, qm))
+        est.append(rk.rotation_between(q, filt.estimate(k * DT, qm, v)))
+    raw, est = np.array(raw)[200:], np.array(est)[200:]
+    a = DT / tau
+    assert raw.std() == pytest.approx(ang, rel=0.1)
+    assert est.std() == pytest.approx(ang * math.sqrt(a / (2.0 - a)), rel=0.15)
