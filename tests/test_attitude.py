@@ -65,3 +65,59 @@ def test_attitude_filter_follows_exact_sensing_and_cuts_white_noise(root):
     a = DT / tau
     assert raw.std() == pytest.approx(ang, rel=0.1)
     assert est.std() == pytest.approx(ang * math.sqrt(a / (2.0 - a)), rel=0.15)
+
+
+class _Recording:
+    """Four feet where they stand; keeps the configuration each tick hands it."""
+
+    def __init__(self, robot) -> None:
+        from robots.statics import static_actuator_forces
+        from wbc.reference import WbcReference
+
+        self.ref = WbcReference(contact=np.ones(4, dtype=bool))
+        self.ref.forces_n = np.array(static_actuator_forces(robot, robot.q_standing)[1], dtype=float)
+        self.ref.feet_position_m = robot.foot_positions(robot.q_standing).copy()
+        self.ref.trunk_position_m = robot.q_standing[:3].copy()
+        self.ref.joint_positions = robot.q_standing[robot.state_map.n_root_q :]
+        self.seen: list[np.ndarray] = []
+
+    def reset(self, t, q, v) -> None:
+        pass
+
+    def reference(self, t, q, v, terms, contact):
+        self.seen.append(np.array(q))
+        return self.ref
+
+
+def test_the_controller_under_the_mpc_hands_its_source_and_qp_the_filtered_orientation():
+    """Under the MPC (``MpcSettings.attitude_filter_s``) the source and the QP's terms get the filter's
+    orientation, tick after tick; the QP alone gets the measured one."""
+    from conftest import standing_config
+
+    from wbc.controller import WholeBodyController
+    from wbc.sources.predictive import MpcSettings
+
+    robot = load_robot("pantograph", "free")
+    rk = robot.root_kind
+    tau = MpcSettings().attitude_filter_s
+    assert tau is not None and standing_config().attitude_filter_s is None
+    rng = np.random.default_rng(0)
+    v = np.zeros(robot.nv)
+    noisy = []
+    for _ in range(5):
+        q = robot.q_standing.copy()
+        rk.rotate(q, rng.normal(scale=0.01, size=3))
+        noisy.append(q)
+    for config, filtered in ((MpcSettings().qp_config(standing_config()), True), (standing_config(), False)):
+        source = _Recording(robot)
+        ctl = WholeBodyController(robot, source, config)
+        ctl.reset(0.0, noisy[0], v)
+        filt = AttitudeFilter(robot, tau)
+        for k, q in enumerate(noisy):
+            ctl.step(k * DT, q, v, np.ones(4, dtype=bool))
+            want = filt.estimate(k * DT, q, v) if filtered else q
+            assert np.allclose(source.seen[-1], want, atol=1e-12)
+            assert np.allclose(ctl.qp.terms.trunk_rotation, rk.rotation(want), atol=1e-9)
+        # the filtered orientation is not the measured one (the noise is 10 mrad per axis)
+        if filtered:
+            assert np.abs(rk.rotation_between(source.seen[-1], noisy[-1])).max() > 1e-3
