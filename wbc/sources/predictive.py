@@ -118,7 +118,10 @@ class MpcSettings:
     straight_offset_m: float | None = 0.0
     #: the controller's trunk orientation fused with the gyro over this time constant (s,
     #: ``WbcConfig.attitude_filter_s``, :class:`wbc.attitude.AttitudeFilter`; None: the IMU's orientation
-    #: as measured). See docs/mpc.md, "The free-root paper bound, session 12"
+    #: as measured). The IMU's orientation noise set the free-root 5 m/s bound's stride-to-stride speed
+    #: error (touch-downs 5-8 ms off, footholds 3-5 cm); the paper profile from the bound library with
+    #: the issue's noise, seeds 0-7: 7 complete, all 7 within issue 16's line (RMS 0.049-0.067 m/s),
+    #: against 5 complete, 2 within it, measured as is (docs/mpc.md, "The free-root paper bound, session 12")
     attitude_filter_s: float | None = 0.02
 
     def late_reach_m_s(self, leg_length_m: float) -> float | None:
