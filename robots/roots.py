@@ -248,6 +248,16 @@ class FreeRoot(Root):
 
     def rotation_between(self, q_from: np.ndarray, q_to: np.ndarray) -> np.ndarray:
         a, b = np.asarray(q_from), np.asarray(q_to)
+        if a.ndim == 1 and b.ndim == 1:  # one pair (the controller's every tick): plain floats, a tenth of the time
+            x, y, z, w = a[3:7].tolist()
+            mx, my, mz, mw = b[3:7].tolist()
+            return np.array(
+                [
+                    2.0 * (w * mx - x * mw - y * mz + z * my),
+                    2.0 * (w * my + x * mz - y * mw - z * mx),
+                    2.0 * (w * mz - x * my + y * mx - z * mw),
+                ]
+            )
         x, y, z, w = a[..., 3], a[..., 4], a[..., 5], a[..., 6]
         mx, my, mz, mw = b[..., 3], b[..., 4], b[..., 5], b[..., 6]
         rx = w * mx - x * mw - y * mz + z * my
@@ -268,8 +278,21 @@ class FreeRoot(Root):
         v[3:6] = R.T @ np.array([0.0, pitch_rate, 0.0])
 
     def rotate(self, q: np.ndarray, rotation: np.ndarray) -> None:
-        quat = quat_mul_xyzw(q[3:7], quat_exp_xyzw(rotation))
-        q[3:7] = quat / np.linalg.norm(quat)
+        # quat_mul_xyzw(q, quat_exp_xyzw(rotation)), normalised, in plain floats (a tenth of numpy's time)
+        rx, ry, rz = (float(r) for r in rotation)
+        angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if angle < 1e-12:
+            k, bw = 0.5, 1.0
+        else:
+            k, bw = math.sin(0.5 * angle) / angle, math.cos(0.5 * angle)
+        bx, by, bz = k * rx, k * ry, k * rz
+        ax, ay, az, aw = q[3:7].tolist()
+        x = aw * bx + ax * bw + ay * bz - az * by
+        y = aw * by - ax * bz + ay * bw + az * bx
+        z = aw * bz + ax * by - ay * bx + az * bw
+        w = aw * bw - ax * bx - ay * by - az * bz
+        n = math.sqrt(x * x + y * y + z * z + w * w)
+        q[3:7] = (x / n, y / n, z / n, w / n)
 
     def normalize(self, q: np.ndarray) -> None:
         q[..., 3:7] /= np.linalg.norm(q[..., 3:7], axis=-1, keepdims=True)

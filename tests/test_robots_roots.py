@@ -261,3 +261,24 @@ def test_world_velocity_is_mujocos(load_robot, root):
         r = d.xpos[body] - d.xipos[body]
         assert np.allclose(ang, res[:3], atol=1e-12)
         assert np.allclose(lin, res[3:] + np.cross(res[:3], r), atol=1e-12)
+
+
+def test_free_root_rotation_of_one_configuration_is_the_quaternion_algebras():
+    """The free root's one-configuration paths (plain floats, the controller's every tick) give the
+    quaternion product with the rotation's exponential, normalised, and the batched rotation between
+    two orientations, to rounding; tiny rotations included."""
+    from robots.roots import FREE, quat_exp_xyzw, quat_mul_xyzw
+
+    rng = np.random.default_rng(4)
+    for _ in range(500):
+        q = rng.normal(size=7)
+        q[3:7] /= np.linalg.norm(q[3:7])
+        r = rng.normal(size=3) * 10 ** rng.uniform(-14, 0.5)
+        want = quat_mul_xyzw(q[3:7], quat_exp_xyzw(r))
+        got = q.copy()
+        FREE.rotate(got, r)
+        np.testing.assert_allclose(got[3:7], want / np.linalg.norm(want), atol=1e-15)
+        assert np.array_equal(got[:3], q[:3])
+        b = rng.normal(size=7)
+        b[3:7] /= np.linalg.norm(b[3:7])
+        np.testing.assert_allclose(FREE.rotation_between(q, b), FREE.rotation_between(q[None], b[None])[0], atol=1e-15)
