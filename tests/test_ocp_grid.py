@@ -67,3 +67,19 @@ def test_bad_schedule_nodes_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "'30'" in err and "dividing the nodes" in err and "40" in err
     assert not out.exists()
+
+
+def test_schedule_nodes_are_refused_with_a_fixed_boundary(load_robot):
+    """A transition's stride (a fixed boundary) has its own stance table: a coarser schedule grid is refused, by
+    name, where the same options without the boundary build."""
+    from ocp.problem.builder import FixedBoundary, PeriodicGaitProblem
+
+    robot = load_robot("pantograph", "planar")
+    p = build_problem(robot, "bound", 3.0, reference="template", nodes=40)
+    q, v = robot.q_standing, np.zeros(robot.nv)
+    boundary = FixedBoundary(q, v, q, v, p.contact, p.contact[-1], p.contact[:1])
+    options = ProblemOptions(nodes=40, schedule_nodes=20)
+    assert PeriodicGaitProblem(robot, p.reference, options).options.schedule_nodes == 20
+    with pytest.raises(OcpError, match="schedule nodes apply to a periodic stride"):
+        PeriodicGaitProblem(robot, p.reference, options, boundary)
+    PeriodicGaitProblem(robot, p.reference, ProblemOptions(nodes=40), boundary)  # the boundary alone builds
