@@ -335,7 +335,6 @@ def test_every_task_and_constraint_equals_its_numpy_twin(load_robot, name, root)
                 )
 
 
-
 def test_a_failed_solve_is_repeated_cold_only_after_a_warm_update(load_robot):
     """A truly infeasible instance (every joint at 30 rad/s: the stance feet's drift correction needs
     more than the cylinders give; quadprog finds no feasible point either): a fresh solver's failure
