@@ -36,27 +36,36 @@ def quat_to_matrix_xyzw(qx: float, qy: float, qz: float, qw: float) -> np.ndarra
     )
 
 
-def quat_mul_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product ``a b`` of quaternions given as (x, y, z, w)."""
+def _quat_mul(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product ``a b`` of quaternions given as (x, y, z, w) float sequences, in plain floats."""
     ax, ay, az, aw = a
     bx, by, bz, bw = b
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
     )
+
+
+def _quat_exp(w) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w) of the rotation by the vector ``w`` (a float sequence), in plain floats."""
+    wx, wy, wz = w
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle < 1e-12:
+        return (0.5 * wx, 0.5 * wy, 0.5 * wz, 1.0)
+    s = math.sin(0.5 * angle) / angle
+    return (s * wx, s * wy, s * wz, math.cos(0.5 * angle))
+
+
+def quat_mul_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a b`` of quaternions given as (x, y, z, w)."""
+    return np.array(_quat_mul(np.asarray(a, dtype=float).tolist(), np.asarray(b, dtype=float).tolist()))
 
 
 def quat_exp_xyzw(w: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) of the rotation by the vector ``w`` (angle |w| about w / |w|)."""
-    angle = float(np.linalg.norm(w))
-    if angle < 1e-12:
-        return np.array([0.5 * w[0], 0.5 * w[1], 0.5 * w[2], 1.0])
-    s = math.sin(0.5 * angle) / angle
-    return np.array([s * w[0], s * w[1], s * w[2], math.cos(0.5 * angle)])
+    return np.array(_quat_exp(np.asarray(w, dtype=float).tolist()))
 
 
 def pitch_matrix(pitch: float) -> np.ndarray:
@@ -250,14 +259,8 @@ class FreeRoot(Root):
         a, b = np.asarray(q_from), np.asarray(q_to)
         if a.ndim == 1 and b.ndim == 1:  # one pair (the controller's every tick): plain floats, a tenth of the time
             x, y, z, w = a[3:7].tolist()
-            mx, my, mz, mw = b[3:7].tolist()
-            return np.array(
-                [
-                    2.0 * (w * mx - x * mw - y * mz + z * my),
-                    2.0 * (w * my + x * mz - y * mw - z * mx),
-                    2.0 * (w * mz - x * my + y * mx - z * mw),
-                ]
-            )
+            rx, ry, rz, _ = _quat_mul((-x, -y, -z, w), b[3:7].tolist())  # q_from^-1 q_to
+            return np.array([2.0 * rx, 2.0 * ry, 2.0 * rz])
         x, y, z, w = a[..., 3], a[..., 4], a[..., 5], a[..., 6]
         mx, my, mz, mw = b[..., 3], b[..., 4], b[..., 5], b[..., 6]
         rx = w * mx - x * mw - y * mz + z * my
@@ -278,19 +281,8 @@ class FreeRoot(Root):
         v[3:6] = R.T @ np.array([0.0, pitch_rate, 0.0])
 
     def rotate(self, q: np.ndarray, rotation: np.ndarray) -> None:
-        # quat_mul_xyzw(q, quat_exp_xyzw(rotation)), normalised, in plain floats (a tenth of numpy's time)
-        rx, ry, rz = (float(r) for r in rotation)
-        angle = math.sqrt(rx * rx + ry * ry + rz * rz)
-        if angle < 1e-12:
-            k, bw = 0.5, 1.0
-        else:
-            k, bw = math.sin(0.5 * angle) / angle, math.cos(0.5 * angle)
-        bx, by, bz = k * rx, k * ry, k * rz
-        ax, ay, az, aw = q[3:7].tolist()
-        x = aw * bx + ax * bw + ay * bz - az * by
-        y = aw * by - ax * bz + ay * bw + az * bx
-        z = aw * bz + ax * by - ay * bx + az * bw
-        w = aw * bw - ax * bx - ay * by - az * bz
+        # the quaternion product in plain floats (the attitude filter's every tick: a tenth of numpy's time)
+        x, y, z, w = _quat_mul(q[3:7].tolist(), _quat_exp(np.asarray(rotation, dtype=float).tolist()))
         n = math.sqrt(x * x + y * y + z * z + w * w)
         q[3:7] = (x / n, y / n, z / n, w / n)
 

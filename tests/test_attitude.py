@@ -121,3 +121,20 @@ def test_the_controller_under_the_mpc_hands_its_source_and_qp_the_filtered_orien
         # the filtered orientation is not the measured one (the noise is 10 mrad per axis)
         if filtered:
             assert np.abs(rk.rotation_between(source.seen[-1], noisy[-1])).max() > 1e-3
+
+
+@pytest.mark.parametrize("root", ["planar", "free"])
+def test_a_non_finite_reading_does_not_stay_in_the_estimate(root):
+    """One NaN orientation reading reaches the controller as it is (its own fallback handles the tick); the
+    filter then starts over from the next reading instead of carrying the NaN on forever."""
+    robot = load_robot("pantograph", root)
+    f = AttitudeFilter(robot, 0.02)
+    q, v = robot.q_standing.copy(), np.zeros(robot.nv)
+    for k in range(5):
+        f.estimate(0.001 * k, q, v)
+    bad = q.copy()
+    bad[robot.root_kind.orientation] = np.nan
+    assert not np.isfinite(f.estimate(0.005, bad, v)).all()
+    after = f.estimate(0.006, q, v)
+    np.testing.assert_array_equal(after, q)  # taken as measured: the start of a new estimate
+    assert np.isfinite(f.estimate(0.007, q, v)).all()

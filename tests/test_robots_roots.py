@@ -278,6 +278,10 @@ def test_free_root_rotation_of_one_configuration_is_the_quaternion_algebras():
         got = q.copy()
         FREE.rotate(got, r)
         np.testing.assert_allclose(got[3:7], want / np.linalg.norm(want), atol=1e-15)
+        # and Pinocchio's own quaternion product with its exponential map (independent of the helpers)
+        x, y, z, w = q[3:7]
+        pin_q = pin.Quaternion(w, x, y, z) * pin.Quaternion(pin.exp3(r))
+        np.testing.assert_allclose(np.abs(got[3:7] @ pin_q.coeffs()), 1.0, atol=1e-12)
         assert np.array_equal(got[:3], q[:3])
         b = rng.normal(size=7)
         b[3:7] /= np.linalg.norm(b[3:7])

@@ -31,13 +31,13 @@ class AttitudeFilter:
             raise WbcError(f"attitude filter time constant must be a number of seconds > 0, got {time_constant_s!r}")
         self.root = robot.root_kind
         self.time_constant_s = float(time_constant_s)
-        self._q: np.ndarray | None = None  # the last estimate (a whole configuration)
+        self._orientation: np.ndarray | None = None  # the last estimate's orientation coordinates
         self._w = np.zeros(len(self.root.rotation_axes))  # the last measured angular velocity
         self._t = -math.inf
 
     def reset(self) -> None:
         """Forget the estimate: the next measurement is taken as it is."""
-        self._q = None
+        self._orientation = None
         self._t = -math.inf
 
     def estimate(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -46,13 +46,14 @@ class AttitudeFilter:
         root = self.root
         w = np.asarray(v, dtype=float)[root.angular_velocity]
         dt = t - self._t
-        if self._q is None or not 0.0 < dt < self.time_constant_s:  # the first tick, or a gap: start over
-            out = np.array(q, dtype=float)
-        else:
-            out = np.array(q, dtype=float)
-            out[root.orientation] = self._q[root.orientation]
+        out = np.array(q, dtype=float)
+        if self._orientation is not None and 0.0 < dt < self.time_constant_s:  # else the first tick, or a gap
+            out[root.orientation] = self._orientation
             root.rotate(out, 0.5 * (w + self._w) * dt)  # the last estimate carried on by the gyro
-            a = dt / self.time_constant_s
-            root.rotate(out, a * root.rotation_between(out, q))  # ... and pulled towards the measured
-        self._q, self._w[:], self._t = out, w, t
-        return out.copy()
+            root.rotate(out, (dt / self.time_constant_s) * root.rotation_between(out, q))  # ... pulled to the measured
+        orientation = out[root.orientation]
+        if not math.isfinite(float(orientation.sum()) + float(w.sum())):
+            self.reset()  # a non-finite reading: this tick is the controller's to handle, the next starts over
+            return out
+        self._orientation, self._w[:], self._t = orientation.copy(), w, t
+        return out

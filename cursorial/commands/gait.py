@@ -284,6 +284,7 @@ def solver_settings(pairs: list[str], max_iter: int | None, options: dict):
     from ocp import OcpError
     from ocp.gait import ENERGY_MAX_ITER
     from ocp.problem import SolverSettings
+    from ocp.problem.objectives import objective
 
     if not pairs and max_iter is None:
         return None
@@ -302,7 +303,8 @@ def solver_settings(pairs: list[str], max_iter: int | None, options: dict):
         if why:
             raise OcpError(f"IPOPT option {key}={value!r} is invalid: {why}; valid: IPOPT's options and their settings")
     if max_iter is None:
-        max_iter = ENERGY_MAX_ITER if options.get("objective", "smooth") != "smooth" else SolverSettings.max_iter
+        energy = objective(options.get("objective", "smooth")).power is not None  # as generate decides it
+        max_iter = ENERGY_MAX_ITER if energy else SolverSettings.max_iter
     return SolverSettings(max_iter=max_iter, extra=extra)
 
 
