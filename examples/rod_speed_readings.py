@@ -11,7 +11,8 @@ and a free stop (work m D^2 / (2 T^2) = 0.5): grid-scale on every grid.
   --cost larger   the larger of the two on each node
   --rate R        also bound the effort's rate, |u_k+1 - u_k| <= R dt (a hydraulic force-rise limit)
 
-Run: python examples/rod_speed_readings.py [--cost mean|larger] [--rate R]   (a few seconds; IPOPT from CasADi)
+Run: python examples/rod_speed_readings.py [--cost mean|larger] [--rate R] [--intervals 20,40,80]
+     (a few seconds; IPOPT from CasADi)
 """
 
 import argparse
@@ -52,10 +53,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cost", choices=("mean", "larger"), default="mean")
     parser.add_argument("--rate", type=float, default=None, help="effort rate bound (force per time), default none")
+    parser.add_argument("--intervals", default="20,40,80,160,320,640", help="grids, comma-separated")
     args = parser.parse_args()
     print(f"cost {args.cost}, rate bound {args.rate}; the continuous optimum's work is 0.5")
     print("intervals  ahead   behind  mean    spread (ahead - behind) / ahead")
-    for intervals in (20, 40, 80, 160, 320, 640):
+    for intervals in (int(n) for n in args.intervals.split(",")):
         a, b = least_positive_work(intervals, args.cost, args.rate)
         print(f"{intervals:9d}  {a:.4f}  {b:.4f}  {(a + b) / 2:.4f}  {100 * (a - b) / a:5.1f} %")
 
