@@ -801,6 +801,57 @@ def test_generated_contact_plan_on_the_ground_plans_the_readable_ones_forces(loa
     assert swings > 10 and sources[0].stats.plans > 10 and sources[0].stats.failures == 0
 
 
+@pytest.mark.parametrize(
+    ("root", "gait", "blended"), [("free", "bound", False), ("planar", "gallop", False), ("planar", "gallop", True)]
+)
+def test_compiled_gait_rows_are_the_numpy_rows(load_robot, gait_file, root, gait, blended):
+    """The on-ground contact plan's input rows from ``gait_rows.c`` (:meth:`GeneratedPlan.set_rows`:
+    the gait tables' columns interpolated at the steps' ends and midpoints and blended, the midpoints'
+    forces held per node interval on the stance along the clock) are the numpy path's
+    (:meth:`GeneratedPlan.set_rows_readable`) bit for bit: at phases all over the stride, off the node
+    grid and on it, with every measured contact, on the gallop's schedule (whose edges fall between
+    nodes, so that steps take a neighbour's interval) and with two tables blended."""
+    import copy
+
+    from ocp import gaitfile
+    from wbc.sources.gait import GaitTable
+    from wbc.sources.gait_horizon import generated_plan, rows_library
+    from wbc.sources.lookahead import stance_along
+
+    if rows_library() is None:
+        pytest.skip("no C compiler: the numpy rows are the only path")
+    robot = load_robot("pantograph", root)
+    lo = GaitTable(robot, gaitfile.load(gait_file("pantograph", root, gait, 3.0), robot))
+    hi, w = lo, 0.0
+    if blended:
+        hi = copy.copy(lo)
+        hi._packed = lo._packed * 1.02
+        w = 0.4
+    steps, nf, dt = 15, len(robot.feet), 0.02
+    fn = generated_plan(steps, nf)
+    fn.params[:] = 0.0
+    fn.params[1] = dt
+    sched = lo.schedule
+    fn.feet[0], fn.feet[1] = sched.touchdown, sched.duty
+    rng = np.random.default_rng(5)
+    phases = np.concatenate([rng.uniform(-0.5, 2.5, 40), np.arange(lo.N) / lo.N, [0.0, 1.0 - 1e-17]])
+    moved = 0
+    for phase in phases:
+        T = lo.period_s * rng.uniform(0.9, 1.1)
+        fn.plan[:2] = phase, T
+        fn.feet[2] = rng.integers(0, 2, nf)
+        fn.rows[:] = np.nan
+        fn.set_rows_readable(lo, hi, w)
+        want = fn.rows.copy()
+        fn.rows[:] = np.nan
+        fn.set_rows(lo, hi, w)
+        assert np.array_equal(fn.rows, want), phase
+        mids = phase + (np.arange(steps) + 0.5) * (dt / T)
+        stance = stance_along(sched.touchdown, sched.duty, phase, T, dt, steps, fn.feet[2] > 0.5)
+        moved += int((lo.step_nodes(mids, stance) != np.minimum(((mids % 1.0) * lo.N).astype(int), lo.N - 1)).sum())
+    assert moved > 0  # some steps took a neighbour's interval (the neighbour rule ran)
+
+
 def test_nominal_forces_are_one_node_intervals_with_the_plans_stance(load_robot, gait_file):
     """The MPC's nominal forces over a step of the gallop (each foot landing alone) are the gait's forces
     of one node interval -- the one holding the step's midpoint, or its neighbour where a schedule edge

@@ -548,7 +548,7 @@ class GaitMode(ReferenceSource):
         footholds and the ground too; the same to rounding, tests/test_mpc.py); None for a
         transition's table (its stance is a table's, not the clock's): the caller takes the readable
         path."""
-        from wbc.sources.gait_horizon import END_WIDTH, generated_plan, interpolate_into
+        from wbc.sources.gait_horizon import generated_plan
         from wbc.sources.predictive import Horizon
 
         hf = self.heading
@@ -560,14 +560,6 @@ class GaitMode(ReferenceSource):
             return None
         T = (1.0 - w) * lo.period_s + w * hi.period_s  # period_s(t)
         fn = generated_plan(steps, len(self.robot.feet))
-        phases = self.phase + _ENDS_AND_MIDS[steps] * (dt_s / T)
-        interpolate_into(fn.rows, lo, hi, w, phases)
-        # the nominal forces held per node interval (:meth:`GaitTable.held_forces`) on the stance the
-        # generated call puts along the clock
-        stance = table.stance_along(self.phase, T, dt_s, steps, ref.contact)
-        nf = len(self.robot.feet)
-        forces = fn.rows[steps + 1 :, END_WIDTH + 3 * nf :]
-        forces[:] = self._held_forces(lo, hi, w, phases[steps + 1 :], stance).reshape(steps, 3 * nf)
         R, o, x, c = terms.trunk_rotation, hf.origin_m, terms.trunk_position, com_offset_m
         yaw = math.atan2(float(R[1, 0]), float(R[0, 0]))  # euler_zyx(R)[2]
         W, VY, start = st.yaw_rate_rad_s, st.lateral_speed_m_s, st.start_s
@@ -602,6 +594,10 @@ class GaitMode(ReferenceSource):
         xyz = fn.feet_xyz
         np.subtract(terms.p_feet, self._foot_radius_z, out=xyz[0])  # ground_points
         xyz[1] = ref.forces_n
+        # the gait's samples at the steps' ends and midpoints, the midpoints' nominal forces held per
+        # node interval (:meth:`GaitTable.held_forces`) on the stance the generated call puts along the
+        # clock: one compiled call (``gait_rows.c``) of the parameters and plan set above
+        fn.set_rows(lo, hi, w)
         return Horizon(*fn())
 
     def horizon(self, t: float, terms, ref: WbcReference, dt_s: float, steps: int, com_offset_m: np.ndarray):

@@ -15,7 +15,10 @@ touch-downs, the footholds and the stance feet's nominal forces, then the trunk'
 stances to come on the estimated ground plane (:meth:`GaitMode.horizon_on_ground`; the readable chain
 is :meth:`wbc.sources.ground_relative.GroundRelative.horizon_readable` over
 :meth:`GaitMode.horizon_readable`). In the closed loop it took the plan to 0.875x of its CPU time
-(docs/mpc.md, "Plan time: session 9").
+(docs/mpc.md, "Plan time: session 9"). Its input rows (the gait's samples, the nominal forces held per
+node interval on the stance along the clock) are one call of ``gait_rows.c`` (:meth:`GeneratedPlan.set_rows`;
+the numpy :meth:`GeneratedPlan.set_rows_readable` is its reference, bit for bit): the contact plan's
+call 0.43-0.52x of its CPU time in the loop (docs/mpc.md, "Plan time: session 13").
 
 Inputs, one flat vector each: ``ends`` (N + 1 rows of the gait's ``trunk_p``, ``trunk_rotvec``,
 ``trunk_v``), ``mids`` (N rows of ``feet_rel``, ``forces``), ``params`` (:data:`PARAMS`). Output:
@@ -24,10 +27,12 @@ Inputs, one flat vector each: ``ends`` (N + 1 rows of the gait's ``trunk_p``, ``
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import hashlib
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -345,6 +350,61 @@ class GeneratedPlan:
         for i, arr in enumerate((self.rows, self.params, self.plan)):
             self._buffer.set_arg(i, memoryview(arr))
         self._buffer.set_res(0, memoryview(self.out))
+        #: ``gait_rows.c``'s arguments for the last pair of tables (:meth:`set_rows`)
+        self._rows_call: tuple | None = None
+
+    def set_rows(self, lo, hi, w: float) -> None:
+        """:attr:`rows` from the gait tables ``lo`` and ``hi`` blended by ``w`` at the steps' ends and
+        midpoints, the midpoints' forces held per node interval on the stance along the clock of the
+        schedule in :attr:`feet` (:meth:`set_rows_readable`'s numbers, in one call of ``gait_rows.c``;
+        :attr:`params` and :attr:`plan` set first). Without a C compiler, :meth:`set_rows_readable`."""
+        lib = rows_library()
+        if lib is None:
+            self.set_rows_readable(lo, hi, w)
+            return
+        hit = self._rows_call
+        if hit is None or hit[0] is not lo or hit[1] is not hi:
+            P_lo, P_hi = _columns(lo), _columns(hi)
+            codes_lo, codes_hi = (np.ascontiguousarray(t._contact_codes, dtype=np.int64) for t in (lo, hi))
+            single = hi is lo
+            args = [
+                self.steps,
+                self.n_feet,
+                self.rows.shape[1],
+                self.params.ctypes.data,
+                self.plan.ctypes.data,
+                0.0,
+                lo.N,
+                P_lo.ctypes.data,
+                codes_lo.ctypes.data,
+                hi.N,
+                None if single else P_hi.ctypes.data,
+                codes_hi.ctypes.data,
+                self.rows.ctypes.data,
+            ]
+            hit = self._rows_call = (lo, hi, args, (P_lo, P_hi, codes_lo, codes_hi))
+        args = hit[2]
+        args[5] = w
+        lib.gait_rows(*args)
+
+    def set_rows_readable(self, lo, hi, w: float) -> None:
+        """:meth:`set_rows` in numpy (the reference): :func:`interpolate_into`, then
+        :meth:`wbc.sources.gait.GaitTable.stance_along` of the played schedule and the tables'
+        :meth:`~wbc.sources.gait.GaitTable.held_forces` blended (:meth:`GaitMode._held_forces`)."""
+        from wbc.sources.gait import _ENDS_AND_MIDS
+        from wbc.sources.lookahead import stance_along
+
+        N, nf = self.steps, self.n_feet
+        dt, (phase, T) = self.params[1], self.plan[:2]
+        phase, T, dt = float(phase), float(T), float(dt)
+        phases = phase + _ENDS_AND_MIDS[N] * (dt / T)
+        interpolate_into(self.rows, lo, hi, w, phases)
+        touchdown, duty, contact = self.feet[0], self.feet[1], self.feet[2] > 0.5
+        stance = stance_along(touchdown, duty, phase, T, dt, N, contact)
+        held = lo.held_forces(phases[N + 1 :], stance)
+        if hi is not lo:
+            held = (1.0 - w) * held + w * hi.held_forces(phases[N + 1 :], stance)
+        self.rows[N + 1 :, END_WIDTH + 3 * nf :] = held.reshape(N, 3 * nf)
 
     def __call__(self) -> tuple[np.ndarray, ...]:
         """(stance, footholds, com, euler, com_v, omega, forces): :class:`wbc.sources.predictive.Horizon`'s
@@ -364,6 +424,26 @@ def generated_plan(steps: int, n_feet: int, compiled: bool = True) -> GeneratedP
     return GeneratedPlan(steps, n_feet, compiled)
 
 
+ROWS_SOURCE = Path(__file__).with_name("gait_rows.c")
+_ROWS_LIB: list = []  # the loaded library (or None), once per process
+
+
+def _declare_rows(lib) -> None:
+    i, p, d = ctypes.c_int, ctypes.c_void_p, ctypes.c_double
+    lib.gait_rows.argtypes = [i, i, i, p, p, d, i, p, p, i, p, p, p]
+    lib.gait_rows.restype = None
+
+
+def rows_library() -> ctypes.PyDLL | None:
+    """The compiled ``gait_rows.c`` (:func:`wbc.mpc.condensed.compiled_library`), once per process;
+    None when that is not possible (:meth:`GeneratedPlan.set_rows_readable` is used)."""
+    if not _ROWS_LIB:
+        from wbc.mpc.condensed import compiled_library
+
+        _ROWS_LIB.append(compiled_library(ROWS_SOURCE, "the gait's compiled horizon rows", _declare_rows))
+    return _ROWS_LIB[0]
+
+
 _COLUMNS: dict[int, tuple] = {}
 
 
@@ -376,7 +456,8 @@ def _columns(table) -> np.ndarray:
         where = {name: sl for name, sl, _ in table._fields}
         names = ("trunk_p", "trunk_rotvec", "trunk_v", "feet_rel", "forces")
         cols = np.concatenate([np.arange(where[n].start, where[n].stop) for n in names])
-        hit = _COLUMNS[key] = (table, table._packed[:, cols])
+        # row-major (an index array on the second axis gives a column-major copy)
+        hit = _COLUMNS[key] = (table, np.ascontiguousarray(table._packed[:, cols]))
     return hit[1]
 
 
