@@ -685,6 +685,13 @@ def test_compiled_condensing_plans_the_numpy_products_forces(models, name, root)
         # the pattern again from another state, in the buffers themselves: condense.c leaves the
         # entries of G and C that are zero for the pattern as they were made (zeros)
         other = build_horizon(model, plan, x0 + 0.05 * rng.normal(size=model.nx), ref, legs=legs)
+        # condense.c read the generated zero-order hold's buffer while it held the problem's dynamics
+        # (``p``); now that it holds another's, they are copied in: the same numbers
+        held = other.dynamics.source
+        assert held is not None and held.holds(other.dynamics) and not held.holds(problem.dynamics)
+        again = condense(problem)
+        for key in ("H", "g", "C_normal", "lower", "upper"):
+            assert np.array_equal(getattr(again, key), getattr(p, key)), key
         r, q = condense(other, fresh=False), condense(other, compiled=False)
         assert r.work is not None
         for x, y in ((r.work.G, q.G), (r.C_normal, q.C_normal), (r.H, q.H)):

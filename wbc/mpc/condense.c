@@ -17,16 +17,18 @@
 /* N steps, nx states, n stance variables, nu forces of all feet per step;
  * ends (N + 1): step k's variables are [ends[k], ends[k + 1]); cols (n): each variable's column
  * among step k's nu force components;
- * A (N, nx, nx), B (N, nx, nu), c (N, nx), x0 (nx), q (nx), xref (N, nx);
+ * A (N, nx, nx), B (N, nx, nu), c (N, nx), step k's at A + k sa, B + k sb, c + k sc (the steps' rows of
+ * one array, as the generated zero-order hold writes them, or arrays of their own), x0 (nx), q (nx),
+ * xref (N, nx);
  * unom (N, nu): the nominal forces, r their weight, s the forces' scale;
  * out: G (N, nx, n; zeroed by the caller once: step k's columns from ends[k + 1] on are not written),
  * h (N, nx), H (n, n) = 2 s^2 (G^T Q G + r I) (both triangles),
  * gq (n) = 2 s (G^T Q (h - xref) - r unom's stance entries);
  * work: 2 nx^2 + 2 nx + nx n doubles. */
 void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *cols, const double *A,
-                  const double *B, const double *c, const double *x0, const double *q, const double *xref,
-                  const double *unom, double r, double s, double *G, double *h, double *H, double *gq,
-                  double *work) {
+                  const double *B, const double *c, long sa, long sb, long sc, const double *x0, const double *q,
+                  const double *xref, const double *unom, double r, double s, double *G, double *h, double *H,
+                  double *gq, double *work) {
     double *W = work;              /* nx x nx */
     double *T = W + nx * nx;       /* nx x nx: W A */
     double *lam = T + nx * nx;     /* nx */
@@ -34,7 +36,7 @@ void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *co
     double *WB = tmp + nx;         /* (this step's variables) x nx */
     /* forward: the prediction */
     for (int k = 0; k < N; ++k) {
-        const double *Ak = A + (size_t)k * nx * nx;
+        const double *Ak = A + (size_t)k * sa;
         double *Gk = G + (size_t)k * nx * n;
         double *hk = h + (size_t)k * nx;
         int lo = (int)ends[k], hi = (int)ends[k + 1];
@@ -55,8 +57,8 @@ void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *co
                     acc += a * hp[l];
                 }
             }
-            hk[i] = acc + c[(size_t)k * nx + i];
-            const double *Bi = B + ((size_t)k * nx + i) * nu;
+            hk[i] = acc + c[(size_t)k * sc + i];
+            const double *Bi = B + (size_t)k * sb + (size_t)i * nu;
             for (int j = lo; j < hi; ++j) row[j] = Bi[cols[j]];
             /* row[hi:] (later steps' variables) is zero and left so: G is zeroed when made, for one
              * layout (ends) */
@@ -72,7 +74,7 @@ void mpc_condense(int N, int nx, int n, int nu, const long *ends, const long *co
                 lam[i] = q[i] * (h[(size_t)j * nx + i] - ej[i]);
             }
         } else {
-            const double *An = A + (size_t)(j + 1) * nx * nx;
+            const double *An = A + (size_t)(j + 1) * sa;
             /* T = W A_{j+1}; W = Q + A_{j+1}^T T (loops in axpy order: contiguous, vectorisable) */
             memset(T, 0, sizeof(double) * nx * nx);
             for (int i = 0; i < nx; ++i)

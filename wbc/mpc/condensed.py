@@ -227,7 +227,7 @@ def compiled_library(source: Path, what: str, declare) -> ctypes.PyDLL | None:
 def _declare_condense(lib) -> None:
     i, p = ctypes.c_int, ctypes.c_void_p
     d = ctypes.c_double
-    lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 9 + [d, d] + [p] * 5
+    lib.mpc_condense.argtypes = [i, i, i, i] + [p] * 5 + [ctypes.c_long] * 3 + [p] * 4 + [d, d] + [p] * 5
     lib.mpc_condense.restype = None
     lib.mpc_rows.argtypes = [i] * 6 + [p] * 6 + [d] * 2 + [p] * 3
     lib.mpc_rows.restype = None
@@ -338,10 +338,15 @@ class _Work:
 
         self.condense_args = (
             [N, nx, n, nu]
-            + at(lay.ends, lay.step_columns, self.A, self.B, self.c, self.x0, self.q, self.xref, self.unom)
+            + at(lay.ends, lay.step_columns, self.A, self.B, self.c)
+            + [nx * nx, nx * nu, nx]
+            + at(self.x0, self.q, self.xref, self.unom)
             + [problem.r, model.weight_n]
             + at(self.G, self.h, self.H, self.g, work)
         )
+        #: per generated zero-order hold (``DiscreteDynamics.source``): ``condense_args`` reading its
+        #: buffer's rows (``_Linearise.rows``) instead of :attr:`A`, :attr:`B`, :attr:`c`
+        self._in_place: dict[int, tuple] = {}
         self.rows_args = (
             [count, rpf, self.pyr.shape[0], nc, na, nf]
             + at(lay.steps, lay.feet, self.pyr, self.act, self.act_lo, self.act_hi)
@@ -376,14 +381,27 @@ class _Work:
         """(H, g, C with the normal rows, lower, upper) of ``problem`` (fresh arrays, or with
         ``fresh`` False the buffers), then G and h."""
         dyn = problem.dynamics
-        self.A[:], self.B[:], self.c[:] = dyn.A, dyn.B, dyn.c
+        args = self.condense_args
+        src = dyn.source
+        if src is not None and src.holds(dyn):
+            # the generated zero-order hold's buffer still holds these dynamics: read where it wrote
+            # them (its swing columns of B are not the problem's zeros, but condensing reads only the
+            # stance columns, which the swing mask leaves as they are)
+            hit = self._in_place.get(id(src))
+            if hit is None or hit[0] is not src:
+                args = list(args)
+                args[6:12] = src.rows()
+                hit = self._in_place[id(src)] = (src, args)
+            args = hit[1]
+        else:
+            self.A[:], self.B[:], self.c[:] = dyn.A, dyn.B, dyn.c
         self.x0[:], self.q[:], self.xref[:], self.unom[:] = problem.x0, problem.q, problem.x_ref, problem.u_nom
         self.pyr[:] = problem.pyramid
         if self.na:
             self.act[:] = problem.actuator_matrix
             self.act_lo[:], self.act_hi[:] = problem.actuator_lower, problem.actuator_upper
-        self.condense_args[-7] = problem.r
-        lib.mpc_condense(*self.condense_args)
+        args[-7] = problem.r
+        lib.mpc_condense(*args)
         lib.mpc_rows(*self.rows_args)
         # G and h as views (read at once by the stance rows, before the next call)
         out = (self.H, self.g, self.C, self.lower, self.upper)

@@ -38,7 +38,7 @@ from __future__ import annotations
 import functools
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -111,6 +111,9 @@ class DiscreteDynamics:
     B: np.ndarray
     c: np.ndarray
     dt_s: float
+    #: the generated zero-order hold that made these (its buffer holds them until its next call, where
+    #: the compiled condensing reads them: :meth:`_Linearise.holds`); None: made otherwise
+    source: object = field(default=None, repr=False, compare=False)
 
 
 def euler_zyx(R: np.ndarray) -> np.ndarray:
@@ -501,6 +504,20 @@ class _Linearise:
         for i, arr in enumerate((self._x, self._f, self._r)):
             self._buffer.set_arg(i, memoryview(arr))
         self._buffer.set_res(0, memoryview(self._out))
+        #: the dynamics of the last call (what :attr:`_out` holds)
+        self.last = None
+
+    def holds(self, dyn) -> bool:
+        """Whether :attr:`_out` still holds ``dyn`` (the last call's: the steps' rows of ``A``, ``B``
+        and ``c``, :meth:`rows`)."""
+        return self.last is dyn
+
+    def rows(self) -> tuple[int, int, int, int, int, int]:
+        """The addresses of step 0's ``A``, ``B``, ``c`` in :attr:`_out` and their strides from step to
+        step (doubles), for ``condense.c`` to read them where the generated call wrote them."""
+        nx, nu = self.shapes
+        at, row = self._out.ctypes.data, self._out.shape[1]
+        return at, at + 8 * nx * nx, at + 8 * nx * (nx + nu), row, row, row
 
     def __call__(self, x: np.ndarray, f: np.ndarray, r: np.ndarray) -> Linearisation:
         n, (nx, nu) = self.n, self.shapes
@@ -514,4 +531,5 @@ class _Linearise:
         c = out[:, nx * (nx + nu) : nx * (nx + nu + 1)].copy()
         if self.dt_s is None:
             return Linearisation(A, B, c)
-        return DiscreteDynamics(A, B, c, self.dt_s), float(out[:, -1].max())
+        dyn = self.last = DiscreteDynamics(A, B, c, self.dt_s, self)
+        return dyn, float(out[:, -1].max())
