@@ -373,6 +373,7 @@ class GeneratedPlan:
                 self.rows.shape[1],
                 self.params.ctypes.data,
                 self.plan.ctypes.data,
+                len(PLAN_PARAMS),
                 0.0,
                 lo.N,
                 P_lo.ctypes.data,
@@ -384,7 +385,7 @@ class GeneratedPlan:
             ]
             hit = self._rows_call = (lo, hi, args, (P_lo, P_hi, codes_lo, codes_hi))
         args = hit[2]
-        args[5] = w
+        args[6] = w
         lib.gait_rows(*args)
 
     def set_rows_readable(self, lo, hi, w: float) -> None:
@@ -430,7 +431,7 @@ _ROWS_LIB: list = []  # the loaded library (or None), once per process
 
 def _declare_rows(lib) -> None:
     i, p, d = ctypes.c_int, ctypes.c_void_p, ctypes.c_double
-    lib.gait_rows.argtypes = [i, i, i, p, p, d, i, p, p, i, p, p, p]
+    lib.gait_rows.argtypes = [i, i, i, p, p, i, d, i, p, p, i, p, p, p]
     lib.gait_rows.restype = None
 
 

@@ -47,15 +47,16 @@ static long step_node(int n, const long *codes, long k, double x, long want) {
 }
 
 /* N steps, nf feet, width = 12 + 6 nf columns (trunk_p, trunk_rotvec, trunk_v, feet_rel, forces);
- * params: the generated call's (PARAMS: [1] is dt); plan: its plan input (PLAN_PARAMS: [0] the phase,
- * [1] the period; then per foot the played schedule's touch-down phase, duty and the contact now);
+ * params: the generated call's (PARAMS: [1] is dt); plan: its plan input (its first n_plan entries
+ * PLAN_PARAMS: [0] the phase, [1] the period; then per foot the played schedule's touch-down phase, duty
+ * and the contact now, > 0.5 in stance);
  * the tables lo (n_lo nodes, columns P_lo, contact codes codes_lo) and hi blended by w (P_hi NULL: lo
  * alone); out: rows (2 N + 1, width). */
-void gait_rows(int N, int nf, int width, const double *params, const double *plan, double w, int n_lo,
+void gait_rows(int N, int nf, int width, const double *params, const double *plan, int n_plan, double w, int n_lo,
                const double *P_lo, const long *codes_lo, int n_hi, const double *P_hi, const long *codes_hi,
                double *rows) {
     const double dt = params[1], phase = plan[0], period = plan[1];
-    const double *touchdown = plan + 5, *duty = touchdown + nf, *contact = duty + nf;
+    const double *touchdown = plan + n_plan, *duty = touchdown + nf, *contact = duty + nf;
     const double ratio = dt / period;
     const int force0 = width - 3 * nf;
     double hi_row[width > 0 ? width : 1];
@@ -74,7 +75,7 @@ void gait_rows(int N, int nf, int width, const double *params, const double *pla
         int k = j - N - 1;
         long want = 0;
         if (k == 0) {
-            for (int i = 0; i < nf; ++i) want |= (long)(contact[i] != 0.0) << i;
+            for (int i = 0; i < nf; ++i) want |= (long)(contact[i] > 0.5) << i;
         } else {
             double mid = phase + ((k + 0.5) * dt) / period;
             for (int i = 0; i < nf; ++i) want |= (long)(mod1(mid - touchdown[i]) < duty[i]) << i;
