@@ -191,3 +191,63 @@ def test_a_blended_library_switches_its_contact_schedule_only_at_a_stride_start(
     # the middle is passed inside the second stride: it plays the slower gait's schedule to its end
     mid = int(0.5 * ramp_s / 0.001)
     assert starts[1] < mid < starts[2] and played[mid] is table and played[starts[2]] is other
+
+
+def test_under_the_mpc_a_touchdown_keeps_the_stride_clock_and_the_other_feets_swing(load_robot, solved_gait):
+    """A hind foot of the 3 m/s bound lands 0.05 stride before its planned touch-down (inside gait
+    mode's 0.12 snap window). Gait mode alone snaps the stride clock to the planned touch-down, and
+    the swinging front feet's targets jump with it (72 mm on that tick); with the window at 0, which
+    the MPC controller sets (``MpcSettings.stride_clock_snap_window``), the clock advances by its tick
+    and the front feet's targets move by about the gait's travel over a tick (4.8 mm against 3.8),
+    while the foot that landed is in stance (an early stance on its own clock). At 5 m/s the snap sent a
+    galloping pair's second foot's target 35-70 mm down its descent and the foot landed 0.1-0.2
+    stride late (docs/mpc.md, "The free-root gallop at 5 m/s, session 13")."""
+    from wbc import WbcError
+    from wbc.sim.run import _mpc_controller
+    from wbc.sources.gait import gait_mode_config
+    from wbc.sources.predictive import MpcSettings
+
+    table, _, terms, q, v = _bound_gait_mode(load_robot, solved_gait)
+    T, dt = table.period_s, 1e-3
+    foot, others = 2, [0, 1]
+    td = table.touchdown_phase[foot]
+    early = td - 0.05
+
+    def land_early(source):
+        """Ticks on the plan's contacts until ``foot`` touches at ``early``: the phase before and after
+        the touch-down's tick, the other pair's targets on the tick before and on it, and whether
+        ``foot`` is in stance."""
+        t, before = 0.0, None
+        while True:
+            nxt = source.phase + dt / T
+            contact = table.sample(nxt)["contact"].copy()
+            landing = nxt >= early
+            contact[foot] = landing
+            phase = source.phase
+            ref = _tick(source, t, q, v, terms, contact)
+            if landing:
+                return phase, before, source.phase, ref.feet_position_m[others].copy(), bool(ref.contact[foot])
+            before = ref.feet_position_m[others].copy()
+            t += dt
+
+    assert 0.05 < _bound_gait_mode(load_robot, solved_gait)[1].snap_window
+    assert 0.2 < early and not table.sample(early)["contact"][others].any()  # the front pair is in its swing
+    # gait mode alone: the clock jumps to the planned touch-down, the front targets with it
+    phase, before, after, feet, down = land_early(_bound_gait_mode(load_robot, solved_gait)[1])
+    assert after == pytest.approx(td, abs=1e-9) and after - phase > 0.04 and down
+    jump = np.abs(feet - before).max()
+    # under the MPC: one tick of the clock, the front targets one tick's travel
+    src = _bound_gait_mode(load_robot, solved_gait)[1]
+    _mpc_controller(load_robot("pantograph", "planar"), src, gait_mode_config())
+    assert src.snap_window == MpcSettings().stride_clock_snap_window == 0.0
+    phase, before, after, feet, down = land_early(src)
+    assert after - phase == pytest.approx(dt / T, abs=1e-9) and down
+    step = np.abs(feet - before).max()
+    a, b = table.sample(phase - dt / T), table.sample(phase)  # the gait's own travel over a tick
+    travel = max(
+        np.abs(b["feet_rel"][others, :2] - a["feet_rel"][others, :2]).max(),
+        np.abs(b["feet_z"][others] - a["feet_z"][others]).max(),
+    )
+    assert step < 3.0 * max(travel, 1e-4) and jump > 10.0 * step, (jump, step, travel)
+    with pytest.raises(WbcError, match="0 <= window < 0.5"):
+        src.snap_stride_clock_within(0.5)

@@ -64,6 +64,11 @@ class ReferenceSource:
         shifts with it (:attr:`wbc.sources.heading.HeadingFrame.straight_offset_m`); a source without a
         heading frame ignores it."""
 
+    def snap_stride_clock_within(self, window: float) -> None:
+        """A touch-down moves the source's stride clock to the foot's planned touch-down only when it is
+        within ``window`` (fraction of a stride) of it, from now on; a source without a stride clock
+        ignores it."""
+
 
 def _stance_foot_faster(v_feet: np.ndarray, contact: np.ndarray, speed_m_s: float) -> bool:
     """Whether a foot in ``contact`` moves faster than ``speed_m_s`` (``v_feet``: n_feet x 3, m/s). Plain

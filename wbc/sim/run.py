@@ -61,6 +61,8 @@ def _mpc_controller(robot, source, config):
         source.reach_late_feet(reach)
     if settings.straight_offset_m is not None:  # a straight run's lateral position free (the gallop's roll drift)
         source.free_straight_path(settings.straight_offset_m)
+    if settings.stride_clock_snap_window is not None:  # the clock on the plan's cadence (the gallop's split pairs)
+        source.snap_stride_clock_within(settings.stride_clock_snap_window)
     config = settings.qp_config(config)
     return WholeBodyController(robot, PredictiveSource(robot, GroundRelative(robot, source), settings), config)
 

@@ -897,6 +897,15 @@ class GaitMode(ReferenceSource):
         """The heading frame's :attr:`~wbc.sources.heading.HeadingFrame.straight_offset_m` (m)."""
         self.heading.straight_offset_m = float(offset_m)
 
+    def snap_stride_clock_within(self, window: float) -> None:
+        """:attr:`snap_window` from now on (a fraction of a stride, 0 <= window < 0.5; 0: a touch-down
+        never moves the clock)."""
+        if not 0.0 <= float(window) < 0.5:
+            from wbc import WbcError
+
+            raise WbcError(f"snap window {window!r}: a fraction of a stride, 0 <= window < 0.5")
+        self.snap_window = float(window)
+
     def _touchdown(self, t: float, terms, table: GaitTable, ref: WbcReference, psi, bank, now: dict) -> None:
         """:class:`TouchdownRule` on the swing feet in the last part of their swing: the targets the
         gait gives (relative to the measured trunk, plus the speed loop's offset, added after this by

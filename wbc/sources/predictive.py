@@ -116,6 +116,15 @@ class MpcSettings:
     #: the lone stances broke: 30 s, 3 of 8 seeds complete; with the path abreast (0) 8 of 8, max |roll|
     #: 0.013-0.015 rad (docs/mpc.md, "The free-root gallop for 20 s, session 11")
     straight_offset_m: float | None = 0.0
+    #: a touch-down snaps the source's stride clock to the foot's planned touch-down only within this
+    #: fraction of a stride of it (:meth:`ReferenceSource.snap_stride_clock_within`; None: the source's
+    #: own, gait mode's 0.12); 0: the clock keeps the plan's cadence and a touch-down moves no other
+    #: foot's reference. The snap moves every foot's reference with the clock: the free-root 5 m/s
+    #: gallop's first foot of a pair, landing up to 0.13 stride early, advanced its partner's swing
+    #: target 35-70 mm down its descent; the partner landed 0.1-0.2 stride late, the lone stances
+    #: doubled, and the top of the paper profile fell in 8 of 8 seeds (docs/mpc.md, "The free-root
+    #: gallop at 5 m/s, session 13")
+    stride_clock_snap_window: float | None = 0.0
     #: the controller's trunk orientation fused with the gyro over this time constant (s,
     #: ``WbcConfig.attitude_filter_s``, :class:`wbc.attitude.AttitudeFilter`; None: the IMU's orientation
     #: as measured). The IMU's orientation noise set the free-root 5 m/s bound's stride-to-stride speed
