@@ -200,7 +200,7 @@ def test_under_the_mpc_a_touchdown_keeps_the_stride_clock_and_the_other_feets_sw
     the MPC controller sets (``MpcSettings.stride_clock_snap_window``), the clock advances by its tick
     and the front feet's targets move by about the gait's travel over a tick (4.8 mm against 3.8),
     while the foot that landed is in stance (an early stance on its own clock). At 5 m/s the snap sent a
-    galloping pair's second foot's target 35-70 mm down its descent and the foot landed 0.1-0.2
+    galloping pair's second foot's target 26-68 mm down its descent and the foot landed 0.04-0.2
     stride late (docs/mpc.md, "The free-root gallop at 5 m/s, session 13")."""
     from wbc import WbcError
     from wbc.sim.run import _mpc_controller

@@ -121,9 +121,10 @@ class MpcSettings:
     #: own, gait mode's 0.12); 0: the clock keeps the plan's cadence and a touch-down moves no other
     #: foot's reference. The snap moves every foot's reference with the clock: the free-root 5 m/s
     #: gallop's first foot of a pair, landing up to 0.13 stride early, advanced its partner's swing
-    #: target 35-70 mm down its descent; the partner landed 0.1-0.2 stride late, the lone stances
-    #: doubled, and the top of the paper profile fell in 8 of 8 seeds (docs/mpc.md, "The free-root
-    #: gallop at 5 m/s, session 13")
+    #: target 26-68 mm down its descent; the partner landed 0.04-0.2 stride late, the lone stances
+    #: doubled, and the paper profile from the gallop library fell at 5 m/s in 8 of 8 seeds (51-56 s);
+    #: with 0, 8 of 8 complete within issue 16's line, and the bound's runs are the same (docs/mpc.md,
+    #: "The free-root gallop at 5 m/s, session 13")
     stride_clock_snap_window: float | None = 0.0
     #: the controller's trunk orientation fused with the gyro over this time constant (s,
     #: ``WbcConfig.attitude_filter_s``, :class:`wbc.attitude.AttitudeFilter`; None: the IMU's orientation
