@@ -120,10 +120,10 @@ class MpcSettings:
     #: fraction of a stride of it (:meth:`ReferenceSource.snap_stride_clock_within`; None: the source's
     #: own, gait mode's 0.12); 0: the clock keeps the plan's cadence and a touch-down moves no other
     #: foot's reference. The snap moves every foot's reference with the clock: the free-root 5 m/s
-    #: gallop's first foot of a pair, landing up to 0.13 stride early, advanced its partner's swing
+    #: gallop's first foot of a pair, landing up to 0.11 stride early, advanced its partner's swing
     #: target 26-68 mm down its descent; the partner landed 0.04-0.2 stride late, the lone stances
     #: doubled, and the paper profile from the gallop library fell at 5 m/s in 8 of 8 seeds (51-56 s);
-    #: with 0, 8 of 8 complete within issue 16's line, and the bound's runs are the same (docs/mpc.md,
+    #: with 0, 8 of 8 complete within issue 16's line; the bound from its library 6 of 6 (main 5) (docs/mpc.md,
     #: "The free-root gallop at 5 m/s, session 13")
     stride_clock_snap_window: float | None = 0.0
     #: the controller's trunk orientation fused with the gyro over this time constant (s,
