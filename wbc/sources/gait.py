@@ -520,7 +520,8 @@ class GaitMode(ReferenceSource):
             s = {key: (1.0 - w) * s[key] + w * other[key] for key in s}
         return s, self._schedule(lo, hi, w)
 
-    def _held_forces(self, lo, hi, w: float, phases: np.ndarray, stance: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def _held_forces(lo, hi, w: float, phases: np.ndarray, stance: np.ndarray) -> np.ndarray:
         """(steps, feet, 3) the nominal forces of horizon steps of midpoint phases ``phases`` and
         planned ``stance``: :meth:`GaitTable.held_forces` of ``lo`` and ``hi`` blended by ``w``."""
         forces = lo.held_forces(phases, stance)

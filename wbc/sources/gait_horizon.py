@@ -392,7 +392,7 @@ class GeneratedPlan:
         """:meth:`set_rows` in numpy (the reference): :func:`interpolate_into`, then
         :meth:`wbc.sources.gait.GaitTable.stance_along` of the played schedule and the tables'
         :meth:`~wbc.sources.gait.GaitTable.held_forces` blended (:meth:`GaitMode._held_forces`)."""
-        from wbc.sources.gait import _ENDS_AND_MIDS
+        from wbc.sources.gait import _ENDS_AND_MIDS, GaitMode
         from wbc.sources.lookahead import stance_along
 
         N, nf = self.steps, self.n_feet
@@ -402,9 +402,7 @@ class GeneratedPlan:
         interpolate_into(self.rows, lo, hi, w, phases)
         touchdown, duty, contact = self.feet[0], self.feet[1], self.feet[2] > 0.5
         stance = stance_along(touchdown, duty, phase, T, dt, N, contact)
-        held = lo.held_forces(phases[N + 1 :], stance)
-        if hi is not lo:
-            held = (1.0 - w) * held + w * hi.held_forces(phases[N + 1 :], stance)
+        held = GaitMode._held_forces(lo, hi, w, phases[N + 1 :], stance)
         self.rows[N + 1 :, END_WIDTH + 3 * nf :] = held.reshape(N, 3 * nf)
 
     def __call__(self) -> tuple[np.ndarray, ...]:
