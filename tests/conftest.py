@@ -29,21 +29,51 @@ def pytest_addoption(parser):
     )
 
 
+#: under pytest-xdist (``make test`` runs ``pytest -n auto``) the controller makes the session's gait folder and
+#: hands it to its workers in this variable, so that they and the warm-up share it
+_GAITS_ENV = "CURSORIAL_TEST_GAITS"
+
+
+def _is_worker(config) -> bool:
+    return hasattr(config, "workerinput")
+
+
+def _is_worker_process() -> bool:
+    return "PYTEST_XDIST_WORKER" in os.environ
+
+
+def _is_controller(config) -> bool:
+    """The process that hands the tests to pytest-xdist's workers (and runs none itself)."""
+    return not _is_worker(config) and getattr(config.option, "dist", "no") != "no"
+
+
+def pytest_configure(config):
+    if _is_controller(config):  # before the workers start: they inherit the environment
+        os.environ[_GAITS_ENV] = str(session_gait_folder())
+
+
 def session_gait_folder() -> Path:
-    """The session's folder of gait files (:func:`gait_file`), shared with the warm-up; removed at the end."""
+    """The session's folder of gait files (:func:`gait_file`), shared with the warm-up and with the other
+    xdist workers; removed at the end by the process that made it."""
     if "gaits" not in _SESSION:
+        shared = os.environ.get(_GAITS_ENV)
+        if shared and _is_worker_process():
+            return Path(shared)
         _SESSION["gaits"] = Path(tempfile.mkdtemp(prefix="cursorial-test-gaits-"))
     return _SESSION["gaits"]
 
 
 def pytest_collection_finish(session):
-    """Start tests/compile_warmup.py for the collected test files (see its docstring)."""
+    """Start tests/compile_warmup.py for the collected test files (see its docstring); under xdist, the first
+    worker starts it (every worker collects the whole session), the others find its work in the shared cache."""
     import compile_warmup
 
     import wbc
     from wbc.compiled_terms import _compiler
 
     if session.config.getoption("--no-compile-warmup") or session.config.getoption("collectonly"):
+        return
+    if _is_worker(session.config) and session.config.workerinput.get("workerid") != "gw0":
         return
     entries = compile_warmup.entries_for({item.path.name for item in session.items})
     # without a C compiler everything runs in CasADi's virtual machine; without fcntl nothing locks
