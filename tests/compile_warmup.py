@@ -12,6 +12,10 @@ the order the suite first needs things: in the whole suite most tests need none 
 warm-up stays ahead (the first, the template run, is needed about 20 s into the session, by
 ``test_cli_errors``). Whatever the plan misses, the test that needs it makes, as without this file;
 if this process fails, the tests still pass, only slower (the session's summary says so).
+
+Under pytest-xdist (``make test``: ``pytest -n auto --dist loadfile``) the first worker starts it, and every worker
+and the warm-up share one gait folder (made by the controller), so the locks above keep their one-maker rule across
+the workers too.
 """
 
 from __future__ import annotations
