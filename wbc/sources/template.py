@@ -184,6 +184,15 @@ class TemplateMode(ReferenceSource):
             self._foot_max_length[group] = template_model.legs[j].max_length_m + arrest_overrun_m
         self._t_prev = -1.0
         self._heading = (1.0, 0.0)
+        #: a foot of a template leg in stance that has not touched the ground (the pair's second still
+        #: landing, or one that bounced off) reaches down at this speed (m/s, :meth:`reach_late_feet`),
+        #: aimed ``reach_m`` below the floor; None: aimed at the floor below its hip, where a foot
+        #: hovering a hair above it is held (no touch-down, no force) while the trunk sinks onto it
+        self.reach_speed_m_s: float | None = None
+        self.reach_m = 0.02
+        #: the targets' heights before the reach moved them (the next tick's target velocities start there)
+        self._unreached_z = np.zeros(len(feet))
+        self._reached = np.zeros(len(feet), dtype=bool)
         #: per template leg, its last completed stance and its last touch-down to touch-down
         #: interval (s; NaN before the first): the horizon's timing (:meth:`horizon`)
         self.stance_s = np.full(self.n_legs, math.nan)
@@ -493,6 +502,7 @@ class TemplateMode(ReferenceSource):
         same arithmetic as :meth:`_rows_readable`), then the targets' velocities and the arrest."""
         ref = self.ref
         self._prev_targets[:] = ref.feet_position_m
+        self._prev_targets[self._reached, 2] = self._unreached_z[self._reached]
         fast = self._fast
         if fast is None or fast.terms is not terms:
             self._rows_readable(meas, terms, contact)
@@ -518,9 +528,30 @@ class TemplateMode(ReferenceSource):
         else:
             ref.feet_velocity[:] = self._hip_v
         self._t_prev = meas.t
+        if self.reach_speed_m_s is not None:
+            self._reach_late(ref)
         if self.arrest_max_m_s2 is not None:
             self._arrest(ref)
         return ref
+
+    def reach_late_feet(self, speed_m_s: float) -> None:
+        """A foot of a template leg in stance that is not on the ground reaches down at ``speed_m_s``
+        (m/s) from now on (:attr:`reach_speed_m_s`)."""
+        self.reach_speed_m_s = float(speed_m_s)
+
+    def _reach_late(self, ref: WbcReference) -> None:
+        """Feet of template legs in stance without contact: their targets ``reach_m`` below the floor,
+        moving down at :attr:`reach_speed_m_s` (as gait mode's late feet)."""
+        reached = self._reached
+        reached[:] = False
+        for j, group in enumerate(self.groups):
+            if self.in_stance[j]:
+                for i in group:
+                    reached[i] = not ref.contact[i]
+        if reached.any():
+            self._unreached_z[reached] = ref.feet_position_m[reached, 2]
+            ref.feet_position_m[reached, 2] = self.robot.foot_radius_m - self.reach_m
+            ref.feet_velocity[reached, 2] = -self.reach_speed_m_s
 
     def _rows_readable(self, meas: MeasuredState, terms, contact: np.ndarray) -> None:
         """Per foot its contact, reference force, the template's force and its target position."""
