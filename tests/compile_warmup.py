@@ -69,6 +69,7 @@ PLAN = (
         ("test_compare.py", "test_mpc.py", "test_wbc_gait_mode.py"),
     ),
     (["template", "pantograph", "free", "mpc"], ("test_wbc_template_horizon.py",)),
+    (["template", "solo12", "free", "mpc"], ("test_wbc_template_reach.py",)),
     (["gait", "solo12", "planar", "bound", 1.0], ("test_wbc_gait_mode_robots.py",)),
     (["gait", "pantograph", "free", "bound", 3.0], ("test_wbc_gait_mode_robots.py",)),
     *((["qp", name, root], ("test_wbc_qp.py",)) for name in ("pantograph", "solo12") for root in ("planar", "free")),
