@@ -88,6 +88,19 @@ def pytest_collection_finish(session):
     _SESSION["warmup"] = subprocess.Popen(args, stdout=output, stderr=subprocess.STDOUT, env=env)
 
 
+_WARMUP_REPORT = "warmup-report.json"  # the first xdist worker's account of the warm-up, for the controller
+
+
+def _warmup_report():
+    """``(exit code, output lines)`` of this process's warm-up, or None if it started none."""
+    proc = _SESSION.get("warmup")
+    if proc is None:
+        return None
+    out = _SESSION["output"]
+    out.seek(0)
+    return proc.returncode, out.read().splitlines()
+
+
 def pytest_sessionfinish(session, exitstatus):
     proc = _SESSION.get("warmup")
     if proc is not None and proc.poll() is None:  # the tests ended first (-x, -k): its work is not needed
@@ -97,19 +110,23 @@ def pytest_sessionfinish(session, exitstatus):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+    report = _warmup_report()
+    if report is not None and _is_worker(session.config):  # a worker's summary is not shown: hand it over
+        (session_gait_folder() / _WARMUP_REPORT).write_text(json.dumps(report))
     if "gaits" in _SESSION:
+        path = _SESSION["gaits"] / _WARMUP_REPORT
+        if path.exists():
+            _SESSION["worker_warmup"] = tuple(json.loads(path.read_text()))
         shutil.rmtree(_SESSION["gaits"], ignore_errors=True)
 
 
 def pytest_terminal_summary(terminalreporter):
-    proc = _SESSION.get("warmup")
-    if proc is None:
+    report = _warmup_report() or _SESSION.get("worker_warmup")
+    if report is None:
         return
-    out = _SESSION["output"]
-    out.seek(0)
-    lines = out.read().splitlines()
-    if proc.returncode not in (0, -15, 143):  # a failed warm-up costs time, not results: say so
-        terminalreporter.write_line(f"warm-up (tests/compile_warmup.py) exited {proc.returncode}:")
+    returncode, lines = report
+    if returncode not in (0, -15, 143):  # a failed warm-up costs time, not results: say so
+        terminalreporter.write_line(f"warm-up (tests/compile_warmup.py) exited {returncode}:")
         for line in lines[-20:]:
             terminalreporter.write_line(f"  {line}")
     elif terminalreporter.verbosity > 0:
