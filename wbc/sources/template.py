@@ -190,8 +190,6 @@ class TemplateMode(ReferenceSource):
         #: hovering a hair above it is held (no touch-down, no force) while the trunk sinks onto it
         self.reach_speed_m_s: float | None = None
         self.reach_m = 0.02
-        #: the targets' heights before the reach moved them (the next tick's target velocities start there)
-        self._unreached_z = np.zeros(len(feet))
         self._reached = np.zeros(len(feet), dtype=bool)
         #: per template leg, its last completed stance and its last touch-down to touch-down
         #: interval (s; NaN before the first): the horizon's timing (:meth:`horizon`)
@@ -501,8 +499,6 @@ class TemplateMode(ReferenceSource):
         world: by the generated function when the measurement is (:class:`CompiledReference`, the
         same arithmetic as :meth:`_rows_readable`), then the targets' velocities and the arrest."""
         ref = self.ref
-        self._prev_targets[:] = ref.feet_position_m
-        self._prev_targets[self._reached, 2] = self._unreached_z[self._reached]
         fast = self._fast
         if fast is None or fast.terms is not terms:
             self._rows_readable(meas, terms, contact)
@@ -527,6 +523,7 @@ class TemplateMode(ReferenceSource):
             np.divide(ref.feet_velocity, dt, out=ref.feet_velocity)
         else:
             ref.feet_velocity[:] = self._hip_v
+        self._prev_targets[:] = ref.feet_position_m  # the template's own: the next tick differentiates these
         self._t_prev = meas.t
         if self.reach_speed_m_s is not None:
             self._reach_late(ref)
@@ -549,7 +546,6 @@ class TemplateMode(ReferenceSource):
                 for i in group:
                     reached[i] = not ref.contact[i]
         if reached.any():
-            self._unreached_z[reached] = ref.feet_position_m[reached, 2]
             ref.feet_position_m[reached, 2] = self.robot.foot_radius_m - self.reach_m
             ref.feet_velocity[reached, 2] = -self.reach_speed_m_s
 
