@@ -34,17 +34,14 @@ def pytest_addoption(parser):
 _GAITS_ENV = "CURSORIAL_TEST_GAITS"
 
 
-def _is_worker(config) -> bool:
-    return hasattr(config, "workerinput")
-
-
-def _is_worker_process() -> bool:
-    return "PYTEST_XDIST_WORKER" in os.environ
+def _xdist_worker() -> str | None:
+    """This process's pytest-xdist worker id (``gw0``, ``gw1``, ...), None outside a worker."""
+    return os.environ.get("PYTEST_XDIST_WORKER")
 
 
 def _is_controller(config) -> bool:
     """The process that hands the tests to pytest-xdist's workers (and runs none itself)."""
-    return not _is_worker(config) and getattr(config.option, "dist", "no") != "no"
+    return _xdist_worker() is None and getattr(config.option, "dist", "no") != "no"
 
 
 def pytest_configure(config):
@@ -57,7 +54,7 @@ def session_gait_folder() -> Path:
     xdist workers; removed at the end by the process that made it."""
     if "gaits" not in _SESSION:
         shared = os.environ.get(_GAITS_ENV)
-        if shared and _is_worker_process():
+        if shared and _xdist_worker() is not None:
             return Path(shared)
         _SESSION["gaits"] = Path(tempfile.mkdtemp(prefix="cursorial-test-gaits-"))
     return _SESSION["gaits"]
@@ -73,7 +70,7 @@ def pytest_collection_finish(session):
 
     if session.config.getoption("--no-compile-warmup") or session.config.getoption("collectonly"):
         return
-    if _is_worker(session.config) and session.config.workerinput.get("workerid") != "gw0":
+    if _xdist_worker() not in (None, "gw0"):
         return
     entries = compile_warmup.entries_for({item.path.name for item in session.items})
     # without a C compiler everything runs in CasADi's virtual machine; without fcntl nothing locks
@@ -111,7 +108,7 @@ def pytest_sessionfinish(session, exitstatus):
             proc.kill()
             proc.wait()
     report = _warmup_report()
-    if report is not None and _is_worker(session.config):  # a worker's summary is not shown: hand it over
+    if report is not None and _xdist_worker() is not None:  # a worker's summary is not shown: hand it over
         (session_gait_folder() / _WARMUP_REPORT).write_text(json.dumps(report))
     if "gaits" in _SESSION:
         path = _SESSION["gaits"] / _WARMUP_REPORT
